@@ -22,5 +22,5 @@ def rk4(f: Callable, x, dt, substeps: int):
         k4 = f(x + h * k3)
         return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
 
-    x, _ = jax.lax.scan(step, x, None, length=substeps, unroll=True)
+    x, _ = jax.lax.scan(step, x, None, length=substeps, unroll=substeps <= 8)
     return x

@@ -43,6 +43,7 @@ TRACE_NAMES = (
     "v1",
     "v2",
     "q2_nominal",
+    "v2_nominal",  # beyond SPEC: q2N', for the phase plot
     "error",
     "force",
     "r_des",
@@ -227,6 +228,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
             out = {k: jnp.where(frozen, jnp.nan, v) for k, v in signals.items()}
             out["t"] = t
             out["q2_nominal"] = nominal[0]
+            out["v2_nominal"] = nominal[1]
         return LoopCarry(memory, nominal_step(carry.nominal_state), acc), out
 
     carry0 = LoopCarry(
