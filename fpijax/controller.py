@@ -39,7 +39,7 @@ class CycleRecord(NamedTuple):
     sigma_d: jnp.ndarray  # ∠_D(r_real, r_def)
     sigma_q: jnp.ndarray  # ∠_Dq(Q_n, Q̂(s_n, r_real))
     phi: jnp.ndarray  # θ(r_des,n) − θ(r_real,n−1), 0 when not adapting
-    overflow: jnp.ndarray  # bool: an augmented input was clipped this cycle
+    overflow: jnp.ndarray  # bool: an input of the rotation was clipped this cycle
 
 
 def initial_memory(state) -> ControllerMemory:
@@ -73,6 +73,8 @@ def control_cycle(
     r_def = jnp.where(adapting, r_rot[0], r_des)
     # For a scalar signal, θ(r_des) − θ(r_real,n−1) is the full angle with the sign of the step.
     phi = jnp.where(adapting, jnp.sign(r_des - memory.r_real[0]) * full_angle, 0.0)
+    # Overflow counts the rotation's clipped inputs (SPEC §3 step 4); the metrics below clip
+    # their arguments the same way but do not count.
     overflow = adapting & overflow
 
     # 5. Force from the approximate model.
@@ -90,9 +92,9 @@ def control_cycle(
         r_real = output_derivatives(s, force, plant, order=4)[4]
 
     # Metrics.
-    sigma_d, over_d = rotation.angle_metric(r_real[None], r_def[None], ctrl.D)
+    sigma_d, _ = rotation.angle_metric(r_real[None], r_def[None], ctrl.D)
     force_for_real = force_need(s, r_real, model)
-    sigma_q, over_q = rotation.angle_metric(force[None], force_for_real[None], ctrl.D_q)
+    sigma_q, _ = rotation.angle_metric(force[None], force_for_real[None], ctrl.D_q)
 
     memory = ControllerMemory(
         state=s_next,
@@ -110,6 +112,6 @@ def control_cycle(
         sigma_d=sigma_d,
         sigma_q=sigma_q,
         phi=phi,
-        overflow=overflow | over_d | over_q,
+        overflow=overflow,
     )
     return memory, record

@@ -18,6 +18,8 @@ import jax.numpy as jnp
 
 # |x| ≥ D cannot be augmented; such inputs are clipped to this fraction of D (SPEC §3).
 CLIP = 1.0 - 1e-12
+# Unit vectors closer than this (sin of their angle) count as parallel.
+PARALLEL = 1e-13
 
 
 def _safe_norm(v):
@@ -68,12 +70,16 @@ def rotate_in_plane(u, w, alpha, z):
         v = w − (u·w)u,  v̂ = v/|v|.
 
     R(φ) maps u onto w when φ = ∠(u, w). Where u ∥ w the plane is undefined and R is the
-    identity. Shapes: u, w, z (..., m); alpha (...).
+    identity (see PARALLEL). Shapes: u, w, z (..., m); alpha (...).
     """
+    # Gram–Schmidt twice: after one pass, rounding leaves a component along u of relative
+    # size 1e-16/|v|, which for nearly parallel u, w would make R visibly non-orthogonal.
     v = w - jnp.sum(u * w, axis=-1, keepdims=True) * u
+    v = v - jnp.sum(u * v, axis=-1, keepdims=True) * u
     vv = jnp.sum(v * v, axis=-1, keepdims=True)
-    # Below this, v is rounding noise of u ∥ w: no plane to rotate in.
-    defined = vv > 1e-300
+    # |v| = sin∠(u, w). Below 1e-13 it is rounding noise of u ∥ w, with no plane to rotate
+    # in: R is the identity there (an angle error of at most 1e-13 rad).
+    defined = vv > PARALLEL**2
     v_hat = jnp.where(defined, v / jnp.sqrt(jnp.where(defined, vv, 1.0)), 0.0)
     uz = jnp.sum(u * z, axis=-1, keepdims=True)
     vz = jnp.sum(v_hat * z, axis=-1, keepdims=True)
