@@ -9,3 +9,4 @@ __version__ = "0.1.0"
 from .config import Config as Config, ConfigError as ConfigError, load_config as load_config
 from .results import load as load
 from .run import RunResult as RunResult, run as run
+from .sweep import SweepResult as SweepResult, sweep as sweep

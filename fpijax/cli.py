@@ -41,6 +41,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="simulate one closed loop; write summary, traces, figures")
     _common(p)
 
+    p = sub.add_parser("sweep", help="run the config's sweep grid; write summary maps")
+    _common(p)
+    p.add_argument("--batch-size", type=int, default=None,
+                   help="grid points per vmapped chunk (default 1024)")
+    p.add_argument(
+        "--trace-points",
+        nargs="+",
+        default=[],
+        metavar="AXIS=VALUE[,AXIS=VALUE]",
+        help="also keep full traces and figures for these grid points (nearest), "
+        "e.g. --trace-points plant.m2=0.5 plant.m2=2.0",
+    )
+
     p = sub.add_parser("check", help="validate a config and print the resolved grid size")
     _common(p, out=False)
 
@@ -78,6 +91,80 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _parse_trace_points(items, grid):
+    """'plant.m2=0.5,plant.kc=1e4' → {axis name: value} for each item."""
+    from .config import parse_yaml
+
+    names = {a.name for a in grid.axes}
+    points = []
+    for item in items:
+        point = {}
+        for part in item.split(","):
+            key, sep, text = part.partition("=")
+            if not sep or key.strip() not in names:
+                raise ConfigError(
+                    f"--trace-points: got {item!r}; allowed: AXIS=VALUE pairs joined by commas, "
+                    f"with AXIS one of {', '.join(sorted(names))}"
+                )
+            value = parse_yaml(text)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"--trace-points: {key}: got {text!r}; allowed: a number")
+            point[key.strip()] = float(value)
+        points.append(point)
+    return points
+
+
+def cmd_sweep(args) -> int:
+    from .grid import parse_grid
+    from .results import prepare_directory
+
+    config = load_config(args.config, parse_set(args.overrides))
+    grid = parse_grid(config)
+    if args.batch_size is not None and args.batch_size < 1:
+        raise ConfigError(f"--batch-size: got {args.batch_size}; allowed: an integer >= 1")
+    trace_points = _parse_trace_points(args.trace_points, grid)
+    out = args.out or Path("results") / config.name
+    prepare_directory(out, args.force)  # refuse before computing, not after
+    _use_agg()
+    from .sweep import DEFAULT_BATCH, sweep
+
+    shape = " x ".join(str(n) for n in grid.shape)
+    print(f"sweep '{config.name}': {shape} = {grid.size} points x {config.n_cycles} cycles")
+    result = sweep(config, batch_size=args.batch_size or DEFAULT_BATCH, progress=True)
+    result.save(out, force=True)
+    m = result.manifest
+    print(
+        f"done in {m['wall_seconds']:.1f} s (compile {m['compile_seconds']:.1f} s, run "
+        f"{m['run_seconds']:.1f} s, {m['cycles_per_second']:.3g} cycles/s); "
+        f"{m['diverged_points']} of {grid.size} points diverged"
+    )
+    floor = result.floor
+    print(f"exact-model floor: sigma_d_max {floor['sigma_d_max']:.3e} rad, "
+          f"sigma_q_max {floor['sigma_q_max']:.3e} rad")
+    for point in trace_points:
+        _write_trace_point(result, point, out)
+    print(f"results written to {out}/ (summary.npz, summary.csv, manifest.json, map*.png)")
+    return 0
+
+
+def _write_trace_point(result, point, out: Path) -> None:
+    from .run import run
+
+    index = {a.name: int(abs(a.values - point[a.name]).argmin()) for a in result.axes
+             if a.name in point}
+    updates = {}
+    label = []
+    for axis in result.axes:
+        if axis.name in index:
+            i = index[axis.name]
+            updates.update({k: float(axis.key_values[k][i]) for k in axis.keys})
+            label.append(f"{axis.name}={axis.values[i]:.6g}")
+    run_result = run(result.config, **updates)
+    where = out / "points" / ",".join(label)
+    run_result.save(where, force=True)
+    print(f"  traces at {', '.join(label)}: {where}/")
+
+
 def cmd_check(args) -> int:
     config = load_config(args.config, parse_set(args.overrides))
     print(f"config '{config.name}' is valid: {config.n_cycles} cycles of {config.simulation.dt} s")
@@ -104,7 +191,7 @@ def _use_agg() -> None:
     matplotlib.use("Agg")
 
 
-COMMANDS = {"run": cmd_run, "check": cmd_check, "keys": cmd_keys}
+COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_keys}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -472,6 +472,23 @@ def load_config(
     return from_dict(raw)
 
 
+def field_of(key: str) -> "dataclasses.Field | None":
+    """The dataclass field behind a dotted key such as ``plant.m2`` (None if unknown)."""
+    section, _, name = key.partition(".")
+    cls = SECTIONS.get(section)
+    if cls is None:
+        return None
+    return next((f for f in dataclasses.fields(cls) if f.name == name), None)
+
+
+def check_value(key: str, value: Any) -> Any:
+    """Validate one value for a dotted key, as the config would (raises ConfigError)."""
+    f = field_of(key)
+    if f is None:
+        raise ConfigError(f"{key}: unknown key")
+    return _coerce(key, value, f.metadata["kind"], f.metadata["check"])
+
+
 def describe_keys() -> str:
     """A table of every key, its default and its meaning (for ``fpijax keys``)."""
     lines = []

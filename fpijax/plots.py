@@ -136,3 +136,140 @@ def run_figures(result, only: str | None = None):
             raise ValueError(f"unknown figure {only!r}; choose from {', '.join(RUN_FIGURES)}")
         return RUN_FIGURES[only](result).figure
     return {name: fn(result).figure for name, fn in RUN_FIGURES.items()}
+
+
+# ---------------------------------------------------------------------------------------
+# Sweep maps
+# ---------------------------------------------------------------------------------------
+
+MAP_SUMMARIES = ("sigma_d_max", "sigma_q_max", "error_max")
+LABELS = {
+    "sigma_d_max": "max $\\sigma_d$ (rad)",
+    "sigma_d_rms": "rms $\\sigma_d$ (rad)",
+    "sigma_q_max": "max $\\sigma_q$ (rad)",
+    "sigma_q_rms": "rms $\\sigma_q$ (rad)",
+    "error_max": "max $|e_0|$ (m)",
+    "error_rms": "rms $e_0$ (m)",
+    "force_max": "max $|Q|$ (N)",
+    "phi_max": "max $|\\varphi|$ (rad)",
+    "overflow": "overflow cycles",
+    "t_diverged": "divergence time (s)",
+}
+UNITS = {"m1": "kg", "m2": "kg", "k1": "N/m", "k2": "N/m", "kc": "N/m", "k6": "N/m$^6$",
+         "eps": "m", "l1": "m", "l2": "m", "b1": "N s/m", "b2": "N s/m", "shift": "m",
+         "x0": "m", "v0": "m/s", "m": "kg", "k": "N/m", "a": "m", "mu": "N s/m$^3$",
+         "Lambda": "1/s", "D": "m/s$^4$", "D_q": "N", "lam": "", "t_skip": "s",
+         "error_limit": "m"}
+
+
+def axis_label(axis) -> str:
+    """'plant.m2 (kg)', or for a tied axis 'k = plant.k1 = plant.k2 (N/m)'."""
+    unit = UNITS.get(axis.keys[0].split(".")[-1], "")
+    name = axis.name if len(axis.keys) == 1 else f"{axis.name} = " + " = ".join(axis.keys)
+    return f"{name} ({unit})" if unit else name
+
+
+def _is_log_axis(values) -> bool:
+    v = np.asarray(values, dtype=float)
+    return bool(np.all(v > 0) and v.max() / v.min() > 20)
+
+
+def _model_value(result, axis):
+    from .sweep import model_value
+
+    return model_value(result.config, axis.keys[0])
+
+
+def plot_sweep_1d(result, name: str = "sigma_d_max", ax=None):
+    """One summary against the single axis, log y, with the model's value and the floor."""
+    (axis,) = result.axes
+    ax = _axes(ax, figsize=(7.0, 3.6))
+    x = axis.values
+    y = np.asarray(result.summary[name], dtype=float)
+    diverged = np.asarray(result.summary["diverged"], dtype=bool)
+    ok = ~diverged
+    ax.plot(np.where(ok, x, np.nan), np.where(ok, y, np.nan), "o-", ms=3, lw=1.2, color="C0",
+            label=name)
+    if diverged.any():
+        ax.plot(x[diverged], np.where(np.isfinite(y[diverged]), y[diverged], np.nanmax(y)),
+                "x", color="C3", ms=7, mew=2, label="diverged")
+    floor = result.floor.get(name)
+    if floor is not None and np.isfinite(floor) and floor > 0 and name != "force_max":
+        ax.axhline(floor, color="0.4", ls="--", lw=1.0, label="exact-model floor")
+    ax.axvline(_model_value(result, axis), color="C2", ls=":", lw=1.5, label="model's value")
+    if np.nanmin(np.where(y > 0, y, np.nan)) > 0:
+        ax.set_yscale("log")
+    if _is_log_axis(x):
+        ax.set_xscale("log")
+    ax.set(xlabel=axis_label(axis), ylabel=LABELS.get(name, name))
+    _legend(ax)
+    return ax
+
+
+def plot_sweep_2d(result, name: str = "sigma_d_max", ax=None):
+    """A heatmap of one summary over two axes, log colour scale, diverged points marked."""
+    from matplotlib.colors import LogNorm
+
+    ax_x, ax_y = result.axes[1], result.axes[0]  # rows = first axis, columns = second
+    ax = _axes(ax, figsize=(6.5, 4.8))
+    z = np.asarray(result.summary[name], dtype=float)
+    diverged = np.asarray(result.summary["diverged"], dtype=bool)
+    shown = np.ma.masked_invalid(np.where(diverged, np.nan, z))
+    positive = shown.compressed()
+    positive = positive[positive > 0]
+    norm = LogNorm(positive.min(), positive.max()) if positive.size else None
+    mesh = ax.pcolormesh(ax_x.values, ax_y.values, shown, shading="nearest", norm=norm,
+                         cmap="viridis")
+    ax.set_facecolor("0.85")
+    ax.figure.colorbar(mesh, ax=ax, label=LABELS.get(name, name))
+    if diverged.any():
+        iy, ix = np.nonzero(diverged)
+        ax.plot(ax_x.values[ix], ax_y.values[iy], "x", color="C3", ms=6, mew=1.5, ls="none",
+                label="diverged")
+    ax.plot([_model_value(result, ax_x)], [_model_value(result, ax_y)], marker="*", ms=14,
+            color="white", mec="k", ls="none", label="model's values")
+    if _is_log_axis(ax_x.values):
+        ax.set_xscale("log")
+    if _is_log_axis(ax_y.values):
+        ax.set_yscale("log")
+    ax.set(xlabel=axis_label(ax_x), ylabel=axis_label(ax_y), title=LABELS.get(name, name))
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.14), ncols=2, fontsize="small",
+              frameon=False)
+    return ax
+
+
+def plot_sweep(result, name: str | None = None, ax=None):
+    """A sweep's map: one panel for ``name``, or all MAP_SUMMARIES side by side."""
+    if len(result.axes) > 2:
+        raise ValueError("select down to one or two axes first, e.g. result.sel(m1=1.0).plot()")
+    one = plot_sweep_1d if len(result.axes) == 1 else plot_sweep_2d
+    if name is not None:
+        return one(result, name, ax=ax).figure
+    n = len(MAP_SUMMARIES)
+    size = (7.0, 2.9 * n) if len(result.axes) == 1 else (6.5 * n, 5.2)
+    fig, axes = _pyplot().subplots(*((n, 1) if len(result.axes) == 1 else (1, n)),
+                                   figsize=size, layout="constrained", squeeze=False)
+    for a, summary_name in zip(axes.ravel(), MAP_SUMMARIES):
+        one(result, summary_name, ax=a)
+    fig.suptitle(f"{result.config.name}: significance map ({_points(result)} points)")
+    return fig
+
+
+def _points(result) -> int:
+    return int(np.prod([a.values.size for a in result.axes]))
+
+
+def sweep_figures(result) -> dict:
+    """Map figures to save: ``map`` for one or two axes; for more, ``map_<a>_<b>`` slices
+    through the model's values of the other axes."""
+    if len(result.axes) <= 2:
+        return {"map": plot_sweep(result)}
+    figures = {}
+    for i in range(len(result.axes)):
+        for j in range(i + 1, len(result.axes)):
+            others = {a.name: _model_value(result, a) for k, a in enumerate(result.axes)
+                      if k not in (i, j)}
+            sliced = result.sel(others)
+            names = "_".join(a.name.replace(".", "-") for a in sliced.axes)
+            figures[f"map_{names}"] = plot_sweep(sliced)
+    return figures

@@ -129,3 +129,102 @@ def load(path: str | Path):
         traces = {k: data[k] for k in data.files}
     config = load_config(path / "config.yaml")
     return RunResult(config, summary, traces)
+
+
+# ---------------------------------------------------------------------------------------
+# Sweeps
+# ---------------------------------------------------------------------------------------
+
+SWEEP_FILES = ("summary.npz", "summary.csv", "manifest.json")
+
+
+def prepare_directory(out: Path, force: bool) -> None:
+    """Refuse a non-empty result directory unless ``force``; with it, remove the files a
+    previous sweep or run wrote there (and nothing else)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ResultsError(f"{out} exists and is not a directory")
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise ResultsError(
+                f"{out} already holds results; pass --force to overwrite, or choose --out"
+            )
+        import shutil
+
+        for p in out.iterdir():
+            if p.name in (*SWEEP_FILES, "summary.json", "traces.npz", "config.yaml") or (
+                p.suffix == ".png"
+            ):
+                p.unlink()
+            elif p.name == "points" and p.is_dir():
+                shutil.rmtree(p)
+
+
+def _csv(result) -> str:
+    axes = result.axes
+    mesh = np.meshgrid(*[a.values for a in axes], indexing="ij")
+    cols = [a.name for a in axes] + list(result.summary)
+    lines = [",".join(cols)]
+    flat_axes = [m.ravel() for m in mesh]
+    flat = [np.asarray(result.summary[k]).ravel() for k in result.summary]
+    for i in range(flat_axes[0].size if flat_axes else 0):
+        row = [repr(float(a[i])) for a in flat_axes]
+        for v in flat:
+            x = v[i]
+            if v.dtype == bool:
+                row.append("true" if x else "false")
+            elif np.issubdtype(v.dtype, np.integer):
+                row.append(str(int(x)))
+            else:
+                row.append("" if np.isnan(x) else repr(float(x)))
+        lines.append(",".join(row))
+    return "\n".join(lines) + "\n"
+
+
+def save_sweep(result, out: Path, force: bool = False) -> Path:
+    """Write summary.npz, summary.csv, manifest.json and the map PNGs, each atomically.
+
+    manifest.json is written last: a directory without it is not a finished sweep.
+    """
+    from . import plots
+
+    prepare_directory(out, force)
+    arrays = dict(result.summary)
+    for axis in result.axes:
+        arrays[axis.name] = axis.values
+    write_text(out / "summary.csv", _csv(result))
+    for name, fig in plots.sweep_figures(result).items():
+        write_figure(out / f"{name}.png", fig)
+        plots.close(fig)
+    write_npz(out / "summary.npz", arrays)
+    manifest = dict(result.manifest)
+    manifest["floor"] = {k: json_safe(v) for k, v in result.floor.items()}
+    write_json(out / "manifest.json", _finite_json(manifest))
+    return out
+
+
+def _finite_json(obj):
+    if isinstance(obj, dict):
+        return {k: _finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite_json(v) for v in obj]
+    return json_safe(obj)
+
+
+def load_sweep(path: Path):
+    from .config import load_config
+    from .grid import Axis
+    from .sweep import SweepResult
+
+    manifest = json.loads((path / "manifest.json").read_text())
+    with np.load(path / "summary.npz") as data:
+        arrays = {k: data[k] for k in data.files}
+    axes = tuple(
+        Axis(a["name"], tuple(a["keys"]), np.asarray(a["values"], dtype=float),
+             {k: np.asarray(v, dtype=float) for k, v in a["key_values"].items()})
+        for a in manifest["axes"]
+    )
+    summary = {k: arrays[k] for k in manifest["summary_names"]}
+    floor = {k: (np.nan if v is None and k != "t_diverged" else v)
+             for k, v in manifest["floor"].items()}
+    return SweepResult(load_config(manifest["config"]), axes, summary, floor, manifest)

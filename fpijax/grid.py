@@ -1,0 +1,197 @@
+"""The ``sweep:`` section → named grid axes (no JAX).
+
+Each entry maps an axis to its values::
+
+    sweep:
+      plant.m2: {start: 0.5, stop: 2.0, num: 61}             # linear
+      plant.kc: {start: 1.0e3, stop: 1.0e5, num: 21, scale: log}
+      plant.m1: {values: [0.8, 1.0, 1.25]}                   # explicit
+      plant.k1: {relative: [0.5, 2.0], num: 31}              # factors × the base value
+      k: {keys: [plant.k1, plant.k2], start: 50, stop: 200, num: 31}   # tied axis
+
+Axes combine as a Cartesian product in the order written (the first varies slowest).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import Config, ConfigError, check_value, field_of
+
+SWEEPABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
+# These set the number of cycles or the unrolled substeps: they shape the compiled program.
+SHAPE_KEYS = ("simulation.dt", "simulation.t_end", "simulation.substeps")
+NON_NUMERIC = ("controller.adaptive", "controller.response")
+SPEC_KEYS = {"start", "stop", "num", "scale", "values", "relative", "keys"}
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis. ``values`` are its coordinates (those of its first key); ``key_values``
+    gives each tied key's own values (they differ only for relative tied axes)."""
+
+    name: str
+    keys: tuple[str, ...]
+    values: np.ndarray
+    key_values: dict[str, np.ndarray]
+
+    def __hash__(self):
+        return hash((self.name, self.keys))
+
+
+@dataclass(frozen=True)
+class Grid:
+    axes: tuple[Axis, ...]
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.values.size for a in self.axes)
+
+    @property
+    def size(self) -> int:
+        return int(math.prod(self.shape))
+
+    def flat_values(self) -> dict[str, np.ndarray]:
+        """Each swept key → its value at every grid point, flattened in C order."""
+        mesh = np.meshgrid(*[np.arange(n) for n in self.shape], indexing="ij")
+        out = {}
+        for axis, index in zip(self.axes, mesh):
+            for key in axis.keys:
+                out[key] = axis.key_values[key][index.ravel()]
+        return out
+
+
+def _refuse(name, spec, allowed):
+    raise ConfigError(f"sweep.{name}: got {spec!r}; allowed: {allowed}")
+
+
+def _check_key(name: str, key: Any) -> str:
+    if not isinstance(key, str) or "." not in key:
+        raise ConfigError(f"sweep.{name}: got key {key!r}; allowed: a dotted key like plant.m2")
+    section = key.split(".")[0]
+    if key in SHAPE_KEYS:
+        raise ConfigError(
+            f"sweep.{name}: {key} cannot be a sweep axis; it sets the shape of the compiled "
+            f"simulation. Allowed: numeric keys of {', '.join(SWEEPABLE_SECTIONS)} except "
+            + ", ".join(SHAPE_KEYS)
+        )
+    if section not in SWEEPABLE_SECTIONS or field_of(key) is None:
+        raise ConfigError(
+            f"sweep.{name}: unknown key {key!r}; allowed: numeric keys of "
+            + ", ".join(SWEEPABLE_SECTIONS)
+            + " (see `fpijax keys`)"
+        )
+    if key in NON_NUMERIC:
+        raise ConfigError(f"sweep.{name}: {key} is not numeric and cannot be a sweep axis")
+    return key
+
+
+def _number(name, field, value, what="a finite number"):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"sweep.{name}.{field}: got {value!r}; allowed: {what}")
+    return float(value)
+
+
+def _num(name, spec) -> int:
+    num = spec.get("num")
+    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+        raise ConfigError(f"sweep.{name}.num: got {num!r}; allowed: an integer >= 1")
+    return num
+
+
+def _spaced(name, lo, hi, num, scale):
+    if scale == "log":
+        if lo <= 0 or hi <= 0:
+            raise ConfigError(
+                f"sweep.{name}: got a log range from {lo!r} to {hi!r}; allowed: both ends > 0 "
+                "for scale: log"
+            )
+        return np.geomspace(lo, hi, num)
+    return np.linspace(lo, hi, num)
+
+
+def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
+    """One ``sweep:`` entry → an :class:`Axis`, validated against the keys' own ranges."""
+    if not isinstance(spec, Mapping):
+        _refuse(name, spec, "a mapping such as {start: 0.5, stop: 2.0, num: 31}")
+    unknown = set(spec) - SPEC_KEYS
+    if unknown:
+        raise ConfigError(
+            f"sweep.{name}: unknown field(s) {sorted(unknown)}; allowed: "
+            + ", ".join(sorted(SPEC_KEYS))
+        )
+    if "keys" in spec:
+        keys = spec["keys"]
+        if not isinstance(keys, list) or not keys:
+            _refuse(name, keys, "keys: a non-empty list of dotted keys")
+        keys = tuple(_check_key(name, k) for k in keys)
+        if "." in str(name):
+            raise ConfigError(f"sweep.{name}: a tied axis needs a plain name (like k), not a key")
+    else:
+        keys = (_check_key(name, name),)
+    scale = spec.get("scale", "linear")
+    if scale not in ("linear", "log"):
+        _refuse(f"{name}.scale", scale, "linear or log")
+
+    forms = [f for f in ("values", "relative", "start") if f in spec]
+    if len(forms) != 1:
+        _refuse(name, dict(spec), "exactly one of values: [...], relative: [lo, hi] with num, "
+                "or start/stop/num")
+    form = forms[0]
+    if form == "values":
+        raw = spec["values"]
+        if not isinstance(raw, list) or not raw:
+            _refuse(f"{name}.values", raw, "a non-empty list of numbers")
+        base = np.array([_number(name, "values", v) for v in raw])
+        if len(set(spec) - {"values", "keys"}):
+            _refuse(name, dict(spec), "values: [...] alone (with keys: for a tied axis)")
+        key_values = {k: base for k in keys}
+    elif form == "relative":
+        rel = spec["relative"]
+        if not isinstance(rel, list) or len(rel) != 2:
+            _refuse(f"{name}.relative", rel, "[low factor, high factor]")
+        lo, hi = (_number(name, "relative", v) for v in rel)
+        factors = _spaced(name, lo, hi, _num(name, spec), scale)
+        key_values = {}
+        for k in keys:
+            base_value = config.get(k)
+            if isinstance(base_value, list):  # controller.Lambda given as five values
+                raise ConfigError(f"sweep.{name}: relative needs a single base value for {k}")
+            key_values[k] = factors * float(base_value)
+    else:
+        if "stop" not in spec:
+            _refuse(name, dict(spec), "start, stop and num together")
+        lo = _number(name, "start", spec["start"])
+        hi = _number(name, "stop", spec["stop"])
+        grid = _spaced(name, lo, hi, _num(name, spec), scale)
+        key_values = {k: grid for k in keys}
+
+    for k, vals in key_values.items():
+        for v in (vals.min(), vals.max()):
+            try:
+                check_value(k, int(v) if field_of(k).metadata["kind"] is int else float(v))
+            except ConfigError as exc:
+                raise ConfigError(f"sweep.{name}: value {v!r} out of range for {exc}") from None
+        if field_of(k).metadata["kind"] is int and not np.all(vals == np.round(vals)):
+            raise ConfigError(f"sweep.{name}: {k} takes integers; got {vals.tolist()}")
+    return Axis(str(name), keys, key_values[keys[0]], key_values)
+
+
+def parse_grid(config: Config) -> Grid:
+    """The config's ``sweep:`` section → a :class:`Grid` (refused with ConfigError)."""
+    spec = config.sweep
+    if not spec:
+        raise ConfigError("sweep: the config has no sweep section (or it is empty); allowed: "
+                          "a mapping of axes, e.g. plant.m2: {start: 0.5, stop: 2.0, num: 41}")
+    axes = tuple(parse_axis(name, value, config) for name, value in spec.items())
+    seen: dict[str, str] = {}
+    for axis in axes:
+        for key in axis.keys:
+            if key in seen:
+                raise ConfigError(f"sweep.{axis.name}: {key} is already swept by axis {seen[key]}")
+            seen[key] = axis.name
+    return Grid(axes)

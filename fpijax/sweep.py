@@ -1,0 +1,297 @@
+"""``fpijax.sweep``: summaries over a grid of perturbed parameters, vmapped in chunks.
+
+One jit-compiled ``vmap`` of the summary-only closed loop serves every chunk: the last chunk
+is padded to the same batch size, so nothing recompiles. Summaries are reduced in the scan
+carry, so memory grows with the number of points, never with points × cycles.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import Config, ConfigError, load_config, normalize_overrides
+from .grid import Axis, Grid, parse_grid
+from .precision import enable_x64
+
+# Summaries stored per grid point (SPEC §4), in this order in every output.
+SUMMARY_NAMES = (
+    "sigma_d_max",
+    "sigma_d_rms",
+    "sigma_q_max",
+    "sigma_q_rms",
+    "error_max",
+    "error_rms",
+    "force_max",
+    "phi_max",
+    "overflow",
+    "diverged",
+    "t_diverged",
+)
+DEFAULT_BATCH = 1024
+
+
+def model_value(config: Config, key: str):
+    """The approximate model's value of a swept key: where the sweep is 'exact'.
+
+    For ``plant.X`` it is ``model.X`` (0 for the friction terms, which the model lacks);
+    for any other key it is the config's own value.
+    """
+    section, name = key.split(".")
+    if section == "plant":
+        return 0.0 if name in ("b1", "b2") else float(getattr(config.model, name))
+    value = config.get(key)
+    return float(value[0]) if isinstance(value, list) else float(value)
+
+
+@dataclass
+class SweepResult:
+    """A finished sweep. ``summary[name]`` is an array shaped like the grid (``shape``), with
+    axes in ``axes`` order; ``floor`` holds the exact-model (plant = model) summaries."""
+
+    config: Config
+    axes: tuple[Axis, ...]
+    summary: dict[str, np.ndarray] = field(repr=False)
+    floor: dict[str, Any] = field(default_factory=dict)
+    manifest: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.values.size for a in self.axes)
+
+    @property
+    def coords(self) -> dict[str, np.ndarray]:
+        return {a.name: a.values for a in self.axes}
+
+    def _axis_index(self, name: str) -> int:
+        name = name.replace("__", ".")
+        names = [a.name for a in self.axes]
+        if name in names:
+            return names.index(name)
+        short = [i for i, a in enumerate(self.axes) if a.name.split(".")[-1] == name]
+        if len(short) == 1:
+            return short[0]
+        raise KeyError(f"no axis {name!r}; axes are {', '.join(names)}")
+
+    def sel(self, selection: Mapping[str, float] | None = None, **coords):
+        """Pick the grid points nearest to the given coordinates.
+
+        ``result.sel(m2=1.2)``, ``result.sel(plant__m2=1.2)`` or ``result.sel({"plant.m2": 1.2})``.
+        Returns a SweepResult over the remaining axes, or a dict of scalars when none remain.
+        """
+        wanted = {**(selection or {}), **coords}
+        index: list[Any] = [slice(None)] * len(self.axes)
+        for name, value in wanted.items():
+            i = self._axis_index(name)
+            index[i] = int(np.argmin(np.abs(self.axes[i].values - value)))
+        keep = [a for a, ix in zip(self.axes, index) if isinstance(ix, slice)]
+        picked = {k: v[tuple(index)] for k, v in self.summary.items()}
+        if not keep:
+            return {k: v.item() for k, v in picked.items()}
+        return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest)
+
+    def plot(self, name: str | None = None, ax=None):
+        """The map of one summary (1-D curve or 2-D heatmap), or the default maps' figure."""
+        from . import plots
+
+        return plots.plot_sweep(self, name=name, ax=ax)
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` (needs the ``xarray`` extra); ``.to_netcdf()`` exports it."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError(
+                'to_xarray needs xarray: pip install "fpijax[xarray]"'
+            ) from None
+        dims = [a.name for a in self.axes]
+        data = {k: (dims, v) for k, v in self.summary.items()}
+        coords = {a.name: a.values for a in self.axes}
+        attrs = {
+            "config": repr(self.config.to_dict()),
+            "floor_sigma_d_max": self.floor.get("sigma_d_max", np.nan),
+            "tied_keys": repr({a.name: list(a.keys) for a in self.axes}),
+        }
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        from .results import save_sweep
+
+        return save_sweep(self, Path(out), force=force)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SweepResult":
+        from .results import load_sweep
+
+        return load_sweep(Path(path))
+
+
+def _batched_fn():
+    import jax
+
+    from .simulate import closed_loop
+
+    def summaries(params, static):
+        return jax.vmap(lambda p: closed_loop(p, static, traces=False)[0])(params)
+
+    return jax.jit(summaries, static_argnames=("static",))
+
+
+_BATCHED = None
+
+
+def batched_summaries():
+    """The jitted ``vmap`` of the summary-only closed loop (created once per process)."""
+    global _BATCHED
+    if _BATCHED is None:
+        _BATCHED = _batched_fn()
+    return _BATCHED
+
+
+def batch_params(base, values: Mapping[str, np.ndarray], size: int):
+    """A RunParams whose every leaf has a leading batch axis of ``size``, with the swept
+    keys set point by point from ``values`` (key → array of shape (size,))."""
+    import jax
+    import jax.numpy as jnp
+
+    from .params import replace_dotted
+
+    batched = jax.tree.map(lambda x: np.broadcast_to(np.asarray(x), (size,) + np.shape(x)), base)
+    for key, vals in values.items():
+        batched = replace_dotted(batched, key, np.asarray(vals))
+    return jax.tree.map(jnp.asarray, batched)
+
+
+def _exact_model_values(config: Config) -> dict[str, float]:
+    """Plant keys set to the model's values (friction off): the exact-model floor point."""
+    out = {f"plant.{k}": float(getattr(config.model, k)) for k in
+           ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2")}
+    out.update({"plant.b1": 0.0, "plant.b2": 0.0})
+    return out
+
+
+def evaluate_points(config: Config, values: Mapping[str, np.ndarray], batch_size: int,
+                    progress: bool = True, label: str = "sweep") -> tuple[dict, dict]:
+    """Summaries at arbitrary points (key → values of shape (P,)), vmapped in chunks.
+
+    Returns (summaries of shape (P,), timings). This is the engine under sweeps and global
+    sensitivity analysis.
+    """
+    enable_x64()
+    import jax
+
+    from .params import from_config
+
+    base, static = from_config(config)
+    total = int(next(iter(values.values())).shape[0]) if values else 1
+    batch = max(1, min(batch_size, total))
+    chunks = math.ceil(total / batch)
+    fn = batched_summaries()
+
+    def chunk_values(c):
+        lo, hi = c * batch, min((c + 1) * batch, total)
+        idx = np.arange(lo, lo + batch).clip(max=hi - 1)  # pad by repeating the last point
+        return {k: v[idx] for k, v in values.items()}, hi - lo
+
+    t0 = time.perf_counter()
+    first, _ = chunk_values(0)
+    compiled = fn.lower(batch_params(base, first, batch), static).compile()
+    compile_seconds = time.perf_counter() - t0
+
+    from tqdm.auto import tqdm
+
+    out = {name: [] for name in SUMMARY_NAMES}
+    run_seconds = 0.0
+    bar = tqdm(total=total, unit="pt", desc=label, disable=None if progress else True,
+               dynamic_ncols=True)
+    with bar:
+        for c in range(chunks):
+            vals, real = chunk_values(c)
+            params = batch_params(base, vals, batch)
+            t1 = time.perf_counter()
+            res = jax.block_until_ready(compiled(params))
+            run_seconds += time.perf_counter() - t1
+            for name in SUMMARY_NAMES:
+                out[name].append(np.asarray(res[name])[:real])
+            bar.update(real)
+    summaries = {k: np.concatenate(v) for k, v in out.items()}
+    timings = {"compile_seconds": compile_seconds, "run_seconds": run_seconds,
+               "batch_size": batch, "chunks": chunks}
+    return summaries, timings
+
+
+def sweep(config: "str | Path | Mapping | Config | None" = None, *, batch_size: int = DEFAULT_BATCH,
+          progress: bool = False, **overrides) -> SweepResult:
+    """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
+
+    Keyword overrides use ``section__key`` like :func:`fpijax.run`.
+    """
+    start = time.perf_counter()
+    cfg = load_config(config, normalize_overrides(overrides))
+    grid = parse_grid(cfg)
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ConfigError(f"--batch-size: got {batch_size!r}; allowed: an integer >= 1")
+    flat = grid.flat_values()
+    # The exact-model floor rides along as one extra point of the same compiled batch.
+    floor_point = _exact_model_values(cfg)
+    keys = sorted(set(flat) | set(floor_point))
+    values = {}
+    for key in keys:
+        base = np.full(grid.size, _base_value(cfg, key)) if key not in flat else flat[key]
+        extra = floor_point.get(key, model_value(cfg, key) if key in flat else _base_value(cfg, key))
+        values[key] = np.append(base, extra)
+    summaries, timings = evaluate_points(cfg, values, batch_size, progress=progress)
+    from .run import summary_to_python
+
+    floor = summary_to_python({k: v[-1] for k, v in summaries.items()})
+    shaped = {k: v[:-1].reshape(grid.shape) for k, v in summaries.items()}
+    wall = time.perf_counter() - start
+    diverged = int(np.sum(shaped["diverged"]))
+    manifest = _manifest(cfg, grid, timings, wall, floor, diverged)
+    return SweepResult(cfg, grid.axes, shaped, floor, manifest)
+
+
+def _base_value(config: Config, key: str) -> float:
+    value = config.get(key)
+    return float(value[0]) if isinstance(value, list) else float(value)
+
+
+def _manifest(cfg: Config, grid: Grid, timings: dict, wall: float, floor: dict,
+              diverged: int) -> dict:
+    import jax
+
+    import fpijax
+
+    points = grid.size
+    cycles = cfg.n_cycles
+    run_seconds = timings["run_seconds"]
+    return {
+        "name": cfg.name,
+        "config": cfg.to_dict(),
+        "grid_shape": list(grid.shape),
+        "axes": [
+            {"name": a.name, "keys": list(a.keys), "values": a.values.tolist(),
+             "key_values": {k: v.tolist() for k, v in a.key_values.items()},
+             "model_value": model_value(cfg, a.keys[0])}
+            for a in grid.axes
+        ],
+        "summary_names": list(SUMMARY_NAMES),
+        "floor": floor,
+        "versions": {"fpijax": fpijax.__version__, "jax": jax.__version__, "numpy": np.__version__},
+        "device": str(jax.devices()[0]),
+        "device_count": jax.device_count(),
+        "points": points,
+        "cycles": cycles,
+        "batch_size": timings["batch_size"],
+        "chunks": timings["chunks"],
+        "compile_seconds": timings["compile_seconds"],
+        "run_seconds": run_seconds,
+        "wall_seconds": wall,
+        "cycles_per_second": points * cycles / run_seconds if run_seconds > 0 else None,
+        "diverged_points": diverged,
+    }
