@@ -25,7 +25,10 @@ from .config import Config, ConfigError, check_value, field_of
 SWEEPABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # These set the number of cycles or the unrolled substeps: they shape the compiled program.
 SHAPE_KEYS = ("simulation.dt", "simulation.t_end", "simulation.substeps")
-NON_NUMERIC = ("controller.adaptive", "controller.response")
+NON_NUMERIC = ("controller.response",)
+# A boolean key can be an axis of explicit values, e.g. adaptive: {values: [false, true]};
+# its coordinates are 0.0 and 1.0.
+BOOLEAN = ("controller.adaptive",)
 SPEC_KEYS = {"start", "stop", "num", "scale", "values", "relative", "keys"}
 
 
@@ -136,6 +139,15 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
     scale = spec.get("scale", "linear")
     if scale not in ("linear", "log"):
         _refuse(f"{name}.scale", scale, "linear or log")
+
+    if any(k in BOOLEAN for k in keys):
+        raw = spec.get("values")
+        if set(spec) - {"values", "keys"} or not isinstance(raw, list) or not raw or not all(
+            isinstance(v, bool) for v in raw
+        ):
+            _refuse(name, dict(spec), "values: a list of true/false for a boolean key")
+        flags = np.array(raw, dtype=float)
+        return Axis(str(name), keys, flags, {k: flags for k in keys})
 
     forms = [f for f in ("values", "relative", "start") if f in spec]
     if len(forms) != 1:

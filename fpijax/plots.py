@@ -174,6 +174,21 @@ def _is_log_axis(values) -> bool:
     return bool(np.all(v > 0) and v.max() / v.min() > 20)
 
 
+def _log_axis(ax, which: str) -> None:
+    """Log scale with labels on the decades only (minor labels overlap on short ranges)."""
+    from matplotlib.ticker import NullFormatter
+
+    getattr(ax, f"set_{which}scale")("log")
+    getattr(ax, f"{which}axis").set_minor_formatter(NullFormatter())
+
+
+def _boolean_ticks(ax, which: str, axis) -> None:
+    from .grid import BOOLEAN
+
+    if axis.keys[0] in BOOLEAN:
+        getattr(ax, f"set_{which}ticks")([0.0, 1.0], ["false", "true"])
+
+
 def _model_value(result, axis):
     from .sweep import model_value
 
@@ -200,7 +215,8 @@ def plot_sweep_1d(result, name: str = "sigma_d_max", ax=None):
     if np.nanmin(np.where(y > 0, y, np.nan)) > 0:
         ax.set_yscale("log")
     if _is_log_axis(x):
-        ax.set_xscale("log")
+        _log_axis(ax, "x")
+    _boolean_ticks(ax, "x", axis)
     ax.set(xlabel=axis_label(axis), ylabel=LABELS.get(name, name))
     _legend(ax)
     return ax
@@ -229,9 +245,11 @@ def plot_sweep_2d(result, name: str = "sigma_d_max", ax=None):
     ax.plot([_model_value(result, ax_x)], [_model_value(result, ax_y)], marker="*", ms=14,
             color="white", mec="k", ls="none", label="model's values")
     if _is_log_axis(ax_x.values):
-        ax.set_xscale("log")
+        _log_axis(ax, "x")
     if _is_log_axis(ax_y.values):
-        ax.set_yscale("log")
+        _log_axis(ax, "y")
+    _boolean_ticks(ax, "x", ax_x)
+    _boolean_ticks(ax, "y", ax_y)
     ax.set(xlabel=axis_label(ax_x), ylabel=axis_label(ax_y), title=LABELS.get(name, name))
     ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.14), ncols=2, fontsize="small",
               frameon=False)
