@@ -392,13 +392,13 @@ def _check_consistency(config: Config) -> None:
 
 
 def _set_dotted(raw: dict, key: str, value: Any) -> None:
-    parts = key.split(".")
-    if len(parts) == 1:
+    if "." not in key:
         raw[key] = value
         return
-    if len(parts) != 2 or not all(parts):
+    # `sweep.plant.m2={...}` sets one sweep axis: reserved sections take dotted names.
+    section, name = key.split(".", 1)
+    if not section or not name or ("." in name and section not in RESERVED):
         raise ConfigError(f"{key}: got {_describe(value)}; allowed: a key like 'plant.m2'")
-    section, name = parts
     if section not in SECTIONS and section not in RESERVED:
         raise ConfigError(
             f"{key}: unknown section '{section}'; allowed sections: "

@@ -1,0 +1,335 @@
+"""``fpijax.sensitivity``: local sensitivities of the smooth summaries, by forward-mode autodiff.
+
+At the config's point, for every numeric ``plant.*`` key p (or the keys asked for),
+
+    d_log[summary][p] = ∂summary/∂ln p = p · ∂summary/∂p,
+
+for the smooth summaries ``sigma_d_rms``, ``sigma_q_rms`` (rad) and ``error_rms`` (m), so a
+value reads "change of the summary per unit relative change of p" (a 1 % error in p moves
+the summary by about 0.01·d_log). The max summaries are not smooth and are not offered.
+
+How it is computed, and what was chosen:
+
+- ``jax.jacfwd`` through the whole ``lax.scan`` of :func:`fpijax.simulate.closed_loop`: one
+  tangent per key, all in one compiled program. Forward mode suits the shape of the problem
+  (about ten inputs, three outputs, ten thousand cycles) and keeps no per-cycle tape, and
+  its ``jnp.where`` tangents are selects, so the divergence freeze cannot poison them.
+- The tangents are taken with respect to p itself (``d_abs``) and then scaled by p. That is
+  the same number as differentiating in ln p, and it stays defined where p = 0 (the friction
+  terms b1 = b2 = 0 of the paper preset): there d_log is exactly 0 by definition, and
+  ``d_abs`` (per unit of p) is what tells whether a small friction would matter.
+- ``simulate.finalize`` takes √(Σx²/n) without a guard, so an rms that is exactly 0 (one
+  counted cycle of e0, or σ_q with ``response: start`` and model = plant) has a NaN tangent
+  (∞·0). Where the primal rms is exactly 0 this module sets the tangent to 0: the value the
+  double-``where`` pattern gives, and the only place that NaN can come from. No other number
+  changes.
+- Near the exact-model point the rms summaries sit on their discretisation floor and behave
+  like a rounded cusp, √(floor² + (δ·slope)²): the derivative there is well defined and
+  finite, but it holds only for relative changes below about floor/slope (often 1e-4); the
+  tests compare it with central differences of matching step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .config import Config, ConfigError, PlantConfig, field_of, load_config, normalize_overrides
+from .precision import enable_x64
+
+SMOOTH_SUMMARIES = ("sigma_d_rms", "sigma_q_rms", "error_rms")
+# Every numeric plant key, in SPEC §1's order.
+PLANT_KEYS = tuple(f"plant.{f.name}" for f in dataclasses.fields(PlantConfig))
+SUMMARY_UNITS = {"sigma_d_rms": "rad", "sigma_q_rms": "rad", "error_rms": "m"}
+DIFFERENTIABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
+# Shape-setting or non-numeric keys have no derivative.
+NOT_DIFFERENTIABLE = ("simulation.dt", "simulation.t_end", "simulation.substeps",
+                      "controller.adaptive", "controller.response", "controller.start",
+                      "controller.Lambda")
+
+
+def check_keys(keys: Sequence[str], what: str = "keys") -> tuple[str, ...]:
+    """Validate dotted keys that can be differentiated (raises ConfigError)."""
+    if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys:
+        raise ConfigError(f"{what}: got {keys!r}; allowed: a non-empty list of dotted keys "
+                          "such as [plant.m1, plant.m2]")
+    out = []
+    for key in keys:
+        if not isinstance(key, str) or "." not in key:
+            raise ConfigError(f"{what}: got {key!r}; allowed: a dotted key like plant.m2")
+        section = key.split(".")[0]
+        if section not in DIFFERENTIABLE_SECTIONS or field_of(key) is None:
+            raise ConfigError(f"{what}: unknown key {key!r}; allowed: numeric keys of "
+                              + ", ".join(DIFFERENTIABLE_SECTIONS) + " (see `fpijax keys`)")
+        if key in NOT_DIFFERENTIABLE:
+            raise ConfigError(f"{what}: {key} has no derivative (it is discrete or sets the "
+                              "shape of the simulation); allowed: any other numeric key")
+        if key in out:
+            raise ConfigError(f"{what}: {key} is listed twice")
+        out.append(key)
+    return tuple(out)
+
+
+def check_summaries(names: Sequence[str], what: str = "summaries") -> tuple[str, ...]:
+    if isinstance(names, str):
+        names = [names]
+    bad = [n for n in names if n not in SMOOTH_SUMMARIES]
+    if bad or not names:
+        raise ConfigError(f"{what}: got {list(names)!r}; allowed: any of "
+                          + ", ".join(SMOOTH_SUMMARIES) + " (the max summaries are not smooth)")
+    return tuple(names)
+
+
+# ---------------------------------------------------------------------------------------
+# The differentiable core (pure; the jitted entry point is built once per key set)
+# ---------------------------------------------------------------------------------------
+
+
+def set_values(params, keys: Sequence[str], values):
+    """RunParams with each dotted key set to ``values[i]`` (a scalar array, maybe traced)."""
+    from .params import replace_dotted
+
+    for i, key in enumerate(keys):
+        params = replace_dotted(params, key, values[i])
+    return params
+
+
+def guard_zero_rms(value, tangent):
+    """0 for the tangent of an rms whose value is exactly 0 (see the module docstring)."""
+    import jax.numpy as jnp
+
+    return jnp.where(value == 0, jnp.zeros_like(tangent), tangent)
+
+
+def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str, ...]):
+    """(vector of the named summaries, full summary dict) with ``keys`` set to ``values``."""
+    import jax.numpy as jnp
+
+    from .simulate import closed_loop
+
+    summary, _ = closed_loop(set_values(params, keys, values), static, traces=False)
+    return jnp.stack([summary[n] for n in names]), summary
+
+
+@functools.lru_cache(maxsize=None)
+def jacobian_fn(keys: tuple[str, ...], names: tuple[str, ...]):
+    """Jitted ``(values (K,), params, static) → (J (S, K), summary)``: J[s, k] = ∂name_s/∂key_k
+    (absolute), by ``jax.jacfwd`` through the scan. One compile per (keys, names, static)."""
+    import jax
+
+    def jac(values, params, static):
+        f = functools.partial(summaries_at, params=params, static=static, keys=keys,
+                              names=names)
+        J, summary = jax.jacfwd(f, has_aux=True)(values)
+        vec = jax.numpy.stack([summary[n] for n in names])
+        return guard_zero_rms(vec[:, None], J), summary
+
+    return jax.jit(jac, static_argnames=("static",))
+
+
+def base_values(config: Config, keys: Sequence[str]) -> np.ndarray:
+    return np.array([float(config.get(k)) for k in keys])
+
+
+def jacobian(config: Config, keys: Sequence[str], names: Sequence[str] = SMOOTH_SUMMARIES):
+    """(J (S, K) absolute derivatives, summary dict of NumPy scalars) at the config's point."""
+    enable_x64()
+    import jax
+    import jax.numpy as jnp
+
+    from .params import from_config
+
+    params, static = from_config(config)
+    keys, names = tuple(keys), tuple(names)
+    J, summary = jacobian_fn(keys, names)(jnp.asarray(base_values(config, keys)), params, static)
+    J, summary = jax.block_until_ready((J, summary))
+    return np.asarray(J), {k: np.asarray(v) for k, v in summary.items()}
+
+
+# ---------------------------------------------------------------------------------------
+# Result
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class SensitivityResult:
+    """Local sensitivities at one point.
+
+    ``d_log[name][key]`` = ∂name/∂ln key (units of the summary: rad or m);
+    ``d_abs[name][key]`` = ∂name/∂key (per unit of the key); ``values[name]`` the summaries
+    themselves; ``base[key]`` the key's value at the point.
+    """
+
+    config: Config
+    keys: tuple[str, ...]
+    values: dict[str, float]
+    d_log: dict[str, dict[str, float]]
+    d_abs: dict[str, dict[str, float]]
+    base: dict[str, float]
+    summary: dict[str, Any] = field(default_factory=dict, repr=False)
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.d_log)
+
+    @property
+    def finite(self) -> bool:
+        return all(math.isfinite(v) for row in (*self.d_log.values(), *self.d_abs.values())
+                   for v in row.values())
+
+    def ranking(self, name: str = "sigma_d_rms") -> list[tuple[str, float]]:
+        """(key, d_log) pairs, largest |∂name/∂ln p| first (ties keep the key order)."""
+        row = self.d_log[name]
+        return sorted(row.items(), key=lambda kv: -abs(kv[1]))
+
+    def table(self, name: str | None = None) -> str:
+        """The ranked table (by ``name``, default the first summary), one key a line."""
+        name = name or self.names[0]
+        ranks = {n: {k: i + 1 for i, (k, _) in enumerate(self.ranking(n))} for n in self.names}
+        width = max(len(k) for k in self.keys)
+        head = f"{'rank':>4}  {'parameter':<{width}}  {'value':>10}"
+        for n in self.names:
+            head += f"  {'d ' + n + '/d ln p':>24}"
+        lines = [head]
+        zero_based = []
+        for i, (key, _) in enumerate(self.ranking(name)):
+            line = f"{i + 1:>4}  {key:<{width}}  {self.base[key]:>10.4g}"
+            for n in self.names:
+                line += f"  {self.d_log[n][key]:>+17.4e} ({ranks[n][key]:>2})"
+            lines.append(line)
+            if self.base[key] == 0.0:
+                zero_based.append(key)
+        units = ", ".join(f"{n} in {SUMMARY_UNITS.get(n, '')}" for n in self.names)
+        lines.append(f"(per unit ln p: {units}; ranked by |d {name}/d ln p|; the rank in each "
+                     "column in parentheses)")
+        for key in zero_based:
+            lines.append(
+                f"{key} is 0 here, so its d/d ln p is 0 by definition; per unit of {key}: "
+                + ", ".join(f"d {n}/dp = {self.d_abs[n][key]:+.4e}" for n in self.names)
+            )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {
+            "point": self.config.to_dict(),
+            "d_log": self.d_log,
+            "d_abs": self.d_abs,
+            "values": self.values,
+            "ranking": {n: [k for k, _ in self.ranking(n)] for n in self.names},
+            "diverged": bool(self.summary.get("diverged", False)),
+            "timings": self.timings,
+        }
+
+    def plot(self, name: str | None = None, ax=None):
+        """Tornado chart of d_log (one panel per summary, or the one named on ``ax``)."""
+        if name is not None or ax is not None:
+            return plot_tornado(self, name or self.names[0], ax=ax)
+        return tornado_figure(self)
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        """Write ``sensitivity.json`` and ``sensitivity.png`` to ``out``."""
+        from .results import prepare_directory, write_figure, write_json
+
+        out = Path(out)
+        prepare_directory(out, force)
+        fig = self.plot()
+        write_figure(out / "sensitivity.png", fig)
+        _close(fig)
+        write_json(out / "sensitivity.json", _json_ready(self.to_dict()))
+        return out
+
+
+# ---------------------------------------------------------------------------------------
+# Plots (matplotlib; each takes ax= and returns what it drew, as in fpijax.plots)
+# ---------------------------------------------------------------------------------------
+
+_LABELS = {"sigma_d_rms": "$\\partial\\,$rms $\\sigma_d$ / $\\partial \\ln p$ (rad)",
+           "sigma_q_rms": "$\\partial\\,$rms $\\sigma_q$ / $\\partial \\ln p$ (rad)",
+           "error_rms": "$\\partial\\,$rms $e_0$ / $\\partial \\ln p$ (m)"}
+
+
+def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
+    """Tornado chart: signed ∂name/∂ln p per key, the largest |value| on top. Returns ax."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 0.35 * len(result.keys) + 1.4), layout="constrained")
+    ranked = result.ranking(name)
+    labels = [k for k, _ in ranked][::-1]
+    vals = np.array([v for _, v in ranked][::-1])
+    colors = ["C3" if v > 0 else "C0" for v in vals]
+    ax.barh(np.arange(vals.size), vals, color=colors, height=0.7)
+    ax.set_yticks(np.arange(vals.size), labels)
+    ax.axvline(0.0, color="0.3", lw=0.8)
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 2))
+    ax.set(xlabel=_LABELS.get(name, f"d {name} / d ln p"),
+           title=f"{name} = {result.values[name]:.3e} {SUMMARY_UNITS.get(name, '')}")
+    ax.grid(axis="x", color="0.9", lw=0.6)
+    return ax
+
+
+def tornado_figure(result: SensitivityResult):
+    """One tornado panel per summary, side by side; returns the Figure."""
+    import matplotlib.pyplot as plt
+
+    n = len(result.names)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 0.35 * len(result.keys) + 1.8),
+                             layout="constrained", squeeze=False)
+    for ax, name in zip(axes.ravel(), result.names):
+        plot_tornado(result, name, ax=ax)
+    fig.suptitle(f"{result.config.name}: local sensitivities at the config's point "
+                 "(red: the summary grows with p)")
+    return fig
+
+
+def _close(fig) -> None:
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def _json_ready(obj):
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
+        return None
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def sensitivity(config: "str | Path | Mapping | Config | None" = None, *,
+                keys: Sequence[str] | None = None,
+                summaries: Sequence[str] = SMOOTH_SUMMARIES, **overrides) -> SensitivityResult:
+    """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff.
+
+    ``keys`` defaults to every numeric ``plant.*`` key; keyword overrides use
+    ``section__key`` as in :func:`fpijax.run` (``fpijax.sensitivity(None, plant__m2=1.2)``).
+    """
+    cfg = load_config(config, normalize_overrides(overrides))
+    keys = check_keys(list(keys) if keys is not None else list(PLANT_KEYS))
+    names = check_summaries(summaries)
+    start = time.perf_counter()
+    J, summary = jacobian(cfg, keys, names)
+    wall = time.perf_counter() - start
+    base = base_values(cfg, keys)
+    d_abs = {n: {k: float(J[i, j]) for j, k in enumerate(keys)} for i, n in enumerate(names)}
+    d_log = {n: {k: float(J[i, j] * base[j]) for j, k in enumerate(keys)}
+             for i, n in enumerate(names)}
+    values = {n: float(summary[n]) for n in names}
+    from .run import summary_to_python
+
+    return SensitivityResult(cfg, keys, values, d_log, d_abs,
+                             {k: float(b) for k, b in zip(keys, base)},
+                             summary_to_python(summary),
+                             {"wall_seconds": wall, "cycles": cfg.n_cycles})
