@@ -2,6 +2,13 @@
 
     measure → errors → kinematic block → rotational deformation → model inverse → plant
     → realized response → metrics
+
+The hot path uses the hand-derived chains of :mod:`fpijax.closed_form` and the scalar
+(angle-coordinate) form of the rotation, both held equal to their autodiff and general
+counterparts by the tests. Two reuses change no number:
+- y0..y3 at s_{n+1} under Q_n, computed for the realized response, *are* the next cycle's
+  measurement, so they are carried instead of recomputed;
+- y3 is affine in the held force, so y3(s_n, Q_n) = y3(s_n, Q_{n−1}) + b1·(Q_n − Q_{n−1})/(m1·m2).
 """
 
 from __future__ import annotations
@@ -10,12 +17,11 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from . import kinematic, rotation
-from .derivatives import output_derivatives
-from .force_need import force_need
+from . import closed_form, kinematic
 from .params import RunParams, Static
-from .rk4 import rk4
 from .plant import vector_field
+from .rk4 import rk4
+from .rotation import angle_coordinate, deform_scalar
 
 
 class ControllerMemory(NamedTuple):
@@ -23,9 +29,11 @@ class ControllerMemory(NamedTuple):
 
     state: jnp.ndarray  # (4,) plant state s_n = (q1, q2, v1, v2), m and m/s
     force: jnp.ndarray  # Q_{n−1} (N); Q_{−1} = 0
+    measured: jnp.ndarray  # (4,) y0..y3 at s_n under Q_{n−1}
     integrated_error: jnp.ndarray  # E_n = τ Σ_{i<n} e0_i (m s)
-    r_real: jnp.ndarray  # (1,) r_real,n−1 (m/s⁴)
-    r_def: jnp.ndarray  # (1,) r_def,n−1 (m/s⁴)
+    theta_real: jnp.ndarray  # θ(r_real,n−1) (rad); r_real,−1 = 0
+    theta_def: jnp.ndarray  # θ(r_def,n−1) (rad); r_def,−1 = 0
+    clipped: jnp.ndarray  # bool: r_real,n−1 or r_def,n−1 was clipped in its augmentation
 
 
 class CycleRecord(NamedTuple):
@@ -42,9 +50,17 @@ class CycleRecord(NamedTuple):
     overflow: jnp.ndarray  # bool: an input of the rotation was clipped this cycle
 
 
-def initial_memory(state) -> ControllerMemory:
+def initial_memory(state, params: RunParams) -> ControllerMemory:
     zero = jnp.zeros((), dtype=state.dtype)
-    return ControllerMemory(state, zero, zero, jnp.zeros((1,), state.dtype), jnp.zeros((1,), state.dtype))
+    return ControllerMemory(
+        state=state,
+        force=zero,
+        measured=closed_form.output_chain(state, zero, params.plant),
+        integrated_error=zero,
+        theta_real=zero,
+        theta_def=zero,
+        clipped=jnp.zeros((), bool),
+    )
 
 
 def control_cycle(
@@ -58,50 +74,52 @@ def control_cycle(
     plant, model, ctrl, dt = params.plant, params.model, params.controller, params.simulation.dt
     s = memory.state
 
-    # 1–2. Measure y0..y3 under the force currently applied, and form the errors.
-    measured = output_derivatives(s, memory.force, plant, order=3)
-    errors = nominal[:4] - measured
+    # 1–2. Measure y0..y3 under the force currently applied (carried), and form the errors.
+    errors = nominal[:4] - memory.measured
 
     # 3. Kinematic block.
     r_des = kinematic.desired_response(nominal[4], errors, memory.integrated_error, coeffs)
 
-    # 4. Rotational adaptive deformation.
+    # 4. Rotational adaptive deformation (scalar form of rotation.deform).
     adapting = ctrl.adaptive & (n >= ctrl.start)
-    r_rot, full_angle, overflow = rotation.deform(
-        memory.r_real, r_des[None], memory.r_def, ctrl.lam, ctrl.D
+    theta_des, des_clipped = angle_coordinate(r_des, ctrl.D)
+    r_def = jnp.where(
+        adapting, deform_scalar(memory.theta_real, theta_des, memory.theta_def, ctrl.lam, ctrl.D), r_des
     )
-    r_def = jnp.where(adapting, r_rot[0], r_des)
-    # For a scalar signal, θ(r_des) − θ(r_real,n−1) is the full angle with the sign of the step.
-    phi = jnp.where(adapting, jnp.sign(r_des - memory.r_real[0]) * full_angle, 0.0)
-    # Overflow counts the rotation's clipped inputs (SPEC §3 step 4); the metrics below clip
-    # their arguments the same way but do not count.
-    overflow = adapting & overflow
+    phi = jnp.where(adapting, theta_des - memory.theta_real, 0.0)
+    overflow = adapting & (des_clipped | memory.clipped)
 
-    # 5. Force from the approximate model.
-    force = force_need(s, r_def, model)
+    # 5. Force from the approximate model: Q̂(s, r) = A + B·r.
+    need_a, need_b = closed_form.force_need_affine(s, model)
+    force = need_a + need_b * r_def
 
     # 6. Plant, under the force held over the cycle.
     s_next = rk4(lambda x: vector_field(x, force, plant), s, dt, static.substeps)
 
     # 7. Realized response.
+    measured_next = closed_form.output_chain(s_next, force, plant)
     if static.response == "average":
-        y3_end = output_derivatives(s_next, force, plant, order=3)[3]
-        y3_start = output_derivatives(s, force, plant, order=3)[3]
-        r_real = (y3_end - y3_start) / dt
+        y3_start = memory.measured[3] + plant.b1 * (force - memory.force) / (plant.m1 * plant.m2)
+        r_real = (measured_next[3] - y3_start) / dt
     else:
-        r_real = output_derivatives(s, force, plant, order=4)[4]
+        r_real = closed_form.output_fourth(s, force, plant)
 
-    # Metrics.
-    sigma_d, _ = rotation.angle_metric(r_real[None], r_def[None], ctrl.D)
-    force_for_real = force_need(s, r_real, model)
-    sigma_q, _ = rotation.angle_metric(force[None], force_for_real[None], ctrl.D_q)
+    # Metrics: for scalars ∠_D(a, b) = |θ(a) − θ(b)| (see rotation.py).
+    theta_real, real_clipped = angle_coordinate(r_real, ctrl.D)
+    theta_def, def_clipped = angle_coordinate(r_def, ctrl.D)
+    sigma_d = jnp.abs(theta_real - theta_def)
+    theta_q, _ = angle_coordinate(force, ctrl.D_q)
+    theta_q_real, _ = angle_coordinate(need_a + need_b * r_real, ctrl.D_q)
+    sigma_q = jnp.abs(theta_q - theta_q_real)
 
     memory = ControllerMemory(
         state=s_next,
         force=force,
+        measured=measured_next,
         integrated_error=memory.integrated_error + dt * errors[0],
-        r_real=r_real[None],
-        r_def=r_def[None],
+        theta_real=theta_real,
+        theta_def=theta_def,
+        clipped=real_clipped | def_clipped,
     )
     record = CycleRecord(
         error=errors[0],

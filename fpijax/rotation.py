@@ -108,3 +108,26 @@ def deform(r_real_prev, r_des, r_def_prev, lam, D):
     full = angle_between(u, w)
     rotated = rotate_in_plane(u, w, lam * full, c)
     return rotated[..., :-1], full, oa | ob | oc
+
+
+# ---------------------------------------------------------------------------------------
+# Scalar signals (the paper's plant): the same operations in angle coordinates.
+#
+# For a scalar x, A(x)/D = (sin θ, cos θ) with θ(x) = arcsin(x/D). The rotation of
+# :func:`deform` then adds λ(θ(r_des) − θ(r_real,n−1)) to θ(r_def,n−1), and ∠_D(a, b) is
+# |θ(a) − θ(b)| exactly. The tests hold these equal to the general functions above. For tiny
+# angles |θ(a) − θ(b)| is also the more accurate form: the augmented component near 1 carries
+# 1e-16 absolute rounding, θ itself only 1e-16 relative.
+# ---------------------------------------------------------------------------------------
+
+
+def angle_coordinate(x, D):
+    """θ(x) = arcsin(x/D) (rad) of a scalar signal, after the clip; returns (θ, overflowed)."""
+    overflowed = jnp.abs(x) >= D
+    x = jnp.where(overflowed, jnp.sign(x) * CLIP * D, x)
+    return jnp.arcsin(x / D), overflowed
+
+
+def deform_scalar(theta_real_prev, theta_des, theta_def_prev, lam, D):
+    """r_def,n = D·sin(θ(r_def,n−1) + λ·(θ(r_des,n) − θ(r_real,n−1))) (SPEC §3 step 4)."""
+    return D * jnp.sin(theta_def_prev + lam * (theta_des - theta_real_prev))

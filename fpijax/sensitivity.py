@@ -273,6 +273,7 @@ def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
     ax.set(xlabel=_LABELS.get(name, f"d {name} / d ln p"),
            title=f"{name} = {result.values[name]:.3e} {SUMMARY_UNITS.get(name, '')}")
     ax.grid(axis="x", color="0.9", lw=0.6)
+    ax.set_axisbelow(True)
     return ax
 
 

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import kinematic, nominal as nominal_mod
+from . import closed_form, kinematic, nominal as nominal_mod
 from .controller import ControllerMemory, control_cycle, initial_memory
 from .params import RunParams, Static
 from .plant import elongations, spring1_force, spring2_force, vector_field
@@ -198,7 +198,8 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
 
     def step(carry: LoopCarry, n):
         t = n * dt
-        nominal = nominal_mod.trajectory_derivatives(carry.nominal_state, params.nominal, l2)
+        nominal = closed_form.nominal_chain(carry.nominal_state, params.nominal)
+        nominal = nominal.at[0].add(l2 + params.nominal.shift)
         memory, rec = control_cycle(carry.memory, nominal, n, coeffs, params, static)
         diverging = ~_all_finite(memory.state, rec.force, rec.r_def) | (
             jnp.abs(rec.error) > params.simulation.error_limit
@@ -232,7 +233,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         return LoopCarry(memory, nominal_step(carry.nominal_state), acc), out
 
     carry0 = LoopCarry(
-        initial_memory(s0), nominal_mod.initial_state(params.nominal), _zero_acc(s0.dtype)
+        initial_memory(s0, params), nominal_mod.initial_state(params.nominal), _zero_acc(s0.dtype)
     )
     cycles = jnp.arange(static.n_cycles)
     carry, out = jax.lax.scan(step, carry0, cycles)

@@ -105,3 +105,47 @@ def test_force_need_is_vmappable_and_differentiable():
     # Affine in r with slope m1·m2/F1'.
     slope = jax.grad(lambda r: force_need(s, r, params.model))(0.0)
     np.testing.assert_allclose(np.diff(qs) / np.diff(rs), float(slope), rtol=1e-9)
+
+
+# --- closed forms against the autodiff forms -----------------------------------------------
+
+from fpijax import closed_form  # noqa: E402
+
+CASES = [
+    ({}, 0.3003),
+    ({"plant.b1": 0.3, "plant.b2": 0.2}, 0.3003),
+    ({}, 0.2402),
+    ({"plant.k6": 0.0, "plant.kc": 1.0e4, "plant.eps": 1.0e-3}, 0.2504),
+]
+
+
+@pytest.mark.parametrize("overrides, q1", CASES)
+def test_closed_form_chain_equals_autodiff(overrides, q1):
+    params, _ = params_for(**overrides)
+    p = params.plant
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        s = jnp.array([q1, 0.1501, 0.0, 0.0]) + jnp.asarray(rng.normal(scale=[1e-4, 1e-4, 0.1, 0.1]))
+        q = jnp.asarray(rng.normal(scale=5.0))
+        auto = output_derivatives(s, q, p, order=4)
+        np.testing.assert_allclose(closed_form.output_chain(s, q, p), auto[:4], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(closed_form.output_fourth(s, q, p), auto[4], rtol=1e-11)
+        a, b = closed_form.force_need_affine(s, params.model)
+        for r in (-300.0, 0.0, 250.0):
+            np.testing.assert_allclose(a + b * r, force_need_autodiff(s, r, params.model), rtol=1e-11)
+        d = s[0] - s[1] - p.l1
+        f, df, ddf = closed_form.spring1_derivatives(d, p)
+        from fpijax.plant import spring1_force
+
+        np.testing.assert_allclose(f, spring1_force(d, p), rtol=1e-14)
+        np.testing.assert_allclose(df, jax.grad(spring1_force)(d, p), rtol=1e-12)
+        np.testing.assert_allclose(ddf, jax.grad(jax.grad(spring1_force))(d, p), rtol=1e-10)
+
+
+def test_closed_form_nominal_chain_equals_autodiff():
+    params, _ = params_for()
+    no = params.nominal
+    for z in ([1e-4, 0.0], [0.012, -0.15], [-0.02, 0.3]):
+        z = jnp.array(z)
+        auto = nominal.trajectory_derivatives(z, no, 0.0).at[0].add(-no.shift)
+        np.testing.assert_allclose(closed_form.nominal_chain(z, no), auto, rtol=1e-12, atol=1e-15)

@@ -1,6 +1,7 @@
 """The rotational deformation and the angle metric: orthogonality, mapping, metric axioms."""
 
 import jax
+import pytest
 import jax.numpy as jnp
 import numpy as np
 from hypothesis import given, settings
@@ -118,3 +119,26 @@ def test_overflow_is_clipped_and_counted():
     np.testing.assert_allclose(float(jnp.linalg.norm(A)), D, rtol=1e-12)
     np.testing.assert_allclose(A[:2] / jnp.linalg.norm(A[:2]), np.array([0.6, 0.8]), rtol=1e-12)
     assert not bool(augment(jnp.array([0.5 * D]), D)[1])
+
+
+@given(st.floats(-0.9 * D, 0.9 * D), st.floats(-0.9 * D, 0.9 * D), st.floats(-0.9 * D, 0.9 * D),
+       st.floats(0.0, 1.0))
+def test_angle_coordinate_form_equals_the_general_rotation(a, b, c, lam):
+    """The controller's scalar path (angle coordinates) against the vector code of any length."""
+    from fpijax.rotation import angle_coordinate, deform_scalar
+
+    ta, tb, tc = (angle_coordinate(jnp.asarray(x), D)[0] for x in (a, b, c))
+    general, full, _ = deform(jnp.array([a]), jnp.array([b]), jnp.array([c]), lam, D)
+    np.testing.assert_allclose(deform_scalar(ta, tb, tc, lam, D), general[0], atol=1e-11 * D)
+    np.testing.assert_allclose(abs(float(tb - ta)), float(full), atol=1e-13)
+    np.testing.assert_allclose(abs(float(ta - tb)), float(angle_metric(jnp.array([a]), jnp.array([b]), D)[0]),
+                               atol=1e-13)
+
+
+def test_angle_coordinate_clips_like_augment():
+    from fpijax.rotation import angle_coordinate
+
+    theta, over = angle_coordinate(jnp.asarray(-2.5 * D), D)
+    assert bool(over) and float(theta) == pytest.approx(-np.pi / 2, abs=2e-6)
+    A, over2 = augment(jnp.array([-2.5 * D]), D)
+    assert bool(over2) and float(A[0]) == pytest.approx(D * np.sin(float(theta)), rel=1e-12)

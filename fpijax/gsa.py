@@ -1,0 +1,464 @@
+"""``fpijax.gsa``: global (variance-based) sensitivity of the summaries, with SALib.
+
+The ``gsa:`` section names the parameter ranges, the method and the sample count::
+
+    gsa:
+      method: sobol            # sobol (default) | morris
+      samples: 1024            # Sobol: N base samples (a power of 2), N·(D+2) runs;
+                               # Morris: N trajectories, N·(D+1) runs
+      params:
+        plant.m1: {relative: [0.7, 1.3]}   # factors × the config's value
+        plant.b1: {range: [0.0, 0.3]}      # absolute bounds (for keys whose value is 0)
+      outputs: [sigma_d_max, sigma_d_rms, sigma_q_max, error_max]
+      seed: 0
+      confidence: 0.95         # level of the bootstrap confidence intervals
+      resamples: 100           # bootstrap resamples
+      second_order: false      # Sobol second-order indices (N·(2D+2) runs)
+      levels: 4                # Morris grid levels
+      oat_points: 9            # one-at-a-time lines for the ranking check (0: none)
+      batch_size: 1024         # points per vmapped chunk
+
+Each parameter is sampled uniformly over its range. All samples run through
+:func:`fpijax.sweep.evaluate_points`, the sweep's vmapped-chunk engine (one compile).
+
+Besides the indices, the result holds a one-at-a-time (OAT) check: for each parameter, the
+spread (max − min) of each output along a line through the config's point over the same
+range, the others held at the config's values; ``ranking_agrees`` says whether the total
+Sobol indices (Morris: μ*) rank the parameters as the OAT spreads do.
+
+SALib is an optional extra: ``pip install "fpijax[gsa]"``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import Config, ConfigError, check_value, field_of, load_config, normalize_overrides
+from .grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
+
+METHODS = ("sobol", "morris")
+OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "sigma_q_rms", "error_max",
+           "error_rms", "force_max", "phi_max")
+DEFAULT_OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max")
+FIELDS = ("method", "samples", "params", "outputs", "seed", "confidence", "resamples",
+          "second_order", "levels", "oat_points", "batch_size")
+UNITS = {"sigma_d_max": "rad", "sigma_d_rms": "rad", "sigma_q_max": "rad",
+         "sigma_q_rms": "rad", "error_max": "m", "error_rms": "m", "force_max": "N",
+         "phi_max": "rad"}
+INSTALL_HINT = 'fpijax gsa needs SALib, an optional extra: pip install "fpijax[gsa]"'
+
+
+def require_salib():
+    """Import SALib, or raise ConfigError with the install command (the CLI exits 2)."""
+    try:
+        import SALib  # noqa: F401
+    except ImportError:
+        raise ConfigError(f"gsa: {INSTALL_HINT}") from None
+
+
+@dataclass(frozen=True)
+class GSASpec:
+    """The validated ``gsa:`` section. ``bounds[key]`` = (low, high) in the key's units."""
+
+    bounds: dict[str, tuple[float, float]]
+    method: str = "sobol"
+    samples: int = 1024
+    outputs: tuple[str, ...] = DEFAULT_OUTPUTS
+    seed: int = 0
+    confidence: float = 0.95
+    resamples: int = 100
+    second_order: bool = False
+    levels: int = 4
+    oat_points: int = 9
+    batch_size: int = 1024
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(self.bounds)
+
+    @property
+    def evaluations(self) -> int:
+        d = len(self.bounds)
+        if self.method == "morris":
+            return self.samples * (d + 1)
+        return self.samples * (2 * d + 2 if self.second_order else d + 2)
+
+    def problem(self) -> dict:
+        return {"num_vars": len(self.bounds), "names": list(self.bounds),
+                "bounds": [list(b) for b in self.bounds.values()]}
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "samples": self.samples,
+                "params": {k: list(v) for k, v in self.bounds.items()},
+                "outputs": list(self.outputs), "seed": self.seed,
+                "confidence": self.confidence, "resamples": self.resamples,
+                "second_order": self.second_order, "levels": self.levels,
+                "oat_points": self.oat_points, "batch_size": self.batch_size,
+                "evaluations": self.evaluations}
+
+
+def _refuse(key, value, allowed):
+    raise ConfigError(f"gsa.{key}: got {value!r}; allowed: {allowed}")
+
+
+def _integer(key, value, lo, hi=None):
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo or (
+        hi is not None and value > hi
+    ):
+        _refuse(key, value, f"an integer >= {lo}" + (f" and <= {hi}" if hi else ""))
+    return value
+
+
+def _pair(key, value):
+    if (not isinstance(value, list) or len(value) != 2
+            or any(isinstance(v, bool) or not isinstance(v, (int, float))
+                   or not math.isfinite(v) for v in value)):
+        _refuse(key, value, "[low, high], two finite numbers")
+    lo, hi = map(float, value)
+    if not lo < hi:
+        _refuse(key, value, "[low, high] with low < high")
+    return lo, hi
+
+
+def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
+    where = f"params.{key}"
+    if not isinstance(key, str) or "." not in key:
+        _refuse("params", key, "dotted keys like plant.m2")
+    section = key.split(".")[0]
+    if section not in SWEEPABLE_SECTIONS or field_of(key) is None:
+        _refuse("params", key, "numeric keys of " + ", ".join(SWEEPABLE_SECTIONS)
+                + " (see `fpijax keys`)")
+    if key in SHAPE_KEYS or key in NON_NUMERIC or field_of(key).metadata["kind"] is int:
+        _refuse("params", key, "continuous numeric keys (not " + ", ".join(
+            (*SHAPE_KEYS, *NON_NUMERIC, "controller.start")) + ")")
+    if not isinstance(spec, Mapping) or len(spec) != 1 or next(iter(spec)) not in (
+        "relative", "range"
+    ):
+        _refuse(where, spec, "{relative: [low factor, high factor]} or {range: [low, high]}")
+    form, value = next(iter(spec.items()))
+    lo, hi = _pair(f"{where}.{form}", value)
+    if form == "relative":
+        base = config.get(key)
+        if isinstance(base, list):
+            _refuse(where, spec, f"range: [low, high] ({key} is a list of five here)")
+        base = float(base)
+        if base == 0.0:
+            _refuse(where, spec, f"range: [low, high]; {key} is 0 in this config, so a "
+                    "relative range would be empty")
+        lo, hi = sorted((lo * base, hi * base))
+    for v in (lo, hi):
+        try:
+            check_value(key, v)
+        except ConfigError as exc:
+            raise ConfigError(f"gsa.{where}: bound {v!r} out of range for {exc}") from None
+    return lo, hi
+
+
+def parse_gsa(config: Config) -> GSASpec:
+    """The config's ``gsa:`` section → :class:`GSASpec` (refused before any computation)."""
+    raw = config.gsa
+    if not raw:
+        raise ConfigError("gsa: the config has no gsa section (or it is empty); allowed: a "
+                          "mapping such as {params: {plant.m2: {relative: [0.7, 1.3]}}}")
+    unknown = [k for k in raw if k not in FIELDS]
+    if unknown:
+        raise ConfigError(f"gsa.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
+                          "allowed keys in 'gsa': " + ", ".join(FIELDS))
+    params = raw.get("params")
+    if not isinstance(params, Mapping) or len(params) < 2:
+        _refuse("params", params, "a mapping of at least two keys to their ranges, e.g. "
+                "{plant.m1: {relative: [0.7, 1.3]}, plant.b1: {range: [0.0, 0.3]}}")
+    bounds = {str(k): _bounds(config, k, v) for k, v in params.items()}
+    method = raw.get("method", "sobol")
+    if method not in METHODS:
+        _refuse("method", method, ", ".join(METHODS))
+    default_samples = 1024 if method == "sobol" else 64
+    samples = _integer("samples", raw.get("samples", default_samples), 2, 2**20)
+    if method == "sobol" and samples & (samples - 1):
+        _refuse("samples", samples, "a power of 2 for Sobol (its sequence is balanced only "
+                "then), e.g. 256, 512, 1024")
+    outputs = raw.get("outputs", list(DEFAULT_OUTPUTS))
+    if isinstance(outputs, str):
+        outputs = [outputs]
+    if not isinstance(outputs, list) or not outputs or any(o not in OUTPUTS for o in outputs):
+        _refuse("outputs", outputs, "a list of summaries from " + ", ".join(OUTPUTS))
+    confidence = raw.get("confidence", 0.95)
+    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not (
+        0 < confidence < 1
+    ):
+        _refuse("confidence", confidence, "a number in (0, 1), e.g. 0.95")
+    second = raw.get("second_order", False)
+    if not isinstance(second, bool):
+        _refuse("second_order", second, "true or false")
+    levels = _integer("levels", raw.get("levels", 4), 2, 100)
+    if levels % 2:
+        _refuse("levels", levels, "an even integer >= 2 (Morris)")
+    return GSASpec(
+        bounds=bounds, method=method, samples=samples, outputs=tuple(dict.fromkeys(outputs)),
+        seed=_integer("seed", raw.get("seed", 0), 0),
+        confidence=float(confidence),
+        resamples=_integer("resamples", raw.get("resamples", 100), 10, 100_000),
+        second_order=second, levels=levels,
+        oat_points=_integer("oat_points", raw.get("oat_points", 9), 0, 10_000),
+        batch_size=_integer("batch_size", raw.get("batch_size", 1024), 1),
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Sampling, evaluation, analysis
+# ---------------------------------------------------------------------------------------
+
+
+def sample(spec: GSASpec) -> np.ndarray:
+    """The SALib sample matrix, shape (evaluations, D), in the keys' own units."""
+    problem = spec.problem()
+    if spec.method == "sobol":
+        from SALib.sample import sobol
+
+        return sobol.sample(problem, spec.samples, calc_second_order=spec.second_order,
+                            seed=spec.seed)
+    from SALib.sample import morris
+
+    return morris.sample(problem, spec.samples, num_levels=spec.levels, seed=spec.seed)
+
+
+def analyze(spec: GSASpec, X: np.ndarray, y: np.ndarray) -> dict[str, dict[str, float]]:
+    """Indices per key for one output: Sobol S1, S1_conf, ST, ST_conf (conf = half-width of
+    the ``confidence`` interval); Morris mu, mu_star, mu_star_conf, sigma."""
+    problem = spec.problem()
+    if spec.method == "sobol":
+        from SALib.analyze import sobol
+
+        res = sobol.analyze(problem, y, calc_second_order=spec.second_order,
+                            num_resamples=spec.resamples, conf_level=spec.confidence,
+                            seed=spec.seed)
+        names = ("S1", "S1_conf", "ST", "ST_conf")
+    else:
+        from SALib.analyze import morris
+
+        res = morris.analyze(problem, X, y, num_resamples=spec.resamples,
+                             conf_level=spec.confidence, num_levels=spec.levels,
+                             seed=spec.seed)
+        names = ("mu", "mu_star", "mu_star_conf", "sigma")
+    return {k: {n: float(np.asarray(res[n])[i]) for n in names}
+            for i, k in enumerate(spec.keys)}
+
+
+def oat_lines(config: Config, spec: GSASpec) -> dict[str, np.ndarray]:
+    """Points of the one-at-a-time lines: for each key, ``oat_points`` values over its range
+    with every other key at the config's value. Shape (D·oat_points,) per key."""
+    n = spec.oat_points
+    base = {k: float(config.get(k)) for k in spec.keys}
+    out = {k: np.full(n * len(spec.keys), base[k]) for k in spec.keys}
+    for i, (k, (lo, hi)) in enumerate(spec.bounds.items()):
+        out[k][i * n:(i + 1) * n] = np.linspace(lo, hi, n)
+    return out
+
+
+def rank(scores: Mapping[str, float]) -> list[str]:
+    """Keys by score, largest first."""
+    return [k for k, _ in sorted(scores.items(), key=lambda kv: -kv[1])]
+
+
+@dataclass
+class GSAResult:
+    """A finished global sensitivity analysis.
+
+    ``indices[output][key]`` holds the method's indices (Sobol: S1, S1_conf, ST, ST_conf;
+    Morris: mu, mu_star, mu_star_conf, sigma); ``X`` (evaluations, D) the samples and
+    ``Y[output]`` (evaluations,) the summaries there; ``oat[output][key]`` the spread of the
+    output along the key's one-at-a-time line.
+    """
+
+    config: Config
+    spec: GSASpec
+    X: np.ndarray = field(repr=False)
+    Y: dict[str, np.ndarray] = field(repr=False)
+    indices: dict[str, dict[str, dict[str, float]]]
+    oat: dict[str, dict[str, float]] = field(default_factory=dict)
+    diverged: int = 0
+    skipped: dict[str, str] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def score_name(self) -> str:
+        return "ST" if self.spec.method == "sobol" else "mu_star"
+
+    def ranking(self, output: str | None = None) -> list[str]:
+        """Keys by total index (Sobol ST; Morris μ*), largest first."""
+        output = output or next(iter(self.indices))
+        return rank({k: v[self.score_name] for k, v in self.indices[output].items()})
+
+    def oat_ranking(self, output: str | None = None) -> list[str]:
+        output = output or next(iter(self.indices))
+        return rank(self.oat[output])
+
+    def ranking_agrees(self, output: str | None = None) -> bool | None:
+        """Whether the GSA ranking equals the one-at-a-time ranking (None without OAT)."""
+        output = output or next(iter(self.indices))
+        if output not in self.oat:
+            return None
+        return self.ranking(output) == self.oat_ranking(output)
+
+    def table(self, output: str | None = None) -> str:
+        outputs = [output] if output else list(self.indices)
+        width = max(len(k) for k in self.spec.keys)
+        lines = []
+        for out in outputs:
+            idx = self.indices[out]
+            lines.append(f"{out} ({UNITS[out]}), ranked by {self.score_name}:")
+            if self.spec.method == "sobol":
+                lines.append(f"  {'parameter':<{width}}  {'S1':>9} {'± conf':>8}  "
+                             f"{'ST':>9} {'± conf':>8}  {'OAT spread':>11}  range")
+            else:
+                lines.append(f"  {'parameter':<{width}}  {'mu*':>10} {'± conf':>9}  "
+                             f"{'sigma':>10}  {'OAT spread':>11}  range")
+            for k in self.ranking(out):
+                v = idx[k]
+                lo, hi = self.spec.bounds[k]
+                spread = self.oat.get(out, {}).get(k, float("nan"))
+                if self.spec.method == "sobol":
+                    lines.append(f"  {k:<{width}}  {v['S1']:>9.4f} {v['S1_conf']:>8.4f}  "
+                                 f"{v['ST']:>9.4f} {v['ST_conf']:>8.4f}  {spread:>11.3e}  "
+                                 f"[{lo:g}, {hi:g}]")
+                else:
+                    lines.append(f"  {k:<{width}}  {v['mu_star']:>10.3e} "
+                                 f"{v['mu_star_conf']:>9.2e}  {v['sigma']:>10.3e}  "
+                                 f"{spread:>11.3e}  [{lo:g}, {hi:g}]")
+            agrees = self.ranking_agrees(out)
+            if agrees is not None:
+                lines.append(f"  one-at-a-time ranking: {', '.join(self.oat_ranking(out))} "
+                             f"({'agrees' if agrees else 'differs'})")
+        for out, why in self.skipped.items():
+            lines.append(f"{out}: not analysed ({why})")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.spec.method,
+            "spec": self.spec.to_dict(),
+            "indices": self.indices,
+            "ranking": {o: self.ranking(o) for o in self.indices},
+            "oat": self.oat,
+            "oat_ranking": {o: self.oat_ranking(o) for o in self.oat if o in self.indices},
+            "ranking_agrees": {o: self.ranking_agrees(o) for o in self.indices},
+            "diverged_samples": self.diverged,
+            "skipped_outputs": self.skipped,
+            "point": self.config.to_dict(),
+            "timings": self.timings,
+        }
+
+    def plot(self, output: str | None = None, ax=None):
+        """Bar chart of the indices with their confidence intervals: one panel per output,
+        or the one named on ``ax``."""
+        import matplotlib.pyplot as plt
+
+        if output is not None or ax is not None:
+            return plot_indices(self, output or next(iter(self.indices)), ax=ax)
+        outs = list(self.indices)
+        fig, axes = plt.subplots(1, len(outs), figsize=(4.6 * len(outs), 3.8),
+                                 layout="constrained", squeeze=False)
+        for a, out in zip(axes.ravel(), outs):
+            plot_indices(self, out, ax=a)
+        fig.suptitle(f"{self.config.name}: {self.spec.method} indices, "
+                     f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)")
+        return fig
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        """Write ``gsa.json``, ``gsa.png`` and ``samples.npz`` (X and the outputs)."""
+        from .results import prepare_directory, write_figure, write_json, write_npz
+        from .sensitivity import _close, _json_ready
+
+        out = Path(out)
+        prepare_directory(out, force)
+        write_npz(out / "samples.npz", {"X": self.X, "keys": np.array(self.spec.keys),
+                                        **self.Y})
+        fig = self.plot()
+        write_figure(out / "gsa.png", fig)
+        _close(fig)
+        write_json(out / "gsa.json", _json_ready(self.to_dict()))
+        return out
+
+
+def plot_indices(result: GSAResult, output: str, ax=None):
+    """Grouped bars (Sobol: S1 and ST; Morris: μ*) with confidence-interval error bars."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.0, 3.8), layout="constrained")
+    keys = result.ranking(output)
+    idx = result.indices[output]
+    x = np.arange(len(keys))
+    labels = [k.split(".", 1)[1] if k.startswith("plant.") else k for k in keys]
+    if result.spec.method == "sobol":
+        for shift, name, color in ((-0.2, "S1", "C0"), (0.2, "ST", "C3")):
+            ax.bar(x + shift, [idx[k][name] for k in keys], width=0.4, color=color,
+                   yerr=[idx[k][name + "_conf"] for k in keys], capsize=3,
+                   label="first order $S_1$" if name == "S1" else "total $S_T$")
+        ax.set_ylim(min(0.0, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
+        ax.set(ylabel="Sobol index (-)")
+        ax.legend(fontsize="small", frameon=False)
+    else:
+        ax.bar(x, [idx[k]["mu_star"] for k in keys], width=0.6, color="C3",
+               yerr=[idx[k]["mu_star_conf"] for k in keys], capsize=3)
+        ax.set(ylabel=f"Morris $\\mu^*$ ({UNITS[output]})")
+    ax.axhline(0.0, color="0.3", lw=0.8)
+    ax.set_xticks(x, labels)
+    ax.set(title=output, xlabel="parameter (plant.*)" if all(
+        k.startswith("plant.") for k in keys) else "parameter")
+    ax.grid(axis="y", color="0.9", lw=0.6)
+    ax.set_axisbelow(True)
+    return ax
+
+
+def gsa(config: "str | Path | Mapping | Config | None" = None, *, progress: bool = False,
+        **overrides) -> GSAResult:
+    """Run the config's ``gsa:`` analysis. Keyword overrides use ``section__key`` as in
+    :func:`fpijax.run`; ``gsa__samples=256`` changes the sample count."""
+    cfg = load_config(config, normalize_overrides(overrides))
+    spec = parse_gsa(cfg)
+    require_salib()
+    from .sweep import evaluate_points
+
+    t0 = time.perf_counter()
+    X = sample(spec)
+    values = {k: X[:, i] for i, k in enumerate(spec.keys)}
+    n_gsa = X.shape[0]
+    if spec.oat_points:
+        oat = oat_lines(cfg, spec)
+        values = {k: np.concatenate([values[k], oat[k]]) for k in spec.keys}
+    summaries, timings = evaluate_points(cfg, values, spec.batch_size, progress=progress,
+                                         label="gsa")
+    Y = {o: np.asarray(summaries[o][:n_gsa], dtype=float) for o in spec.outputs}
+    diverged = int(np.sum(summaries["diverged"][:n_gsa]))
+    indices, skipped = {}, {}
+    for o in spec.outputs:
+        if not np.all(np.isfinite(Y[o])):
+            skipped[o] = f"{int(np.sum(~np.isfinite(Y[o])))} samples are not finite"
+            continue
+        if np.ptp(Y[o]) == 0:
+            skipped[o] = "constant over the samples"
+            continue
+        indices[o] = analyze(spec, X, Y[o])
+    oat_spread = {}
+    if spec.oat_points:
+        n = spec.oat_points
+        for o in indices:
+            y = np.asarray(summaries[o][n_gsa:], dtype=float).reshape(len(spec.keys), n)
+            oat_spread[o] = {k: float(np.ptp(y[i])) for i, k in enumerate(spec.keys)}
+    if not indices:
+        raise ConfigError("gsa.outputs: none of " + ", ".join(spec.outputs) + " could be "
+                          "analysed (" + "; ".join(f"{o}: {w}" for o, w in skipped.items())
+                          + ")")
+    wall = time.perf_counter() - t0
+    timings = {**timings, "wall_seconds": wall, "evaluations": int(X.shape[0]),
+               "oat_evaluations": len(spec.keys) * spec.oat_points, "cycles": cfg.n_cycles}
+    return GSAResult(cfg, spec, X, Y, indices, oat_spread, diverged, skipped, timings)

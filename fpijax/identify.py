@@ -1,0 +1,482 @@
+"""``fpijax.identify``: fit the controller's model to the plant from the significance metric.
+
+The "true" system is the config's ``plant``; the fit starts from the config's ``model`` and
+moves the ``model.*`` keys named in the ``identify:`` section to minimise a loss computed
+from the closed loop alone, by gradient descent with optax through the whole simulation::
+
+    identify:
+      params: [model.m2, model.kc]   # model.* keys to fit; they start at the config's values
+      loss: sigma_d                  # sigma_d (default) | sigma_q | error: mean x² over the run
+      optimizer: adam                # adam (default) | sgd | rmsprop | adabelief (optax)
+      steps: 150
+      learning_rate: 0.05            # per step, in ln p when log is true
+      log: true                      # optimise ln p (default), or p itself
+      eps: 1.0e-2                    # adam's eps, on the normalised loss (see below)
+      threshold: 0.1                 # identifiable if a 10 % error doubles the metric
+
+What was chosen, and why:
+
+- **Loss.** ``sigma_d`` is the mean of σ_d² over the cycles the summaries cover, i.e.
+  ``sigma_d_rms²`` (exactly the per-cycle mean when ``simulation.t_skip`` is 0): it needs no
+  traces. The optimiser sees the loss divided by its starting value, so its numbers are
+  O(1) whatever the units; ``history`` holds the raw loss (rad², or m² for ``error``).
+- **Gradients** are forward mode (``jax.jacfwd``, one tangent per fitted key) through the
+  scan, as in :mod:`fpijax.sensitivity`: the keys are few, and forward mode keeps no tape.
+- **adam's eps.** adam divides each coordinate's step by that coordinate's own gradient
+  scale, so a parameter whose gradient is a million times smaller would still take full
+  steps, driven by noise. On the normalised loss, ``eps`` 1e-2 sets the scale below which a
+  coordinate counts as flat: a parameter that changes the loss by less than 1 % of its
+  starting value per unit ln p barely moves, which is what "insignificant" means here.
+- **Identifiability** is judged at the fit from the loss's curvature along each key,
+  H_ii = ∂²L/∂(ln p_i)², by central differences (step 0.01 in ln p) of the exact gradient.
+  Away from its floor, σ_d_rms rises like √(L_fit + (δ·slope_i)²) with slope_i = √(H_ii/2)
+  (rad per unit relative error), so the relative error that doubles the metric over its
+  fitted floor is ``detectable_error`` = √(3·L_fit)/slope_i. A key is identifiable from
+  this control situation when ``detectable_error`` ≤ ``threshold``.
+- **Divergence.** A step whose closed loop diverges ends the fit at the last good point
+  (its summaries would cover only the cycles before the divergence and flatter the loss).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import Config, ConfigError, field_of, load_config, normalize_overrides
+from .precision import enable_x64
+
+LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
+LOSS_DOC = {"sigma_d": "mean σ_d² (rad²)", "sigma_q": "mean σ_q² (rad²)",
+            "error": "mean e0² (m²)"}
+OPTIMIZERS = ("adam", "sgd", "rmsprop", "adabelief")
+FIELDS = ("params", "loss", "optimizer", "steps", "learning_rate", "log", "eps", "threshold")
+DEFAULTS = {"loss": "sigma_d", "optimizer": "adam", "steps": 150, "learning_rate": 0.05,
+            "log": True, "eps": 1.0e-2, "threshold": 0.1}
+CURVATURE_STEP = 0.01  # in ln p
+
+
+@dataclass(frozen=True)
+class IdentifySpec:
+    """The validated ``identify:`` section."""
+
+    params: tuple[str, ...]
+    loss: str = "sigma_d"
+    optimizer: str = "adam"
+    steps: int = 150
+    learning_rate: float = 0.05
+    log: bool = True
+    eps: float = 1.0e-2
+    threshold: float = 0.1
+
+    @property
+    def summary(self) -> str:
+        return LOSSES[self.loss]
+
+    def to_dict(self) -> dict:
+        return {"params": list(self.params), "loss": self.loss, "optimizer": self.optimizer,
+                "steps": self.steps, "learning_rate": self.learning_rate, "log": self.log,
+                "eps": self.eps, "threshold": self.threshold}
+
+
+def _refuse(key, value, allowed):
+    raise ConfigError(f"identify.{key}: got {value!r}; allowed: {allowed}")
+
+
+def _positive_number(key, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+        math.isfinite(value) and value > 0
+    ):
+        _refuse(key, value, "a number > 0")
+    return float(value)
+
+
+def parse_identify(config: Config) -> IdentifySpec:
+    """The config's ``identify:`` section → :class:`IdentifySpec` (refused with ConfigError
+    before any computation)."""
+    raw = config.identify
+    if not raw:
+        raise ConfigError("identify: the config has no identify section (or it is empty); "
+                          "allowed: a mapping such as {params: [model.m2], steps: 150}")
+    unknown = [k for k in raw if k not in FIELDS]
+    if unknown:
+        raise ConfigError(f"identify.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
+                          "allowed keys in 'identify': " + ", ".join(FIELDS))
+    keys = raw.get("params")
+    if isinstance(keys, str):
+        keys = [keys]
+    if not isinstance(keys, list) or not keys:
+        _refuse("params", keys, "a non-empty list of model.* keys, e.g. [model.m2, model.k1]")
+    seen = []
+    for key in keys:
+        if not isinstance(key, str) or not key.startswith("model.") or field_of(key) is None:
+            if isinstance(key, str) and key in ("model.b1", "model.b2"):
+                _refuse("params", key, "model.* keys other than b1, b2: the approximate model "
+                        "is frictionless by definition")
+            _refuse("params", key, "model.* keys ("
+                    + ", ".join(f"model.{f}" for f in ("m1", "m2", "k1", "k2", "kc", "k6",
+                                                       "eps", "l1", "l2")) + ")")
+        if key in seen:
+            _refuse("params", keys, "each key once")
+        seen.append(key)
+    spec = dict(DEFAULTS)
+    spec.update({k: v for k, v in raw.items() if k != "params"})
+    if spec["loss"] not in LOSSES:
+        _refuse("loss", spec["loss"], ", ".join(f"{k} ({v})" for k, v in LOSS_DOC.items()))
+    if spec["optimizer"] not in OPTIMIZERS:
+        _refuse("optimizer", spec["optimizer"], ", ".join(OPTIMIZERS) + " (optax)")
+    steps = spec["steps"]
+    if isinstance(steps, float) and steps.is_integer():
+        steps = int(steps)
+    if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 100_000:
+        _refuse("steps", spec["steps"], "an integer from 1 to 100000")
+    for key in ("learning_rate", "eps", "threshold"):
+        spec[key] = _positive_number(key, spec[key])
+    if not isinstance(spec["log"], bool):
+        _refuse("log", spec["log"], "true or false")
+    out = IdentifySpec(params=tuple(seen), loss=spec["loss"], optimizer=spec["optimizer"],
+                       steps=steps, learning_rate=spec["learning_rate"], log=spec["log"],
+                       eps=spec["eps"], threshold=spec["threshold"])
+    if out.log:
+        for key in out.params:
+            if float(config.get(key)) <= 0:
+                raise ConfigError(
+                    f"identify.params: {key} starts at {config.get(key)!r}, which log-parameters "
+                    f"cannot represent; allowed: a start value > 0 ({key}: ...), or log: false"
+                )
+    return out
+
+
+def make_optimizer(spec: IdentifySpec):
+    import optax
+
+    if spec.optimizer == "sgd":
+        return optax.sgd(spec.learning_rate)
+    return getattr(optax, spec.optimizer)(spec.learning_rate, eps=spec.eps)
+
+
+# ---------------------------------------------------------------------------------------
+# The differentiable loss
+# ---------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=None)
+def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
+    """Jitted ``(values (K,), params, static) → (loss, ∂loss/∂values (K,), diverged)``.
+
+    loss = summary² (the mean square over the counted cycles), ``values`` absolute.
+    """
+    import jax
+
+    from .sensitivity import guard_zero_rms, summaries_at
+
+    def f(values, params, static):
+        vec, full = summaries_at(values, params, static, keys, (summary,))
+        return vec[0] ** 2, (vec[0], full["diverged"])
+
+    def vg(values, params, static):
+        g, (rms, diverged) = jax.jacfwd(f, has_aux=True)(values, params, static)
+        return rms**2, guard_zero_rms(rms, g), diverged
+
+    return jax.jit(vg, static_argnames=("static",))
+
+
+# ---------------------------------------------------------------------------------------
+# Result
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class IdentifyResult:
+    """A finished fit. ``history`` holds one entry per step (and the final point):
+    ``{"step": i, "loss": L_i, key: value_i, ...}``; ``true`` the plant's values."""
+
+    config: Config
+    spec: IdentifySpec
+    start: dict[str, float]
+    final: dict[str, float]
+    true: dict[str, float]
+    history: list[dict[str, float]] = field(repr=False)
+    slope: dict[str, float] = field(default_factory=dict)
+    detectable_error: dict[str, float] = field(default_factory=dict)
+    identifiable: dict[str, bool] = field(default_factory=dict)
+    sensitivity: Any = field(default=None, repr=False)
+    stopped: str | None = None
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
+
+    @property
+    def loss_start(self) -> float:
+        return self.history[0]["loss"]
+
+    @property
+    def loss_final(self) -> float:
+        return self.history[-1]["loss"]
+
+    def relative_error(self, key: str) -> float:
+        true = self.true[key]
+        return (self.final[key] - true) / true if true else float("nan")
+
+    def report(self) -> str:
+        """The final estimates, their identifiability, and part 1's sensitivity ranking."""
+        width = max(len(k) for k in self.final)
+        lines = [
+            f"loss ({LOSS_DOC[self.spec.loss]}): {self.loss_start:.4e} at the start, "
+            f"{self.loss_final:.4e} after {len(self.history) - 1} steps",
+            f"  {'parameter':<{width}}  {'start':>10}  {'final':>10}  {'plant':>10}  "
+            f"{'error':>9}  {'detectable':>10}  identifiable",
+        ]
+        for key in self.final:
+            det = self.detectable_error.get(key, float("nan"))
+            ok = self.identifiable.get(key)
+            verdict = "yes" if ok else "no: not identifiable from this control situation"
+            lines.append(
+                f"  {key:<{width}}  {self.start[key]:>10.5g}  {self.final[key]:>10.5g}  "
+                f"{self.true[key]:>10.5g}  {100 * self.relative_error(key):>+8.3f}%  "
+                f"{_percent(det):>10}  {verdict}"
+            )
+        lines.append(f"  (detectable: the relative error in a key that doubles "
+                     f"{self.spec.summary} over its fitted value; identifiable if <= "
+                     f"{_percent(self.spec.threshold)})")
+        if self.stopped:
+            lines.append(f"  stopped early: {self.stopped}")
+        if self.sensitivity is not None:
+            name = self.spec.summary
+            fitted = {k.replace("model.", "plant.") for k in self.final}
+            lines.append(f"sensitivity ranking at the config's point (d {name}/d ln p, "
+                         "fpijax sensitivity):")
+            for i, (key, value) in enumerate(self.sensitivity.ranking(name)):
+                mark = "  <- fitted" if key in fitted else ""
+                lines.append(f"  {i + 1:>2}  {key:<12} {value:>+12.4e}{mark}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        out = {
+            "final": self.final,
+            "start": self.start,
+            "history": self.history,
+            "true": self.true,
+            "relative_error": {k: self.relative_error(k) for k in self.final},
+            "identifiable": self.identifiable,
+            "detectable_error": self.detectable_error,
+            "slope": self.slope,
+            "loss": {"name": self.spec.loss, "summary": self.spec.summary,
+                     "start": self.loss_start, "final": self.loss_final},
+            "spec": self.spec.to_dict(),
+            "stopped": self.stopped,
+            "point": self.config.to_dict(),
+            "timings": self.timings,
+        }
+        if self.sensitivity is not None:
+            name = self.spec.summary
+            out["sensitivity"] = {"summary": name,
+                                  "ranking": [k for k, _ in self.sensitivity.ranking(name)],
+                                  "d_log": self.sensitivity.d_log[name]}
+        return out
+
+    def plot(self, ax=None):
+        """Loss and estimates/plant against the step (two panels), or the estimates on
+        ``ax``."""
+        if ax is not None:
+            return plot_estimates(self, ax=ax)
+        import matplotlib.pyplot as plt
+
+        fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 3.8), layout="constrained")
+        plot_loss(self, ax=a)
+        plot_estimates(self, ax=b)
+        fig.suptitle(f"{self.config.name}: identification from {self.spec.summary}")
+        return fig
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        """Write ``identify.json`` and ``identify.png`` to ``out``."""
+        from .results import prepare_directory, write_figure, write_json
+        from .sensitivity import _close, _json_ready
+
+        out = Path(out)
+        prepare_directory(out, force)
+        fig = self.plot()
+        write_figure(out / "identify.png", fig)
+        _close(fig)
+        write_json(out / "identify.json", _json_ready(self.to_dict()))
+        return out
+
+
+def _percent(x) -> str:
+    if x is None or not math.isfinite(x):
+        return "inf"
+    return f"{100 * x:.3g}%"
+
+
+_SQUARE = {"sigma_d": "$\\sigma_d^2$", "sigma_q": "$\\sigma_q^2$", "error": "$e_0^2$"}
+
+
+def plot_loss(result: IdentifyResult, ax=None):
+    """The raw loss against the optimiser step, log y. Returns ax."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.0, 3.8), layout="constrained")
+    steps = [h["step"] for h in result.history]
+    loss = np.array([h["loss"] for h in result.history])
+    ax.semilogy(steps, np.maximum(loss, np.finfo(float).tiny), color="C0", lw=1.2)
+    unit = "m$^2$" if result.spec.loss == "error" else "rad$^2$"
+    ax.set(xlabel="optimizer step", ylabel=f"loss: mean {_SQUARE[result.spec.loss]} ({unit})",
+           title=f"{result.spec.optimizer}, learning rate {result.spec.learning_rate:g}")
+    ax.grid(color="0.9", lw=0.6)
+    return ax
+
+
+def plot_estimates(result: IdentifyResult, ax=None):
+    """Each estimate divided by the plant's value (dimensionless) against the step."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.0, 3.8), layout="constrained")
+    steps = [h["step"] for h in result.history]
+    for i, key in enumerate(result.final):
+        v = np.array([h[key] for h in result.history]) / result.true[key]
+        tag = "" if result.identifiable.get(key) else " (not identifiable)"
+        ax.plot(steps, v, color=f"C{i}", lw=1.3, label=f"{key}{tag}")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="plant value")
+    ax.set(xlabel="optimizer step", ylabel="estimate / plant value (-)",
+           title="Model parameters")
+    ax.grid(color="0.9", lw=0.6)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    return ax
+
+
+# ---------------------------------------------------------------------------------------
+# The fit
+# ---------------------------------------------------------------------------------------
+
+
+def identify(config: "str | Path | Mapping | Config | None" = None, *, progress: bool = False,
+             with_sensitivity: bool = True, **overrides) -> IdentifyResult:
+    """Fit the ``identify.params`` model keys to the config's plant from the closed loop's
+    significance metric (see the module docstring). Keyword overrides use ``section__key``
+    (``fpijax.identify("sweeps/identify.yaml", model__m2=1.5)``).
+
+    ``with_sensitivity`` also computes part 1's ranking at the config's point
+    (:func:`fpijax.sensitivity`) for the report.
+    """
+    cfg = load_config(config, normalize_overrides(overrides))
+    spec = parse_identify(cfg)
+    enable_x64()
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    from .params import from_config
+
+    t0 = time.perf_counter()
+    params, static = from_config(cfg)
+    keys = spec.params
+    vg = loss_and_grad_fn(keys, spec.summary)
+    opt = make_optimizer(spec)
+
+    def to_values(x):
+        return np.exp(x) if spec.log else x
+
+    def evaluate(p):
+        """(loss, ∂loss/∂p, diverged) at absolute values p."""
+        loss, g, diverged = jax.block_until_ready(vg(jnp.asarray(p, dtype=float), params,
+                                                     static))
+        return float(loss), np.asarray(g), bool(diverged)
+
+    def gradient(g_abs, p):  # in the optimiser's coordinates
+        return g_abs * p if spec.log else g_abs
+
+    start = np.array([float(cfg.get(k)) for k in keys])
+    x = np.log(start) if spec.log else start.copy()
+    loss, g, diverged = evaluate(start)
+    g = gradient(g, start)
+    compile_seconds = time.perf_counter() - t0
+    if diverged or not math.isfinite(loss):
+        raise ConfigError("identify: the closed loop diverges at the start point "
+                          f"({', '.join(f'{k}={v:g}' for k, v in zip(keys, start))}); "
+                          "allowed: a start from which the controller tracks")
+    scale = 1.0 / loss if loss > 0 else 1.0
+    update = jax.jit(lambda g, s, x: opt.update(g, s, x))
+    state = opt.init(jnp.asarray(x))
+    history = [_entry(0, loss, keys, to_values(x))]
+    stopped = None
+    from tqdm.auto import tqdm
+
+    for step in tqdm(range(1, spec.steps + 1), desc="identify", unit="step",
+                     disable=None if progress else True, dynamic_ncols=True):
+        if not np.all(np.isfinite(g)):
+            stopped = f"non-finite gradient at step {step - 1}"
+            break
+        upd, state = update(jnp.asarray(g * scale), state, jnp.asarray(x))
+        x_new = np.asarray(optax.apply_updates(jnp.asarray(x), upd))
+        if not spec.log and np.any(x_new <= 0):
+            stopped = f"step {step} would make a parameter <= 0; lower the learning rate"
+            break
+        p_new = to_values(x_new)
+        loss_new, g_new, diverged = evaluate(p_new)
+        g_new = gradient(g_new, p_new)
+        if diverged or not math.isfinite(loss_new):
+            stopped = (f"the closed loop diverged at step {step} "
+                       f"({', '.join(f'{k}={v:g}' for k, v in zip(keys, to_values(x_new)))}); "
+                       "the fit ends at the last good point (lower the learning rate)")
+            break
+        x, loss, g = x_new, loss_new, g_new
+        history.append(_entry(step, loss, keys, to_values(x)))
+    fit_seconds = time.perf_counter() - t0 - compile_seconds
+
+    slope, detectable, identifiable = _identifiability(evaluate, to_values(x), loss, spec)
+    final = dict(zip(keys, map(float, to_values(x))))
+    sens = None
+    if with_sensitivity:
+        from .sensitivity import sensitivity
+
+        sens = sensitivity(cfg, summaries=(spec.summary,))
+    timings = {"compile_seconds": compile_seconds, "fit_seconds": fit_seconds,
+               "wall_seconds": time.perf_counter() - t0, "cycles": cfg.n_cycles}
+    return IdentifyResult(
+        config=cfg, spec=spec, start=dict(zip(keys, map(float, start))), final=final,
+        true={k: _plant_value(cfg, k) for k in keys}, history=history,
+        slope=dict(zip(keys, slope)), detectable_error=dict(zip(keys, detectable)),
+        identifiable=dict(zip(keys, identifiable)), sensitivity=sens, stopped=stopped,
+        timings=timings,
+    )
+
+
+def _entry(step, loss, keys, values) -> dict:
+    out = {"step": int(step), "loss": float(loss)}
+    out.update({k: float(v) for k, v in zip(keys, values)})
+    return out
+
+
+def _plant_value(cfg: Config, key: str) -> float:
+    return float(cfg.get("plant." + key.split(".", 1)[1]))
+
+
+def _identifiability(evaluate, p, loss, spec: IdentifySpec):
+    """slope_i = √(H_ii/2), H_ii = ∂²loss/∂(ln p_i)² by central differences of the exact
+    gradient; the relative error that doubles the metric; the verdict (module docstring).
+    A key at p = 0 (possible with log: false) has no relative scale: its verdict is None."""
+    slopes, detectable, verdict = [], [], []
+    for i in range(len(p)):
+        if p[i] <= 0:
+            slopes.append(float("nan"))
+            detectable.append(float("nan"))
+            verdict.append(None)
+            continue
+        grads = []
+        for sign in (1.0, -1.0):
+            q = np.array(p, dtype=float)
+            q[i] *= math.exp(sign * CURVATURE_STEP)
+            _, g, _ = evaluate(q)
+            grads.append(g[i] * q[i])  # ∂loss/∂ln p_i
+        curvature = (grads[0] - grads[1]) / (2.0 * CURVATURE_STEP)
+        s = math.sqrt(max(curvature, 0.0) / 2.0)
+        d = math.sqrt(3.0 * max(loss, 0.0)) / s if s > 0 else float("inf")
+        slopes.append(s)
+        detectable.append(d)
+        verdict.append(bool(d <= spec.threshold))
+    return slopes, detectable, verdict
