@@ -51,6 +51,8 @@ FIELDS = ("method", "samples", "params", "outputs", "seed", "confidence", "resam
 UNITS = {"sigma_d_max": "rad", "sigma_d_rms": "rad", "sigma_q_max": "rad",
          "sigma_q_rms": "rad", "error_max": "m", "error_rms": "m", "force_max": "N",
          "phi_max": "rad"}
+# OAT spreads further apart than this factor count as a clear ordering (see ranking_agrees).
+SEPARATION = 2.0
 INSTALL_HINT = 'fpijax gsa needs SALib, an optional extra: pip install "fpijax[gsa]"'
 
 
@@ -302,11 +304,22 @@ class GSAResult:
         return rank(self.oat[output])
 
     def ranking_agrees(self, output: str | None = None) -> bool | None:
-        """Whether the GSA ranking equals the one-at-a-time ranking (None without OAT)."""
+        """Whether the GSA ranking agrees with the one-at-a-time ranking (None without OAT).
+
+        Agreement is judged on the pairs that OAT separates clearly (spreads more than
+        ``SEPARATION``× apart): each must be ordered the same by the total index. Pairs
+        that OAT finds about equal are ties either way (m1 and m2 act alike on short runs).
+        """
         output = output or next(iter(self.indices))
         if output not in self.oat:
             return None
-        return self.ranking(output) == self.oat_ranking(output)
+        spread = self.oat[output]
+        score = {k: v[self.score_name] for k, v in self.indices[output].items()}
+        for a in spread:
+            for b in spread:
+                if spread[a] > SEPARATION * spread[b] and not score[a] > score[b]:
+                    return False
+        return True
 
     def table(self, output: str | None = None) -> str:
         outputs = [output] if output else list(self.indices)

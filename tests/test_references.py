@@ -29,13 +29,9 @@ CASES = [
 
 
 def fpijax_points(plant, settings, adaptive, t_end):
+    """fpijax's summaries at the reference's points, one compiled run per point."""
     size = len(next(iter(plant.values())))
-    values = {k: {"values": v.tolist()} for k, v in plant.items()}
     overrides = {**settings, "controller.adaptive": adaptive, "simulation.t_end": t_end}
-    raw = {"sweep": {"p": {"keys": [f"plant.{k}" for k in plant], "values": list(range(size))}}}
-    # One tied axis over the point index would not carry per-key values, so sweep point by
-    # point through single runs of the compiled loop instead:
-    del values, raw
     out = {name: [] for name in NAMES + ["diverged", "overflow"]}
     for i in range(size):
         point = {f"plant.{k}": float(v[i]) for k, v in plant.items()}

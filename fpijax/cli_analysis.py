@@ -1,0 +1,149 @@
+"""The analysis subcommands of ``fpijax``: ``sensitivity``, ``identify`` and ``gsa``.
+
+:func:`register` adds them to the main parser's subparsers; each handler returns an exit
+code. Configs are validated (including their ``identify:``/``gsa:`` sections) and the result
+directory is checked before anything is computed. JAX is imported only inside the handlers,
+so ``fpijax --help`` stays fast. ConfigError and ResultsError propagate to the main CLI,
+which prints them and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .config import load_config, parse_set
+
+COMMANDS = ("sensitivity", "identify", "gsa")
+
+
+def _common(p: argparse.ArgumentParser, command: str) -> None:
+    p.add_argument("config", help="YAML config file (e.g. sweeps/identify.yaml)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="KEY=VALUE",
+                   help="override a dotted key, e.g. --set plant.m2=1.2 (repeatable; YAML "
+                   "scalars)")
+    p.add_argument("--out", type=Path,
+                   help=f"result directory (default: results/<name>-{command}/)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing result")
+
+
+def register(subparsers) -> None:
+    """Add the ``sensitivity``, ``identify`` and ``gsa`` subcommands."""
+    p = subparsers.add_parser(
+        "sensitivity",
+        help="local sensitivities d summary / d ln p of every plant parameter (autodiff)",
+        description="Forward-mode derivatives of sigma_d_rms, sigma_q_rms and error_rms with "
+        "respect to ln p for every numeric plant.* key, at the config's point. Writes "
+        "sensitivity.json and a tornado chart, and prints the ranked table.",
+    )
+    _common(p, "sensitivity")
+    p.set_defaults(handler=cmd_sensitivity)
+
+    p = subparsers.add_parser(
+        "identify",
+        help="fit model parameters to the plant from the significance metric (optax)",
+        description="Fit the identify: section's model.* keys to the config's plant by "
+        "gradient descent on the closed loop's mean sigma_d^2. Writes identify.json and the "
+        "fit curves, and prints the estimates with their identifiability.",
+    )
+    _common(p, "identify")
+    p.set_defaults(handler=cmd_identify)
+
+    p = subparsers.add_parser(
+        "gsa",
+        help="global (Sobol or Morris) sensitivity over the gsa: ranges (needs SALib)",
+        description="Sample the gsa: section's parameter ranges, run every sample in vmapped "
+        "chunks and compute Sobol (or Morris) indices with confidence intervals. Writes "
+        'gsa.json, gsa.png and samples.npz. Needs SALib: pip install "fpijax[gsa]".',
+    )
+    _common(p, "gsa")
+    p.set_defaults(handler=cmd_gsa)
+
+
+def _prepare(args, command: str):
+    config = load_config(args.config, parse_set(args.overrides))
+    out = args.out or Path("results") / f"{config.name}-{command}"
+    return config, out
+
+
+def _refuse_existing(out: Path, force: bool) -> None:
+    from .results import prepare_directory
+
+    prepare_directory(out, force)  # refuse before computing, not after
+
+
+def _use_agg() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def cmd_sensitivity(args) -> int:
+    config, out = _prepare(args, "sensitivity")
+    _refuse_existing(out, args.force)
+    _use_agg()
+    from .sensitivity import PLANT_KEYS, sensitivity
+
+    print(f"sensitivity '{config.name}': d summary / d ln p for {len(PLANT_KEYS)} plant keys, "
+          f"{config.n_cycles} cycles, forward mode")
+    result = sensitivity(config)
+    result.save(out, force=True)
+    print(f"done in {result.timings['wall_seconds']:.1f} s (compile included); summaries: "
+          + ", ".join(f"{k} {v:.4e}" for k, v in result.values.items()))
+    if result.summary.get("diverged"):
+        print(f"warning: the run diverges at t = {result.summary['t_diverged']} s; the "
+              "derivatives cover the cycles before it")
+    print(result.table())
+    print(f"results written to {out}/ (sensitivity.json, sensitivity.png)")
+    return 0
+
+
+def cmd_identify(args) -> int:
+    config, out = _prepare(args, "identify")
+    from .identify import parse_identify
+
+    spec = parse_identify(config)
+    _refuse_existing(out, args.force)
+    _use_agg()
+    from .identify import LOSS_DOC, identify
+
+    print(f"identify '{config.name}': fit {', '.join(spec.params)} to the plant from "
+          f"{LOSS_DOC[spec.loss]}; {spec.optimizer} on {'ln p' if spec.log else 'p'}, "
+          f"learning rate {spec.learning_rate:g}, {spec.steps} steps, "
+          f"{config.n_cycles} cycles per run")
+    result = identify(config, progress=True)
+    result.save(out, force=True)
+    t = result.timings
+    print(f"done in {t['wall_seconds']:.1f} s (first gradient incl. compile "
+          f"{t['compile_seconds']:.1f} s, fit {t['fit_seconds']:.1f} s)")
+    print(result.report())
+    print(f"results written to {out}/ (identify.json, identify.png)")
+    return 0
+
+
+def cmd_gsa(args) -> int:
+    config, out = _prepare(args, "gsa")
+    from .gsa import parse_gsa, require_salib
+
+    spec = parse_gsa(config)
+    require_salib()
+    _refuse_existing(out, args.force)
+    _use_agg()
+    from .gsa import gsa
+
+    print(f"gsa '{config.name}': {spec.method}, {spec.samples} samples of "
+          f"{len(spec.keys)} parameters = {spec.evaluations} runs (+ "
+          f"{len(spec.keys) * spec.oat_points} one-at-a-time) x {config.n_cycles} cycles")
+    result = gsa(config, progress=True)
+    result.save(out, force=True)
+    t = result.timings
+    print(f"done in {t['wall_seconds']:.1f} s (compile {t['compile_seconds']:.1f} s, run "
+          f"{t['run_seconds']:.1f} s); {result.diverged} of {spec.evaluations} samples "
+          "diverged")
+    if result.diverged:
+        print("warning: diverged samples enter the indices with their summaries over the "
+              "cycles before the divergence")
+    print(result.table())
+    print(f"results written to {out}/ (gsa.json, gsa.png, samples.npz)")
+    return 0
