@@ -147,3 +147,25 @@ def cmd_gsa(args) -> int:
     print(result.table())
     print(f"results written to {out}/ (gsa.json, gsa.png, samples.npz)")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one analysis command on its own (``python -m fpijax.cli_analysis gsa ...``), with
+    the main CLI's error handling: ConfigError/ResultsError → message and exit code 2."""
+    import sys
+
+    from .config import ConfigError
+    from .results import ResultsError
+
+    parser = argparse.ArgumentParser(prog="fpijax")
+    register(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except (ConfigError, ResultsError) as exc:
+        print(f"fpijax: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -31,7 +31,7 @@ def spring1_derivatives(d, p: PlantParams):
 
 
 def output_chain(s, force, p: PlantParams):
-    """(y0, y1, y2, y3): q2 and its first three time derivatives under the held force.
+    """(y0, y1, y2, y3), a tuple: q2 and its first three time derivatives under the held force.
 
     y3 depends on the force only through friction: ∂y3/∂Q = b1/(m1·m2).
     """
@@ -41,7 +41,7 @@ def output_chain(s, force, p: PlantParams):
     a1 = (force - f - p.b1 * w) / p.m1
     a2 = (f + p.b1 * w - p.k2 * d2 - p.b2 * v2) / p.m2
     y3 = (df * w + p.b1 * (a1 - a2) - p.k2 * v2 - p.b2 * a2) / p.m2
-    return jnp.stack([q2, v2, a2, y3])
+    return (q2, v2, a2, y3)
 
 
 def output_fourth(s, force, p: PlantParams):
@@ -77,4 +77,4 @@ def nominal_chain(z, p):
     acc = -(p.mu * gap * v + p.k * x) / p.m
     jerk = -(p.mu * (2.0 * x * v * v + gap * acc) + p.k * v) / p.m
     snap = -(p.mu * (2.0 * v**3 + 6.0 * x * v * acc + gap * jerk) + p.k * acc) / p.m
-    return jnp.stack([x, v, acc, jerk, snap])
+    return (x, v, acc, jerk, snap)

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 
 from . import closed_form, kinematic
 from .params import RunParams, Static
-from .plant import vector_field
+from .plant import PlantState, vector_field
 from .rk4 import rk4
 from .rotation import angle_coordinate, deform_scalar
 
@@ -27,9 +27,9 @@ from .rotation import angle_coordinate, deform_scalar
 class ControllerMemory(NamedTuple):
     """What the loop carries from cycle n − 1 into cycle n."""
 
-    state: jnp.ndarray  # (4,) plant state s_n = (q1, q2, v1, v2), m and m/s
+    state: PlantState  # s_n = (q1, q2, v1, v2), m and m/s
     force: jnp.ndarray  # Q_{n−1} (N); Q_{−1} = 0
-    measured: jnp.ndarray  # (4,) y0..y3 at s_n under Q_{n−1}
+    measured: tuple  # (y0, y1, y2, y3) at s_n under Q_{n−1}
     integrated_error: jnp.ndarray  # E_n = τ Σ_{i<n} e0_i (m s)
     theta_real: jnp.ndarray  # θ(r_real,n−1) (rad); r_real,−1 = 0
     theta_def: jnp.ndarray  # θ(r_def,n−1) (rad); r_def,−1 = 0
@@ -50,8 +50,8 @@ class CycleRecord(NamedTuple):
     overflow: jnp.ndarray  # bool: an input of the rotation was clipped this cycle
 
 
-def initial_memory(state, params: RunParams) -> ControllerMemory:
-    zero = jnp.zeros((), dtype=state.dtype)
+def initial_memory(state: PlantState, params: RunParams) -> ControllerMemory:
+    zero = jnp.zeros((), dtype=state.q1.dtype)
     return ControllerMemory(
         state=state,
         force=zero,
@@ -75,7 +75,7 @@ def control_cycle(
     s = memory.state
 
     # 1–2. Measure y0..y3 under the force currently applied (carried), and form the errors.
-    errors = nominal[:4] - memory.measured
+    errors = tuple(n_j - y_j for n_j, y_j in zip(nominal[:4], memory.measured))
 
     # 3. Kinematic block.
     r_des = kinematic.desired_response(nominal[4], errors, memory.integrated_error, coeffs)

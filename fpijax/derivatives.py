@@ -12,7 +12,7 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from .plant import vector_field
+from .plant import PlantState, vector_field
 
 
 def lie_derivative(h: Callable, f: Callable) -> Callable:
@@ -35,4 +35,5 @@ def lie_chain(h: Callable, f: Callable, x, order: int):
 def output_derivatives(s, force, p, order: int = 4):
     """Time derivatives of the output q2, orders 0..order, at plant state s under the held
     force (N). Units: m, m/s, m/s², m/s³, m/s⁴. Shape (order + 1,)."""
+    s = PlantState(*s)
     return lie_chain(lambda x: x[1], lambda x: vector_field(x, force, p), s, order)

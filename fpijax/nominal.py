@@ -26,15 +26,20 @@ class NominalParams(NamedTuple):
     shift: jnp.ndarray  # m
 
 
-def initial_state(p: NominalParams):
+class NominalState(NamedTuple):
+    x: jnp.ndarray  # m
+    v: jnp.ndarray  # m/s
+
+
+def initial_state(p: NominalParams) -> NominalState:
     """z(0) = (x0, v0)."""
-    return jnp.stack([p.x0, p.v0])
+    return NominalState(p.x0, p.v0)
 
 
-def vector_field(z, p: NominalParams):
+def vector_field(z, p: NominalParams) -> NominalState:
     """dz/dt for z = (x, x')."""
-    x, v = z
-    return jnp.stack([v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m])
+    x, v = z[0], z[1]
+    return NominalState(v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m)
 
 
 def trajectory_derivatives(z, p: NominalParams, l2):
@@ -42,5 +47,6 @@ def trajectory_derivatives(z, p: NominalParams, l2):
 
     These are Lie derivatives of the oscillator's vector field, exact to rounding.
     """
+    z = NominalState(*z)
     chain = lie_chain(lambda z: z[0], lambda z: vector_field(z, p), z, 4)
     return chain.at[0].add(l2 + p.shift)

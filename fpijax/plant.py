@@ -14,6 +14,16 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 
+class PlantState(NamedTuple):
+    """s = (q1, q2, v1, v2) in m and m/s. A tuple of scalars rather than a (4,) array, so
+    that a batch is four contiguous arrays (structure of arrays), which XLA vectorises."""
+
+    q1: jnp.ndarray
+    q2: jnp.ndarray
+    v1: jnp.ndarray
+    v2: jnp.ndarray
+
+
 class PlantParams(NamedTuple):
     """Plant parameters (SI). Each field is a scalar array; batch by vmapping over fields."""
 
@@ -57,13 +67,13 @@ def elongations(s, p: PlantParams):
     return q1 - q2 - p.l1, q2 - p.l2
 
 
-def vector_field(s, force, p: PlantParams):
-    """ds/dt for state s (shape (4,)) under the held control force ``force`` (N)."""
-    q1, q2, v1, v2 = s
-    del q1, q2
+def vector_field(s, force, p: PlantParams) -> PlantState:
+    """ds/dt for state s (a PlantState, or any sequence q1, q2, v1, v2) under the held
+    control force ``force`` (N)."""
+    v1, v2 = s[2], s[3]
     d1, d2 = elongations(s, p)
     f1 = spring1_force(d1, p) + p.b1 * (v1 - v2)
     a1 = (force - f1) / p.m1
     a2 = (f1 - spring2_force(d2, p) - p.b2 * v2) / p.m2
-    return jnp.stack([v1, v2, a1, a2])
+    return PlantState(v1, v2, a1, a2)
 

@@ -10,17 +10,21 @@ import jax
 def rk4(f: Callable, x, dt, substeps: int):
     """Integrate dx/dt = f(x) over ``dt`` seconds in ``substeps`` equal RK4 steps.
 
-    ``substeps`` is static (a Python int); the loop is unrolled, since it is short and
-    unrolling lets XLA fuse the stages.
+    ``x`` is any pytree (the plant's state is a tuple of scalars, so that a batch stays a
+    structure of arrays). ``substeps`` is static; short loops are unrolled so that XLA can
+    fuse the stages.
     """
     h = dt / substeps
+    tmap = jax.tree.map
 
     def step(x, _):
         k1 = f(x)
-        k2 = f(x + 0.5 * h * k1)
-        k3 = f(x + 0.5 * h * k2)
-        k4 = f(x + h * k3)
-        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4), None
+        k2 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k1))
+        k3 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k2))
+        k4 = f(tmap(lambda a, b: a + h * b, x, k3))
+        new = tmap(lambda a, b1, b2, b3, b4: a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+                   x, k1, k2, k3, k4)
+        return new, None
 
     x, _ = jax.lax.scan(step, x, None, length=substeps, unroll=substeps <= 8)
     return x

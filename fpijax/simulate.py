@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from . import closed_form, kinematic, nominal as nominal_mod
 from .controller import ControllerMemory, control_cycle, initial_memory
 from .params import RunParams, Static
-from .plant import elongations, spring1_force, spring2_force, vector_field
+from .plant import PlantState, elongations, spring1_force, spring2_force, vector_field
 from .rk4 import rk4
 
 SUMMARY_NAMES = (
@@ -77,7 +77,7 @@ class Accumulators(NamedTuple):
 
 class LoopCarry(NamedTuple):
     memory: ControllerMemory
-    nominal_state: jnp.ndarray  # (2,) van der Pol (x, x')
+    nominal_state: tuple  # van der Pol (x, x') (NominalState)
     acc: Accumulators
 
 
@@ -103,8 +103,9 @@ def initial_state(params: RunParams):
     q2 = pl.l2 + no.shift + no.x0
     v = no.v0
     d1 = equilibrium_elongation(spring2_force(q2 - pl.l2, pl), pl)
-    default = jnp.stack([q2 + pl.l1 + d1, q2, v, v])
-    return jnp.where(jnp.isnan(params.initial), default, params.initial)
+    default = (q2 + pl.l1 + d1, q2, v, v)
+    given = params.initial
+    return PlantState(*(jnp.where(jnp.isnan(given[i]), default[i], given[i]) for i in range(4)))
 
 
 def _zero_acc(dtype) -> Accumulators:
@@ -177,8 +178,12 @@ def finalize(acc: Accumulators) -> dict:
     }
 
 
-def _all_finite(*xs):
-    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in xs]))
+def _all_finite(*trees):
+    leaves = jax.tree.leaves(trees)
+    finite = jnp.isfinite(leaves[0])
+    for leaf in leaves[1:]:
+        finite = finite & jnp.isfinite(leaf)
+    return finite
 
 
 def closed_loop(params: RunParams, static: Static, traces: bool = False):
@@ -189,6 +194,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     Pure and unjitted: callers jit (and vmap) it.
     """
     dt = params.simulation.dt
+    dtype = params.plant.m1.dtype
     coeffs = kinematic.coefficients(params.controller.lambdas)
     s0 = initial_state(params)
     l2 = params.plant.l2
@@ -198,8 +204,8 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
 
     def step(carry: LoopCarry, n):
         t = n * dt
-        nominal = closed_form.nominal_chain(carry.nominal_state, params.nominal)
-        nominal = nominal.at[0].add(l2 + params.nominal.shift)
+        x, *higher = closed_form.nominal_chain(carry.nominal_state, params.nominal)
+        nominal = (l2 + params.nominal.shift + x, *higher)
         memory, rec = control_cycle(carry.memory, nominal, n, coeffs, params, static)
         diverging = ~_all_finite(memory.state, rec.force, rec.r_def) | (
             jnp.abs(rec.error) > params.simulation.error_limit
@@ -212,10 +218,10 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         if traces:
             s = carry.memory.state
             signals = dict(
-                q1=s[0],
-                q2=s[1],
-                v1=s[2],
-                v2=s[3],
+                q1=s.q1,
+                q2=s.q2,
+                v1=s.v1,
+                v2=s.v2,
                 error=rec.error,
                 force=rec.force,
                 r_des=rec.r_des,
@@ -233,7 +239,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         return LoopCarry(memory, nominal_step(carry.nominal_state), acc), out
 
     carry0 = LoopCarry(
-        initial_memory(s0, params), nominal_mod.initial_state(params.nominal), _zero_acc(s0.dtype)
+        initial_memory(s0, params), nominal_mod.initial_state(params.nominal), _zero_acc(dtype)
     )
     cycles = jnp.arange(static.n_cycles)
     carry, out = jax.lax.scan(step, carry0, cycles)
@@ -241,13 +247,14 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     if not traces:
         return summary, None
     free = free_motion(s0, params, static)
-    out["q1_free"], out["q2_free"] = free[:, 0], free[:, 1]
+    out["q1_free"], out["q2_free"] = free.q1, free.q2
     return summary, {k: out[k] for k in TRACE_NAMES}
 
 
 def free_motion(s0, params: RunParams, static: Static):
-    """The exact plant's motion under Q ≡ 0 from s0, sampled at t_n; shape (n_cycles, 4)."""
-    zero = jnp.zeros((), s0.dtype)
+    """The exact plant's motion under Q ≡ 0 from s0, sampled at t_n (a PlantState of arrays
+    of shape (n_cycles,))."""
+    zero = jnp.zeros((), s0.q1.dtype)
 
     def step(s, _):
         return rk4(lambda x: vector_field(x, zero, params.plant), s, params.simulation.dt, static.substeps), s

@@ -11,7 +11,7 @@ import pytest
 from fpijax.derivatives import lie_chain, output_derivatives
 from fpijax.force_need import force_need, force_need_autodiff
 from fpijax import nominal
-from fpijax.plant import vector_field
+from fpijax.plant import PlantState, vector_field
 from fpijax.rk4 import rk4
 from helpers import params_for
 
@@ -52,7 +52,7 @@ def test_output_derivatives_match_finite_differences(overrides, q1, force, h):
     p = params.plant
     s = jnp.array([q1, 0.1501, 0.05, -0.04])
     q = jnp.asarray(force)
-    flow = lambda t: rk4(lambda x: vector_field(x, q, p), s, t, 400)[1]  # noqa: E731
+    flow = lambda t: rk4(lambda x: vector_field(x, q, p), PlantState(*s), t, 400)[1]  # noqa: E731
     reference = fd_derivatives(flow, h, 4)
     chain = np.asarray(output_derivatives(s, q, p, order=4))
     scale = np.maximum(np.abs(reference), 1e-3)
@@ -63,7 +63,7 @@ def test_nominal_derivatives_match_finite_differences():
     params, _ = params_for()
     no = params.nominal
     z = jnp.array([0.012, -0.15])
-    flow = lambda t: rk4(lambda x: nominal.vector_field(x, no), z, t, 400)[0]  # noqa: E731
+    flow = lambda t: rk4(lambda x: nominal.vector_field(x, no), nominal.NominalState(*z), t, 400)[0]  # noqa: E731
     reference = fd_derivatives(flow, 2e-3, 4)
     chain = np.array(nominal.trajectory_derivatives(z, no, params.plant.l2))
     chain[0] -= float(params.plant.l2 + no.shift)
