@@ -44,7 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run the config's sweep grid; write summary maps")
     _common(p)
     p.add_argument("--batch-size", type=int, default=None,
-                   help="grid points per vmapped chunk (default 1024)")
+                   help="grid points per vmapped chunk (default 4096)")
+    p.add_argument("--devices", type=int, default=None,
+                   help="devices to shard each chunk over (default: all; on CPU one per core)")
     p.add_argument(
         "--trace-points",
         nargs="+",
@@ -122,6 +124,8 @@ def cmd_sweep(args) -> int:
     grid = parse_grid(config)
     if args.batch_size is not None and args.batch_size < 1:
         raise ConfigError(f"--batch-size: got {args.batch_size}; allowed: an integer >= 1")
+    if args.devices is not None and args.devices < 1:
+        raise ConfigError(f"--devices: got {args.devices}; allowed: an integer >= 1")
     trace_points = _parse_trace_points(args.trace_points, grid)
     out = args.out or Path("results") / config.name
     prepare_directory(out, args.force)  # refuse before computing, not after
@@ -130,7 +134,12 @@ def cmd_sweep(args) -> int:
 
     shape = " x ".join(str(n) for n in grid.shape)
     print(f"sweep '{config.name}': {shape} = {grid.size} points x {config.n_cycles} cycles")
-    result = sweep(config, batch_size=args.batch_size or DEFAULT_BATCH, progress=True)
+    if args.devices is not None:
+        from .devices import request_cpu_devices
+
+        request_cpu_devices(args.devices)  # before JAX starts
+    result = sweep(config, batch_size=args.batch_size or DEFAULT_BATCH, progress=True,
+                   devices=args.devices)
     result.save(out, force=True)
     m = result.manifest
     print(

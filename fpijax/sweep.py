@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .config import Config, ConfigError, load_config, normalize_overrides
+from .devices import points_mesh, request_cpu_devices, shard_points
 from .grid import Axis, Grid, parse_grid
 from .precision import enable_x64
 
@@ -33,7 +34,7 @@ SUMMARY_NAMES = (
     "diverged",
     "t_diverged",
 )
-DEFAULT_BATCH = 1024
+DEFAULT_BATCH = 4096
 
 
 def model_value(config: Config, key: str):
@@ -176,20 +177,26 @@ def _exact_model_values(config: Config) -> dict[str, float]:
 
 
 def evaluate_points(config: Config, values: Mapping[str, np.ndarray], batch_size: int,
-                    progress: bool = True, label: str = "sweep") -> tuple[dict, dict]:
+                    progress: bool = True, label: str = "sweep",
+                    devices: int | None = None) -> tuple[dict, dict]:
     """Summaries at arbitrary points (key → values of shape (P,)), vmapped in chunks.
 
+    Each chunk's batch axis is sharded over ``devices`` local devices (default: all).
     Returns (summaries of shape (P,), timings). This is the engine under sweeps and global
     sensitivity analysis.
     """
+    request_cpu_devices(devices)
     enable_x64()
     import jax
 
     from .params import from_config
 
     base, static = from_config(config)
+    mesh = points_mesh(devices)
     total = int(next(iter(values.values())).shape[0]) if values else 1
+    # Every device gets the same share: the batch is a multiple of the device count.
     batch = max(1, min(batch_size, total))
+    batch = mesh.size * math.ceil(batch / mesh.size)
     chunks = math.ceil(total / batch)
     fn = batched_summaries()
 
@@ -200,7 +207,7 @@ def evaluate_points(config: Config, values: Mapping[str, np.ndarray], batch_size
 
     t0 = time.perf_counter()
     first, _ = chunk_values(0)
-    compiled = fn.lower(batch_params(base, first, batch), static).compile()
+    compiled = fn.lower(shard_points(batch_params(base, first, batch), mesh), static).compile()
     compile_seconds = time.perf_counter() - t0
 
     from tqdm.auto import tqdm
@@ -212,7 +219,7 @@ def evaluate_points(config: Config, values: Mapping[str, np.ndarray], batch_size
     with bar:
         for c in range(chunks):
             vals, real = chunk_values(c)
-            params = batch_params(base, vals, batch)
+            params = shard_points(batch_params(base, vals, batch), mesh)
             t1 = time.perf_counter()
             res = jax.block_until_ready(compiled(params))
             run_seconds += time.perf_counter() - t1
@@ -221,15 +228,16 @@ def evaluate_points(config: Config, values: Mapping[str, np.ndarray], batch_size
             bar.update(real)
     summaries = {k: np.concatenate(v) for k, v in out.items()}
     timings = {"compile_seconds": compile_seconds, "run_seconds": run_seconds,
-               "batch_size": batch, "chunks": chunks}
+               "batch_size": batch, "chunks": chunks, "devices": mesh.size}
     return summaries, timings
 
 
 def sweep(config: "str | Path | Mapping | Config | None" = None, *, batch_size: int = DEFAULT_BATCH,
-          progress: bool = False, **overrides) -> SweepResult:
+          progress: bool = False, devices: int | None = None, **overrides) -> SweepResult:
     """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
 
-    Keyword overrides use ``section__key`` like :func:`fpijax.run`.
+    Keyword overrides use ``section__key`` like :func:`fpijax.run`. ``devices`` is the number
+    of devices to shard each chunk over (default: all local devices; on CPU one per core).
     """
     start = time.perf_counter()
     cfg = load_config(config, normalize_overrides(overrides))
@@ -245,7 +253,8 @@ def sweep(config: "str | Path | Mapping | Config | None" = None, *, batch_size: 
         base = np.full(grid.size, _base_value(cfg, key)) if key not in flat else flat[key]
         extra = floor_point.get(key, model_value(cfg, key) if key in flat else _base_value(cfg, key))
         values[key] = np.append(base, extra)
-    summaries, timings = evaluate_points(cfg, values, batch_size, progress=progress)
+    summaries, timings = evaluate_points(cfg, values, batch_size, progress=progress,
+                                         devices=devices)
     from .run import summary_to_python
 
     floor = summary_to_python({k: v[-1] for k, v in summaries.items()})
@@ -284,7 +293,7 @@ def _manifest(cfg: Config, grid: Grid, timings: dict, wall: float, floor: dict,
         "floor": floor,
         "versions": {"fpijax": fpijax.__version__, "jax": jax.__version__, "numpy": np.__version__},
         "device": str(jax.devices()[0]),
-        "device_count": jax.device_count(),
+        "device_count": timings["devices"],
         "points": points,
         "cycles": cycles,
         "batch_size": timings["batch_size"],
