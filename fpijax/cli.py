@@ -60,6 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p, out=False)
 
     sub.add_parser("keys", help="list every config key with its default and unit")
+
+    from .cli_analysis import register
+
+    register(sub)  # sensitivity, identify, gsa
     return parser
 
 
@@ -208,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     from .results import ResultsError
 
     try:
-        return COMMANDS[args.command](args)
+        handler = getattr(args, "handler", None) or COMMANDS[args.command]
+        return handler(args)
     except (ConfigError, ResultsError) as exc:
         print(f"fpijax: error: {exc}", file=sys.stderr)
         return 2
