@@ -59,16 +59,19 @@ def m2_values(points: int) -> np.ndarray:
     return np.linspace(0.5, 2.0, points)
 
 
-def time_fpijax(batch: int, t_end: float, repeats: int) -> dict:
+def time_fpijax(batch: int, t_end: float, repeats: int, devices: int = 1) -> dict:
+    """Compile, then time the batched summary-only loop on ``devices`` CPU devices."""
     import jax
 
     from fpijax.config import load_config
+    from fpijax.devices import points_mesh, shard_points
     from fpijax.params import from_config
     from fpijax.sweep import batch_params, batched_summaries
 
     config = load_config({"simulation": {"t_end": t_end}})
     base, static = from_config(config)
-    params = batch_params(base, {"plant.m2": m2_values(batch)}, batch)
+    mesh = points_mesh(devices)
+    params = shard_points(batch_params(base, {"plant.m2": m2_values(batch)}, batch), mesh)
     t0 = time.perf_counter()
     compiled = batched_summaries().lower(params, static).compile()
     compile_seconds = time.perf_counter() - t0
@@ -82,6 +85,7 @@ def time_fpijax(batch: int, t_end: float, repeats: int) -> dict:
     cost = cost[0] if isinstance(cost, (list, tuple)) else cost
     return {
         "batch": batch,
+        "devices": mesh.size,
         "cycles": cycles,
         "cycles_per_second": batch * cycles / best,
         "compile_seconds": compile_seconds,
@@ -124,13 +128,17 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-references", action="store_true")
     args = parser.parse_args(argv)
 
+    from fpijax.devices import available_cores, request_cpu_devices
     from fpijax.precision import enable_x64
 
+    request_cpu_devices(available_cores())  # before JAX starts: one CPU device per core
     enable_x64()
     import jax
 
     batches = sorted(set([1, 64, 1024, 4096] + args.batch))
-    results = [time_fpijax(b, args.t_end, args.repeats) for b in batches]
+    device_counts = sorted({1, len(jax.local_devices())})
+    results = [time_fpijax(b, args.t_end, args.repeats, d) for d in device_counts
+               for b in batches if b % d == 0]
     peak, assumed = cpu_peak_gflops()
     flops = flops_per_cycle(args.t_end)
     best = max(results, key=lambda r: r["cycles_per_second"])
@@ -167,7 +175,7 @@ def main(argv=None) -> int:
             out["numba_parallel_cycles_per_second"] = time_reference(
                 nbref.simulate_parallel, 4096, args.t_end, args.repeats)
             out["numba_threads"] = int(nbref.numba.get_num_threads())
-        at4096 = next(r for r in results if r["batch"] == 4096)["cycles_per_second"]
+        at4096 = max(r["cycles_per_second"] for r in results if r["batch"] == 4096)
         ratios = {"vs_numpy_loop": at4096 / out["numpy_loop_cycles_per_second"],
                   "vs_numpy_vectorized": at4096 / out["numpy_vectorized_cycles_per_second"]}
         if "numba_parallel_cycles_per_second" in out:

@@ -1,0 +1,93 @@
+"""Where a control cycle's time goes: an ablation profile of the batched sweep loop.
+
+XLA fuses the cycle into about a hundred loop kernels, so a sampling profiler sees only
+"the while loop". Instead, this script swaps one block of the cycle at a time for a trivial
+stand-in (numbers change; only the timing is of interest) and reports how much faster the
+loop gets. Run on one CPU device, batch 4096::
+
+    python benchmarks/profile_cycle.py            # prints JSON
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+
+def measure(batch: int, t_end: float, repeats: int) -> float:
+    """Seconds per control cycle for the whole batch (minimum of repeats)."""
+    import jax
+
+    from fpijax.config import load_config
+    from fpijax.params import from_config
+    from fpijax.sweep import _batched_fn, batch_params
+
+    config = load_config({"simulation": {"t_end": t_end}})
+    base, static = from_config(config)
+    params = batch_params(base, {"plant.m2": np.linspace(0.5, 2.0, batch)}, batch)
+    compiled = _batched_fn().lower(params, static).compile()  # fresh trace: sees the patch
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(params))
+        best = min(best, time.perf_counter() - t0)
+    return best / config.n_cycles
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--batch", type=int, default=4096)
+    parser.add_argument("--t-end", type=float, default=0.5)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+
+    from fpijax.precision import enable_x64
+
+    enable_x64()
+    import jax.numpy as jnp
+
+    import fpijax.controller as controller
+    import fpijax.simulate as simulate
+    from fpijax.plant import vector_field
+
+    run = lambda: measure(args.batch, args.t_end, args.repeats)  # noqa: E731
+    full = run()
+    rows = {}
+
+    def ablate(name, module, attr, stand_in):
+        original = getattr(module, attr)
+        setattr(module, attr, stand_in)
+        try:
+            rows[name] = full - run()
+        finally:
+            setattr(module, attr, original)
+
+    euler = lambda f, x, dt, substeps: type(x)(*(a + dt * b for a, b in zip(x, f(x))))  # noqa: E731
+    ablate("plant RK4: 15 of its 16 vector-field evaluations", controller, "rk4", euler)
+    ablate("nominal RK4: 15 of its 16 evaluations", simulate, "rk4",
+           lambda f, x, dt, n: euler(f, x, dt, n))
+    ablate("five arcsin (angle coordinates)", controller, "angle_coordinate",
+           lambda x, D: (x / D, jnp.abs(x) >= D))
+    ablate("one sine (deformation)", controller, "deform_scalar",
+           lambda tr, td, tf, lam, D: D * (tf + lam * (td - tr)))
+    del vector_field
+    per_point_ns = full / args.batch * 1e9
+    out = {
+        "batch": args.batch,
+        "devices": 1,
+        "seconds_per_cycle": full,
+        "ns_per_point_cycle": per_point_ns,
+        "saved_ns_per_point_cycle": {k: v / args.batch * 1e9 for k, v in rows.items()},
+        "share_of_cycle": {k: v / full for k, v in rows.items()},
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
