@@ -10,3 +10,6 @@ from .config import Config as Config, ConfigError as ConfigError, load_config as
 from .results import load as load
 from .run import RunResult as RunResult, run as run
 from .sweep import SweepResult as SweepResult, sweep as sweep
+from .sensitivity import SensitivityResult as SensitivityResult, sensitivity as sensitivity
+from .identify import IdentifyResult as IdentifyResult, identify as identify
+from .gsa import GSAResult as GSAResult, gsa as gsa

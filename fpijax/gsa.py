@@ -33,9 +33,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -306,18 +307,23 @@ class GSAResult:
     def ranking_agrees(self, output: str | None = None) -> bool | None:
         """Whether the GSA ranking agrees with the one-at-a-time ranking (None without OAT).
 
-        Agreement is judged on the pairs that OAT separates clearly (spreads more than
-        ``SEPARATION``× apart): each must be ordered the same by the total index. Pairs
-        that OAT finds about equal are ties either way (m1 and m2 act alike on short runs).
+        They disagree when some pair is ordered oppositely by both, clearly: the OAT
+        spreads more than ``SEPARATION``× apart, and the total indices (Sobol ST, Morris μ*)
+        apart by more than their two confidence half-widths together. A pair that either
+        finds about equal is a tie (m1 and m2 act alike on short runs; effects that come
+        from interactions with other keys show globally but not on the OAT line).
         """
         output = output or next(iter(self.indices))
         if output not in self.oat:
             return None
         spread = self.oat[output]
-        score = {k: v[self.score_name] for k, v in self.indices[output].items()}
+        idx = self.indices[output]
+        score, conf = self.score_name, self.score_name + "_conf"
         for a in spread:
             for b in spread:
-                if spread[a] > SEPARATION * spread[b] and not score[a] > score[b]:
+                if spread[a] > SEPARATION * spread[b] and (
+                    idx[b][score] - idx[b][conf] > idx[a][score] + idx[a][conf]
+                ):
                     return False
         return True
 
@@ -379,7 +385,7 @@ class GSAResult:
         outs = list(self.indices)
         fig, axes = plt.subplots(1, len(outs), figsize=(4.6 * len(outs), 3.8),
                                  layout="constrained", squeeze=False)
-        for a, out in zip(axes.ravel(), outs):
+        for a, out in zip(axes.ravel(), outs, strict=True):
             plot_indices(self, out, ax=a)
         fig.suptitle(f"{self.config.name}: {self.spec.method} indices, "
                      f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)")
@@ -432,7 +438,7 @@ def plot_indices(result: GSAResult, output: str, ax=None):
     return ax
 
 
-def gsa(config: "str | Path | Mapping | Config | None" = None, *, progress: bool = False,
+def gsa(config: str | Path | Mapping | Config | None = None, *, progress: bool = False,
         **overrides) -> GSAResult:
     """Run the config's ``gsa:`` analysis. Keyword overrides use ``section__key`` as in
     :func:`fpijax.run`; ``gsa__samples=256`` changes the sample count."""

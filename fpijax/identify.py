@@ -42,9 +42,10 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -165,7 +166,7 @@ def make_optimizer(spec: IdentifySpec):
 # ---------------------------------------------------------------------------------------
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
     """Jitted ``(values (K,), params, static) → (loss, ∂loss/∂values (K,), diverged)``.
 
@@ -354,7 +355,7 @@ def plot_estimates(result: IdentifyResult, ax=None):
 # ---------------------------------------------------------------------------------------
 
 
-def identify(config: "str | Path | Mapping | Config | None" = None, *, progress: bool = False,
+def identify(config: str | Path | Mapping | Config | None = None, *, progress: bool = False,
              with_sensitivity: bool = True, **overrides) -> IdentifyResult:
     """Fit the ``identify.params`` model keys to the config's plant from the closed loop's
     significance metric (see the module docstring). Keyword overrides use ``section__key``
@@ -397,7 +398,7 @@ def identify(config: "str | Path | Mapping | Config | None" = None, *, progress:
     compile_seconds = time.perf_counter() - t0
     if diverged or not math.isfinite(loss):
         raise ConfigError("identify: the closed loop diverges at the start point "
-                          f"({', '.join(f'{k}={v:g}' for k, v in zip(keys, start))}); "
+                          f"({_pairs(keys, start)}); "
                           "allowed: a start from which the controller tracks")
     scale = 1.0 / loss if loss > 0 else 1.0
     update = jax.jit(lambda g, s, x: opt.update(g, s, x))
@@ -421,7 +422,7 @@ def identify(config: "str | Path | Mapping | Config | None" = None, *, progress:
         g_new = gradient(g_new, p_new)
         if diverged or not math.isfinite(loss_new):
             stopped = (f"the closed loop diverged at step {step} "
-                       f"({', '.join(f'{k}={v:g}' for k, v in zip(keys, to_values(x_new)))}); "
+                       f"({_pairs(keys, to_values(x_new))}); "
                        "the fit ends at the last good point (lower the learning rate)")
             break
         x, loss, g = x_new, loss_new, g_new
@@ -429,7 +430,7 @@ def identify(config: "str | Path | Mapping | Config | None" = None, *, progress:
     fit_seconds = time.perf_counter() - t0 - compile_seconds
 
     slope, detectable, identifiable = _identifiability(evaluate, to_values(x), loss, spec)
-    final = dict(zip(keys, map(float, to_values(x))))
+    final = dict(zip(keys, map(float, to_values(x)), strict=True))
     sens = None
     if with_sensitivity:
         from .sensitivity import sensitivity
@@ -437,18 +438,24 @@ def identify(config: "str | Path | Mapping | Config | None" = None, *, progress:
         sens = sensitivity(cfg, summaries=(spec.summary,))
     timings = {"compile_seconds": compile_seconds, "fit_seconds": fit_seconds,
                "wall_seconds": time.perf_counter() - t0, "cycles": cfg.n_cycles}
+    def by_key(values):
+        return dict(zip(keys, values, strict=True))
+
     return IdentifyResult(
-        config=cfg, spec=spec, start=dict(zip(keys, map(float, start))), final=final,
+        config=cfg, spec=spec, start=by_key(map(float, start)), final=final,
         true={k: _plant_value(cfg, k) for k in keys}, history=history,
-        slope=dict(zip(keys, slope)), detectable_error=dict(zip(keys, detectable)),
-        identifiable=dict(zip(keys, identifiable)), sensitivity=sens, stopped=stopped,
-        timings=timings,
+        slope=by_key(slope), detectable_error=by_key(detectable),
+        identifiable=by_key(identifiable), sensitivity=sens, stopped=stopped, timings=timings,
     )
+
+
+def _pairs(keys, values) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in zip(keys, values, strict=True))
 
 
 def _entry(step, loss, keys, values) -> dict:
     out = {"step": int(step), "loss": float(loss)}
-    out.update({k: float(v) for k, v in zip(keys, values)})
+    out.update({k: float(v) for k, v in zip(keys, values, strict=True)})
     return out
 
 

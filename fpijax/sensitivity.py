@@ -35,9 +35,10 @@ import dataclasses
 import functools
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -118,7 +119,7 @@ def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str
     return jnp.stack([summary[n] for n in names]), summary
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def jacobian_fn(keys: tuple[str, ...], names: tuple[str, ...]):
     """Jitted ``(values (K,), params, static) → (J (S, K), summary)``: J[s, k] = ∂name_s/∂key_k
     (absolute), by ``jax.jacfwd`` through the scan. One compile per (keys, names, static)."""
@@ -284,7 +285,7 @@ def tornado_figure(result: SensitivityResult):
     n = len(result.names)
     fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 0.35 * len(result.keys) + 1.8),
                              layout="constrained", squeeze=False)
-    for ax, name in zip(axes.ravel(), result.names):
+    for ax, name in zip(axes.ravel(), result.names, strict=True):
         plot_tornado(result, name, ax=ax)
     fig.suptitle(f"{result.config.name}: local sensitivities at the config's point "
                  "(red: the summary grows with p)")
@@ -309,7 +310,7 @@ def _json_ready(obj):
     return obj
 
 
-def sensitivity(config: "str | Path | Mapping | Config | None" = None, *,
+def sensitivity(config: str | Path | Mapping | Config | None = None, *,
                 keys: Sequence[str] | None = None,
                 summaries: Sequence[str] = SMOOTH_SUMMARIES, **overrides) -> SensitivityResult:
     """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff.
@@ -331,6 +332,6 @@ def sensitivity(config: "str | Path | Mapping | Config | None" = None, *,
     from .run import summary_to_python
 
     return SensitivityResult(cfg, keys, values, d_log, d_abs,
-                             {k: float(b) for k, b in zip(keys, base)},
+                             {k: float(b) for k, b in zip(keys, base, strict=True)},
                              summary_to_python(summary),
                              {"wall_seconds": wall, "cycles": cfg.n_cycles})

@@ -158,7 +158,10 @@ def finalize(acc: Accumulators) -> dict:
     nf = jnp.where(some, n, 1).astype(acc.sigma_d_sq.dtype)
 
     def rms(sq):
-        return jnp.where(some, jnp.sqrt(sq / nf), jnp.nan)
+        # Double where: √ has an infinite derivative at 0, whose tangent would be NaN.
+        positive = some & (sq > 0)
+        root = jnp.sqrt(jnp.where(positive, sq / nf, 1.0))
+        return jnp.where(positive, root, jnp.where(some, 0.0, jnp.nan))
 
     def mx(m):
         return jnp.where(some, m, jnp.nan)

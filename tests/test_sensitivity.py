@@ -1,6 +1,7 @@
 """Local sensitivities: forward-mode derivatives through the whole scan against central
 finite differences, finiteness at the degenerate points, outputs and the CLI."""
 
+import importlib
 import json
 
 import jax
@@ -8,10 +9,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import fpijax.sensitivity as S
 from fpijax.config import ConfigError, load_config
 from fpijax.params import from_config
 from fpijax.sweep import evaluate_points
+
+# The package re-exports the function `fpijax.sensitivity`, which shadows the module name.
+S = importlib.import_module("fpijax.sensitivity")
 
 SHORT = {"simulation.t_end": 0.5}
 # Central-difference steps in ln p. Near the exact-model point the rms summaries are a cusp
@@ -71,15 +74,12 @@ def test_forward_mode_matches_central_differences(point):
             assert best < 0.01, (name, key, exact, [fd[h][name][j] for h in STEPS])
             checked += 1
     assert checked >= 20  # m1, m2, k1, k2, l1, l2, b1, b2 for each summary
-
-
-def test_away_from_the_floor_one_step_suffices():
-    """At plant.m2 = 1.2 the m2 derivative is far from any cusp: h = 1e-5 alone gives 1e-4."""
-    config = load_config(None, {**SHORT, "plant.m2": 1.2})
-    result = S.sensitivity(config, keys=["plant.m2", "plant.m1"])
-    fd = central_differences(config, ("plant.m2", "plant.m1"), steps=(1e-5,))
-    for name in S.SMOOTH_SUMMARIES:
-        assert fd[1e-5][name][0] == pytest.approx(result.d_log[name]["plant.m2"], rel=1e-4)
+    if config.plant.m2 != config.model.m2:
+        # Away from the floor, the m2 derivative is far from any cusp: h = 1e-5 alone
+        # gives 1e-4.
+        j = S.PLANT_KEYS.index("plant.m2")
+        for name in S.SMOOTH_SUMMARIES:
+            assert fd[1e-5][name][j] == pytest.approx(result.d_log[name]["plant.m2"], rel=1e-4)
 
 
 def test_zero_valued_keys_have_zero_log_derivative_and_a_finite_absolute_one(point):

@@ -1,0 +1,167 @@
+"""Global sensitivity: validation of the gsa: section, the SALib hint, Sobol and Morris
+indices on short runs, and their agreement with the one-at-a-time sweep ranking."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from fpijax.config import ConfigError, load_config, read_raw
+from fpijax.gsa import gsa, oat_lines, parse_gsa
+
+PM30 = {"relative": [0.7, 1.3]}
+PARAMS = {"plant.m1": PM30, "plant.m2": PM30, "plant.k1": PM30, "plant.kc": PM30,
+          "plant.b1": {"range": [0.0, 0.3]}}
+
+
+def _config(base=None, samples=64, t_end=1.0, **extra):
+    raw = {} if base is None else read_raw(base)
+    raw.pop("sweep", None)
+    raw["name"] = "gsa-test"
+    raw["simulation"] = {**raw.get("simulation", {}), "t_end": t_end}
+    raw["gsa"] = {"samples": samples, "params": PARAMS,
+                  "outputs": ["sigma_d_max", "sigma_d_rms", "error_max"], **extra}
+    return raw
+
+
+# ---------------------------------------------------------------------------------------
+# Validation (no SALib needed)
+# ---------------------------------------------------------------------------------------
+
+BAD = [
+    ({"params": PARAMS, "method": "fast"}, "gsa.method"),
+    ({"params": PARAMS, "samples": 100}, "power of 2"),
+    ({"params": PARAMS, "sample": 64}, "gsa.sample"),
+    ({"params": {"plant.m1": PM30}}, "at least two"),
+    ({"params": {**PARAMS, "plant.b2": PM30}}, "plant.b2 is 0"),
+    ({"params": {**PARAMS, "plant.m1": {"relative": [-1.0, 1.3]}}}, "out of range"),
+    ({"params": {**PARAMS, "plant.mass": PM30}}, "plant.mass"),
+    ({"params": {**PARAMS, "simulation.t_end": PM30}}, "simulation.t_end"),
+    ({"params": {**PARAMS, "plant.m1": {"range": [2.0, 1.0]}}}, "low < high"),
+    ({"params": {**PARAMS, "plant.m1": [0.7, 1.3]}}, "relative"),
+    ({"params": PARAMS, "outputs": ["diverged"]}, "gsa.outputs"),
+    ({"params": PARAMS, "method": "morris", "levels": 3}, "gsa.levels"),
+]
+
+
+@pytest.mark.parametrize("section, message", BAD)
+def test_bad_gsa_sections_are_refused(section, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_gsa(load_config({"gsa": section}))
+
+
+def test_bounds_and_evaluations():
+    spec = parse_gsa(load_config(_config(samples=256)))
+    assert spec.bounds["plant.m1"] == pytest.approx((0.7, 1.3))
+    assert spec.bounds["plant.k1"] == pytest.approx((70.0, 130.0))
+    assert spec.bounds["plant.b1"] == (0.0, 0.3)
+    assert spec.evaluations == 256 * (5 + 2)
+
+
+def test_missing_salib_gives_the_install_hint(monkeypatch, capsys, tmp_path):
+    monkeypatch.setitem(sys.modules, "SALib", None)  # import SALib → ImportError
+    with pytest.raises(ConfigError, match=r'pip install "fpijax\[gsa\]"'):
+        gsa(_config())
+    from fpijax.cli_analysis import main
+
+    assert main(["gsa", "sweeps/gsa.yaml", "--out", str(tmp_path / "g")]) == 2
+    err = capsys.readouterr().err
+    assert 'pip install "fpijax[gsa]"' in err and "Traceback" not in err
+
+
+def test_oat_lines_hold_the_others_at_the_config_point():
+    config = load_config(_config())
+    lines = oat_lines(config, parse_gsa(config))
+    n = 9
+    assert lines["plant.m1"][:n] == pytest.approx(np.linspace(0.7, 1.3, n))
+    assert np.all(lines["plant.m1"][n:] == 1.0)
+    assert np.all(lines["plant.b1"][:4 * n] == 0.0)
+
+
+# ---------------------------------------------------------------------------------------
+# Analyses (SALib)
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module", params=[None, "sweeps/compression.yaml"],
+                ids=["paper", "compression"])
+def sobol(request):
+    pytest.importorskip("SALib")
+    return request.param, gsa(_config(request.param))
+
+
+def test_sobol_indices_lie_in_unit_interval_within_their_confidence(sobol):
+    _, result = sobol
+    assert result.diverged == 0
+    for output, per_key in result.indices.items():
+        for key, v in per_key.items():
+            for name in ("S1", "ST"):
+                conf = v[name + "_conf"]
+                assert np.isfinite(v[name]) and conf >= 0, (output, key, name)
+                assert v[name] - conf <= 1.0 + 1e-9, (output, key, name, v)
+                assert v[name] + conf >= -1e-9, (output, key, name, v)
+
+
+def test_sobol_ranking_agrees_with_the_one_at_a_time_sweep(sobol):
+    base, result = sobol
+    for output in result.indices:
+        assert result.ranking_agrees(output), result.table(output)
+    ranking = result.ranking("sigma_d_max")
+    if base is None:
+        # Biased operation: spring 1 never compresses, kc is irrelevant; k1 dominates.
+        assert ranking[0] == "plant.k1" and ranking[-1] == "plant.kc"
+    else:
+        # The bilinear spring works in its transition region: kc and k1 lead.
+        assert set(ranking[:2]) == {"plant.kc", "plant.k1"}
+        assert ranking[-1] == "plant.b1"
+
+
+def test_oat_spread_equals_a_one_axis_sweep():
+    """The built-in one-at-a-time lines are the sweep engine's own 1-D sweeps."""
+    pytest.importorskip("SALib")
+    import fpijax
+
+    raw = _config(samples=16, t_end=0.3)
+    result = gsa(raw)
+    swept = fpijax.sweep({**raw, "sweep": {"plant.k1": {"start": 70.0, "stop": 130.0, "num": 9}}})
+    spread = np.ptp(swept.summary["sigma_d_max"])
+    assert result.oat["sigma_d_max"]["plant.k1"] == pytest.approx(spread, rel=1e-12)
+
+
+def test_morris_ranks_like_the_one_at_a_time_sweep():
+    pytest.importorskip("SALib")
+    result = gsa(_config(method="morris", samples=16, t_end=0.5))
+    assert result.spec.evaluations == 16 * 6
+    for output in result.indices:
+        assert result.ranking_agrees(output), result.table(output)
+        for v in result.indices[output].values():
+            assert v["mu_star"] >= 0 and v["mu_star_conf"] >= 0
+
+
+def test_save_and_cli(tmp_path, capsys):
+    pytest.importorskip("SALib")
+    from fpijax.cli_analysis import main
+
+    out = tmp_path / "cli"
+    argv = ["gsa", "sweeps/gsa.yaml", "--set", "simulation.t_end=0.2", "--set", "gsa.samples=16",
+            "--out", str(out)]
+    assert main(argv) == 0
+    assert "ST" in capsys.readouterr().out
+    data = json.loads((out / "gsa.json").read_text())
+    assert data["method"] == "sobol"
+    assert set(data["indices"]["sigma_d_max"]) == set(PARAMS)
+    assert set(data["indices"]["sigma_d_max"]["plant.m2"]) == {"S1", "S1_conf", "ST", "ST_conf"}
+    assert (out / "gsa.png").stat().st_size > 10_000
+    with np.load(out / "samples.npz") as f:
+        assert f["X"].shape == (16 * 7, 5)
+
+
+@pytest.mark.slow
+def test_preset_sobol_indices_over_30_percent():
+    """sweeps/gsa.yaml as shipped (10 s runs, 1024 samples, about a minute)."""
+    pytest.importorskip("SALib")
+    result = gsa("sweeps/gsa.yaml")
+    assert result.ranking("sigma_d_max") == ["plant.k1", "plant.m2", "plant.m1", "plant.b1",
+                                             "plant.kc"]
+    assert result.ranking_agrees("sigma_d_max")

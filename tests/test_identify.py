@@ -1,0 +1,122 @@
+"""Identification with optax: m2 is recovered from the significance metric alone; kc, which
+never acts in the biased operation, stays where it started and is reported as not
+identifiable."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fpijax.config import ConfigError, load_config
+from fpijax.identify import identify, parse_identify
+
+# The default preset's plant (m2 = 1 kg, kc = 100 N/m); the model starts 30 % off in both.
+FIT = {
+    "name": "fit",
+    "model": {"m2": 1.3, "kc": 130.0},
+    "simulation": {"t_end": 0.5},
+    "identify": {"params": ["model.m2", "model.kc"], "steps": 150, "learning_rate": 0.05},
+}
+
+
+@pytest.fixture(scope="module")
+def fit():
+    return identify(FIT)
+
+
+def test_recovers_m2_within_one_percent(fit):
+    assert fit.start["model.m2"] == 1.3
+    assert fit.true["model.m2"] == 1.0
+    assert abs(fit.final["model.m2"] - 1.0) < 0.01
+    assert fit.identifiable["model.m2"] is True
+    assert fit.loss_final < 1e-3 * fit.loss_start
+    assert fit.stopped is None
+
+
+def test_insignificant_kc_stays_near_its_start_and_is_flagged(fit):
+    assert abs(fit.final["model.kc"] / 130.0 - 1) < 0.01
+    assert fit.identifiable["model.kc"] is False
+    assert fit.detectable_error["model.kc"] > 1.0  # a >100 % error would not show
+    assert fit.detectable_error["model.m2"] < 0.02
+    report = fit.report()
+    kc_line = next(line for line in report.splitlines() if line.strip().startswith("model.kc"))
+    assert "not identifiable from this control situation" in kc_line
+    m2_line = next(line for line in report.splitlines() if line.strip().startswith("model.m2"))
+    assert "not identifiable" not in m2_line
+
+
+def test_report_carries_the_sensitivity_ranking(fit):
+    ranking = [k for k, _ in fit.sensitivity.ranking("sigma_d_rms")]
+    assert ranking.index("plant.m2") < ranking.index("plant.kc")
+    assert "<- fitted" in fit.report()
+
+
+def test_history_and_json(tmp_path, fit):
+    assert [h["step"] for h in fit.history] == list(range(151))
+    assert fit.history[0]["model.m2"] == 1.3
+    assert all(np.isfinite(h["loss"]) for h in fit.history)
+    out = fit.save(tmp_path / "fit")
+    data = json.loads((out / "identify.json").read_text())
+    assert set(data) >= {"final", "start", "history"}
+    assert data["final"]["model.m2"] == pytest.approx(fit.final["model.m2"])
+    assert data["start"] == {"model.m2": 1.3, "model.kc": 130.0}
+    assert set(data["history"][3]) == {"step", "loss", "model.m2", "model.kc"}
+    assert data["identifiable"] == {"model.m2": True, "model.kc": False}
+    assert (out / "identify.png").stat().st_size > 10_000
+
+
+def test_loss_is_the_mean_square_of_sigma_d(fit):
+    """mean σ_d² over the run = sigma_d_rms² (t_skip = 0)."""
+    import fpijax
+
+    s = fpijax.run(FIT).summary
+    assert fit.loss_start == pytest.approx(s["sigma_d_rms"] ** 2, rel=1e-9)
+
+
+BAD = [
+    ({"params": ["model.m2"], "stepz": 3}, "identify.stepz"),
+    ({"params": ["plant.m2"]}, "plant.m2"),
+    ({"params": ["model.b1"]}, "frictionless"),
+    ({"params": []}, "identify.params"),
+    ({"params": ["model.m2", "model.m2"]}, "each key once"),
+    ({"params": ["model.m2"], "steps": 0}, "identify.steps"),
+    ({"params": ["model.m2"], "loss": "sigma_d_max"}, "identify.loss"),
+    ({"params": ["model.m2"], "optimizer": "lbfgs"}, "identify.optimizer"),
+    ({"params": ["model.m2"], "learning_rate": -1}, "identify.learning_rate"),
+    ({"params": ["model.m2"], "log": "yes"}, "identify.log"),
+]
+
+
+@pytest.mark.parametrize("section, message", BAD)
+def test_bad_identify_sections_are_refused(section, message):
+    with pytest.raises(ConfigError, match=message):
+        parse_identify(load_config({"identify": section}))
+
+
+def test_log_parameters_need_a_positive_start():
+    config = load_config({"model": {"k6": 0.0}, "identify": {"params": ["model.k6"]}})
+    with pytest.raises(ConfigError, match="log: false"):
+        parse_identify(config)
+
+
+def test_no_identify_section():
+    with pytest.raises(ConfigError, match="no identify section"):
+        identify(None)
+
+
+def test_cli_identify(tmp_path, capsys):
+    from fpijax.cli_analysis import main
+
+    out = tmp_path / "cli"
+    argv = ["identify", "sweeps/identify.yaml", "--set", "simulation.t_end=0.2",
+            "--set", "identify.steps=3", "--out", str(out)]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "model.m2" in text and "sensitivity ranking" in text
+    assert (out / "identify.json").exists() and (out / "identify.png").exists()
+    # A bad section is refused before anything runs, with exit code 2.
+    bad = ["identify", "sweeps/identify.yaml", "--set", "identify.optimizer=newton",
+           "--out", str(tmp_path / "bad")]
+    assert main(bad) == 2
+    assert "identify.optimizer" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
