@@ -69,12 +69,24 @@ def main(argv=None) -> int:
 
     euler = lambda f, x, dt, substeps: type(x)(*(a + dt * b for a, b in zip(x, f(x))))  # noqa: E731
     ablate("plant RK4: 15 of its 16 vector-field evaluations", controller, "rk4", euler)
-    ablate("nominal RK4: 15 of its 16 evaluations", simulate, "rk4",
-           lambda f, x, dt, n: euler(f, x, dt, n))
-    ablate("five arcsin (angle coordinates)", controller, "angle_coordinate",
-           lambda x, D: (x / D, jnp.abs(x) >= D))
-    ablate("one sine (deformation)", controller, "deform_scalar",
-           lambda tr, td, tf, lam, D: D * (tf + lam * (td - tr)))
+    ablate(
+        "nominal RK4: 15 of its 16 evaluations",
+        simulate,
+        "rk4",
+        lambda f, x, dt, n: euler(f, x, dt, n),
+    )
+    ablate(
+        "five arcsin (angle coordinates)",
+        controller,
+        "angle_coordinate",
+        lambda x, D: (x / D, jnp.abs(x) >= D),
+    )
+    ablate(
+        "one sine (deformation)",
+        controller,
+        "deform_scalar",
+        lambda tr, td, tf, lam, D: D * (tf + lam * (td - tr)),
+    )
     del vector_field
     per_point_ns = full / args.batch * 1e9
     out = {

@@ -105,8 +105,12 @@ def flops_per_cycle(t_end: float) -> dict:
     same = math.isclose(a["xla_flops"], b["xla_flops"], rel_tol=1e-6)
     per_point = a["xla_flops"] / 64
     per_cycle = per_point if same else (b["xla_flops"] - a["xla_flops"]) / 64 / a["cycles"]
-    return {"flops_per_cycle": per_cycle, "method": "XLA cost_analysis, body counted once"
-            if same else "XLA cost_analysis, difference of two horizons"}
+    return {
+        "flops_per_cycle": per_cycle,
+        "method": "XLA cost_analysis, body counted once"
+        if same
+        else "XLA cost_analysis, difference of two horizons",
+    }
 
 
 def time_reference(fn, points: int, t_end: float, repeats: int) -> float:
@@ -121,8 +125,9 @@ def time_reference(fn, points: int, t_end: float, repeats: int) -> float:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--batch", type=int, action="append", default=[],
-                        help="add a batch size (repeatable)")
+    parser.add_argument(
+        "--batch", type=int, action="append", default=[], help="add a batch size (repeatable)"
+    )
     parser.add_argument("--t-end", type=float, default=1.0, help="simulated seconds per point")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-references", action="store_true")
@@ -137,8 +142,12 @@ def main(argv=None) -> int:
 
     batches = sorted(set([1, 64, 1024, 4096] + args.batch))
     device_counts = sorted({1, len(jax.local_devices())})
-    results = [time_fpijax(b, args.t_end, args.repeats, d) for d in device_counts
-               for b in batches if b % d == 0]
+    results = [
+        time_fpijax(b, args.t_end, args.repeats, d)
+        for d in device_counts
+        for b in batches
+        if b % d == 0
+    ]
     peak, assumed = cpu_peak_gflops()
     flops = flops_per_cycle(args.t_end)
     best = max(results, key=lambda r: r["cycles_per_second"])
@@ -161,7 +170,8 @@ def main(argv=None) -> int:
 
         out["numpy_loop_cycles_per_second"] = time_reference(npref.simulate_loop, 4, 0.1, 1)
         out["numpy_vectorized_cycles_per_second"] = time_reference(
-            npref.simulate_vectorized, 4096, 0.05, 1)
+            npref.simulate_vectorized, 4096, 0.05, 1
+        )
         out["numpy_horizons"] = {"loop": "4 points x 0.1 s", "vectorized": "4096 points x 0.05 s"}
         try:
             import numba_reference as nbref
@@ -171,13 +181,17 @@ def main(argv=None) -> int:
             nbref.simulate_serial({"m2": m2_values(2)}, 0.01, True)  # compile outside the timing
             nbref.simulate_parallel({"m2": m2_values(2)}, 0.01, True)
             out["numba_serial_cycles_per_second"] = time_reference(
-                nbref.simulate_serial, 4096, args.t_end, args.repeats)
+                nbref.simulate_serial, 4096, args.t_end, args.repeats
+            )
             out["numba_parallel_cycles_per_second"] = time_reference(
-                nbref.simulate_parallel, 4096, args.t_end, args.repeats)
+                nbref.simulate_parallel, 4096, args.t_end, args.repeats
+            )
             out["numba_threads"] = int(nbref.numba.get_num_threads())
         at4096 = max(r["cycles_per_second"] for r in results if r["batch"] == 4096)
-        ratios = {"vs_numpy_loop": at4096 / out["numpy_loop_cycles_per_second"],
-                  "vs_numpy_vectorized": at4096 / out["numpy_vectorized_cycles_per_second"]}
+        ratios = {
+            "vs_numpy_loop": at4096 / out["numpy_loop_cycles_per_second"],
+            "vs_numpy_vectorized": at4096 / out["numpy_vectorized_cycles_per_second"],
+        }
         if "numba_parallel_cycles_per_second" in out:
             ratios["vs_numba_serial"] = at4096 / out["numba_serial_cycles_per_second"]
             ratios["vs_numba_parallel"] = at4096 / out["numba_parallel_cycles_per_second"]

@@ -19,12 +19,17 @@ COMMANDS = ("sensitivity", "identify", "gsa")
 
 def _common(p: argparse.ArgumentParser, command: str) -> None:
     p.add_argument("config", help="YAML config file (e.g. sweeps/identify.yaml)")
-    p.add_argument("--set", dest="overrides", action="append", default=[],
-                   metavar="KEY=VALUE",
-                   help="override a dotted key, e.g. --set plant.m2=1.2 (repeatable; YAML "
-                   "scalars)")
-    p.add_argument("--out", type=Path,
-                   help=f"result directory (default: results/<name>-{command}/)")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a dotted key, e.g. --set plant.m2=1.2 (repeatable; YAML scalars)",
+    )
+    p.add_argument(
+        "--out", type=Path, help=f"result directory (default: results/<name>-{command}/)"
+    )
     p.add_argument("--force", action="store_true", help="overwrite an existing result")
 
 
@@ -85,15 +90,21 @@ def cmd_sensitivity(args) -> int:
     _use_agg()
     from .sensitivity import PLANT_KEYS, sensitivity
 
-    print(f"sensitivity '{config.name}': d summary / d ln p for {len(PLANT_KEYS)} plant keys, "
-          f"{config.n_cycles} cycles, forward mode")
+    print(
+        f"sensitivity '{config.name}': d summary / d ln p for {len(PLANT_KEYS)} plant keys, "
+        f"{config.n_cycles} cycles, forward mode"
+    )
     result = sensitivity(config)
     result.save(out, force=True)
-    print(f"done in {result.timings['wall_seconds']:.1f} s (compile included); summaries: "
-          + ", ".join(f"{k} {v:.4e}" for k, v in result.values.items()))
+    print(
+        f"done in {result.timings['wall_seconds']:.1f} s (compile included); summaries: "
+        + ", ".join(f"{k} {v:.4e}" for k, v in result.values.items())
+    )
     if result.summary.get("diverged"):
-        print(f"warning: the run diverges at t = {result.summary['t_diverged']} s; the "
-              "derivatives cover the cycles before it")
+        print(
+            f"warning: the run diverges at t = {result.summary['t_diverged']} s; the "
+            "derivatives cover the cycles before it"
+        )
     print(result.table())
     print(f"results written to {out}/ (sensitivity.json, sensitivity.png)")
     return 0
@@ -108,15 +119,19 @@ def cmd_identify(args) -> int:
     _use_agg()
     from .identify import LOSS_DOC, identify
 
-    print(f"identify '{config.name}': fit {', '.join(spec.params)} to the plant from "
-          f"{LOSS_DOC[spec.loss]}; {spec.optimizer} on {'ln p' if spec.log else 'p'}, "
-          f"learning rate {spec.learning_rate:g}, {spec.steps} steps, "
-          f"{config.n_cycles} cycles per run")
+    print(
+        f"identify '{config.name}': fit {', '.join(spec.params)} to the plant from "
+        f"{LOSS_DOC[spec.loss]}; {spec.optimizer} on {'ln p' if spec.log else 'p'}, "
+        f"learning rate {spec.learning_rate:g}, {spec.steps} steps, "
+        f"{config.n_cycles} cycles per run"
+    )
     result = identify(config, progress=True)
     result.save(out, force=True)
     t = result.timings
-    print(f"done in {t['wall_seconds']:.1f} s (first gradient incl. compile "
-          f"{t['compile_seconds']:.1f} s, fit {t['fit_seconds']:.1f} s)")
+    print(
+        f"done in {t['wall_seconds']:.1f} s (first gradient incl. compile "
+        f"{t['compile_seconds']:.1f} s, fit {t['fit_seconds']:.1f} s)"
+    )
     print(result.report())
     print(f"results written to {out}/ (identify.json, identify.png)")
     return 0
@@ -132,18 +147,24 @@ def cmd_gsa(args) -> int:
     _use_agg()
     from .gsa import gsa
 
-    print(f"gsa '{config.name}': {spec.method}, {spec.samples} samples of "
-          f"{len(spec.keys)} parameters = {spec.evaluations} runs (+ "
-          f"{len(spec.keys) * spec.oat_points} one-at-a-time) x {config.n_cycles} cycles")
+    print(
+        f"gsa '{config.name}': {spec.method}, {spec.samples} samples of "
+        f"{len(spec.keys)} parameters = {spec.evaluations} runs (+ "
+        f"{len(spec.keys) * spec.oat_points} one-at-a-time) x {config.n_cycles} cycles"
+    )
     result = gsa(config, progress=True)
     result.save(out, force=True)
     t = result.timings
-    print(f"done in {t['wall_seconds']:.1f} s (compile {t['compile_seconds']:.1f} s, run "
-          f"{t['run_seconds']:.1f} s); {result.diverged} of {spec.evaluations} samples "
-          "diverged")
+    print(
+        f"done in {t['wall_seconds']:.1f} s (compile {t['compile_seconds']:.1f} s, run "
+        f"{t['run_seconds']:.1f} s); {result.diverged} of {spec.evaluations} samples "
+        "diverged"
+    )
     if result.diverged:
-        print("warning: diverged samples enter the indices with their summaries over the "
-              "cycles before the divergence")
+        print(
+            "warning: diverged samples enter the indices with their summaries over the "
+            "cycles before the divergence"
+        )
     print(result.table())
     print(f"results written to {out}/ (gsa.json, gsa.png, samples.npz)")
     return 0

@@ -13,9 +13,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import yaml
 
@@ -154,8 +155,12 @@ class ControllerConfig:
     lam: float = _param(0.5, _unit, doc="fraction λ of the full rotation angle")
     D: float = _param(1.0e4, _positive, doc="augmentation norm for r (m/s^4)")
     D_q: float = _param(1.0e3, _positive, doc="augmentation norm for Q in σ_q (N)")
-    response: str = _param("average", _response, kind=str,
-                           doc="'average': cycle average of q2''''; 'start': q2''''(s_n, Q_n)")
+    response: str = _param(
+        "average",
+        _response,
+        kind=str,
+        doc="'average': cycle average of q2''''; 'start': q2''''(s_n, Q_n)",
+    )
 
 
 @dataclass(frozen=True)
@@ -217,7 +222,7 @@ class Config:
         section, _, name = key.partition(".")
         return getattr(getattr(self, section), name)
 
-    def replace(self, updates: Mapping[str, Any]) -> "Config":
+    def replace(self, updates: Mapping[str, Any]) -> Config:
         """A validated copy with dotted keys replaced (values as Python objects)."""
         raw = self.to_dict()
         for key, value in updates.items():
@@ -366,9 +371,7 @@ def from_dict(raw: Mapping | None) -> Config:
     for section in RESERVED:
         if raw.get(section) is not None:
             if not isinstance(raw[section], Mapping):
-                raise ConfigError(
-                    f"{section}: got {_describe(raw[section])}; allowed: a mapping"
-                )
+                raise ConfigError(f"{section}: got {_describe(raw[section])}; allowed: a mapping")
             kwargs[section] = _plain(raw[section])
     config = Config(**kwargs)
     _check_consistency(config)
@@ -452,7 +455,7 @@ def read_raw(path: str | Path) -> dict:
 
 
 def load_config(
-    source: "str | Path | Mapping | Config | None" = None,
+    source: str | Path | Mapping | Config | None = None,
     overrides: Mapping[str, Any] | None = None,
 ) -> Config:
     """Resolve a config from a YAML path, a mapping or a Config, then apply dotted overrides.
@@ -472,7 +475,7 @@ def load_config(
     return from_dict(raw)
 
 
-def field_of(key: str) -> "dataclasses.Field | None":
+def field_of(key: str) -> dataclasses.Field | None:
     """The dataclass field behind a dotted key such as ``plant.m2`` (None if unknown)."""
     section, _, name = key.partition(".")
     cls = SECTIONS.get(section)

@@ -84,7 +84,9 @@ def control_cycle(
     adapting = ctrl.adaptive & (n >= ctrl.start)
     theta_des, des_clipped = angle_coordinate(r_des, ctrl.D)
     r_def = jnp.where(
-        adapting, deform_scalar(memory.theta_real, theta_des, memory.theta_def, ctrl.lam, ctrl.D), r_des
+        adapting,
+        deform_scalar(memory.theta_real, theta_des, memory.theta_def, ctrl.lam, ctrl.D),
+        r_des,
     )
     phi = jnp.where(adapting, theta_des - memory.theta_real, 0.0)
     overflow = adapting & (des_clipped | memory.clipped)

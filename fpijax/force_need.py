@@ -16,7 +16,7 @@ from .plant import PlantParams, elongations, spring1_force, spring2_force
 def force_need(s, r, model: PlantParams):
     """Q̂ (N) with model parameters (friction ignored), at state s for desired q2'''' r (m/s⁴).
 
-        Q̂ = F1 + m1·( q2'' + (m2·r − F1''·Δ1'² + k2·q2'') / F1' ),  q2'' = (F1 − F2)/m2
+    Q̂ = F1 + m1·( q2'' + (m2·r − F1''·Δ1'² + k2·q2'') / F1' ),  q2'' = (F1 − F2)/m2
     """
     d1, d2 = elongations(s, model)
     rate1 = s[2] - s[3]

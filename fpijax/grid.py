@@ -15,8 +15,9 @@ Axes combine as a Cartesian product in the order written (the first varies slowe
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -142,8 +143,11 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
 
     if any(k in BOOLEAN for k in keys):
         raw = spec.get("values")
-        if set(spec) - {"values", "keys"} or not isinstance(raw, list) or not raw or not all(
-            isinstance(v, bool) for v in raw
+        if (
+            set(spec) - {"values", "keys"}
+            or not isinstance(raw, list)
+            or not raw
+            or not all(isinstance(v, bool) for v in raw)
         ):
             _refuse(name, dict(spec), "values: a list of true/false for a boolean key")
         flags = np.array(raw, dtype=float)
@@ -151,8 +155,11 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
 
     forms = [f for f in ("values", "relative", "start") if f in spec]
     if len(forms) != 1:
-        _refuse(name, dict(spec), "exactly one of values: [...], relative: [lo, hi] with num, "
-                "or start/stop/num")
+        _refuse(
+            name,
+            dict(spec),
+            "exactly one of values: [...], relative: [lo, hi] with num, or start/stop/num",
+        )
     form = forms[0]
     if form == "values":
         raw = spec["values"]
@@ -197,8 +204,10 @@ def parse_grid(config: Config) -> Grid:
     """The config's ``sweep:`` section → a :class:`Grid` (refused with ConfigError)."""
     spec = config.sweep
     if not spec:
-        raise ConfigError("sweep: the config has no sweep section (or it is empty); allowed: "
-                          "a mapping of axes, e.g. plant.m2: {start: 0.5, stop: 2.0, num: 41}")
+        raise ConfigError(
+            "sweep: the config has no sweep section (or it is empty); allowed: "
+            "a mapping of axes, e.g. plant.m2: {start: 0.5, stop: 2.0, num: 41}"
+        )
     axes = tuple(parse_axis(name, value, config) for name, value in spec.items())
     seen: dict[str, str] = {}
     for axis in axes:

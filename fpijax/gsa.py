@@ -44,14 +44,40 @@ from .config import Config, ConfigError, check_value, field_of, load_config, nor
 from .grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
 
 METHODS = ("sobol", "morris")
-OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "sigma_q_rms", "error_max",
-           "error_rms", "force_max", "phi_max")
+OUTPUTS = (
+    "sigma_d_max",
+    "sigma_d_rms",
+    "sigma_q_max",
+    "sigma_q_rms",
+    "error_max",
+    "error_rms",
+    "force_max",
+    "phi_max",
+)
 DEFAULT_OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max")
-FIELDS = ("method", "samples", "params", "outputs", "seed", "confidence", "resamples",
-          "second_order", "levels", "oat_points", "batch_size")
-UNITS = {"sigma_d_max": "rad", "sigma_d_rms": "rad", "sigma_q_max": "rad",
-         "sigma_q_rms": "rad", "error_max": "m", "error_rms": "m", "force_max": "N",
-         "phi_max": "rad"}
+FIELDS = (
+    "method",
+    "samples",
+    "params",
+    "outputs",
+    "seed",
+    "confidence",
+    "resamples",
+    "second_order",
+    "levels",
+    "oat_points",
+    "batch_size",
+)
+UNITS = {
+    "sigma_d_max": "rad",
+    "sigma_d_rms": "rad",
+    "sigma_q_max": "rad",
+    "sigma_q_rms": "rad",
+    "error_max": "m",
+    "error_rms": "m",
+    "force_max": "N",
+    "phi_max": "rad",
+}
 # OAT spreads further apart than this factor count as a clear ordering (see ranking_agrees).
 SEPARATION = 2.0
 INSTALL_HINT = 'fpijax gsa needs SALib, an optional extra: pip install "fpijax[gsa]"'
@@ -93,17 +119,27 @@ class GSASpec:
         return self.samples * (2 * d + 2 if self.second_order else d + 2)
 
     def problem(self) -> dict:
-        return {"num_vars": len(self.bounds), "names": list(self.bounds),
-                "bounds": [list(b) for b in self.bounds.values()]}
+        return {
+            "num_vars": len(self.bounds),
+            "names": list(self.bounds),
+            "bounds": [list(b) for b in self.bounds.values()],
+        }
 
     def to_dict(self) -> dict:
-        return {"method": self.method, "samples": self.samples,
-                "params": {k: list(v) for k, v in self.bounds.items()},
-                "outputs": list(self.outputs), "seed": self.seed,
-                "confidence": self.confidence, "resamples": self.resamples,
-                "second_order": self.second_order, "levels": self.levels,
-                "oat_points": self.oat_points, "batch_size": self.batch_size,
-                "evaluations": self.evaluations}
+        return {
+            "method": self.method,
+            "samples": self.samples,
+            "params": {k: list(v) for k, v in self.bounds.items()},
+            "outputs": list(self.outputs),
+            "seed": self.seed,
+            "confidence": self.confidence,
+            "resamples": self.resamples,
+            "second_order": self.second_order,
+            "levels": self.levels,
+            "oat_points": self.oat_points,
+            "batch_size": self.batch_size,
+            "evaluations": self.evaluations,
+        }
 
 
 def _refuse(key, value, allowed):
@@ -113,17 +149,25 @@ def _refuse(key, value, allowed):
 def _integer(key, value, lo, hi=None):
     if isinstance(value, float) and value.is_integer():
         value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo or (
-        hi is not None and value > hi
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int)
+        or value < lo
+        or (hi is not None and value > hi)
     ):
         _refuse(key, value, f"an integer >= {lo}" + (f" and <= {hi}" if hi else ""))
     return value
 
 
 def _pair(key, value):
-    if (not isinstance(value, list) or len(value) != 2
-            or any(isinstance(v, bool) or not isinstance(v, (int, float))
-                   or not math.isfinite(v) for v in value)):
+    if (
+        not isinstance(value, list)
+        or len(value) != 2
+        or any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+            for v in value
+        )
+    ):
         _refuse(key, value, "[low, high], two finite numbers")
     lo, hi = map(float, value)
     if not lo < hi:
@@ -137,13 +181,23 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
         _refuse("params", key, "dotted keys like plant.m2")
     section = key.split(".")[0]
     if section not in SWEEPABLE_SECTIONS or field_of(key) is None:
-        _refuse("params", key, "numeric keys of " + ", ".join(SWEEPABLE_SECTIONS)
-                + " (see `fpijax keys`)")
+        _refuse(
+            "params",
+            key,
+            "numeric keys of " + ", ".join(SWEEPABLE_SECTIONS) + " (see `fpijax keys`)",
+        )
     if key in SHAPE_KEYS or key in NON_NUMERIC or field_of(key).metadata["kind"] is int:
-        _refuse("params", key, "continuous numeric keys (not " + ", ".join(
-            (*SHAPE_KEYS, *NON_NUMERIC, "controller.start")) + ")")
-    if not isinstance(spec, Mapping) or len(spec) != 1 or next(iter(spec)) not in (
-        "relative", "range"
+        _refuse(
+            "params",
+            key,
+            "continuous numeric keys (not "
+            + ", ".join((*SHAPE_KEYS, *NON_NUMERIC, "controller.start"))
+            + ")",
+        )
+    if (
+        not isinstance(spec, Mapping)
+        or len(spec) != 1
+        or next(iter(spec)) not in ("relative", "range")
     ):
         _refuse(where, spec, "{relative: [low factor, high factor]} or {range: [low, high]}")
     form, value = next(iter(spec.items()))
@@ -154,8 +208,12 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
             _refuse(where, spec, f"range: [low, high] ({key} is a list of five here)")
         base = float(base)
         if base == 0.0:
-            _refuse(where, spec, f"range: [low, high]; {key} is 0 in this config, so a "
-                    "relative range would be empty")
+            _refuse(
+                where,
+                spec,
+                f"range: [low, high]; {key} is 0 in this config, so a "
+                "relative range would be empty",
+            )
         lo, hi = sorted((lo * base, hi * base))
     for v in (lo, hi):
         try:
@@ -169,16 +227,24 @@ def parse_gsa(config: Config) -> GSASpec:
     """The config's ``gsa:`` section → :class:`GSASpec` (refused before any computation)."""
     raw = config.gsa
     if not raw:
-        raise ConfigError("gsa: the config has no gsa section (or it is empty); allowed: a "
-                          "mapping such as {params: {plant.m2: {relative: [0.7, 1.3]}}}")
+        raise ConfigError(
+            "gsa: the config has no gsa section (or it is empty); allowed: a "
+            "mapping such as {params: {plant.m2: {relative: [0.7, 1.3]}}}"
+        )
     unknown = [k for k in raw if k not in FIELDS]
     if unknown:
-        raise ConfigError(f"gsa.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
-                          "allowed keys in 'gsa': " + ", ".join(FIELDS))
+        raise ConfigError(
+            f"gsa.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
+            "allowed keys in 'gsa': " + ", ".join(FIELDS)
+        )
     params = raw.get("params")
     if not isinstance(params, Mapping) or len(params) < 2:
-        _refuse("params", params, "a mapping of at least two keys to their ranges, e.g. "
-                "{plant.m1: {relative: [0.7, 1.3]}, plant.b1: {range: [0.0, 0.3]}}")
+        _refuse(
+            "params",
+            params,
+            "a mapping of at least two keys to their ranges, e.g. "
+            "{plant.m1: {relative: [0.7, 1.3]}, plant.b1: {range: [0.0, 0.3]}}",
+        )
     bounds = {str(k): _bounds(config, k, v) for k, v in params.items()}
     method = raw.get("method", "sobol")
     if method not in METHODS:
@@ -186,16 +252,21 @@ def parse_gsa(config: Config) -> GSASpec:
     default_samples = 1024 if method == "sobol" else 64
     samples = _integer("samples", raw.get("samples", default_samples), 2, 2**20)
     if method == "sobol" and samples & (samples - 1):
-        _refuse("samples", samples, "a power of 2 for Sobol (its sequence is balanced only "
-                "then), e.g. 256, 512, 1024")
+        _refuse(
+            "samples",
+            samples,
+            "a power of 2 for Sobol (its sequence is balanced only then), e.g. 256, 512, 1024",
+        )
     outputs = raw.get("outputs", list(DEFAULT_OUTPUTS))
     if isinstance(outputs, str):
         outputs = [outputs]
     if not isinstance(outputs, list) or not outputs or any(o not in OUTPUTS for o in outputs):
         _refuse("outputs", outputs, "a list of summaries from " + ", ".join(OUTPUTS))
     confidence = raw.get("confidence", 0.95)
-    if isinstance(confidence, bool) or not isinstance(confidence, (int, float)) or not (
-        0 < confidence < 1
+    if (
+        isinstance(confidence, bool)
+        or not isinstance(confidence, (int, float))
+        or not (0 < confidence < 1)
     ):
         _refuse("confidence", confidence, "a number in (0, 1), e.g. 0.95")
     second = raw.get("second_order", False)
@@ -205,11 +276,15 @@ def parse_gsa(config: Config) -> GSASpec:
     if levels % 2:
         _refuse("levels", levels, "an even integer >= 2 (Morris)")
     return GSASpec(
-        bounds=bounds, method=method, samples=samples, outputs=tuple(dict.fromkeys(outputs)),
+        bounds=bounds,
+        method=method,
+        samples=samples,
+        outputs=tuple(dict.fromkeys(outputs)),
         seed=_integer("seed", raw.get("seed", 0), 0),
         confidence=float(confidence),
         resamples=_integer("resamples", raw.get("resamples", 100), 10, 100_000),
-        second_order=second, levels=levels,
+        second_order=second,
+        levels=levels,
         oat_points=_integer("oat_points", raw.get("oat_points", 9), 0, 10_000),
         batch_size=_integer("batch_size", raw.get("batch_size", 1024), 1),
     )
@@ -226,8 +301,9 @@ def sample(spec: GSASpec) -> np.ndarray:
     if spec.method == "sobol":
         from SALib.sample import sobol
 
-        return sobol.sample(problem, spec.samples, calc_second_order=spec.second_order,
-                            seed=spec.seed)
+        return sobol.sample(
+            problem, spec.samples, calc_second_order=spec.second_order, seed=spec.seed
+        )
     from SALib.sample import morris
 
     return morris.sample(problem, spec.samples, num_levels=spec.levels, seed=spec.seed)
@@ -240,19 +316,29 @@ def analyze(spec: GSASpec, X: np.ndarray, y: np.ndarray) -> dict[str, dict[str, 
     if spec.method == "sobol":
         from SALib.analyze import sobol
 
-        res = sobol.analyze(problem, y, calc_second_order=spec.second_order,
-                            num_resamples=spec.resamples, conf_level=spec.confidence,
-                            seed=spec.seed)
+        res = sobol.analyze(
+            problem,
+            y,
+            calc_second_order=spec.second_order,
+            num_resamples=spec.resamples,
+            conf_level=spec.confidence,
+            seed=spec.seed,
+        )
         names = ("S1", "S1_conf", "ST", "ST_conf")
     else:
         from SALib.analyze import morris
 
-        res = morris.analyze(problem, X, y, num_resamples=spec.resamples,
-                             conf_level=spec.confidence, num_levels=spec.levels,
-                             seed=spec.seed)
+        res = morris.analyze(
+            problem,
+            X,
+            y,
+            num_resamples=spec.resamples,
+            conf_level=spec.confidence,
+            num_levels=spec.levels,
+            seed=spec.seed,
+        )
         names = ("mu", "mu_star", "mu_star_conf", "sigma")
-    return {k: {n: float(np.asarray(res[n])[i]) for n in names}
-            for i, k in enumerate(spec.keys)}
+    return {k: {n: float(np.asarray(res[n])[i]) for n in names} for i, k in enumerate(spec.keys)}
 
 
 def oat_lines(config: Config, spec: GSASpec) -> dict[str, np.ndarray]:
@@ -262,7 +348,7 @@ def oat_lines(config: Config, spec: GSASpec) -> dict[str, np.ndarray]:
     base = {k: float(config.get(k)) for k in spec.keys}
     out = {k: np.full(n * len(spec.keys), base[k]) for k in spec.keys}
     for i, (k, (lo, hi)) in enumerate(spec.bounds.items()):
-        out[k][i * n:(i + 1) * n] = np.linspace(lo, hi, n)
+        out[k][i * n : (i + 1) * n] = np.linspace(lo, hi, n)
     return out
 
 
@@ -335,27 +421,37 @@ class GSAResult:
             idx = self.indices[out]
             lines.append(f"{out} ({UNITS[out]}), ranked by {self.score_name}:")
             if self.spec.method == "sobol":
-                lines.append(f"  {'parameter':<{width}}  {'S1':>9} {'± conf':>8}  "
-                             f"{'ST':>9} {'± conf':>8}  {'OAT spread':>11}  range")
+                lines.append(
+                    f"  {'parameter':<{width}}  {'S1':>9} {'± conf':>8}  "
+                    f"{'ST':>9} {'± conf':>8}  {'OAT spread':>11}  range"
+                )
             else:
-                lines.append(f"  {'parameter':<{width}}  {'mu*':>10} {'± conf':>9}  "
-                             f"{'sigma':>10}  {'OAT spread':>11}  range")
+                lines.append(
+                    f"  {'parameter':<{width}}  {'mu*':>10} {'± conf':>9}  "
+                    f"{'sigma':>10}  {'OAT spread':>11}  range"
+                )
             for k in self.ranking(out):
                 v = idx[k]
                 lo, hi = self.spec.bounds[k]
                 spread = self.oat.get(out, {}).get(k, float("nan"))
                 if self.spec.method == "sobol":
-                    lines.append(f"  {k:<{width}}  {v['S1']:>9.4f} {v['S1_conf']:>8.4f}  "
-                                 f"{v['ST']:>9.4f} {v['ST_conf']:>8.4f}  {spread:>11.3e}  "
-                                 f"[{lo:g}, {hi:g}]")
+                    lines.append(
+                        f"  {k:<{width}}  {v['S1']:>9.4f} {v['S1_conf']:>8.4f}  "
+                        f"{v['ST']:>9.4f} {v['ST_conf']:>8.4f}  {spread:>11.3e}  "
+                        f"[{lo:g}, {hi:g}]"
+                    )
                 else:
-                    lines.append(f"  {k:<{width}}  {v['mu_star']:>10.3e} "
-                                 f"{v['mu_star_conf']:>9.2e}  {v['sigma']:>10.3e}  "
-                                 f"{spread:>11.3e}  [{lo:g}, {hi:g}]")
+                    lines.append(
+                        f"  {k:<{width}}  {v['mu_star']:>10.3e} "
+                        f"{v['mu_star_conf']:>9.2e}  {v['sigma']:>10.3e}  "
+                        f"{spread:>11.3e}  [{lo:g}, {hi:g}]"
+                    )
             agrees = self.ranking_agrees(out)
             if agrees is not None:
-                lines.append(f"  one-at-a-time ranking: {', '.join(self.oat_ranking(out))} "
-                             f"({'agrees' if agrees else 'differs'})")
+                lines.append(
+                    f"  one-at-a-time ranking: {', '.join(self.oat_ranking(out))} "
+                    f"({'agrees' if agrees else 'differs'})"
+                )
         for out, why in self.skipped.items():
             lines.append(f"{out}: not analysed ({why})")
         return "\n".join(lines)
@@ -383,12 +479,15 @@ class GSAResult:
         if output is not None or ax is not None:
             return plot_indices(self, output or next(iter(self.indices)), ax=ax)
         outs = list(self.indices)
-        fig, axes = plt.subplots(1, len(outs), figsize=(4.6 * len(outs), 3.8),
-                                 layout="constrained", squeeze=False)
+        fig, axes = plt.subplots(
+            1, len(outs), figsize=(4.6 * len(outs), 3.8), layout="constrained", squeeze=False
+        )
         for a, out in zip(axes.ravel(), outs, strict=True):
             plot_indices(self, out, ax=a)
-        fig.suptitle(f"{self.config.name}: {self.spec.method} indices, "
-                     f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)")
+        fig.suptitle(
+            f"{self.config.name}: {self.spec.method} indices, "
+            f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)"
+        )
         return fig
 
     def save(self, out: str | Path, force: bool = False) -> Path:
@@ -398,8 +497,7 @@ class GSAResult:
 
         out = Path(out)
         prepare_directory(out, force)
-        write_npz(out / "samples.npz", {"X": self.X, "keys": np.array(self.spec.keys),
-                                        **self.Y})
+        write_npz(out / "samples.npz", {"X": self.X, "keys": np.array(self.spec.keys), **self.Y})
         fig = self.plot()
         write_figure(out / "gsa.png", fig)
         _close(fig)
@@ -419,27 +517,42 @@ def plot_indices(result: GSAResult, output: str, ax=None):
     labels = [k.split(".", 1)[1] if k.startswith("plant.") else k for k in keys]
     if result.spec.method == "sobol":
         for shift, name, color in ((-0.2, "S1", "C0"), (0.2, "ST", "C3")):
-            ax.bar(x + shift, [idx[k][name] for k in keys], width=0.4, color=color,
-                   yerr=[idx[k][name + "_conf"] for k in keys], capsize=3,
-                   label="first order $S_1$" if name == "S1" else "total $S_T$")
+            ax.bar(
+                x + shift,
+                [idx[k][name] for k in keys],
+                width=0.4,
+                color=color,
+                yerr=[idx[k][name + "_conf"] for k in keys],
+                capsize=3,
+                label="first order $S_1$" if name == "S1" else "total $S_T$",
+            )
         ax.set_ylim(min(0.0, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
         ax.set(ylabel="Sobol index (-)")
         ax.legend(fontsize="small", frameon=False)
     else:
-        ax.bar(x, [idx[k]["mu_star"] for k in keys], width=0.6, color="C3",
-               yerr=[idx[k]["mu_star_conf"] for k in keys], capsize=3)
+        ax.bar(
+            x,
+            [idx[k]["mu_star"] for k in keys],
+            width=0.6,
+            color="C3",
+            yerr=[idx[k]["mu_star_conf"] for k in keys],
+            capsize=3,
+        )
         ax.set(ylabel=f"Morris $\\mu^*$ ({UNITS[output]})")
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xticks(x, labels)
-    ax.set(title=output, xlabel="parameter (plant.*)" if all(
-        k.startswith("plant.") for k in keys) else "parameter")
+    ax.set(
+        title=output,
+        xlabel="parameter (plant.*)" if all(k.startswith("plant.") for k in keys) else "parameter",
+    )
     ax.grid(axis="y", color="0.9", lw=0.6)
     ax.set_axisbelow(True)
     return ax
 
 
-def gsa(config: str | Path | Mapping | Config | None = None, *, progress: bool = False,
-        **overrides) -> GSAResult:
+def gsa(
+    config: str | Path | Mapping | Config | None = None, *, progress: bool = False, **overrides
+) -> GSAResult:
     """Run the config's ``gsa:`` analysis. Keyword overrides use ``section__key`` as in
     :func:`fpijax.run`; ``gsa__samples=256`` changes the sample count."""
     cfg = load_config(config, normalize_overrides(overrides))
@@ -454,8 +567,9 @@ def gsa(config: str | Path | Mapping | Config | None = None, *, progress: bool =
     if spec.oat_points:
         oat = oat_lines(cfg, spec)
         values = {k: np.concatenate([values[k], oat[k]]) for k in spec.keys}
-    summaries, timings = evaluate_points(cfg, values, spec.batch_size, progress=progress,
-                                         label="gsa")
+    summaries, timings = evaluate_points(
+        cfg, values, spec.batch_size, progress=progress, label="gsa"
+    )
     Y = {o: np.asarray(summaries[o][:n_gsa], dtype=float) for o in spec.outputs}
     diverged = int(np.sum(summaries["diverged"][:n_gsa]))
     indices, skipped = {}, {}
@@ -474,10 +588,16 @@ def gsa(config: str | Path | Mapping | Config | None = None, *, progress: bool =
             y = np.asarray(summaries[o][n_gsa:], dtype=float).reshape(len(spec.keys), n)
             oat_spread[o] = {k: float(np.ptp(y[i])) for i, k in enumerate(spec.keys)}
     if not indices:
-        raise ConfigError("gsa.outputs: none of " + ", ".join(spec.outputs) + " could be "
-                          "analysed (" + "; ".join(f"{o}: {w}" for o, w in skipped.items())
-                          + ")")
+        raise ConfigError(
+            "gsa.outputs: none of " + ", ".join(spec.outputs) + " could be "
+            "analysed (" + "; ".join(f"{o}: {w}" for o, w in skipped.items()) + ")"
+        )
     wall = time.perf_counter() - t0
-    timings = {**timings, "wall_seconds": wall, "evaluations": int(X.shape[0]),
-               "oat_evaluations": len(spec.keys) * spec.oat_points, "cycles": cfg.n_cycles}
+    timings = {
+        **timings,
+        "wall_seconds": wall,
+        "evaluations": int(X.shape[0]),
+        "oat_evaluations": len(spec.keys) * spec.oat_points,
+        "cycles": cfg.n_cycles,
+    }
     return GSAResult(cfg, spec, X, Y, indices, oat_spread, diverged, skipped, timings)

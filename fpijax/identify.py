@@ -53,12 +53,18 @@ from .config import Config, ConfigError, field_of, load_config, normalize_overri
 from .precision import enable_x64
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
-LOSS_DOC = {"sigma_d": "mean σ_d² (rad²)", "sigma_q": "mean σ_q² (rad²)",
-            "error": "mean e0² (m²)"}
+LOSS_DOC = {"sigma_d": "mean σ_d² (rad²)", "sigma_q": "mean σ_q² (rad²)", "error": "mean e0² (m²)"}
 OPTIMIZERS = ("adam", "sgd", "rmsprop", "adabelief")
 FIELDS = ("params", "loss", "optimizer", "steps", "learning_rate", "log", "eps", "threshold")
-DEFAULTS = {"loss": "sigma_d", "optimizer": "adam", "steps": 150, "learning_rate": 0.05,
-            "log": True, "eps": 1.0e-2, "threshold": 0.1}
+DEFAULTS = {
+    "loss": "sigma_d",
+    "optimizer": "adam",
+    "steps": 150,
+    "learning_rate": 0.05,
+    "log": True,
+    "eps": 1.0e-2,
+    "threshold": 0.1,
+}
 CURVATURE_STEP = 0.01  # in ln p
 
 
@@ -80,9 +86,16 @@ class IdentifySpec:
         return LOSSES[self.loss]
 
     def to_dict(self) -> dict:
-        return {"params": list(self.params), "loss": self.loss, "optimizer": self.optimizer,
-                "steps": self.steps, "learning_rate": self.learning_rate, "log": self.log,
-                "eps": self.eps, "threshold": self.threshold}
+        return {
+            "params": list(self.params),
+            "loss": self.loss,
+            "optimizer": self.optimizer,
+            "steps": self.steps,
+            "learning_rate": self.learning_rate,
+            "log": self.log,
+            "eps": self.eps,
+            "threshold": self.threshold,
+        }
 
 
 def _refuse(key, value, allowed):
@@ -90,8 +103,10 @@ def _refuse(key, value, allowed):
 
 
 def _positive_number(key, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-        math.isfinite(value) and value > 0
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or not (math.isfinite(value) and value > 0)
     ):
         _refuse(key, value, "a number > 0")
     return float(value)
@@ -102,12 +117,16 @@ def parse_identify(config: Config) -> IdentifySpec:
     before any computation)."""
     raw = config.identify
     if not raw:
-        raise ConfigError("identify: the config has no identify section (or it is empty); "
-                          "allowed: a mapping such as {params: [model.m2], steps: 150}")
+        raise ConfigError(
+            "identify: the config has no identify section (or it is empty); "
+            "allowed: a mapping such as {params: [model.m2], steps: 150}"
+        )
     unknown = [k for k in raw if k not in FIELDS]
     if unknown:
-        raise ConfigError(f"identify.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
-                          "allowed keys in 'identify': " + ", ".join(FIELDS))
+        raise ConfigError(
+            f"identify.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
+            "allowed keys in 'identify': " + ", ".join(FIELDS)
+        )
     keys = raw.get("params")
     if isinstance(keys, str):
         keys = [keys]
@@ -117,11 +136,21 @@ def parse_identify(config: Config) -> IdentifySpec:
     for key in keys:
         if not isinstance(key, str) or not key.startswith("model.") or field_of(key) is None:
             if isinstance(key, str) and key in ("model.b1", "model.b2"):
-                _refuse("params", key, "model.* keys other than b1, b2: the approximate model "
-                        "is frictionless by definition")
-            _refuse("params", key, "model.* keys ("
-                    + ", ".join(f"model.{f}" for f in ("m1", "m2", "k1", "k2", "kc", "k6",
-                                                       "eps", "l1", "l2")) + ")")
+                _refuse(
+                    "params",
+                    key,
+                    "model.* keys other than b1, b2: the approximate model "
+                    "is frictionless by definition",
+                )
+            _refuse(
+                "params",
+                key,
+                "model.* keys ("
+                + ", ".join(
+                    f"model.{f}" for f in ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2")
+                )
+                + ")",
+            )
         if key in seen:
             _refuse("params", keys, "each key once")
         seen.append(key)
@@ -140,9 +169,16 @@ def parse_identify(config: Config) -> IdentifySpec:
         spec[key] = _positive_number(key, spec[key])
     if not isinstance(spec["log"], bool):
         _refuse("log", spec["log"], "true or false")
-    out = IdentifySpec(params=tuple(seen), loss=spec["loss"], optimizer=spec["optimizer"],
-                       steps=steps, learning_rate=spec["learning_rate"], log=spec["log"],
-                       eps=spec["eps"], threshold=spec["threshold"])
+    out = IdentifySpec(
+        params=tuple(seen),
+        loss=spec["loss"],
+        optimizer=spec["optimizer"],
+        steps=steps,
+        learning_rate=spec["learning_rate"],
+        log=spec["log"],
+        eps=spec["eps"],
+        threshold=spec["threshold"],
+    )
     if out.log:
         for key in out.params:
             if float(config.get(key)) <= 0:
@@ -240,16 +276,19 @@ class IdentifyResult:
                 f"{self.true[key]:>10.5g}  {100 * self.relative_error(key):>+8.3f}%  "
                 f"{_percent(det):>10}  {verdict}"
             )
-        lines.append(f"  (detectable: the relative error in a key that doubles "
-                     f"{self.spec.summary} over its fitted value; identifiable if <= "
-                     f"{_percent(self.spec.threshold)})")
+        lines.append(
+            f"  (detectable: the relative error in a key that doubles "
+            f"{self.spec.summary} over its fitted value; identifiable if <= "
+            f"{_percent(self.spec.threshold)})"
+        )
         if self.stopped:
             lines.append(f"  stopped early: {self.stopped}")
         if self.sensitivity is not None:
             name = self.spec.summary
             fitted = {k.replace("model.", "plant.") for k in self.final}
-            lines.append(f"sensitivity ranking at the config's point (d {name}/d ln p, "
-                         "fpijax sensitivity):")
+            lines.append(
+                f"sensitivity ranking at the config's point (d {name}/d ln p, fpijax sensitivity):"
+            )
             for i, (key, value) in enumerate(self.sensitivity.ranking(name)):
                 mark = "  <- fitted" if key in fitted else ""
                 lines.append(f"  {i + 1:>2}  {key:<12} {value:>+12.4e}{mark}")
@@ -265,8 +304,12 @@ class IdentifyResult:
             "identifiable": self.identifiable,
             "detectable_error": self.detectable_error,
             "slope": self.slope,
-            "loss": {"name": self.spec.loss, "summary": self.spec.summary,
-                     "start": self.loss_start, "final": self.loss_final},
+            "loss": {
+                "name": self.spec.loss,
+                "summary": self.spec.summary,
+                "start": self.loss_start,
+                "final": self.loss_final,
+            },
             "spec": self.spec.to_dict(),
             "stopped": self.stopped,
             "point": self.config.to_dict(),
@@ -274,9 +317,11 @@ class IdentifyResult:
         }
         if self.sensitivity is not None:
             name = self.spec.summary
-            out["sensitivity"] = {"summary": name,
-                                  "ranking": [k for k, _ in self.sensitivity.ranking(name)],
-                                  "d_log": self.sensitivity.d_log[name]}
+            out["sensitivity"] = {
+                "summary": name,
+                "ranking": [k for k, _ in self.sensitivity.ranking(name)],
+                "d_log": self.sensitivity.d_log[name],
+            }
         return out
 
     def plot(self, ax=None):
@@ -325,8 +370,11 @@ def plot_loss(result: IdentifyResult, ax=None):
     loss = np.array([h["loss"] for h in result.history])
     ax.semilogy(steps, np.maximum(loss, np.finfo(float).tiny), color="C0", lw=1.2)
     unit = "m$^2$" if result.spec.loss == "error" else "rad$^2$"
-    ax.set(xlabel="optimizer step", ylabel=f"loss: mean {_SQUARE[result.spec.loss]} ({unit})",
-           title=f"{result.spec.optimizer}, learning rate {result.spec.learning_rate:g}")
+    ax.set(
+        xlabel="optimizer step",
+        ylabel=f"loss: mean {_SQUARE[result.spec.loss]} ({unit})",
+        title=f"{result.spec.optimizer}, learning rate {result.spec.learning_rate:g}",
+    )
     ax.grid(color="0.9", lw=0.6)
     return ax
 
@@ -343,8 +391,7 @@ def plot_estimates(result: IdentifyResult, ax=None):
         tag = "" if result.identifiable.get(key) else " (not identifiable)"
         ax.plot(steps, v, color=f"C{i}", lw=1.3, label=f"{key}{tag}")
     ax.axhline(1.0, color="k", lw=0.8, ls="--", label="plant value")
-    ax.set(xlabel="optimizer step", ylabel="estimate / plant value (-)",
-           title="Model parameters")
+    ax.set(xlabel="optimizer step", ylabel="estimate / plant value (-)", title="Model parameters")
     ax.grid(color="0.9", lw=0.6)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
     return ax
@@ -355,8 +402,13 @@ def plot_estimates(result: IdentifyResult, ax=None):
 # ---------------------------------------------------------------------------------------
 
 
-def identify(config: str | Path | Mapping | Config | None = None, *, progress: bool = False,
-             with_sensitivity: bool = True, **overrides) -> IdentifyResult:
+def identify(
+    config: str | Path | Mapping | Config | None = None,
+    *,
+    progress: bool = False,
+    with_sensitivity: bool = True,
+    **overrides,
+) -> IdentifyResult:
     """Fit the ``identify.params`` model keys to the config's plant from the closed loop's
     significance metric (see the module docstring). Keyword overrides use ``section__key``
     (``fpijax.identify("sweeps/identify.yaml", model__m2=1.5)``).
@@ -384,8 +436,7 @@ def identify(config: str | Path | Mapping | Config | None = None, *, progress: b
 
     def evaluate(p):
         """(loss, ∂loss/∂p, diverged) at absolute values p."""
-        loss, g, diverged = jax.block_until_ready(vg(jnp.asarray(p, dtype=float), params,
-                                                     static))
+        loss, g, diverged = jax.block_until_ready(vg(jnp.asarray(p, dtype=float), params, static))
         return float(loss), np.asarray(g), bool(diverged)
 
     def gradient(g_abs, p):  # in the optimiser's coordinates
@@ -397,9 +448,11 @@ def identify(config: str | Path | Mapping | Config | None = None, *, progress: b
     g = gradient(g, start)
     compile_seconds = time.perf_counter() - t0
     if diverged or not math.isfinite(loss):
-        raise ConfigError("identify: the closed loop diverges at the start point "
-                          f"({_pairs(keys, start)}); "
-                          "allowed: a start from which the controller tracks")
+        raise ConfigError(
+            "identify: the closed loop diverges at the start point "
+            f"({_pairs(keys, start)}); "
+            "allowed: a start from which the controller tracks"
+        )
     scale = 1.0 / loss if loss > 0 else 1.0
     update = jax.jit(lambda g, s, x: opt.update(g, s, x))
     state = opt.init(jnp.asarray(x))
@@ -407,8 +460,13 @@ def identify(config: str | Path | Mapping | Config | None = None, *, progress: b
     stopped = None
     from tqdm.auto import tqdm
 
-    for step in tqdm(range(1, spec.steps + 1), desc="identify", unit="step",
-                     disable=None if progress else True, dynamic_ncols=True):
+    for step in tqdm(
+        range(1, spec.steps + 1),
+        desc="identify",
+        unit="step",
+        disable=None if progress else True,
+        dynamic_ncols=True,
+    ):
         if not np.all(np.isfinite(g)):
             stopped = f"non-finite gradient at step {step - 1}"
             break
@@ -421,9 +479,11 @@ def identify(config: str | Path | Mapping | Config | None = None, *, progress: b
         loss_new, g_new, diverged = evaluate(p_new)
         g_new = gradient(g_new, p_new)
         if diverged or not math.isfinite(loss_new):
-            stopped = (f"the closed loop diverged at step {step} "
-                       f"({_pairs(keys, to_values(x_new))}); "
-                       "the fit ends at the last good point (lower the learning rate)")
+            stopped = (
+                f"the closed loop diverged at step {step} "
+                f"({_pairs(keys, to_values(x_new))}); "
+                "the fit ends at the last good point (lower the learning rate)"
+            )
             break
         x, loss, g = x_new, loss_new, g_new
         history.append(_entry(step, loss, keys, to_values(x)))
@@ -436,16 +496,29 @@ def identify(config: str | Path | Mapping | Config | None = None, *, progress: b
         from .sensitivity import sensitivity
 
         sens = sensitivity(cfg, summaries=(spec.summary,))
-    timings = {"compile_seconds": compile_seconds, "fit_seconds": fit_seconds,
-               "wall_seconds": time.perf_counter() - t0, "cycles": cfg.n_cycles}
+    timings = {
+        "compile_seconds": compile_seconds,
+        "fit_seconds": fit_seconds,
+        "wall_seconds": time.perf_counter() - t0,
+        "cycles": cfg.n_cycles,
+    }
+
     def by_key(values):
         return dict(zip(keys, values, strict=True))
 
     return IdentifyResult(
-        config=cfg, spec=spec, start=by_key(map(float, start)), final=final,
-        true={k: _plant_value(cfg, k) for k in keys}, history=history,
-        slope=by_key(slope), detectable_error=by_key(detectable),
-        identifiable=by_key(identifiable), sensitivity=sens, stopped=stopped, timings=timings,
+        config=cfg,
+        spec=spec,
+        start=by_key(map(float, start)),
+        final=final,
+        true={k: _plant_value(cfg, k) for k in keys},
+        history=history,
+        slope=by_key(slope),
+        detectable_error=by_key(detectable),
+        identifiable=by_key(identifiable),
+        sensitivity=sens,
+        stopped=stopped,
+        timings=timings,
     )
 
 

@@ -5,7 +5,8 @@ Functions accept a :class:`~fpijax.run.RunResult` or its ``traces`` dict.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -81,10 +82,20 @@ def plot_metrics(result, ax=None):
     """Significance metrics σ_d and σ_q (rad), log scale: they span decades."""
     tr, ax = _traces(result), _axes(ax)
     floor = np.finfo(float).tiny
-    ax.semilogy(tr["t"], np.maximum(tr["sigma_d"], floor), color="C0", lw=0.9,
-                label="derivative-based $\\sigma_d$")
-    ax.semilogy(tr["t"], np.maximum(tr["sigma_q"], floor), color="C1", lw=0.9,
-                label="force-based $\\sigma_q$")
+    ax.semilogy(
+        tr["t"],
+        np.maximum(tr["sigma_d"], floor),
+        color="C0",
+        lw=0.9,
+        label="derivative-based $\\sigma_d$",
+    )
+    ax.semilogy(
+        tr["t"],
+        np.maximum(tr["sigma_q"], floor),
+        color="C1",
+        lw=0.9,
+        label="force-based $\\sigma_q$",
+    )
     ax.set(xlabel="time t (s)", ylabel="angle (rad)", title="Significance metrics")
     _clip_log_axis(ax, np.concatenate([tr["sigma_d"], tr["sigma_q"]]))
     _legend(ax)
@@ -155,11 +166,32 @@ LABELS = {
     "overflow": "overflow cycles",
     "t_diverged": "divergence time (s)",
 }
-UNITS = {"m1": "kg", "m2": "kg", "k1": "N/m", "k2": "N/m", "kc": "N/m", "k6": "N/m$^6$",
-         "eps": "m", "l1": "m", "l2": "m", "b1": "N s/m", "b2": "N s/m", "shift": "m",
-         "x0": "m", "v0": "m/s", "m": "kg", "k": "N/m", "a": "m", "mu": "N s/m$^3$",
-         "Lambda": "1/s", "D": "m/s$^4$", "D_q": "N", "lam": "", "t_skip": "s",
-         "error_limit": "m"}
+UNITS = {
+    "m1": "kg",
+    "m2": "kg",
+    "k1": "N/m",
+    "k2": "N/m",
+    "kc": "N/m",
+    "k6": "N/m$^6$",
+    "eps": "m",
+    "l1": "m",
+    "l2": "m",
+    "b1": "N s/m",
+    "b2": "N s/m",
+    "shift": "m",
+    "x0": "m",
+    "v0": "m/s",
+    "m": "kg",
+    "k": "N/m",
+    "a": "m",
+    "mu": "N s/m$^3$",
+    "Lambda": "1/s",
+    "D": "m/s$^4$",
+    "D_q": "N",
+    "lam": "",
+    "t_skip": "s",
+    "error_limit": "m",
+}
 
 
 def axis_label(axis) -> str:
@@ -203,11 +235,19 @@ def plot_sweep_1d(result, name: str = "sigma_d_max", ax=None):
     y = np.asarray(result.summary[name], dtype=float)
     diverged = np.asarray(result.summary["diverged"], dtype=bool)
     ok = ~diverged
-    ax.plot(np.where(ok, x, np.nan), np.where(ok, y, np.nan), "o-", ms=3, lw=1.2, color="C0",
-            label=name)
+    ax.plot(
+        np.where(ok, x, np.nan), np.where(ok, y, np.nan), "o-", ms=3, lw=1.2, color="C0", label=name
+    )
     if diverged.any():
-        ax.plot(x[diverged], np.where(np.isfinite(y[diverged]), y[diverged], np.nanmax(y)),
-                "x", color="C3", ms=7, mew=2, label="diverged")
+        ax.plot(
+            x[diverged],
+            np.where(np.isfinite(y[diverged]), y[diverged], np.nanmax(y)),
+            "x",
+            color="C3",
+            ms=7,
+            mew=2,
+            label="diverged",
+        )
     floor = result.floor.get(name)
     if floor is not None and np.isfinite(floor) and floor > 0 and name != "force_max":
         ax.axhline(floor, color="0.4", ls="--", lw=1.0, label="exact-model floor")
@@ -234,16 +274,33 @@ def plot_sweep_2d(result, name: str = "sigma_d_max", ax=None):
     positive = shown.compressed()
     positive = positive[positive > 0]
     norm = LogNorm(positive.min(), positive.max()) if positive.size else None
-    mesh = ax.pcolormesh(ax_x.values, ax_y.values, shown, shading="nearest", norm=norm,
-                         cmap="viridis")
+    mesh = ax.pcolormesh(
+        ax_x.values, ax_y.values, shown, shading="nearest", norm=norm, cmap="viridis"
+    )
     ax.set_facecolor("0.85")
     ax.figure.colorbar(mesh, ax=ax, label=LABELS.get(name, name))
     if diverged.any():
         iy, ix = np.nonzero(diverged)
-        ax.plot(ax_x.values[ix], ax_y.values[iy], "x", color="C3", ms=6, mew=1.5, ls="none",
-                label="diverged")
-    ax.plot([_model_value(result, ax_x)], [_model_value(result, ax_y)], marker="*", ms=14,
-            color="white", mec="k", ls="none", label="model's values")
+        ax.plot(
+            ax_x.values[ix],
+            ax_y.values[iy],
+            "x",
+            color="C3",
+            ms=6,
+            mew=1.5,
+            ls="none",
+            label="diverged",
+        )
+    ax.plot(
+        [_model_value(result, ax_x)],
+        [_model_value(result, ax_y)],
+        marker="*",
+        ms=14,
+        color="white",
+        mec="k",
+        ls="none",
+        label="model's values",
+    )
     if _is_log_axis(ax_x.values):
         _log_axis(ax, "x")
     if _is_log_axis(ax_y.values):
@@ -251,8 +308,9 @@ def plot_sweep_2d(result, name: str = "sigma_d_max", ax=None):
     _boolean_ticks(ax, "x", ax_x)
     _boolean_ticks(ax, "y", ax_y)
     ax.set(xlabel=axis_label(ax_x), ylabel=axis_label(ax_y), title=LABELS.get(name, name))
-    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.14), ncols=2, fontsize="small",
-              frameon=False)
+    ax.legend(
+        loc="upper left", bbox_to_anchor=(0.0, -0.14), ncols=2, fontsize="small", frameon=False
+    )
     return ax
 
 
@@ -265,8 +323,12 @@ def plot_sweep(result, name: str | None = None, ax=None):
         return one(result, name, ax=ax).figure
     n = len(MAP_SUMMARIES)
     size = (7.0, 2.9 * n) if len(result.axes) == 1 else (6.5 * n, 5.2)
-    fig, axes = _pyplot().subplots(*((n, 1) if len(result.axes) == 1 else (1, n)),
-                                   figsize=size, layout="constrained", squeeze=False)
+    fig, axes = _pyplot().subplots(
+        *((n, 1) if len(result.axes) == 1 else (1, n)),
+        figsize=size,
+        layout="constrained",
+        squeeze=False,
+    )
     for a, summary_name in zip(axes.ravel(), MAP_SUMMARIES):
         one(result, summary_name, ax=a)
     fig.suptitle(f"{result.config.name}: significance map ({_points(result)} points)")
@@ -285,8 +347,11 @@ def sweep_figures(result) -> dict:
     figures = {}
     for i in range(len(result.axes)):
         for j in range(i + 1, len(result.axes)):
-            others = {a.name: _model_value(result, a) for k, a in enumerate(result.axes)
-                      if k not in (i, j)}
+            others = {
+                a.name: _model_value(result, a)
+                for k, a in enumerate(result.axes)
+                if k not in (i, j)
+            }
             sliced = result.sel(others)
             names = "_".join(a.name.replace(".", "-") for a in sliced.axes)
             figures[f"map_{names}"] = plot_sweep(sliced)

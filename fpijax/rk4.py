@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 
@@ -22,8 +22,14 @@ def rk4(f: Callable, x, dt, substeps: int):
         k2 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k1))
         k3 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k2))
         k4 = f(tmap(lambda a, b: a + h * b, x, k3))
-        new = tmap(lambda a, b1, b2, b3, b4: a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
-                   x, k1, k2, k3, k4)
+        new = tmap(
+            lambda a, b1, b2, b3, b4: a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            x,
+            k1,
+            k2,
+            k3,
+            k4,
+        )
         return new, None
 
     x, _ = jax.lax.scan(step, x, None, length=substeps, unroll=substeps <= 8)

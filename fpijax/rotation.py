@@ -85,9 +85,7 @@ def rotate_in_plane(u, w, alpha, z):
     vz = jnp.sum(v_hat * z, axis=-1, keepdims=True)
     alpha = jnp.asarray(alpha)[..., None]
     rotated = (
-        z
-        + (jnp.cos(alpha) - 1.0) * (uz * u + vz * v_hat)
-        + jnp.sin(alpha) * (uz * v_hat - vz * u)
+        z + (jnp.cos(alpha) - 1.0) * (uz * u + vz * v_hat) + jnp.sin(alpha) * (uz * v_hat - vz * u)
     )
     return jnp.where(defined, rotated, z)
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,7 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def run(config: "str | Path | Mapping | Config | None" = None, **overrides) -> RunResult:
+def run(config: str | Path | Mapping | Config | None = None, **overrides) -> RunResult:
     """Simulate one closed loop.
 
     ``config`` is a YAML path, a mapping or a :class:`~fpijax.config.Config`; keyword

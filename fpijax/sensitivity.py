@@ -51,27 +51,40 @@ PLANT_KEYS = tuple(f"plant.{f.name}" for f in dataclasses.fields(PlantConfig))
 SUMMARY_UNITS = {"sigma_d_rms": "rad", "sigma_q_rms": "rad", "error_rms": "m"}
 DIFFERENTIABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # Shape-setting or non-numeric keys have no derivative.
-NOT_DIFFERENTIABLE = ("simulation.dt", "simulation.t_end", "simulation.substeps",
-                      "controller.adaptive", "controller.response", "controller.start",
-                      "controller.Lambda")
+NOT_DIFFERENTIABLE = (
+    "simulation.dt",
+    "simulation.t_end",
+    "simulation.substeps",
+    "controller.adaptive",
+    "controller.response",
+    "controller.start",
+    "controller.Lambda",
+)
 
 
 def check_keys(keys: Sequence[str], what: str = "keys") -> tuple[str, ...]:
     """Validate dotted keys that can be differentiated (raises ConfigError)."""
     if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys:
-        raise ConfigError(f"{what}: got {keys!r}; allowed: a non-empty list of dotted keys "
-                          "such as [plant.m1, plant.m2]")
+        raise ConfigError(
+            f"{what}: got {keys!r}; allowed: a non-empty list of dotted keys "
+            "such as [plant.m1, plant.m2]"
+        )
     out = []
     for key in keys:
         if not isinstance(key, str) or "." not in key:
             raise ConfigError(f"{what}: got {key!r}; allowed: a dotted key like plant.m2")
         section = key.split(".")[0]
         if section not in DIFFERENTIABLE_SECTIONS or field_of(key) is None:
-            raise ConfigError(f"{what}: unknown key {key!r}; allowed: numeric keys of "
-                              + ", ".join(DIFFERENTIABLE_SECTIONS) + " (see `fpijax keys`)")
+            raise ConfigError(
+                f"{what}: unknown key {key!r}; allowed: numeric keys of "
+                + ", ".join(DIFFERENTIABLE_SECTIONS)
+                + " (see `fpijax keys`)"
+            )
         if key in NOT_DIFFERENTIABLE:
-            raise ConfigError(f"{what}: {key} has no derivative (it is discrete or sets the "
-                              "shape of the simulation); allowed: any other numeric key")
+            raise ConfigError(
+                f"{what}: {key} has no derivative (it is discrete or sets the "
+                "shape of the simulation); allowed: any other numeric key"
+            )
         if key in out:
             raise ConfigError(f"{what}: {key} is listed twice")
         out.append(key)
@@ -83,8 +96,11 @@ def check_summaries(names: Sequence[str], what: str = "summaries") -> tuple[str,
         names = [names]
     bad = [n for n in names if n not in SMOOTH_SUMMARIES]
     if bad or not names:
-        raise ConfigError(f"{what}: got {list(names)!r}; allowed: any of "
-                          + ", ".join(SMOOTH_SUMMARIES) + " (the max summaries are not smooth)")
+        raise ConfigError(
+            f"{what}: got {list(names)!r}; allowed: any of "
+            + ", ".join(SMOOTH_SUMMARIES)
+            + " (the max summaries are not smooth)"
+        )
     return tuple(names)
 
 
@@ -126,8 +142,7 @@ def jacobian_fn(keys: tuple[str, ...], names: tuple[str, ...]):
     import jax
 
     def jac(values, params, static):
-        f = functools.partial(summaries_at, params=params, static=static, keys=keys,
-                              names=names)
+        f = functools.partial(summaries_at, params=params, static=static, keys=keys, names=names)
         J, summary = jax.jacfwd(f, has_aux=True)(values)
         vec = jax.numpy.stack([summary[n] for n in names])
         return guard_zero_rms(vec[:, None], J), summary
@@ -183,8 +198,11 @@ class SensitivityResult:
 
     @property
     def finite(self) -> bool:
-        return all(math.isfinite(v) for row in (*self.d_log.values(), *self.d_abs.values())
-                   for v in row.values())
+        return all(
+            math.isfinite(v)
+            for row in (*self.d_log.values(), *self.d_abs.values())
+            for v in row.values()
+        )
 
     def ranking(self, name: str = "sigma_d_rms") -> list[tuple[str, float]]:
         """(key, d_log) pairs, largest |∂name/∂ln p| first (ties keep the key order)."""
@@ -209,8 +227,10 @@ class SensitivityResult:
             if self.base[key] == 0.0:
                 zero_based.append(key)
         units = ", ".join(f"{n} in {SUMMARY_UNITS.get(n, '')}" for n in self.names)
-        lines.append(f"(per unit ln p: {units}; ranked by |d {name}/d ln p|; the rank in each "
-                     "column in parentheses)")
+        lines.append(
+            f"(per unit ln p: {units}; ranked by |d {name}/d ln p|; the rank in each "
+            "column in parentheses)"
+        )
         for key in zero_based:
             lines.append(
                 f"{key} is 0 here, so its d/d ln p is 0 by definition; per unit of {key}: "
@@ -252,9 +272,11 @@ class SensitivityResult:
 # Plots (matplotlib; each takes ax= and returns what it drew, as in fpijax.plots)
 # ---------------------------------------------------------------------------------------
 
-_LABELS = {"sigma_d_rms": "$\\partial\\,$rms $\\sigma_d$ / $\\partial \\ln p$ (rad)",
-           "sigma_q_rms": "$\\partial\\,$rms $\\sigma_q$ / $\\partial \\ln p$ (rad)",
-           "error_rms": "$\\partial\\,$rms $e_0$ / $\\partial \\ln p$ (m)"}
+_LABELS = {
+    "sigma_d_rms": "$\\partial\\,$rms $\\sigma_d$ / $\\partial \\ln p$ (rad)",
+    "sigma_q_rms": "$\\partial\\,$rms $\\sigma_q$ / $\\partial \\ln p$ (rad)",
+    "error_rms": "$\\partial\\,$rms $e_0$ / $\\partial \\ln p$ (m)",
+}
 
 
 def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
@@ -271,8 +293,10 @@ def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
     ax.set_yticks(np.arange(vals.size), labels)
     ax.axvline(0.0, color="0.3", lw=0.8)
     ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 2))
-    ax.set(xlabel=_LABELS.get(name, f"d {name} / d ln p"),
-           title=f"{name} = {result.values[name]:.3e} {SUMMARY_UNITS.get(name, '')}")
+    ax.set(
+        xlabel=_LABELS.get(name, f"d {name} / d ln p"),
+        title=f"{name} = {result.values[name]:.3e} {SUMMARY_UNITS.get(name, '')}",
+    )
     ax.grid(axis="x", color="0.9", lw=0.6)
     ax.set_axisbelow(True)
     return ax
@@ -283,12 +307,15 @@ def tornado_figure(result: SensitivityResult):
     import matplotlib.pyplot as plt
 
     n = len(result.names)
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 0.35 * len(result.keys) + 1.8),
-                             layout="constrained", squeeze=False)
+    fig, axes = plt.subplots(
+        1, n, figsize=(5.2 * n, 0.35 * len(result.keys) + 1.8), layout="constrained", squeeze=False
+    )
     for ax, name in zip(axes.ravel(), result.names, strict=True):
         plot_tornado(result, name, ax=ax)
-    fig.suptitle(f"{result.config.name}: local sensitivities at the config's point "
-                 "(red: the summary grows with p)")
+    fig.suptitle(
+        f"{result.config.name}: local sensitivities at the config's point "
+        "(red: the summary grows with p)"
+    )
     return fig
 
 
@@ -310,9 +337,13 @@ def _json_ready(obj):
     return obj
 
 
-def sensitivity(config: str | Path | Mapping | Config | None = None, *,
-                keys: Sequence[str] | None = None,
-                summaries: Sequence[str] = SMOOTH_SUMMARIES, **overrides) -> SensitivityResult:
+def sensitivity(
+    config: str | Path | Mapping | Config | None = None,
+    *,
+    keys: Sequence[str] | None = None,
+    summaries: Sequence[str] = SMOOTH_SUMMARIES,
+    **overrides,
+) -> SensitivityResult:
     """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff.
 
     ``keys`` defaults to every numeric ``plant.*`` key; keyword overrides use
@@ -326,12 +357,19 @@ def sensitivity(config: str | Path | Mapping | Config | None = None, *,
     wall = time.perf_counter() - start
     base = base_values(cfg, keys)
     d_abs = {n: {k: float(J[i, j]) for j, k in enumerate(keys)} for i, n in enumerate(names)}
-    d_log = {n: {k: float(J[i, j] * base[j]) for j, k in enumerate(keys)}
-             for i, n in enumerate(names)}
+    d_log = {
+        n: {k: float(J[i, j] * base[j]) for j, k in enumerate(keys)} for i, n in enumerate(names)
+    }
     values = {n: float(summary[n]) for n in names}
     from .run import summary_to_python
 
-    return SensitivityResult(cfg, keys, values, d_log, d_abs,
-                             {k: float(b) for k, b in zip(keys, base, strict=True)},
-                             summary_to_python(summary),
-                             {"wall_seconds": wall, "cycles": cfg.n_cycles})
+    return SensitivityResult(
+        cfg,
+        keys,
+        values,
+        d_log,
+        d_abs,
+        {k: float(b) for k, b in zip(keys, base, strict=True)},
+        summary_to_python(summary),
+        {"wall_seconds": wall, "cycles": cfg.n_cycles},
+    )

@@ -16,7 +16,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import closed_form, kinematic, nominal as nominal_mod
+from . import closed_form, kinematic
+from . import nominal as nominal_mod
 from .controller import ControllerMemory, control_cycle, initial_memory
 from .params import RunParams, Static
 from .plant import PlantState, elongations, spring1_force, spring2_force, vector_field
@@ -260,7 +261,9 @@ def free_motion(s0, params: RunParams, static: Static):
     zero = jnp.zeros((), s0.q1.dtype)
 
     def step(s, _):
-        return rk4(lambda x: vector_field(x, zero, params.plant), s, params.simulation.dt, static.substeps), s
+        return rk4(
+            lambda x: vector_field(x, zero, params.plant), s, params.simulation.dt, static.substeps
+        ), s
 
     _, states = jax.lax.scan(step, s0, None, length=static.n_cycles)
     return states

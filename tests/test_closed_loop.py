@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from helpers import rel
 
 import fpijax
-from helpers import rel
 
 SPEC_CHECKS = [
     (
@@ -67,7 +67,9 @@ def test_t_skip_restricts_the_summaries(exact):
     s = fpijax.run("sweeps/exact.yaml", simulation__t_skip=5.0).summary
     tr = exact.traces
     late = tr["t"] >= 5.0
-    np.testing.assert_allclose(s["sigma_d_rms"], np.sqrt(np.mean(tr["sigma_d"][late] ** 2)), rtol=1e-12)
+    np.testing.assert_allclose(
+        s["sigma_d_rms"], np.sqrt(np.mean(tr["sigma_d"][late] ** 2)), rtol=1e-12
+    )
     np.testing.assert_allclose(s["error_max"], np.max(np.abs(tr["error"][late])), rtol=1e-15)
 
 
@@ -110,8 +112,13 @@ def test_m2_matters_more_than_m1():
 def test_divergence_is_flagged_not_raised():
     """A plant far from the model with a tight error limit: flagged, with NaN statistics
     only if nothing was counted."""
-    s = fpijax.run(None, plant__m2=2.0, controller__adaptive=False, simulation__error_limit=2e-5,
-                   simulation__t_end=3.0).summary
+    s = fpijax.run(
+        None,
+        plant__m2=2.0,
+        controller__adaptive=False,
+        simulation__error_limit=2e-5,
+        simulation__t_end=3.0,
+    ).summary
     assert s["diverged"] and s["t_diverged"] is not None
     assert np.isfinite(s["sigma_d_max"])
 

@@ -10,8 +10,19 @@ import pytest
 import fpijax
 from fpijax.config import ConfigError, load_config, parse_set, parse_yaml
 
-SPEC_PLANT = dict(m1=1.0, m2=1.0, k1=100.0, k2=100.0, kc=100.0, k6=1.0e12, eps=1.0e-4, l1=0.1,
-                  l2=0.1, b1=0.0, b2=0.0)
+SPEC_PLANT = dict(
+    m1=1.0,
+    m2=1.0,
+    k1=100.0,
+    k2=100.0,
+    kc=100.0,
+    k6=1.0e12,
+    eps=1.0e-4,
+    l1=0.1,
+    l2=0.1,
+    b1=0.0,
+    b2=0.0,
+)
 
 
 def test_defaults_are_the_spec_paper_preset():
@@ -24,16 +35,34 @@ def test_defaults_are_the_spec_paper_preset():
     assert (c.nominal.x0, c.nominal.v0, c.nominal.shift) == (1.0e-4, 0.0, 0.05)
     ctrl = c.controller
     assert (ctrl.Lambda, ctrl.adaptive, ctrl.start, ctrl.lam, ctrl.D, ctrl.D_q) == (
-        20.0, True, 1, 0.5, 1.0e4, 1.0e3)
+        20.0,
+        True,
+        1,
+        0.5,
+        1.0e4,
+        1.0e3,
+    )
     sim = c.simulation
-    assert (sim.dt, sim.t_end, sim.substeps, sim.t_skip, sim.error_limit) == (1e-3, 10.0, 4, 0.0, 1.0)
+    assert (sim.dt, sim.t_end, sim.substeps, sim.t_skip, sim.error_limit) == (
+        1e-3,
+        10.0,
+        4,
+        0.0,
+        1.0,
+    )
     assert c.n_cycles == 10000
 
 
 def test_yaml_exponents_are_floats():
-    assert parse_yaml("a: 1e-4\nb: 1.0e12\nc: 3\nd: -2.5E+3") == {"a": 1e-4, "b": 1e12, "c": 3, "d": -2500.0}
-    assert parse_set(["plant.eps=1e-3", "controller.adaptive=false", "controller.Lambda=[1, 2, 3, 4, 5]"]) == {
-        "plant.eps": 1e-3, "controller.adaptive": False, "controller.Lambda": [1, 2, 3, 4, 5]}
+    assert parse_yaml("a: 1e-4\nb: 1.0e12\nc: 3\nd: -2.5E+3") == {
+        "a": 1e-4,
+        "b": 1e12,
+        "c": 3,
+        "d": -2500.0,
+    }
+    assert parse_set(
+        ["plant.eps=1e-3", "controller.adaptive=false", "controller.Lambda=[1, 2, 3, 4, 5]"]
+    ) == {"plant.eps": 1e-3, "controller.adaptive": False, "controller.Lambda": [1, 2, 3, 4, 5]}
 
 
 def test_overrides_perturb_only_the_plant():
@@ -70,8 +99,13 @@ def test_bad_configs_name_key_value_and_what_is_allowed(raw, words):
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "fpijax.cli", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
 
 
 @pytest.mark.parametrize(
@@ -123,6 +157,9 @@ def test_cli_run_writes_everything_and_load_reads_it_back(tmp_path):
 def test_check_and_help_answer_fast():
     proc = _cli("check", "sweeps/exact.yaml")
     assert proc.returncode == 0 and "valid" in proc.stdout
-    proc = subprocess.run([sys.executable, "-c", "import fpijax.cli, sys; print('jax' in sys.modules)"],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-c", "import fpijax.cli, sys; print('jax' in sys.modules)"],
+        capture_output=True,
+        text=True,
+    )
     assert proc.stdout.strip() == "False"  # the CLI imports JAX only when it computes

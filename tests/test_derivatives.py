@@ -7,13 +7,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import params_for
 
+from fpijax import nominal
 from fpijax.derivatives import lie_chain, output_derivatives
 from fpijax.force_need import force_need, force_need_autodiff
-from fpijax import nominal
 from fpijax.plant import PlantState, vector_field
 from fpijax.rk4 import rk4
-from helpers import params_for
 
 
 def stencil_weights(offsets, order):
@@ -32,9 +32,7 @@ def fd_derivatives(sample, h, max_order):
     ``sample`` is a JAX function of t, evaluated on all stencil points at once."""
     offsets = np.arange(-4, 5, dtype=float)
     values = np.asarray(jax.jit(jax.vmap(sample))(jnp.asarray(offsets * h)))
-    return np.array(
-        [stencil_weights(offsets, j) @ values / h**j for j in range(max_order + 1)]
-    )
+    return np.array([stencil_weights(offsets, j) @ values / h**j for j in range(max_order + 1)])
 
 
 @pytest.mark.parametrize(
@@ -125,14 +123,20 @@ def test_closed_form_chain_equals_autodiff(overrides, q1):
     p = params.plant
     rng = np.random.default_rng(3)
     for _ in range(4):
-        s = jnp.array([q1, 0.1501, 0.0, 0.0]) + jnp.asarray(rng.normal(scale=[1e-4, 1e-4, 0.1, 0.1]))
+        s = jnp.array([q1, 0.1501, 0.0, 0.0]) + jnp.asarray(
+            rng.normal(scale=[1e-4, 1e-4, 0.1, 0.1])
+        )
         q = jnp.asarray(rng.normal(scale=5.0))
         auto = output_derivatives(s, q, p, order=4)
-        np.testing.assert_allclose(closed_form.output_chain(s, q, p), auto[:4], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            closed_form.output_chain(s, q, p), auto[:4], rtol=1e-12, atol=1e-12
+        )
         np.testing.assert_allclose(closed_form.output_fourth(s, q, p), auto[4], rtol=1e-11)
         a, b = closed_form.force_need_affine(s, params.model)
         for r in (-300.0, 0.0, 250.0):
-            np.testing.assert_allclose(a + b * r, force_need_autodiff(s, r, params.model), rtol=1e-11)
+            np.testing.assert_allclose(
+                a + b * r, force_need_autodiff(s, r, params.model), rtol=1e-11
+            )
         d = s[0] - s[1] - p.l1
         f, df, ddf = closed_form.spring1_derivatives(d, p)
         from fpijax.plant import spring1_force

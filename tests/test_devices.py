@@ -20,8 +20,12 @@ def test_two_cpu_devices_equal_one(tmp_path):
     out = {}
     for n in (1, 2):
         path = tmp_path / f"d{n}.npz"
-        proc = subprocess.run([sys.executable, "-c", CODE, str(n), str(path)],
-                              capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(
+            [sys.executable, "-c", CODE, str(n), str(path)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stderr
         out[n] = dict(np.load(path))
     for name, one in out[1].items():

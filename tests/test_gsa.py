@@ -11,8 +11,13 @@ from fpijax.config import ConfigError, load_config, read_raw
 from fpijax.gsa import gsa, oat_lines, parse_gsa
 
 PM30 = {"relative": [0.7, 1.3]}
-PARAMS = {"plant.m1": PM30, "plant.m2": PM30, "plant.k1": PM30, "plant.kc": PM30,
-          "plant.b1": {"range": [0.0, 0.3]}}
+PARAMS = {
+    "plant.m1": PM30,
+    "plant.m2": PM30,
+    "plant.k1": PM30,
+    "plant.kc": PM30,
+    "plant.b1": {"range": [0.0, 0.3]},
+}
 
 
 def _config(base=None, samples=64, t_end=1.0, **extra):
@@ -20,8 +25,12 @@ def _config(base=None, samples=64, t_end=1.0, **extra):
     raw.pop("sweep", None)
     raw["name"] = "gsa-test"
     raw["simulation"] = {**raw.get("simulation", {}), "t_end": t_end}
-    raw["gsa"] = {"samples": samples, "params": PARAMS,
-                  "outputs": ["sigma_d_max", "sigma_d_rms", "error_max"], **extra}
+    raw["gsa"] = {
+        "samples": samples,
+        "params": PARAMS,
+        "outputs": ["sigma_d_max", "sigma_d_rms", "error_max"],
+        **extra,
+    }
     return raw
 
 
@@ -76,7 +85,7 @@ def test_oat_lines_hold_the_others_at_the_config_point():
     n = 9
     assert lines["plant.m1"][:n] == pytest.approx(np.linspace(0.7, 1.3, n))
     assert np.all(lines["plant.m1"][n:] == 1.0)
-    assert np.all(lines["plant.b1"][:4 * n] == 0.0)
+    assert np.all(lines["plant.b1"][: 4 * n] == 0.0)
 
 
 # ---------------------------------------------------------------------------------------
@@ -84,8 +93,9 @@ def test_oat_lines_hold_the_others_at_the_config_point():
 # ---------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module", params=[None, "sweeps/compression.yaml"],
-                ids=["paper", "compression"])
+@pytest.fixture(
+    scope="module", params=[None, "sweeps/compression.yaml"], ids=["paper", "compression"]
+)
 def sobol(request):
     pytest.importorskip("SALib")
     return request.param, gsa(_config(request.param))
@@ -144,8 +154,16 @@ def test_save_and_cli(tmp_path, capsys):
     from fpijax.cli_analysis import main
 
     out = tmp_path / "cli"
-    argv = ["gsa", "sweeps/gsa.yaml", "--set", "simulation.t_end=0.2", "--set", "gsa.samples=16",
-            "--out", str(out)]
+    argv = [
+        "gsa",
+        "sweeps/gsa.yaml",
+        "--set",
+        "simulation.t_end=0.2",
+        "--set",
+        "gsa.samples=16",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     assert "ST" in capsys.readouterr().out
     data = json.loads((out / "gsa.json").read_text())
@@ -162,6 +180,11 @@ def test_preset_sobol_indices_over_30_percent():
     """sweeps/gsa.yaml as shipped (10 s runs, 1024 samples, about a minute)."""
     pytest.importorskip("SALib")
     result = gsa("sweeps/gsa.yaml")
-    assert result.ranking("sigma_d_max") == ["plant.k1", "plant.m2", "plant.m1", "plant.b1",
-                                             "plant.kc"]
+    assert result.ranking("sigma_d_max") == [
+        "plant.k1",
+        "plant.m2",
+        "plant.m1",
+        "plant.b1",
+        "plant.kc",
+    ]
     assert result.ranking_agrees("sigma_d_max")

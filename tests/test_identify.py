@@ -108,15 +108,29 @@ def test_cli_identify(tmp_path, capsys):
     from fpijax.cli_analysis import main
 
     out = tmp_path / "cli"
-    argv = ["identify", "sweeps/identify.yaml", "--set", "simulation.t_end=0.2",
-            "--set", "identify.steps=3", "--out", str(out)]
+    argv = [
+        "identify",
+        "sweeps/identify.yaml",
+        "--set",
+        "simulation.t_end=0.2",
+        "--set",
+        "identify.steps=3",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "model.m2" in text and "sensitivity ranking" in text
     assert (out / "identify.json").exists() and (out / "identify.png").exists()
     # A bad section is refused before anything runs, with exit code 2.
-    bad = ["identify", "sweeps/identify.yaml", "--set", "identify.optimizer=newton",
-           "--out", str(tmp_path / "bad")]
+    bad = [
+        "identify",
+        "sweeps/identify.yaml",
+        "--set",
+        "identify.optimizer=newton",
+        "--out",
+        str(tmp_path / "bad"),
+    ]
     assert main(bad) == 2
     assert "identify.optimizer" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()

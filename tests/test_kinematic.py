@@ -57,4 +57,6 @@ def test_closed_loop_on_a_chain_of_integrators_decays(lambdas):
     companion[:4, 1:] = np.eye(4)
     companion[4] = -np.asarray(c)[::-1]
     eig = np.sort(np.linalg.eigvals(companion).real)
-    np.testing.assert_allclose(eig, np.sort(-np.asarray(lambdas)), atol=0.05 * float(jnp.max(lambdas)))
+    np.testing.assert_allclose(
+        eig, np.sort(-np.asarray(lambdas)), atol=0.05 * float(jnp.max(lambdas))
+    )

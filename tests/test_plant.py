@@ -4,10 +4,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import params_for
 
 from fpijax.plant import PlantState, elongations, smooth_min0, spring1_force, vector_field
 from fpijax.rk4 import rk4
-from helpers import params_for
 
 
 def spring1_potential(d, p, nodes=64):
@@ -19,7 +19,12 @@ def spring1_potential(d, p, nodes=64):
 
 def energy(s, p):
     d1, d2 = elongations(s, p)
-    return 0.5 * p.m1 * s[2] ** 2 + 0.5 * p.m2 * s[3] ** 2 + spring1_potential(d1, p) + 0.5 * p.k2 * d2**2
+    return (
+        0.5 * p.m1 * s[2] ** 2
+        + 0.5 * p.m2 * s[3] ** 2
+        + spring1_potential(d1, p)
+        + 0.5 * p.k2 * d2**2
+    )
 
 
 def simulate_free(s0, p, dt, n, substeps=4):

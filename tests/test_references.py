@@ -15,16 +15,28 @@ import fpijax
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import numpy_reference  # noqa: E402
 
-NAMES = ["sigma_d_max", "sigma_d_rms", "sigma_q_max", "sigma_q_rms", "error_max", "error_rms",
-         "force_max", "phi_max"]
+NAMES = [
+    "sigma_d_max",
+    "sigma_d_rms",
+    "sigma_q_max",
+    "sigma_q_rms",
+    "error_max",
+    "error_rms",
+    "force_max",
+    "phi_max",
+]
 BILINEAR = {"k6": 0.0, "kc": 1.0e4, "eps": 1.0e-3}
 
 CASES = [
     ("m2", {"m2": np.array([0.5, 0.9, 1.0, 1.6, 2.0])}, {}, True),
     ("m2 non-adaptive", {"m2": np.array([0.7, 1.3])}, {}, False),
     ("friction", {"b1": np.array([0.0, 0.3, 1.0]), "b2": np.array([0.0, 0.2, 1.0])}, {}, True),
-    ("bilinear kc", {"kc": np.array([5e3, 1e4, 4e4]), "k6": np.zeros(3), "eps": np.full(3, 1e-3)},
-     {"model.k6": 0.0, "model.kc": 1.0e4, "model.eps": 1e-3, "nominal.shift": 0.0}, True),
+    (
+        "bilinear kc",
+        {"kc": np.array([5e3, 1e4, 4e4]), "k6": np.zeros(3), "eps": np.full(3, 1e-3)},
+        {"model.k6": 0.0, "model.kc": 1.0e4, "model.eps": 1e-3, "nominal.shift": 0.0},
+        True,
+    ),
 ]
 
 
@@ -56,7 +68,8 @@ def test_sweep_engine_equals_numba_reference():
     numba_reference = pytest.importorskip("numba_reference")
     m2 = np.linspace(0.5, 2.0, 9)
     ref = numba_reference.simulate_parallel({"m2": m2}, 1.0, True)
-    result = fpijax.sweep({"simulation": {"t_end": 1.0},
-                           "sweep": {"plant.m2": {"values": m2.tolist()}}}, batch_size=4)
+    result = fpijax.sweep(
+        {"simulation": {"t_end": 1.0}, "sweep": {"plant.m2": {"values": m2.tolist()}}}, batch_size=4
+    )
     for name in NAMES:
         np.testing.assert_allclose(result.summary[name], ref[name], rtol=1e-9, atol=0, err_msg=name)

@@ -1,9 +1,9 @@
 """The rotational deformation and the angle metric: orthogonality, mapping, metric axioms."""
 
 import jax
-import pytest
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,7 +17,9 @@ settings.load_profile("fpijax")
 def vectors(n):
     """Physical signals of length n strictly inside the ball of radius D."""
     return st.lists(
-        st.floats(-D / (2 * np.sqrt(n)), D / (2 * np.sqrt(n)), allow_nan=False), min_size=n, max_size=n
+        st.floats(-D / (2 * np.sqrt(n)), D / (2 * np.sqrt(n)), allow_nan=False),
+        min_size=n,
+        max_size=n,
     ).map(np.array)
 
 
@@ -78,13 +80,19 @@ def test_angle_metric_axioms(abc):
     assert dac <= dab + dbc + 1e-12
 
 
-@given(st.floats(-0.9 * D, 0.9 * D), st.floats(-0.9 * D, 0.9 * D), st.floats(-0.9 * D, 0.9 * D),
-       st.floats(0.0, 1.0))
+@given(
+    st.floats(-0.9 * D, 0.9 * D),
+    st.floats(-0.9 * D, 0.9 * D),
+    st.floats(-0.9 * D, 0.9 * D),
+    st.floats(0.0, 1.0),
+)
 def test_scalar_deformation_reduces_to_angle_update(a, b, c, lam):
     """For scalars, r_def = D·sin(θ(c) + λ(θ(b) − θ(a))) with θ(x) = arcsin(x/D) (SPEC §3)."""
     r, full, over = deform(jnp.array([a]), jnp.array([b]), jnp.array([c]), lam, D)
     th = lambda x: np.arcsin(x / D)  # noqa: E731
-    np.testing.assert_allclose(float(r[0]), D * np.sin(th(c) + lam * (th(b) - th(a))), atol=1e-11 * D)
+    np.testing.assert_allclose(
+        float(r[0]), D * np.sin(th(c) + lam * (th(b) - th(a))), atol=1e-11 * D
+    )
     np.testing.assert_allclose(float(full), abs(th(b) - th(a)), atol=1e-13)
     assert not bool(over)
 
@@ -121,8 +129,12 @@ def test_overflow_is_clipped_and_counted():
     assert not bool(augment(jnp.array([0.5 * D]), D)[1])
 
 
-@given(st.floats(-0.9 * D, 0.9 * D), st.floats(-0.9 * D, 0.9 * D), st.floats(-0.9 * D, 0.9 * D),
-       st.floats(0.0, 1.0))
+@given(
+    st.floats(-0.9 * D, 0.9 * D),
+    st.floats(-0.9 * D, 0.9 * D),
+    st.floats(-0.9 * D, 0.9 * D),
+    st.floats(0.0, 1.0),
+)
 def test_angle_coordinate_form_equals_the_general_rotation(a, b, c, lam):
     """The controller's scalar path (angle coordinates) against the vector code of any length."""
     from fpijax.rotation import angle_coordinate, deform_scalar
@@ -131,8 +143,9 @@ def test_angle_coordinate_form_equals_the_general_rotation(a, b, c, lam):
     general, full, _ = deform(jnp.array([a]), jnp.array([b]), jnp.array([c]), lam, D)
     np.testing.assert_allclose(deform_scalar(ta, tb, tc, lam, D), general[0], atol=1e-11 * D)
     np.testing.assert_allclose(abs(float(tb - ta)), float(full), atol=1e-13)
-    np.testing.assert_allclose(abs(float(ta - tb)), float(angle_metric(jnp.array([a]), jnp.array([b]), D)[0]),
-                               atol=1e-13)
+    np.testing.assert_allclose(
+        abs(float(ta - tb)), float(angle_metric(jnp.array([a]), jnp.array([b]), D)[0]), atol=1e-13
+    )
 
 
 def test_angle_coordinate_clips_like_augment():

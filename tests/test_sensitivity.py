@@ -47,7 +47,7 @@ def central_differences(config, keys, steps=STEPS):
     for n_h, h in enumerate(steps):
         fd[h] = {}
         for name in S.SMOOTH_SUMMARIES:
-            y = out[name][n_h * 2 * len(keys):(n_h + 1) * 2 * len(keys)].reshape(len(keys), 2)
+            y = out[name][n_h * 2 * len(keys) : (n_h + 1) * 2 * len(keys)].reshape(len(keys), 2)
             fd[h][name] = (y[:, 0] - y[:, 1]) / (2 * h)
     return fd
 
@@ -149,7 +149,8 @@ def test_ranking_at_m2_error_puts_m2_first_and_the_spring_details_last():
     assert ranking[0] == "plant.m2"
     assert set(ranking[6:9]) == {"plant.kc", "plant.k6", "plant.eps"}
     assert abs(result.d_log["sigma_d_rms"]["plant.kc"]) < 1e-5 * abs(
-        result.d_log["sigma_d_rms"]["plant.m2"])
+        result.d_log["sigma_d_rms"]["plant.m2"]
+    )
 
 
 def test_save_writes_json_and_tornado(tmp_path, point):
