@@ -2,7 +2,6 @@
 
 import json
 import os
-import resource
 import subprocess
 import sys
 
@@ -23,8 +22,10 @@ def small(sweep, **sections):
 
 
 def test_sweep_equals_a_loop_of_single_runs():
-    cfg = small({"plant.m2": {"values": [0.7, 1.0, 1.6]},
-                 "plant.b1": {"values": [0.0, 0.4]}}, controller={"lam": 0.3})
+    cfg = small(
+        {"plant.m2": {"values": [0.7, 1.0, 1.6]}, "plant.b1": {"values": [0.0, 0.4]}},
+        controller={"lam": 0.3},
+    )
     result = fpijax.sweep(cfg, batch_size=4)  # 6 points in 2 chunks, the last one padded
     assert result.shape == (3, 2)
     for i, m2 in enumerate([0.7, 1.0, 1.6]):
@@ -45,13 +46,17 @@ def test_floor_is_the_exact_model_run():
 
 
 def test_axis_forms_and_product_order():
-    cfg = load_config({"sweep": {
-        "plant.m2": {"start": 0.5, "stop": 2.0, "num": 4},
-        "plant.kc": {"start": 1e2, "stop": 1e4, "num": 3, "scale": "log"},
-        "plant.m1": {"values": [0.8, 1.25]},
-        "plant.k6": {"relative": [0.5, 2.0], "num": 3},
-        "k": {"keys": ["plant.k1", "plant.k2"], "start": 50, "stop": 200, "num": 2},
-    }})
+    cfg = load_config(
+        {
+            "sweep": {
+                "plant.m2": {"start": 0.5, "stop": 2.0, "num": 4},
+                "plant.kc": {"start": 1e2, "stop": 1e4, "num": 3, "scale": "log"},
+                "plant.m1": {"values": [0.8, 1.25]},
+                "plant.k6": {"relative": [0.5, 2.0], "num": 3},
+                "k": {"keys": ["plant.k1", "plant.k2"], "start": 50, "stop": 200, "num": 2},
+            }
+        }
+    )
     grid = parse_grid(cfg)
     assert grid.shape == (4, 3, 2, 3, 2) and grid.size == 144
     np.testing.assert_allclose(grid.axes[0].values, [0.5, 1.0, 1.5, 2.0])
@@ -63,8 +68,12 @@ def test_axis_forms_and_product_order():
     np.testing.assert_allclose(flat["plant.k1"][:2], [50.0, 200.0])
     np.testing.assert_array_equal(flat["plant.k1"], flat["plant.k2"])
     assert flat["plant.m2"][36] == 1.0  # 36 = 3·2·3·2 points per m2 value
-    rel = load_config({"plant": {"k1": 80.0, "k2": 120.0}, "sweep": {
-        "k": {"keys": ["plant.k1", "plant.k2"], "relative": [0.5, 1.0], "num": 2}}})
+    rel = load_config(
+        {
+            "plant": {"k1": 80.0, "k2": 120.0},
+            "sweep": {"k": {"keys": ["plant.k1", "plant.k2"], "relative": [0.5, 1.0], "num": 2}},
+        }
+    )
     axis = parse_grid(rel).axes[0]
     np.testing.assert_allclose(axis.key_values["plant.k2"], [60.0, 120.0])
 
@@ -92,8 +101,12 @@ def test_bad_sweep_specs_exit_2(tmp_path, axis, words):
     with pytest.raises(ConfigError):
         parse_grid(load_config(path))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "fpijax.cli", "sweep", str(path), "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", "sweep", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     for word in words:
         assert word in proc.stderr, proc.stderr
@@ -117,8 +130,10 @@ def test_one_compilation_serves_all_chunks():
 
 
 def test_diverging_point_in_the_middle_is_flagged():
-    cfg = small({"b": {"keys": ["plant.b1", "plant.b2"], "values": [0.1, 1.0, 0.2]}},
-                controller={"adaptive": False})
+    cfg = small(
+        {"b": {"keys": ["plant.b1", "plant.b2"], "values": [0.1, 1.0, 0.2]}},
+        controller={"adaptive": False},
+    )
     result = fpijax.sweep(cfg)
     np.testing.assert_array_equal(result.summary["diverged"], [False, True, False])
     assert np.isfinite(result.summary["t_diverged"][1])
@@ -128,9 +143,21 @@ def test_diverging_point_in_the_middle_is_flagged():
 
 def test_cli_sweep_writes_maps_tables_and_refuses_to_overwrite(tmp_path):
     out = tmp_path / "m2"
-    cmd = [sys.executable, "-m", "fpijax.cli", "sweep", "sweeps/m2.yaml", "--set",
-           "simulation.t_end=0.3", "--set", "sweep.plant.m2={start: 0.5, stop: 2.0, num: 5}",
-           "--out", str(out), "--trace-points", "plant.m2=2.0"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "fpijax.cli",
+        "sweep",
+        "sweeps/m2.yaml",
+        "--set",
+        "simulation.t_end=0.3",
+        "--set",
+        "sweep.plant.m2={start: 0.5, stop: 2.0, num: 5}",
+        "--out",
+        str(out),
+        "--trace-points",
+        "plant.m2=2.0",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "5 points" in proc.stdout and str(out) in proc.stdout
@@ -138,8 +165,17 @@ def test_cli_sweep_writes_maps_tables_and_refuses_to_overwrite(tmp_path):
         assert data["sigma_d_max"].shape == (5,)
         np.testing.assert_allclose(data["plant.m2"], np.linspace(0.5, 2.0, 5))
     manifest = json.loads((out / "manifest.json").read_text())
-    for key in ("compile_seconds", "run_seconds", "wall_seconds", "points", "cycles_per_second",
-                "versions", "device", "grid_shape", "config"):
+    for key in (
+        "compile_seconds",
+        "run_seconds",
+        "wall_seconds",
+        "points",
+        "cycles_per_second",
+        "versions",
+        "device",
+        "grid_shape",
+        "config",
+    ):
         assert key in manifest
     assert manifest["points"] == 5 and manifest["grid_shape"] == [5]
     rows = (out / "summary.csv").read_text().splitlines()
@@ -171,7 +207,9 @@ def test_interrupted_write_leaves_no_complete_looking_summary(tmp_path, monkeypa
     names = {p.name for p in (tmp_path / "out").iterdir()}
     assert "summary.npz" not in names and "manifest.json" not in names
     assert not any(n.endswith(".tmp") for n in names)
-    with pytest.raises(Exception):
+    from fpijax.results import ResultsError
+
+    with pytest.raises(ResultsError):
         fpijax.load(tmp_path / "out")
 
 
@@ -181,7 +219,10 @@ def test_sel_plot_and_load_round_trip(tmp_path):
     sub = result.sel(kc=100.0)
     assert sub.shape == (3,) and [a.name for a in sub.axes] == ["plant.m2"]
     np.testing.assert_array_equal(sub.summary["sigma_d_max"], result.summary["sigma_d_max"][:, 1])
-    assert result.sel({"plant.m2": 1.0, "plant.kc": 100.0})["sigma_d_max"] == result.summary["sigma_d_max"][1, 1]
+    assert (
+        result.sel({"plant.m2": 1.0, "plant.kc": 100.0})["sigma_d_max"]
+        == result.summary["sigma_d_max"][1, 1]
+    )
     assert result.plot().axes and sub.plot("sigma_q_max").axes
     result.save(tmp_path / "r")
     back = fpijax.load(tmp_path / "r")
@@ -199,8 +240,12 @@ def test_to_xarray():
 
 
 def test_check_prints_grid_size():
-    proc = subprocess.run([sys.executable, "-m", "fpijax.cli", "check", "sweeps/m2_kc.yaml"],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", "check", "sweeps/m2_kc.yaml"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 0 and "272 points" in proc.stdout
 
 
