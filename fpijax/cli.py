@@ -43,10 +43,45 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="run the config's sweep grid; write summary maps")
     _common(p)
-    p.add_argument("--batch-size", type=int, default=None,
-                   help="grid points per vmapped chunk (default 4096)")
-    p.add_argument("--devices", type=int, default=None,
-                   help="devices to shard each chunk over (default: all; on CPU one per core)")
+    p.add_argument(
+        "--batch-size", type=int, default=None, help="grid points per vmapped chunk (default 4096)"
+    )
+    p.add_argument(
+        "--devices",
+        type=int,
+        default=None,
+        help="devices to shard each chunk over (default: all; on CPU one per core); "
+        "per process under --num-processes",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted sweep in --out (same config and --set "
+        "overrides): keep its finished chunks, compute the rest",
+    )
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="do not use JAX's persistent compile cache (default: "
+        "$FPIJAX_CACHE_DIR, else ~/.cache/fpijax/jax-cache)",
+    )
+    group = p.add_argument_group(
+        "several processes (jax.distributed)",
+        "give all three, or none: a SLURM srun or Open MPI mpirun job step with more "
+        "than one task is then detected; otherwise one process runs",
+    )
+    group.add_argument(
+        "--coordinator",
+        metavar="HOST:PORT",
+        help="address of process 0, which hosts the coordinator",
+    )
+    group.add_argument("--num-processes", type=int, metavar="P", help="number of processes")
+    group.add_argument(
+        "--process-id",
+        type=int,
+        metavar="I",
+        help="this process's index, 0 to P-1 (process 0 writes the results)",
+    )
     p.add_argument(
         "--trace-points",
         nargs="+",
@@ -121,8 +156,8 @@ def _parse_trace_points(items, grid):
 
 
 def cmd_sweep(args) -> int:
+    from .distributed import check_flags
     from .grid import parse_grid
-    from .results import prepare_directory
 
     config = load_config(args.config, parse_set(args.overrides))
     grid = parse_grid(config)
@@ -131,29 +166,115 @@ def cmd_sweep(args) -> int:
     if args.devices is not None and args.devices < 1:
         raise ConfigError(f"--devices: got {args.devices}; allowed: an integer >= 1")
     trace_points = _parse_trace_points(args.trace_points, grid)
+    flags = (args.coordinator, args.num_processes, args.process_id)
+    explicit = check_flags(*flags)
     out = args.out or Path("results") / config.name
-    prepare_directory(out, args.force)  # refuse before computing, not after
-    _use_agg()
-    from .sweep import DEFAULT_BATCH, sweep
+    from .distributed import DistributedError, cluster_environment
+    from .resume import ChunkStore
 
-    shape = " x ".join(str(n) for n in grid.shape)
-    print(f"sweep '{config.name}': {shape} = {grid.size} points x {config.n_cycles} cycles")
+    def open_store():
+        return ChunkStore.open(out, config, resume=args.resume, force=args.force)
+
+    store = None
+    if not explicit and cluster_environment() is None:
+        store = open_store()  # one process: refuse before starting JAX, not after computing
     if args.devices is not None:
         from .devices import request_cpu_devices
 
         request_cpu_devices(args.devices)  # before JAX starts
-    result = sweep(config, batch_size=args.batch_size or DEFAULT_BATCH, progress=True,
-                   devices=args.devices)
-    result.save(out, force=True)
-    m = result.manifest
-    print(
-        f"done in {m['wall_seconds']:.1f} s (compile {m['compile_seconds']:.1f} s, run "
-        f"{m['run_seconds']:.1f} s, {m['cycles_per_second']:.3g} cycles/s); "
-        f"{m['diverged_points']} of {grid.size} points diverged"
+    try:
+        return _sweep_processes(args, config, grid, out, store, open_store, trace_points)
+    except DistributedError as exc:
+        print(f"fpijax: error: {exc}", file=sys.stderr)
+        return 1
+
+
+def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -> int:
+    from . import distributed
+
+    if store is None:
+        distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+        me = distributed.process_id()
+        # Process 0 checks and prepares the result directory; the others learn its verdict.
+        opened = {}
+
+        def verdict():
+            opened["store"] = open_store()
+            return {"complete": opened["store"].complete}
+
+        complete = distributed.share("result directory", verdict)["complete"]
+        store = opened.get("store")
+    else:
+        me, complete = 0, store.complete
+    if complete:
+        if me == 0:
+            store.remove()  # left over if a run stopped between its manifest and clean-up
+            print(
+                f"sweep '{config.name}' in {out}/ is already complete (same config); "
+                "nothing to do (pass --force to run it again)"
+            )
+        return 0
+    if not args.no_cache:
+        from .cache import enable_compile_cache
+
+        enable_compile_cache()
+    _use_agg()
+    from .sweep import DEFAULT_BATCH, sweep
+
+    processes = distributed.process_count()
+    shape = " x ".join(str(n) for n in grid.shape)
+    if me == 0:
+        print(
+            f"sweep '{config.name}': {shape} = {grid.size} points x {config.n_cycles} cycles"
+            + (f" on {processes} processes" if processes > 1 else "")
+        )
+        if store.resuming:
+            planned = store.plan["batch_size"]
+            print(
+                f"resuming {out}/: {store.found()} finished chunk file(s) found"
+                + (
+                    f"; its chunks have {planned} points, --batch-size {args.batch_size} "
+                    "is not used"
+                    if args.batch_size not in (None, planned)
+                    else ""
+                )
+            )
+    result = sweep(
+        config,
+        batch_size=args.batch_size or DEFAULT_BATCH,
+        progress=True,
+        devices=args.devices,
+        store=store,
     )
+    m = result.manifest
+    if me != 0:
+        mine = m["processes"][0]
+        print(
+            f"process {me} of {processes}: computed its share of {mine['chunks']} chunk(s) "
+            f"(compile {mine['compile_seconds']:.1f} s, run {mine['run_seconds']:.1f} s); "
+            f"process 0 writes {out}/"
+        )
+        return 0
+    from .results import save_sweep
+
+    save_sweep(result, out, force=True, keep=("chunks",))  # chunks go only once merged
+    store.remove()
+    speed = m["cycles_per_second"]
+    cache = m["compile_cache"]
+    print(
+        f"done in {m['wall_seconds']:.1f} s (compile {m['compile_seconds']:.1f} s"
+        + (", from the compile cache" if cache["hit"] else "")
+        + f", run {m['run_seconds']:.1f} s"
+        + (f", {speed:.3g} cycles/s" if speed else "")
+        + f"); {m['diverged_points']} of {grid.size} points diverged"
+    )
+    if m["resumed_chunks"]:
+        print(f"resumed {m['resumed_chunks']} of {m['chunks']} chunks from the interrupted run")
     floor = result.floor
-    print(f"exact-model floor: sigma_d_max {floor['sigma_d_max']:.3e} rad, "
-          f"sigma_q_max {floor['sigma_q_max']:.3e} rad")
+    print(
+        f"exact-model floor: sigma_d_max {floor['sigma_d_max']:.3e} rad, "
+        f"sigma_q_max {floor['sigma_q_max']:.3e} rad"
+    )
     for point in trace_points:
         _write_trace_point(result, point, out)
     print(f"results written to {out}/ (summary.npz, summary.csv, manifest.json, map*.png)")
@@ -163,8 +284,9 @@ def cmd_sweep(args) -> int:
 def _write_trace_point(result, point, out: Path) -> None:
     from .run import run
 
-    index = {a.name: int(abs(a.values - point[a.name]).argmin()) for a in result.axes
-             if a.name in point}
+    index = {
+        a.name: int(abs(a.values - point[a.name]).argmin()) for a in result.axes if a.name in point
+    }
     updates = {}
     label = []
     for axis in result.axes:

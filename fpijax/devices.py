@@ -6,6 +6,9 @@ backends; the entry points call :func:`request_cpu_devices` first thing.
 
 Measured on the 2-core development machine (benchmarks/README.md): two CPU devices run a
 4096-point sweep about 2.8× faster than one, so the default is one device per core.
+
+Under ``jax.distributed`` (several processes) the count is per process, and the ``points``
+mesh spans the devices of all processes (:mod:`fpijax.distributed`).
 """
 
 from __future__ import annotations
@@ -46,24 +49,43 @@ def request_cpu_devices(count: int | None = None) -> None:
 
 
 def points_mesh(count: int | None = None):
-    """A 1-D Mesh named ``points`` over ``count`` local devices (default: all)."""
+    """A 1-D Mesh named ``points`` over ``count`` devices of each process (default: all).
+
+    Single-process, these are local devices. Under ``jax.distributed`` the mesh is global:
+    the first ``count`` devices of every process, process 0's first, so a batch sharded
+    over it gives each process a contiguous share.
+    """
     import jax
     import numpy as np
     from jax.sharding import Mesh
 
-    devices = jax.local_devices()
-    if count is not None:
-        devices = devices[: max(1, min(count, len(devices)))]
-    return Mesh(np.array(devices), ("points",))
+    def first(devices):
+        devices = sorted(devices, key=lambda d: d.id)
+        return devices[: max(1, min(count, len(devices)))] if count is not None else devices
+
+    if jax.process_count() == 1:
+        return Mesh(np.array(first(jax.local_devices())), ("points",))
+    chosen = []
+    for p in range(jax.process_count()):
+        chosen += first([d for d in jax.devices() if d.process_index == p])
+    return Mesh(np.array(chosen), ("points",))
 
 
 def shard_points(tree, mesh):
-    """Place every leaf of ``tree`` with its leading (batch) axis split over ``mesh``."""
+    """Place every leaf of ``tree`` with its leading (batch) axis split over ``mesh``.
+
+    Every process passes the same full values; on a mesh spanning processes each one places
+    only the shards of its own devices.
+    """
     import jax
+    import numpy as np
     from jax.sharding import NamedSharding, PartitionSpec
 
     def put(x):
-        spec = PartitionSpec("points", *([None] * (x.ndim - 1)))
-        return jax.device_put(x, NamedSharding(mesh, spec))
+        sharding = NamedSharding(mesh, PartitionSpec("points", *([None] * (x.ndim - 1))))
+        if mesh.is_multi_process:
+            host = np.asarray(x)
+            return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
+        return jax.device_put(x, sharding)
 
     return jax.tree.map(put, tree)

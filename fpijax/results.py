@@ -11,9 +11,10 @@ import io
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import yaml
@@ -145,9 +146,12 @@ def load(path: str | Path):
 SWEEP_FILES = ("summary.npz", "summary.csv", "manifest.json")
 
 
-def prepare_directory(out: Path, force: bool) -> None:
+def prepare_directory(out: Path, force: bool, keep: tuple[str, ...] = ()) -> None:
     """Refuse a non-empty result directory unless ``force``; with it, remove the files a
-    previous sweep or run wrote there (and nothing else)."""
+    previous sweep or run wrote there (and nothing else), except the names in ``keep``.
+
+    A sweep's ``chunks/`` folder (:mod:`fpijax.resume`) counts as such a file.
+    """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ResultsError(f"{out} exists and is not a directory")
@@ -159,11 +163,13 @@ def prepare_directory(out: Path, force: bool) -> None:
         import shutil
 
         for p in out.iterdir():
+            if p.name in keep:
+                continue
             if p.name in (*SWEEP_FILES, "summary.json", "traces.npz", "config.yaml") or (
                 p.suffix == ".png"
             ):
                 p.unlink()
-            elif p.name == "points" and p.is_dir():
+            elif p.name in ("points", "chunks") and p.is_dir():
                 shutil.rmtree(p)
 
 
@@ -188,14 +194,16 @@ def _csv(result) -> str:
     return "\n".join(lines) + "\n"
 
 
-def save_sweep(result, out: Path, force: bool = False) -> Path:
+def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = ()) -> Path:
     """Write summary.npz, summary.csv, manifest.json and the map PNGs, each atomically.
 
-    manifest.json is written last: a directory without it is not a finished sweep.
+    manifest.json is written last: a directory without it is not a finished sweep. ``keep``
+    names entries that ``force`` leaves in place (the resumable sweep keeps ``chunks/`` until
+    the merged result is written, then removes it).
     """
     from . import plots
 
-    prepare_directory(out, force)
+    prepare_directory(out, force, keep)
     arrays = dict(result.summary)
     for axis in result.axes:
         arrays[axis.name] = axis.values
@@ -227,11 +235,16 @@ def load_sweep(path: Path):
     with np.load(path / "summary.npz") as data:
         arrays = {k: data[k] for k in data.files}
     axes = tuple(
-        Axis(a["name"], tuple(a["keys"]), np.asarray(a["values"], dtype=float),
-             {k: np.asarray(v, dtype=float) for k, v in a["key_values"].items()})
+        Axis(
+            a["name"],
+            tuple(a["keys"]),
+            np.asarray(a["values"], dtype=float),
+            {k: np.asarray(v, dtype=float) for k, v in a["key_values"].items()},
+        )
         for a in manifest["axes"]
     )
     summary = {k: arrays[k] for k in manifest["summary_names"]}
-    floor = {k: (np.nan if v is None and k != "t_diverged" else v)
-             for k, v in manifest["floor"].items()}
+    floor = {
+        k: (np.nan if v is None and k != "t_diverged" else v) for k, v in manifest["floor"].items()
+    }
     return SweepResult(load_config(manifest["config"]), axes, summary, floor, manifest)

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -107,9 +108,7 @@ class SweepResult:
         try:
             import xarray as xr
         except ImportError:
-            raise ImportError(
-                'to_xarray needs xarray: pip install "fpijax[xarray]"'
-            ) from None
+            raise ImportError('to_xarray needs xarray: pip install "fpijax[xarray]"') from None
         dims = [a.name for a in self.axes]
         data = {k: (dims, v) for k, v in self.summary.items()}
         coords = {a.name: a.values for a in self.axes}
@@ -126,13 +125,13 @@ class SweepResult:
         return save_sweep(self, Path(out), force=force)
 
     @classmethod
-    def load(cls, path: str | Path) -> "SweepResult":
+    def load(cls, path: str | Path) -> SweepResult:
         from .results import load_sweep
 
         return load_sweep(Path(path))
 
 
-def _batched_fn():
+def _batched_fn(out_shardings=None):
     import jax
 
     from .simulate import closed_loop
@@ -140,15 +139,28 @@ def _batched_fn():
     def summaries(params, static):
         return jax.vmap(lambda p: closed_loop(p, static, traces=False)[0])(params)
 
-    return jax.jit(summaries, static_argnames=("static",))
+    if out_shardings is None:
+        return jax.jit(summaries, static_argnames=("static",))
+    return jax.jit(summaries, static_argnames=("static",), out_shardings=out_shardings)
 
 
 _BATCHED = None
+_GATHERED: dict = {}
 
 
-def batched_summaries():
-    """The jitted ``vmap`` of the summary-only closed loop (created once per process)."""
+def batched_summaries(mesh=None):
+    """The jitted ``vmap`` of the summary-only closed loop (created once per process).
+
+    On a ``mesh`` spanning several processes, its summaries come back replicated (the
+    program all-gathers them), so every process, and process 0 in particular, holds them all.
+    """
     global _BATCHED
+    if mesh is not None and mesh.is_multi_process:
+        if mesh not in _GATHERED:
+            from jax.sharding import NamedSharding, PartitionSpec
+
+            _GATHERED[mesh] = _batched_fn(NamedSharding(mesh, PartitionSpec()))
+        return _GATHERED[mesh]
     if _BATCHED is None:
         _BATCHED = _batched_fn()
     return _BATCHED
@@ -170,74 +182,162 @@ def batch_params(base, values: Mapping[str, np.ndarray], size: int):
 
 def _exact_model_values(config: Config) -> dict[str, float]:
     """Plant keys set to the model's values (friction off): the exact-model floor point."""
-    out = {f"plant.{k}": float(getattr(config.model, k)) for k in
-           ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2")}
+    out = {
+        f"plant.{k}": float(getattr(config.model, k))
+        for k in ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2")
+    }
     out.update({"plant.b1": 0.0, "plant.b2": 0.0})
     return out
 
 
-def evaluate_points(config: Config, values: Mapping[str, np.ndarray], batch_size: int,
-                    progress: bool = True, label: str = "sweep",
-                    devices: int | None = None) -> tuple[dict, dict]:
+def evaluate_points(
+    config: Config,
+    values: Mapping[str, np.ndarray],
+    batch_size: int,
+    progress: bool = True,
+    label: str = "sweep",
+    devices: int | None = None,
+    store=None,
+) -> tuple[dict, dict]:
     """Summaries at arbitrary points (key → values of shape (P,)), vmapped in chunks.
 
-    Each chunk's batch axis is sharded over ``devices`` local devices (default: all).
-    Returns (summaries of shape (P,), timings). This is the engine under sweeps and global
-    sensitivity analysis.
+    Each chunk's batch axis is sharded over ``devices`` devices per process (default: all);
+    under ``jax.distributed`` over those of every process (a global mesh), in lockstep.
+    ``store`` (a :class:`fpijax.resume.ChunkStore`) persists each chunk as it finishes and
+    supplies the ones an interrupted run finished; under ``jax.distributed`` only process 0's
+    store is used (the others may pass None) and only process 0's summaries include resumed
+    chunks (the others hold NaN or 0 there). Returns (summaries of shape (P,), timings).
+    This is the engine under sweeps and global sensitivity analysis.
     """
+    started = time.perf_counter()
     request_cpu_devices(devices)
     enable_x64()
     import jax
 
+    from . import distributed
+    from .cache import cache_state, count_cache_hits
     from .params import from_config
 
     base, static = from_config(config)
     mesh = points_mesh(devices)
+    me, processes = distributed.process_id(), distributed.process_count()
     total = int(next(iter(values.values())).shape[0]) if values else 1
     # Every device gets the same share: the batch is a multiple of the device count.
-    batch = max(1, min(batch_size, total))
-    batch = mesh.size * math.ceil(batch / mesh.size)
-    chunks = math.ceil(total / batch)
-    fn = batched_summaries()
+    chunk = max(1, min(batch_size, total))
+    chunk = mesh.size * math.ceil(chunk / mesh.size)
 
-    def chunk_values(c):
-        lo, hi = c * batch, min((c + 1) * batch, total)
+    def layout():
+        if store is None:
+            return {"chunk": chunk, "done": []}
+        size, done = store.begin(total, chunk, SUMMARY_NAMES)
+        return {"chunk": size, "done": [list(r) for r in done]}
+
+    # Process 0 decides which chunks are finished; all processes then skip the same ones.
+    plan = distributed.share("chunks", layout) if processes > 1 else layout()
+    chunk = int(plan["chunk"])
+    done = {tuple(r) for r in plan["done"]}
+    batch = mesh.size * math.ceil(chunk / mesh.size)  # > chunk only for a resumed plan
+    ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
+    pending = [r for r in ranges if r not in done]
+    fn = batched_summaries(mesh)
+
+    def chunk_values(lo, hi):
         idx = np.arange(lo, lo + batch).clip(max=hi - 1)  # pad by repeating the last point
-        return {k: v[idx] for k, v in values.items()}, hi - lo
+        return {k: v[idx] for k, v in values.items()}
 
     t0 = time.perf_counter()
-    first, _ = chunk_values(0)
-    compiled = fn.lower(shard_points(batch_params(base, first, batch), mesh), static).compile()
+    compiled, cache_hits = None, 0
+    if pending:
+        with count_cache_hits() as hits:
+            first = shard_points(batch_params(base, chunk_values(*pending[0]), batch), mesh)
+            compiled = fn.lower(first, static).compile()
+        cache_hits = len(hits)
     compile_seconds = time.perf_counter() - t0
 
     from tqdm.auto import tqdm
 
-    out = {name: [] for name in SUMMARY_NAMES}
+    parts: dict[tuple[int, int], dict | None] = {}
     run_seconds = 0.0
-    bar = tqdm(total=total, unit="pt", desc=label, disable=None if progress else True,
-               dynamic_ncols=True)
+    bar = tqdm(
+        total=total,
+        unit="pt",
+        desc=label,
+        dynamic_ncols=True,
+        disable=None if progress and me == 0 else True,
+    )
     with bar:
-        for c in range(chunks):
-            vals, real = chunk_values(c)
-            params = shard_points(batch_params(base, vals, batch), mesh)
-            t1 = time.perf_counter()
-            res = jax.block_until_ready(compiled(params))
-            run_seconds += time.perf_counter() - t1
-            for name in SUMMARY_NAMES:
-                out[name].append(np.asarray(res[name])[:real])
-            bar.update(real)
-    summaries = {k: np.concatenate(v) for k, v in out.items()}
-    timings = {"compile_seconds": compile_seconds, "run_seconds": run_seconds,
-               "batch_size": batch, "chunks": chunks, "devices": mesh.size}
+        for lo, hi in ranges:
+            if (lo, hi) in done:
+                parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
+            else:
+                params = shard_points(batch_params(base, chunk_values(lo, hi), batch), mesh)
+                t1 = time.perf_counter()
+                res = jax.block_until_ready(compiled(params))
+                run_seconds += time.perf_counter() - t1
+                parts[lo, hi] = {n: np.asarray(res[n])[: hi - lo] for n in SUMMARY_NAMES}
+                if store is not None and me == 0:
+                    store.save(lo, hi, parts[lo, hi])
+            bar.update(hi - lo)
+    summaries = _merge(parts, ranges)
+    mine = {
+        "process_id": me,
+        "chunks": len(pending),
+        "compile_seconds": compile_seconds,
+        "run_seconds": run_seconds,
+        "wall_seconds": time.perf_counter() - started,
+        "compile_cache_hit": cache_hits > 0,
+    }
+    per_process = distributed.gather("timings", mine) if processes > 1 else [mine]
+    timings = {
+        "compile_seconds": compile_seconds,
+        "run_seconds": run_seconds,
+        "batch_size": chunk,
+        "chunks": len(ranges),
+        "devices": mesh.size,
+        "resumed_chunks": len(done),
+        "process_count": processes,
+        "processes": per_process or [mine],
+        "compile_cache": {**cache_state(), "hit": cache_hits > 0},
+    }
     return summaries, timings
 
 
-def sweep(config: "str | Path | Mapping | Config | None" = None, *, batch_size: int = DEFAULT_BATCH,
-          progress: bool = False, devices: int | None = None, **overrides) -> SweepResult:
+def _merge(parts: dict, ranges: list) -> dict[str, np.ndarray]:
+    """Concatenate the chunks in order; a chunk this process does not hold (resumed, on a
+    process other than 0) becomes NaN (floats) or 0."""
+    known = next((p for p in parts.values() if p is not None), None)
+    out = {}
+    for name in SUMMARY_NAMES:
+        dtype = known[name].dtype if known is not None else np.dtype(float)
+        fill = np.nan if np.issubdtype(dtype, np.floating) else 0
+        out[name] = np.concatenate(
+            [
+                parts[r][name] if parts[r] is not None else np.full(r[1] - r[0], fill, dtype)
+                for r in ranges
+            ]
+        )
+    return out
+
+
+def sweep(
+    config: str | Path | Mapping | Config | None = None,
+    *,
+    batch_size: int = DEFAULT_BATCH,
+    progress: bool = False,
+    devices: int | None = None,
+    store=None,
+    **overrides,
+) -> SweepResult:
     """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
 
     Keyword overrides use ``section__key`` like :func:`fpijax.run`. ``devices`` is the number
     of devices to shard each chunk over (default: all local devices; on CPU one per core).
+    ``store`` (:meth:`fpijax.resume.ChunkStore.open`) makes the sweep resumable: each chunk
+    is written to the result directory as it finishes, and finished ones are not redone.
+
+    Under ``jax.distributed`` (:func:`fpijax.distributed.initialize`, before any JAX work)
+    every process calls this with the same arguments; the chunks are sharded over the
+    devices of all processes, and process 0 gets the complete result.
     """
     start = time.perf_counter()
     cfg = load_config(config, normalize_overrides(overrides))
@@ -251,10 +351,13 @@ def sweep(config: "str | Path | Mapping | Config | None" = None, *, batch_size: 
     values = {}
     for key in keys:
         base = np.full(grid.size, _base_value(cfg, key)) if key not in flat else flat[key]
-        extra = floor_point.get(key, model_value(cfg, key) if key in flat else _base_value(cfg, key))
+        extra = floor_point.get(
+            key, model_value(cfg, key) if key in flat else _base_value(cfg, key)
+        )
         values[key] = np.append(base, extra)
-    summaries, timings = evaluate_points(cfg, values, batch_size, progress=progress,
-                                         devices=devices)
+    summaries, timings = evaluate_points(
+        cfg, values, batch_size, progress=progress, devices=devices, store=store
+    )
     from .run import summary_to_python
 
     floor = summary_to_python({k: v[-1] for k, v in summaries.items()})
@@ -270,11 +373,14 @@ def _base_value(config: Config, key: str) -> float:
     return float(value[0]) if isinstance(value, list) else float(value)
 
 
-def _manifest(cfg: Config, grid: Grid, timings: dict, wall: float, floor: dict,
-              diverged: int) -> dict:
+def _manifest(
+    cfg: Config, grid: Grid, timings: dict, wall: float, floor: dict, diverged: int
+) -> dict:
     import jax
 
     import fpijax
+
+    from .resume import config_hash
 
     points = grid.size
     cycles = cfg.n_cycles
@@ -284,9 +390,13 @@ def _manifest(cfg: Config, grid: Grid, timings: dict, wall: float, floor: dict,
         "config": cfg.to_dict(),
         "grid_shape": list(grid.shape),
         "axes": [
-            {"name": a.name, "keys": list(a.keys), "values": a.values.tolist(),
-             "key_values": {k: v.tolist() for k, v in a.key_values.items()},
-             "model_value": model_value(cfg, a.keys[0])}
+            {
+                "name": a.name,
+                "keys": list(a.keys),
+                "values": a.values.tolist(),
+                "key_values": {k: v.tolist() for k, v in a.key_values.items()},
+                "model_value": model_value(cfg, a.keys[0]),
+            }
             for a in grid.axes
         ],
         "summary_names": list(SUMMARY_NAMES),
@@ -303,4 +413,10 @@ def _manifest(cfg: Config, grid: Grid, timings: dict, wall: float, floor: dict,
         "wall_seconds": wall,
         "cycles_per_second": points * cycles / run_seconds if run_seconds > 0 else None,
         "diverged_points": diverged,
+        "config_hash": config_hash(cfg),
+        "resumed_chunks": timings["resumed_chunks"],
+        "compile_cache": timings["compile_cache"],
+        "process_count": timings["process_count"],
+        # compile/run/wall seconds and the chunks each process computed (its share of them)
+        "processes": timings["processes"],
     }

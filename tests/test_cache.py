@@ -1,0 +1,67 @@
+"""JAX's persistent compile cache: the second identical sweep compiles faster, same numbers."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from fpijax.cache import cache_dir
+
+SWEEP = [
+    "sweep",
+    "sweeps/m2.yaml",
+    "--set",
+    "simulation.t_end=0.5",
+    "--set",
+    "sweep.plant.m2={start: 0.5, stop: 2.0, num: 9}",
+]
+
+
+def sweep(out, env, *extra):
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", *SWEEP, "--out", str(out), *extra],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((out / "manifest.json").read_text())
+    with np.load(out / "summary.npz") as data:
+        return manifest, {k: data[k] for k in data.files}
+
+
+def test_second_run_loads_the_executable_from_the_cache(tmp_path):
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache")}
+    first, a = sweep(tmp_path / "a", env)
+    second, b = sweep(tmp_path / "b", env)  # a fresh process, the same shapes
+    assert first["compile_cache"] == {"enabled": True, "dir": str(tmp_path / "cache"), "hit": False}
+    assert second["compile_cache"]["hit"] is True
+    assert any((tmp_path / "cache").iterdir())
+    assert second["compile_seconds"] < first["compile_seconds"], (
+        first["compile_seconds"],
+        second["compile_seconds"],
+    )
+    for name, value in a.items():
+        np.testing.assert_array_equal(b[name], value, err_msg=name)
+
+    off, c = sweep(
+        tmp_path / "c", {**env, "FPIJAX_CACHE_DIR": str(tmp_path / "unused")}, "--no-cache"
+    )
+    assert off["compile_cache"] == {"enabled": False, "dir": None, "hit": False}
+    assert not (tmp_path / "unused").exists()
+    for name, value in a.items():
+        np.testing.assert_array_equal(c[name], value, err_msg=name)
+
+
+def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.delenv("FPIJAX_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "xdg" / "fpijax" / "jax-cache"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache_dir() == tmp_path / "home" / ".cache" / "fpijax" / "jax-cache"
+    monkeypatch.setenv("FPIJAX_CACHE_DIR", str(tmp_path / "mine"))
+    assert cache_dir() == tmp_path / "mine"
