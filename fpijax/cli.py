@@ -340,7 +340,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fpijax: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("fpijax: interrupted; finished files are complete, nothing half-written", file=sys.stderr)
+        print(
+            "fpijax: interrupted; finished files are complete, nothing half-written "
+            "(a sweep continues with --resume)",
+            file=sys.stderr,
+        )
         return 130
 
 
