@@ -38,10 +38,9 @@ def output_chain(s, force, p: PlantParams):
     q1, q2, v1, v2 = s[0], s[1], s[2], s[3]
     d1, d2, w = q1 - q2 - p.l1, q2 - p.l2, v1 - v2
     f, df, _ = spring1_derivatives(d1, p)
-    inv_m1, inv_m2 = 1.0 / p.m1, 1.0 / p.m2
-    a1 = (force - f - p.b1 * w) * inv_m1
-    a2 = (f + p.b1 * w - p.k2 * d2 - p.b2 * v2) * inv_m2
-    y3 = (df * w + p.b1 * (a1 - a2) - p.k2 * v2 - p.b2 * a2) * inv_m2
+    a1 = (force - f - p.b1 * w) / p.m1
+    a2 = (f + p.b1 * w - p.k2 * d2 - p.b2 * v2) / p.m2
+    y3 = (df * w + p.b1 * (a1 - a2) - p.k2 * v2 - p.b2 * a2) / p.m2
     return (q2, v2, a2, y3)
 
 
@@ -66,18 +65,16 @@ def force_need_affine(s, model: PlantParams):
     q1, q2, v1, v2 = s[0], s[1], s[2], s[3]
     d1, d2, w = q1 - q2 - model.l1, q2 - model.l2, v1 - v2
     f, df, ddf = spring1_derivatives(d1, model)
-    acc2 = (f - model.k2 * d2) * (1.0 / model.m2)
-    inv_df = 1.0 / df
-    slope = model.m1 * model.m2 * inv_df
-    return f + model.m1 * (acc2 + (model.k2 * acc2 - ddf * w * w) * inv_df), slope
+    acc2 = (f - model.k2 * d2) / model.m2
+    slope = model.m1 * model.m2 / df
+    return f + model.m1 * (acc2 + (model.k2 * acc2 - ddf * w * w) / df), slope
 
 
 def nominal_chain(z, p):
     """(x, x', x'', x''', x''''): the van der Pol state z = (x, v) and its Lie derivatives."""
     x, v = z[0], z[1]
     gap = x * x - p.a * p.a
-    inv_m = 1.0 / p.m
-    acc = -(p.mu * gap * v + p.k * x) * inv_m
-    jerk = -(p.mu * (2.0 * x * v * v + gap * acc) + p.k * v) * inv_m
-    snap = -(p.mu * (2.0 * v**3 + 6.0 * x * v * acc + gap * jerk) + p.k * acc) * inv_m
+    acc = -(p.mu * gap * v + p.k * x) / p.m
+    jerk = -(p.mu * (2.0 * x * v * v + gap * acc) + p.k * v) / p.m
+    snap = -(p.mu * (2.0 * v**3 + 6.0 * x * v * acc + gap * jerk) + p.k * acc) / p.m
     return (x, v, acc, jerk, snap)

@@ -101,10 +101,8 @@ def control_cycle(
     # 7. Realized response.
     measured_next = closed_form.output_chain(s_next, force, plant)
     if static.response == "average":
-        y3_start = memory.measured[3] + plant.b1 * (force - memory.force) * (
-            1.0 / (plant.m1 * plant.m2)
-        )
-        r_real = (measured_next[3] - y3_start) * (1.0 / dt)
+        y3_start = memory.measured[3] + plant.b1 * (force - memory.force) / (plant.m1 * plant.m2)
+        r_real = (measured_next[3] - y3_start) / dt
     else:
         r_real = closed_form.output_fourth(s, force, plant)
 

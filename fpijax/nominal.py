@@ -39,7 +39,7 @@ def initial_state(p: NominalParams) -> NominalState:
 def vector_field(z, p: NominalParams) -> NominalState:
     """dz/dt for z = (x, x')."""
     x, v = z[0], z[1]
-    return NominalState(v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) * (1.0 / p.m))
+    return NominalState(v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m)
 
 
 def trajectory_derivatives(z, p: NominalParams, l2):

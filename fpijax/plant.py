@@ -39,7 +39,7 @@ class PlantParams(NamedTuple):
     b1: jnp.ndarray  # N s/m, damping of spring 1's elongation rate
     b2: jnp.ndarray  # N s/m, damping of v2 against the wall
 
-    def frictionless(self) -> PlantParams:
+    def frictionless(self) -> "PlantParams":
         """The model form: the same parameters with b1 = b2 = 0."""
         zero = jnp.zeros_like(self.b1)
         return self._replace(b1=zero, b2=zero)
@@ -73,7 +73,6 @@ def vector_field(s, force, p: PlantParams) -> PlantState:
     v1, v2 = s[2], s[3]
     d1, d2 = elongations(s, p)
     f1 = spring1_force(d1, p) + p.b1 * (v1 - v2)
-    # Multiplying by 1/m lets XLA share one division among the 16 RK4 stages of a cycle.
-    a1 = (force - f1) * (1.0 / p.m1)
-    a2 = (f1 - spring2_force(d2, p) - p.b2 * v2) * (1.0 / p.m2)
+    a1 = (force - f1) / p.m1
+    a2 = (f1 - spring2_force(d2, p) - p.b2 * v2) / p.m2
     return PlantState(v1, v2, a1, a2)
