@@ -29,8 +29,8 @@ def measure(batch: int, t_end: float, repeats: int) -> float:
 
     config = load_config({"simulation": {"t_end": t_end}})
     base, static = from_config(config)
-    params = batch_params(base, {"plant.m2": np.linspace(0.5, 2.0, batch)}, batch)
-    compiled = _batched_fn().lower(params, static).compile()  # fresh trace: sees the patch
+    params, axes = batch_params(base, {"plant.m2": np.linspace(0.5, 2.0, batch)}, batch)
+    compiled = _batched_fn().lower(params, static, axes).compile()  # fresh trace: sees the patch
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()

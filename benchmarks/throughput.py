@@ -71,9 +71,10 @@ def time_fpijax(batch: int, t_end: float, repeats: int, devices: int = 1) -> dic
     config = load_config({"simulation": {"t_end": t_end}})
     base, static = from_config(config)
     mesh = points_mesh(devices)
-    params = shard_points(batch_params(base, {"plant.m2": m2_values(batch)}, batch), mesh)
+    params, axes = batch_params(base, {"plant.m2": m2_values(batch)}, batch)
+    params = shard_points(params, mesh, axes)
     t0 = time.perf_counter()
-    compiled = batched_summaries().lower(params, static).compile()
+    compiled = batched_summaries().lower(params, static, axes).compile()
     compile_seconds = time.perf_counter() - t0
     best = math.inf
     for _ in range(repeats):

@@ -71,8 +71,9 @@ def points_mesh(count: int | None = None):
     return Mesh(np.array(chosen), ("points",))
 
 
-def shard_points(tree, mesh):
-    """Place every leaf of ``tree`` with its leading (batch) axis split over ``mesh``.
+def shard_points(tree, mesh, axes=None):
+    """Place the leaves of ``tree`` on ``mesh``: those with batch axis 0 in ``axes`` (all,
+    when ``axes`` is None) split along it, the others replicated.
 
     Every process passes the same full values; on a mesh spanning processes each one places
     only the shards of its own devices.
@@ -81,11 +82,17 @@ def shard_points(tree, mesh):
     import numpy as np
     from jax.sharding import NamedSharding, PartitionSpec
 
-    def put(x):
-        sharding = NamedSharding(mesh, PartitionSpec("points", *([None] * (x.ndim - 1))))
+    def put(axis, x):
+        if axis is None:
+            spec = PartitionSpec()
+        else:
+            spec = PartitionSpec("points", *([None] * (x.ndim - 1)))
+        sharding = NamedSharding(mesh, spec)
         if mesh.is_multi_process:
             host = np.asarray(x)
             return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
         return jax.device_put(x, sharding)
 
-    return jax.tree.map(put, tree)
+    if axes is None:
+        axes = jax.tree.map(lambda _: 0, tree)
+    return jax.tree.map(put, axes, tree, is_leaf=lambda a: a is None)

@@ -85,6 +85,18 @@ def from_config(config: Config) -> tuple[RunParams, Static]:
     return RunParams(plant, model, nominal, controller, simulation, initial), static
 
 
+def _field(key: str) -> tuple[str, str]:
+    section, name = key.split(".")
+    return section, "lambdas" if (section, name) == ("controller", "Lambda") else name
+
+
+def mark_batched(axes: RunParams, key: str) -> RunParams:
+    """In a RunParams-shaped tree of vmap axes (None: shared), set ``key``'s leaf to 0."""
+    section, name = _field(key)
+    node = getattr(axes, section)
+    return axes._replace(**{section: node._replace(**{name: 0})})
+
+
 def replace_dotted(params: RunParams, key: str, value) -> RunParams:
     """Set one dotted key (``plant.m2``, ``controller.Lambda``, ...) to an array value.
 

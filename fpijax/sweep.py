@@ -136,12 +136,14 @@ def _batched_fn(out_shardings=None):
 
     from .simulate import closed_loop
 
-    def summaries(params, static):
-        return jax.vmap(lambda p: closed_loop(p, static, traces=False)[0])(params)
+    def summaries(params, static, axes):
+        run = lambda p: closed_loop(p, static, traces=False)[0]  # noqa: E731
+        return jax.vmap(run, in_axes=(axes,))(params)
 
+    static_args = ("static", "axes")
     if out_shardings is None:
-        return jax.jit(summaries, static_argnames=("static",))
-    return jax.jit(summaries, static_argnames=("static",), out_shardings=out_shardings)
+        return jax.jit(summaries, static_argnames=static_args)
+    return jax.jit(summaries, static_argnames=static_args, out_shardings=out_shardings)
 
 
 _BATCHED = None
@@ -167,17 +169,27 @@ def batched_summaries(mesh=None):
 
 
 def batch_params(base, values: Mapping[str, np.ndarray], size: int):
-    """A RunParams whose every leaf has a leading batch axis of ``size``, with the swept
-    keys set point by point from ``values`` (key → array of shape (size,))."""
+    """(params, axes): the swept keys set point by point from ``values`` (key → array of
+    shape (size,)), with a leading batch axis; every other leaf stays shared by all points.
+
+    ``axes`` is the matching vmap ``in_axes`` tree (0 or None). Shared leaves keep what
+    depends only on them unbatched: in a plant sweep the nominal trajectory is computed once
+    per chunk, not once per point.
+    """
     import jax
     import jax.numpy as jnp
 
-    from .params import replace_dotted
+    from .params import mark_batched, replace_dotted
 
-    batched = jax.tree.map(lambda x: np.broadcast_to(np.asarray(x), (size,) + np.shape(x)), base)
+    params = base
+    axes = jax.tree.map(lambda _: None, base)
     for key, vals in values.items():
-        batched = replace_dotted(batched, key, np.asarray(vals))
-    return jax.tree.map(jnp.asarray, batched)
+        vals = np.asarray(vals)
+        if vals.shape != (size,):
+            raise ValueError(f"{key}: expected {size} values, got shape {vals.shape}")
+        params = replace_dotted(params, key, vals)
+        axes = mark_batched(axes, key)
+    return jax.tree.map(jnp.asarray, params), axes
 
 
 def _exact_model_values(config: Config) -> dict[str, float]:
@@ -249,8 +261,8 @@ def evaluate_points(
     compiled, cache_hits = None, 0
     if pending:
         with count_cache_hits() as hits:
-            first = shard_points(batch_params(base, chunk_values(*pending[0]), batch), mesh)
-            compiled = fn.lower(first, static).compile()
+            first, axes = batch_params(base, chunk_values(*pending[0]), batch)
+            compiled = fn.lower(shard_points(first, mesh, axes), static, axes).compile()
         cache_hits = len(hits)
     compile_seconds = time.perf_counter() - t0
 
@@ -270,7 +282,8 @@ def evaluate_points(
             if (lo, hi) in done:
                 parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
             else:
-                params = shard_points(batch_params(base, chunk_values(lo, hi), batch), mesh)
+                params, axes = batch_params(base, chunk_values(lo, hi), batch)
+                params = shard_points(params, mesh, axes)
                 t1 = time.perf_counter()
                 res = jax.block_until_ready(compiled(params))
                 run_seconds += time.perf_counter() - t1

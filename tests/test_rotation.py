@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fpijax.rotation import angle_metric, augment, deform, rotate_in_plane
@@ -58,8 +58,8 @@ def test_rotation_preserves_the_orthogonal_complement(ab):
     a, b = ab
     u, w = augment(a, D)[0] / D, augment(b, D)[0] / D
     n = u.shape[0]
-    if n < 3:
-        return
+    # The plane of u and w is defined only to rounding/sin∠(u, w): test where it is defined.
+    assume(n >= 3 and float(angle_metric(a, b, D)[0]) > 1e-6)
     basis = np.linalg.qr(np.stack([u, w] + [np.eye(n)[i] for i in range(n)], axis=1))[0]
     z = basis[:, 2]  # orthogonal to u and w
     np.testing.assert_allclose(rotate_in_plane(u, w, 0.7, z), z, atol=1e-12)
