@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from .fastmath import asin
+
 # |x| ≥ D cannot be augmented; such inputs are clipped to this fraction of D (SPEC §3).
 CLIP = 1.0 - 1e-12
 # Unit vectors closer than this (sin of their angle) count as parallel.
@@ -123,7 +125,7 @@ def angle_coordinate(x, D):
     """θ(x) = arcsin(x/D) (rad) of a scalar signal, after the clip; returns (θ, overflowed)."""
     overflowed = jnp.abs(x) >= D
     x = jnp.where(overflowed, jnp.sign(x) * CLIP * D, x)
-    return jnp.arcsin(x / D), overflowed
+    return asin(x / D), overflowed
 
 
 def deform_scalar(theta_real_prev, theta_des, theta_def_prev, lam, D):
