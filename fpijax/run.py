@@ -39,7 +39,7 @@ class RunResult:
 
 def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     """Device scalars → JSON-ready Python values (t_diverged is None unless diverged)."""
-    from .simulate import SUMMARY_NAMES
+    from .names import SUMMARY_NAMES
 
     out: dict[str, Any] = {}
     for key in SUMMARY_NAMES:

@@ -19,44 +19,10 @@ import jax.numpy as jnp
 from . import closed_form, kinematic
 from . import nominal as nominal_mod
 from .controller import ControllerMemory, control_cycle, initial_memory
+from .names import TRACE_NAMES
 from .params import RunParams, Static
 from .plant import PlantState, elongations, spring1_force, spring2_force, vector_field
 from .rk4 import rk4
-
-SUMMARY_NAMES = (
-    "sigma_d_max",
-    "sigma_d_rms",
-    "sigma_q_max",
-    "sigma_q_rms",
-    "error_max",
-    "error_rms",
-    "force_max",
-    "phi_max",
-    "overflow",
-    "diverged",
-    "t_diverged",
-)
-
-TRACE_NAMES = (
-    "t",
-    "q1",
-    "q2",
-    "v1",
-    "v2",
-    "q2_nominal",
-    "v2_nominal",  # beyond SPEC: q2N', for the phase plot
-    "error",
-    "force",
-    "r_des",
-    "r_def",
-    "r_real",
-    "sigma_d",
-    "sigma_q",
-    "phi",
-    "spring1_elongation",
-    "q1_free",
-    "q2_free",
-)
 
 
 class Accumulators(NamedTuple):

@@ -19,22 +19,9 @@ import numpy as np
 from .config import Config, ConfigError, load_config, normalize_overrides
 from .devices import points_mesh, request_cpu_devices, shard_points
 from .grid import Axis, Grid, parse_grid
+from .names import SUMMARY_NAMES
 from .precision import enable_x64
 
-# Summaries stored per grid point (SPEC §4), in this order in every output.
-SUMMARY_NAMES = (
-    "sigma_d_max",
-    "sigma_d_rms",
-    "sigma_q_max",
-    "sigma_q_rms",
-    "error_max",
-    "error_rms",
-    "force_max",
-    "phi_max",
-    "overflow",
-    "diverged",
-    "t_diverged",
-)
 DEFAULT_BATCH = 4096
 
 
