@@ -207,11 +207,15 @@ def _is_log_axis(values) -> bool:
 
 
 def _log_axis(ax, which: str) -> None:
-    """Log scale with labels on the decades only (minor labels overlap on short ranges)."""
-    from matplotlib.ticker import NullFormatter
+    """Log scale labelled at 1, 2 and 5 per decade (short ranges keep readable ticks), with
+    unlabelled minor ticks (their labels would overlap)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     getattr(ax, f"set_{which}scale")("log")
-    getattr(ax, f"{which}axis").set_minor_formatter(NullFormatter())
+    axis = getattr(ax, f"{which}axis")
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0), numticks=20))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def _boolean_ticks(ax, which: str, axis) -> None:
