@@ -475,6 +475,16 @@ def load_config(
     return from_dict(raw)
 
 
+def refuse_unknown_keys(section: str, raw: Mapping, allowed) -> None:
+    """Raise ConfigError naming the first key of ``raw`` not in ``allowed``."""
+    for key in raw:
+        if key not in allowed:
+            raise ConfigError(
+                f"{section}.{key}: unknown key (value {raw[key]!r}); allowed keys in "
+                f"'{section}': " + ", ".join(allowed)
+            )
+
+
 def field_of(key: str) -> dataclasses.Field | None:
     """The dataclass field behind a dotted key such as ``plant.m2`` (None if unknown)."""
     section, _, name = key.partition(".")

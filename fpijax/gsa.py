@@ -40,20 +40,21 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, ConfigError, check_value, field_of, load_config, normalize_overrides
+from .config import (
+    Config,
+    ConfigError,
+    check_value,
+    field_of,
+    load_config,
+    normalize_overrides,
+    refuse_unknown_keys,
+)
 from .grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
+from .names import SUMMARY_NAMES
 
 METHODS = ("sobol", "morris")
-OUTPUTS = (
-    "sigma_d_max",
-    "sigma_d_rms",
-    "sigma_q_max",
-    "sigma_q_rms",
-    "error_max",
-    "error_rms",
-    "force_max",
-    "phi_max",
-)
+# The real-valued summaries (the flags and counts are no output for variance analysis).
+OUTPUTS = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))
 DEFAULT_OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max")
 FIELDS = (
     "method",
@@ -231,12 +232,7 @@ def parse_gsa(config: Config) -> GSASpec:
             "gsa: the config has no gsa section (or it is empty); allowed: a "
             "mapping such as {params: {plant.m2: {relative: [0.7, 1.3]}}}"
         )
-    unknown = [k for k in raw if k not in FIELDS]
-    if unknown:
-        raise ConfigError(
-            f"gsa.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
-            "allowed keys in 'gsa': " + ", ".join(FIELDS)
-        )
+    refuse_unknown_keys("gsa", raw, FIELDS)
     params = raw.get("params")
     if not isinstance(params, Mapping) or len(params) < 2:
         _refuse(

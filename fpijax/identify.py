@@ -49,7 +49,14 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, ConfigError, field_of, load_config, normalize_overrides
+from .config import (
+    Config,
+    ConfigError,
+    field_of,
+    load_config,
+    normalize_overrides,
+    refuse_unknown_keys,
+)
 from .precision import enable_x64
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
@@ -121,12 +128,7 @@ def parse_identify(config: Config) -> IdentifySpec:
             "identify: the config has no identify section (or it is empty); "
             "allowed: a mapping such as {params: [model.m2], steps: 150}"
         )
-    unknown = [k for k in raw if k not in FIELDS]
-    if unknown:
-        raise ConfigError(
-            f"identify.{unknown[0]}: unknown key (value {raw[unknown[0]]!r}); "
-            "allowed keys in 'identify': " + ", ".join(FIELDS)
-        )
+    refuse_unknown_keys("identify", raw, FIELDS)
     keys = raw.get("params")
     if isinstance(keys, str):
         keys = [keys]
