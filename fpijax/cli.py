@@ -13,8 +13,9 @@ from pathlib import Path
 from .config import ConfigError, load_config, parse_set
 
 
-def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
-    p.add_argument("config", help="YAML config file (e.g. sweeps/m2.yaml)")
+def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.yaml") -> None:
+    """The CONFIG positional and the repeatable --set KEY=VALUE, shared by every command."""
+    p.add_argument("config", help=f"YAML config file (e.g. {example})")
     p.add_argument(
         "--set",
         dest="overrides",
@@ -23,6 +24,10 @@ def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
         metavar="KEY=VALUE",
         help="override a dotted key, e.g. --set plant.m2=1.5 (repeatable; YAML scalars)",
     )
+
+
+def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
+    add_config_arguments(p)
     if out:
         p.add_argument("--out", type=Path, help="result directory (default: results/<name>/)")
         p.add_argument("--force", action="store_true", help="overwrite an existing result")
@@ -126,7 +131,9 @@ def cmd_run(args) -> int:
     _use_agg()
     result = run(config)
     result.save(out, force=args.force)
-    print(f"run '{config.name}': {config.n_cycles} cycles in {result.summary['wall_seconds']:.2f} s")
+    print(
+        f"run '{config.name}': {config.n_cycles} cycles in {result.summary['wall_seconds']:.2f} s"
+    )
     _print_summary(result.summary)
     print(f"results written to {out}/ (summary.json, traces.npz, config.yaml, *.png)")
     return 0
@@ -309,7 +316,10 @@ def cmd_check(args) -> int:
         grid = parse_grid(config)
         print(f"sweep grid: {' x '.join(str(n) for n in grid.shape)} = {grid.size} points")
         for axis in grid.axes:
-            print(f"  {axis.name}: {axis.values.size} values from {axis.values[0]:g} to {axis.values[-1]:g}")
+            print(
+                f"  {axis.name}: {axis.values.size} values from {axis.values[0]:g} "
+                f"to {axis.values[-1]:g}"
+            )
     return 0
 
 

@@ -12,21 +12,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .cli import add_config_arguments
 from .config import load_config, parse_set
 
 COMMANDS = ("sensitivity", "identify", "gsa")
 
 
 def _common(p: argparse.ArgumentParser, command: str) -> None:
-    p.add_argument("config", help="YAML config file (e.g. sweeps/identify.yaml)")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a dotted key, e.g. --set plant.m2=1.2 (repeatable; YAML scalars)",
-    )
+    add_config_arguments(p, example="sweeps/identify.yaml")
     p.add_argument(
         "--out", type=Path, help=f"result directory (default: results/<name>-{command}/)"
     )

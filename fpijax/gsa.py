@@ -50,11 +50,11 @@ from .config import (
     refuse_unknown_keys,
 )
 from .grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
-from .names import SUMMARY_NAMES
+from .names import REAL_SUMMARIES
 
 METHODS = ("sobol", "morris")
-# The real-valued summaries (the flags and counts are no output for variance analysis).
-OUTPUTS = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))
+# The flags and counts are no output for variance analysis.
+OUTPUTS = REAL_SUMMARIES
 DEFAULT_OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max")
 FIELDS = (
     "method",

@@ -15,6 +15,9 @@ SUMMARY_NAMES = (
     "t_diverged",
 )
 
+# The real-valued summaries (without the overflow count and the divergence flag and time).
+REAL_SUMMARIES = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))
+
 # Traces of one run, one value per control cycle.
 TRACE_NAMES = (
     "t",

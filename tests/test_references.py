@@ -11,20 +11,12 @@ import numpy as np
 import pytest
 
 import fpijax
+from fpijax.names import REAL_SUMMARIES
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import numpy_reference  # noqa: E402
 
-NAMES = [
-    "sigma_d_max",
-    "sigma_d_rms",
-    "sigma_q_max",
-    "sigma_q_rms",
-    "error_max",
-    "error_rms",
-    "force_max",
-    "phi_max",
-]
+NAMES = list(REAL_SUMMARIES)
 BILINEAR = {"k6": 0.0, "kc": 1.0e4, "eps": 1.0e-3}
 
 CASES = [
