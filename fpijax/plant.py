@@ -39,7 +39,7 @@ class PlantParams(NamedTuple):
     b1: jnp.ndarray  # N s/m, damping of spring 1's elongation rate
     b2: jnp.ndarray  # N s/m, damping of v2 against the wall
 
-    def frictionless(self) -> "PlantParams":
+    def frictionless(self) -> PlantParams:
         """The model form: the same parameters with b1 = b2 = 0."""
         zero = jnp.zeros_like(self.b1)
         return self._replace(b1=zero, b2=zero)
