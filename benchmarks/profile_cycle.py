@@ -23,9 +23,9 @@ def measure(batch: int, t_end: float, repeats: int) -> float:
     """Seconds per control cycle for the whole batch (minimum of repeats)."""
     import jax
 
-    from fpijax.config import load_config
-    from fpijax.params import from_config
-    from fpijax.sweep import _batched_fn, batch_params
+    from fpijax.io._config import load_config
+    from fpijax._params import from_config
+    from fpijax.batch._sweep import _batched_fn, batch_params
 
     config = load_config({"simulation": {"t_end": t_end}})
     base, static = from_config(config)
@@ -46,14 +46,14 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args(argv)
 
-    from fpijax.precision import enable_x64
+    from fpijax._precision import enable_x64
 
     enable_x64()
     import jax.numpy as jnp
 
-    import fpijax.controller as controller
-    import fpijax.simulate as simulate
-    from fpijax.plant import vector_field
+    import fpijax._cycle as controller
+    import fpijax._loop as simulate
+    from fpijax.plants.two_mass import vector_field
 
     run = lambda: measure(args.batch, args.t_end, args.repeats)  # noqa: E731
     full = run()

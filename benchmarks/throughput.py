@@ -63,10 +63,10 @@ def time_fpijax(batch: int, t_end: float, repeats: int, devices: int = 1) -> dic
     """Compile, then time the batched summary-only loop on ``devices`` CPU devices."""
     import jax
 
-    from fpijax.config import load_config
-    from fpijax.devices import points_mesh, shard_points
-    from fpijax.params import from_config
-    from fpijax.sweep import batch_params, batched_summaries
+    from fpijax.io._config import load_config
+    from fpijax.batch._devices import points_mesh, shard_points
+    from fpijax._params import from_config
+    from fpijax.batch._sweep import batch_params, batched_summaries
 
     config = load_config({"simulation": {"t_end": t_end}})
     base, static = from_config(config)
@@ -134,8 +134,8 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-references", action="store_true")
     args = parser.parse_args(argv)
 
-    from fpijax.devices import available_cores, request_cpu_devices
-    from fpijax.precision import enable_x64
+    from fpijax.batch._devices import available_cores, request_cpu_devices
+    from fpijax._precision import enable_x64
 
     request_cpu_devices(available_cores())  # before JAX starts: one CPU device per core
     enable_x64()

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from fpijax.cache import cache_dir
+from fpijax.batch._cache import cache_dir
 
 SWEEP = [
     "sweep",

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.config import ConfigError, load_config, parse_set, parse_yaml
+from fpijax.io._config import ConfigError, load_config, parse_set, parse_yaml
 
 SPEC_PLANT = dict(
     m1=1.0,

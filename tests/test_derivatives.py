@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from helpers import params_for
 
-from fpijax import nominal
-from fpijax.derivatives import lie_chain, output_derivatives
-from fpijax.force_need import force_need, force_need_autodiff
-from fpijax.plant import PlantState, vector_field
-from fpijax.rk4 import rk4
+from fpijax import _nominal as nominal
+from fpijax._lie import lie_chain, output_derivatives
+from fpijax._force_need import force_need, force_need_autodiff
+from fpijax.plants.two_mass import PlantState, vector_field
+from fpijax._rk4 import rk4
 
 
 def stencil_weights(offsets, order):
@@ -107,7 +107,7 @@ def test_force_need_is_vmappable_and_differentiable():
 
 # --- closed forms against the autodiff forms -----------------------------------------------
 
-from fpijax import closed_form  # noqa: E402
+from fpijax.plants import two_mass_closed as closed_form  # noqa: E402
 
 CASES = [
     ({}, 0.3003),
@@ -139,7 +139,7 @@ def test_closed_form_chain_equals_autodiff(overrides, q1):
             )
         d = s[0] - s[1] - p.l1
         f, df, ddf = closed_form.spring1_derivatives(d, p)
-        from fpijax.plant import spring1_force
+        from fpijax.plants.two_mass import spring1_force
 
         np.testing.assert_allclose(f, spring1_force(d, p), rtol=1e-14)
         np.testing.assert_allclose(df, jax.grad(spring1_force)(d, p), rtol=1e-12)

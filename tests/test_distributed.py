@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from fpijax.config import ConfigError
-from fpijax.distributed import check_flags, cluster_environment
+from fpijax.io._config import ConfigError
+from fpijax.batch._distributed import check_flags, cluster_environment
 
 SWEEP = [
     "sweep",

@@ -3,7 +3,7 @@
 import jax
 import numpy as np
 
-from fpijax.fastmath import asin, sin
+from fpijax._fastmath import asin, sin
 
 
 def test_asin_matches_numpy_to_a_few_ulp():

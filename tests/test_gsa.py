@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from fpijax.config import ConfigError, load_config, read_raw
-from fpijax.gsa import gsa, oat_lines, parse_gsa
+from fpijax.io._config import ConfigError, load_config, read_raw
+from fpijax.analysis._gsa import gsa, oat_lines, parse_gsa
 
 PM30 = {"relative": [0.7, 1.3]}
 PARAMS = {
@@ -72,7 +72,7 @@ def test_missing_salib_gives_the_install_hint(monkeypatch, capsys, tmp_path):
     monkeypatch.setitem(sys.modules, "SALib", None)  # import SALib → ImportError
     with pytest.raises(ConfigError, match=r'pip install "fpijax\[gsa\]"'):
         gsa(_config())
-    from fpijax.cli_analysis import main
+    from fpijax.cli._analysis import main
 
     assert main(["gsa", "sweeps/gsa.yaml", "--out", str(tmp_path / "g")]) == 2
     err = capsys.readouterr().err
@@ -151,7 +151,7 @@ def test_morris_ranks_like_the_one_at_a_time_sweep():
 
 def test_save_and_cli(tmp_path, capsys):
     pytest.importorskip("SALib")
-    from fpijax.cli_analysis import main
+    from fpijax.cli._analysis import main
 
     out = tmp_path / "cli"
     argv = [

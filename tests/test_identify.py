@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from fpijax.config import ConfigError, load_config
-from fpijax.identify import identify, parse_identify
+from fpijax.io._config import ConfigError, load_config
+from fpijax.analysis._identify import identify, parse_identify
 
 # The default preset's plant (m2 = 1 kg, kc = 100 N/m); the model starts 30 % off in both.
 FIT = {
@@ -105,7 +105,7 @@ def test_no_identify_section():
 
 
 def test_cli_identify(tmp_path, capsys):
-    from fpijax.cli_analysis import main
+    from fpijax.cli._analysis import main
 
     out = tmp_path / "cli"
     argv = [

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from helpers import params_for
 
-from fpijax.plant import PlantState, elongations, smooth_min0, spring1_force, vector_field
-from fpijax.rk4 import rk4
+from fpijax.plants.two_mass import PlantState, elongations, smooth_min0, spring1_force, vector_field
+from fpijax._rk4 import rk4
 
 
 def spring1_potential(d, p, nodes=64):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.names import REAL_SUMMARIES
+from fpijax._names import REAL_SUMMARIES
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import numpy_reference  # noqa: E402

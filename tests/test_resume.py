@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.config import load_config
-from fpijax.resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, config_hash
-from fpijax.sweep import SUMMARY_NAMES
+from fpijax.io._config import load_config
+from fpijax.batch._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, config_hash
+from fpijax.batch._sweep import SUMMARY_NAMES
 
 # 41 grid points + the floor point in chunks of 2: 21 chunk files, each a few tens of ms.
 KILLABLE = [
@@ -137,12 +137,12 @@ def test_resume_refuses_a_directory_without_a_sweep_and_a_finished_one_of_anothe
     other.mkdir()
     (other / "notes.txt").write_text("mine")
     cfg = load_config("sweeps/m2.yaml")
-    with pytest.raises(fpijax.results.ResultsError, match="nothing to resume"):
+    with pytest.raises(fpijax.io._results.ResultsError, match="nothing to resume"):
         ChunkStore.open(other, cfg, resume=True)
     done = tmp_path / "done"
     done.mkdir()
     (done / "manifest.json").write_text(json.dumps({"config_hash": "0" * 64}))
-    with pytest.raises(fpijax.results.ResultsError, match="different config"):
+    with pytest.raises(fpijax.io._results.ResultsError, match="different config"):
         ChunkStore.open(done, cfg, resume=True)
     fresh = ChunkStore.open(tmp_path / "new", cfg, resume=True)  # nothing there: a fresh start
     assert not fresh.resuming and not fresh.complete

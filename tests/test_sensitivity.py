@@ -9,12 +9,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fpijax.config import ConfigError, load_config
-from fpijax.params import from_config
-from fpijax.sweep import evaluate_points
+from fpijax.io._config import ConfigError, load_config
+from fpijax._params import from_config
+from fpijax.batch._sweep import evaluate_points
 
-# The package re-exports the function `fpijax.sensitivity`, which shadows the module name.
-S = importlib.import_module("fpijax.sensitivity")
+# The package re-exports the function `fpijax.analysis._sensitivity`, which shadows the module name.
+S = importlib.import_module("fpijax.analysis._sensitivity")
 
 SHORT = {"simulation.t_end": 0.5}
 # Central-difference steps in ln p. Near the exact-model point the rms summaries are a cusp
@@ -176,7 +176,7 @@ def test_bad_keys_are_refused():
 
 
 def test_cli_sensitivity(tmp_path, capsys):
-    from fpijax.cli_analysis import main
+    from fpijax.cli._analysis import main
 
     out = tmp_path / "cli"
     argv = ["sensitivity", "sweeps/m2.yaml", "--set", "simulation.t_end=0.2", "--out", str(out)]

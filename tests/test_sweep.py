@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.config import ConfigError, load_config
-from fpijax.grid import parse_grid
-from fpijax.sweep import SUMMARY_NAMES
+from fpijax.io._config import ConfigError, load_config
+from fpijax.batch._grid import parse_grid
+from fpijax.batch._sweep import SUMMARY_NAMES
 
 SHORT = {"simulation": {"t_end": 0.5}}
 
@@ -192,7 +192,7 @@ def test_cli_sweep_writes_maps_tables_and_refuses_to_overwrite(tmp_path):
 
 def test_interrupted_write_leaves_no_complete_looking_summary(tmp_path, monkeypatch):
     result = fpijax.sweep(small({"plant.m2": {"values": [0.9, 1.1]}}))
-    import fpijax.results as results
+    import fpijax.io._results as results
 
     real_fsync = os.fsync
 
@@ -207,7 +207,7 @@ def test_interrupted_write_leaves_no_complete_looking_summary(tmp_path, monkeypa
     names = {p.name for p in (tmp_path / "out").iterdir()}
     assert "summary.npz" not in names and "manifest.json" not in names
     assert not any(n.endswith(".tmp") for n in names)
-    from fpijax.results import ResultsError
+    from fpijax.io._results import ResultsError
 
     with pytest.raises(ResultsError):
         fpijax.load(tmp_path / "out")

@@ -1,4 +1,4 @@
-"""``fpijax.gsa``: global (variance-based) sensitivity of the summaries, with SALib.
+"""``fpijax.analysis._gsa``: global (variance-based) sensitivity of the summaries, with SALib.
 
 The ``gsa:`` section names the parameter ranges, the method and the sample count::
 
@@ -19,7 +19,7 @@ The ``gsa:`` section names the parameter ranges, the method and the sample count
       batch_size: 1024         # points per vmapped chunk
 
 Each parameter is sampled uniformly over its range. All samples run through
-:func:`fpijax.sweep.evaluate_points`, the sweep's vmapped-chunk engine (one compile).
+:func:`fpijax.batch._sweep.evaluate_points`, the sweep's vmapped-chunk engine (one compile).
 
 Besides the indices, the result holds a one-at-a-time (OAT) check: for each parameter, the
 spread (max − min) of each output along a line through the config's point over the same
@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import (
+from fpijax.io._config import (
     Config,
     ConfigError,
     check_value,
@@ -49,8 +49,8 @@ from .config import (
     normalize_overrides,
     refuse_unknown_keys,
 )
-from .grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
-from .names import REAL_SUMMARIES
+from fpijax.batch._grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
+from fpijax._names import REAL_SUMMARIES
 
 METHODS = ("sobol", "morris")
 # The flags and counts are no output for variance analysis.
@@ -488,8 +488,8 @@ class GSAResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``gsa.json``, ``gsa.png`` and ``samples.npz`` (X and the outputs)."""
-        from .results import prepare_directory, write_figure, write_json, write_npz
-        from .sensitivity import _close, _json_ready
+        from fpijax.io._results import prepare_directory, write_figure, write_json, write_npz
+        from fpijax.analysis._sensitivity import _close, _json_ready
 
         out = Path(out)
         prepare_directory(out, force)
@@ -550,11 +550,11 @@ def gsa(
     config: str | Path | Mapping | Config | None = None, *, progress: bool = False, **overrides
 ) -> GSAResult:
     """Run the config's ``gsa:`` analysis. Keyword overrides use ``section__key`` as in
-    :func:`fpijax.run`; ``gsa__samples=256`` changes the sample count."""
+    :func:`fpijax._run`; ``gsa__samples=256`` changes the sample count."""
     cfg = load_config(config, normalize_overrides(overrides))
     spec = parse_gsa(cfg)
     require_salib()
-    from .sweep import evaluate_points
+    from fpijax.batch._sweep import evaluate_points
 
     t0 = time.perf_counter()
     X = sample(spec)

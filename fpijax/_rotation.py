@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .fastmath import asin, sin
+from fpijax._fastmath import asin, sin
 
 # |x| ≥ D cannot be augmented; such inputs are clipped to this fraction of D (SPEC §3).
 CLIP = 1.0 - 1e-12
@@ -132,6 +132,6 @@ def deform_scalar(theta_real_prev, theta_des, theta_def_prev, lam, D):
     """r_def,n = D·sin(θ(r_def,n−1) + λ·(θ(r_des,n) − θ(r_real,n−1))) (SPEC §3 step 4).
 
     Each θ lies in [−π/2, π/2] and λ in [0, 1], so the angle stays within ±3π/2, the range
-    of :func:`fpijax.fastmath.sin`.
+    of :func:`fpijax._fastmath.sin`.
     """
     return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev))

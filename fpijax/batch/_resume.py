@@ -9,7 +9,7 @@ The flattened points are the grid in C order followed by the exact-model floor p
 ``plan.json`` holds ``config_hash`` (sha256 of the resolved config dict as JSON with sorted
 keys), ``grid_size``, ``points`` (grid size + 1), ``batch_size`` (points per chunk),
 ``chunks`` and the fpijax/jax versions. Every file is written atomically
-(:mod:`fpijax.results`), so a sweep killed at any moment leaves only whole chunk files.
+(:mod:`fpijax.io._results`), so a sweep killed at any moment leaves only whole chunk files.
 
 ``fpijax sweep ... --resume`` checks the plan against the config (a different config or
 version is refused), keeps the finished chunks and computes the rest. The chunk layout is
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .results import ResultsError, prepare_directory, write_json, write_npz
+from fpijax.io._results import ResultsError, prepare_directory, write_json, write_npz
 
 CHUNKS_DIR = "chunks"
 PLAN_FILE = "plan.json"
@@ -60,7 +60,7 @@ def versions() -> dict[str, str]:
     """The versions a chunk's numbers depend on (a resumed sweep must match them)."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from . import __version__
+    from fpijax import __version__
 
     out = {"fpijax": __version__}
     for name in ("jax", "jaxlib"):
@@ -74,7 +74,7 @@ def versions() -> dict[str, str]:
 class ChunkStore:
     """The chunk files of one sweep in ``out/chunks/``; used by process 0 only.
 
-    Make one with :meth:`open`; pass it to :func:`fpijax.sweep` (``store=``), which calls
+    Make one with :meth:`open`; pass it to :func:`fpijax.batch._sweep` (``store=``), which calls
     :meth:`begin`, then :meth:`load` or :meth:`save` for each chunk.
     """
 
@@ -119,7 +119,7 @@ class ChunkStore:
           or report it finished (``complete``) when ``manifest.json`` is there; a missing or
           empty ``out`` starts a fresh sweep.
         """
-        from .grid import parse_grid
+        from fpijax.batch._grid import parse_grid
 
         out = Path(out)
         digest = config_hash(config)

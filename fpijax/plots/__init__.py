@@ -1,6 +1,6 @@
 """Paper-style figures. Each ``plot_*`` takes ``ax=`` (made if None) and returns it.
 
-Functions accept a :class:`~fpijax.run.RunResult` or its ``traces`` dict.
+Functions accept a :class:`~fpijax._run.RunResult` or its ``traces`` dict.
 """
 
 from __future__ import annotations
@@ -219,14 +219,14 @@ def _log_axis(ax, which: str) -> None:
 
 
 def _boolean_ticks(ax, which: str, axis) -> None:
-    from .grid import BOOLEAN
+    from fpijax.batch._grid import BOOLEAN
 
     if axis.keys[0] in BOOLEAN:
         getattr(ax, f"set_{which}ticks")([0.0, 1.0], ["false", "true"])
 
 
 def _model_value(result, axis):
-    from .sweep import model_value
+    from fpijax.batch._sweep import model_value
 
     return model_value(result.config, axis.keys[0])
 

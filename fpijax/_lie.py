@@ -12,7 +12,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from .plant import PlantState, vector_field
+from fpijax.plants.two_mass import PlantState, vector_field
 
 
 def lie_derivative(h: Callable, f: Callable) -> Callable:

@@ -8,7 +8,7 @@ Measured on the 2-core development machine (benchmarks/README.md): two CPU devic
 4096-point sweep about 2.8× faster than one, so the default is one device per core.
 
 Under ``jax.distributed`` (several processes) the count is per process, and the ``points``
-mesh spans the devices of all processes (:mod:`fpijax.distributed`).
+mesh spans the devices of all processes (:mod:`fpijax.batch._distributed`).
 """
 
 from __future__ import annotations

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .cli import add_config_arguments
-from .config import load_config, parse_set
+from fpijax.cli import add_config_arguments
+from fpijax.io._config import load_config, parse_set
 
 COMMANDS = ("sensitivity", "identify", "gsa")
 
@@ -66,7 +66,7 @@ def _prepare(args, command: str):
 
 
 def _refuse_existing(out: Path, force: bool) -> None:
-    from .results import prepare_directory
+    from fpijax.io._results import prepare_directory
 
     prepare_directory(out, force)  # refuse before computing, not after
 
@@ -81,7 +81,7 @@ def cmd_sensitivity(args) -> int:
     config, out = _prepare(args, "sensitivity")
     _refuse_existing(out, args.force)
     _use_agg()
-    from .sensitivity import PLANT_KEYS, sensitivity
+    from fpijax.analysis._sensitivity import PLANT_KEYS, sensitivity
 
     print(
         f"sensitivity '{config.name}': d summary / d ln p for {len(PLANT_KEYS)} plant keys, "
@@ -105,12 +105,12 @@ def cmd_sensitivity(args) -> int:
 
 def cmd_identify(args) -> int:
     config, out = _prepare(args, "identify")
-    from .identify import parse_identify
+    from fpijax.analysis._identify import parse_identify
 
     spec = parse_identify(config)
     _refuse_existing(out, args.force)
     _use_agg()
-    from .identify import LOSS_DOC, identify
+    from fpijax.analysis._identify import LOSS_DOC, identify
 
     print(
         f"identify '{config.name}': fit {', '.join(spec.params)} to the plant from "
@@ -132,13 +132,13 @@ def cmd_identify(args) -> int:
 
 def cmd_gsa(args) -> int:
     config, out = _prepare(args, "gsa")
-    from .gsa import parse_gsa, require_salib
+    from fpijax.analysis._gsa import parse_gsa, require_salib
 
     spec = parse_gsa(config)
     require_salib()
     _refuse_existing(out, args.force)
     _use_agg()
-    from .gsa import gsa
+    from fpijax.analysis._gsa import gsa
 
     print(
         f"gsa '{config.name}': {spec.method}, {spec.samples} samples of "
@@ -164,12 +164,12 @@ def cmd_gsa(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one analysis command on its own (``python -m fpijax.cli_analysis gsa ...``), with
+    """Run one analysis command on its own (``python -m fpijax.cli._analysis gsa ...``), with
     the main CLI's error handling: ConfigError/ResultsError → message and exit code 2."""
     import sys
 
-    from .config import ConfigError
-    from .results import ResultsError
+    from fpijax.io._config import ConfigError
+    from fpijax.io._results import ResultsError
 
     parser = argparse.ArgumentParser(prog="fpijax")
     register(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))

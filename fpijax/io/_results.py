@@ -99,7 +99,7 @@ def json_safe(value):
 
 
 def save_run(result, out: Path, force: bool = False) -> Path:
-    """Write a :class:`~fpijax.run.RunResult` to ``out``.
+    """Write a :class:`~fpijax._run.RunResult` to ``out``.
 
     Refuses a directory that holds a sweep result (``manifest.json``) unless ``force``.
     """
@@ -108,7 +108,7 @@ def save_run(result, out: Path, force: bool = False) -> Path:
         raise ResultsError(
             f"{out} holds a sweep result; choose another --out or pass --force to overwrite"
         )
-    from . import plots
+    from fpijax import plots
 
     write_json(out / "summary.json", {k: json_safe(v) for k, v in result.summary.items()})
     write_npz(out / "traces.npz", result.traces)
@@ -121,16 +121,16 @@ def save_run(result, out: Path, force: bool = False) -> Path:
 
 def load(path: str | Path):
     """Read a run directory (summary.json + traces.npz) or a sweep directory back."""
-    from .config import load_config
+    from fpijax.io._config import load_config
 
     path = Path(path)
     if (path / "manifest.json").exists():
-        from .sweep import SweepResult
+        from fpijax.batch._sweep import SweepResult
 
         return SweepResult.load(path)
     if not (path / "summary.json").exists():
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
-    from .run import RunResult
+    from fpijax._run import RunResult
 
     summary = json.loads((path / "summary.json").read_text())
     with np.load(path / "traces.npz") as data:
@@ -150,7 +150,7 @@ def prepare_directory(out: Path, force: bool, keep: tuple[str, ...] = ()) -> Non
     """Refuse a non-empty result directory unless ``force``; with it, remove the files a
     previous sweep or run wrote there (and nothing else), except the names in ``keep``.
 
-    A sweep's ``chunks/`` folder (:mod:`fpijax.resume`) counts as such a file.
+    A sweep's ``chunks/`` folder (:mod:`fpijax.batch._resume`) counts as such a file.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -201,7 +201,7 @@ def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = (
     names entries that ``force`` leaves in place (the resumable sweep keeps ``chunks/`` until
     the merged result is written, then removes it).
     """
-    from . import plots
+    from fpijax import plots
 
     prepare_directory(out, force, keep)
     arrays = dict(result.summary)
@@ -227,9 +227,9 @@ def _finite_json(obj):
 
 
 def load_sweep(path: Path):
-    from .config import load_config
-    from .grid import Axis
-    from .sweep import SweepResult
+    from fpijax.io._config import load_config
+    from fpijax.batch._grid import Axis
+    from fpijax.batch._sweep import SweepResult
 
     manifest = json.loads((path / "manifest.json").read_text())
     with np.load(path / "summary.npz") as data:

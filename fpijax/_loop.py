@@ -16,13 +16,14 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import closed_form, kinematic
-from . import nominal as nominal_mod
-from .controller import ControllerMemory, control_cycle, initial_memory
-from .names import TRACE_NAMES
-from .params import RunParams, Static
-from .plant import PlantState, elongations, spring1_force, spring2_force, vector_field
-from .rk4 import rk4
+from fpijax.plants import two_mass_closed as closed_form
+from fpijax import _kinematic as kinematic
+from fpijax import _nominal as nominal_mod
+from fpijax._cycle import ControllerMemory, control_cycle, initial_memory
+from fpijax._names import TRACE_NAMES
+from fpijax._params import RunParams, Static
+from fpijax.plants.two_mass import PlantState, elongations, spring1_force, spring2_force, vector_field
+from fpijax._rk4 import rk4
 
 
 class Accumulators(NamedTuple):

@@ -3,7 +3,7 @@
     measure → errors → kinematic block → rotational deformation → model inverse → plant
     → realized response → metrics
 
-The hot path uses the hand-derived chains of :mod:`fpijax.closed_form` and the scalar
+The hot path uses the hand-derived chains of :mod:`fpijax.plants.two_mass_closed` and the scalar
 (angle-coordinate) form of the rotation, both held equal to their autodiff and general
 counterparts by the tests. Two reuses change no number:
 - y0..y3 at s_{n+1} under Q_n, computed for the realized response, *are* the next cycle's
@@ -17,11 +17,12 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from . import closed_form, kinematic
-from .params import RunParams, Static
-from .plant import PlantState, vector_field
-from .rk4 import rk4
-from .rotation import angle_coordinate, deform_scalar
+from fpijax.plants import two_mass_closed as closed_form
+from fpijax import _kinematic as kinematic
+from fpijax._params import RunParams, Static
+from fpijax.plants.two_mass import PlantState, vector_field
+from fpijax._rk4 import rk4
+from fpijax._rotation import angle_coordinate, deform_scalar
 
 
 class ControllerMemory(NamedTuple):

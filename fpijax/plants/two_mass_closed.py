@@ -1,7 +1,7 @@
 """Hand-derived closed forms of the derivative chains and the model inverse, for speed.
 
-They compute exactly what :mod:`fpijax.derivatives` and :func:`fpijax.force_need.
-force_need_autodiff` derive by autodiff from :func:`fpijax.plant.vector_field` (the tests
+They compute exactly what :mod:`fpijax._lie` and :func:`fpijax._force_need.
+force_need_autodiff` derive by autodiff from :func:`fpijax.plants.two_mass.vector_field` (the tests
 hold them equal to rounding), but with one square root per spring evaluation instead of the
 nested-jvp tower.
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .plant import PlantParams
+from fpijax.plants.two_mass import PlantParams
 
 
 def spring1_derivatives(d, p: PlantParams):

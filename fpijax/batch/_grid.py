@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, ConfigError, check_value, field_of
+from fpijax.io._config import Config, ConfigError, check_value, field_of
 
 SWEEPABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # These set the number of cycles or the unrolled substeps: they shape the compiled program.

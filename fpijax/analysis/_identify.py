@@ -1,4 +1,4 @@
-"""``fpijax.identify``: fit the controller's model to the plant from the significance metric.
+"""``fpijax.analysis._identify``: fit the controller's model to the plant from the significance metric.
 
 The "true" system is the config's ``plant``; the fit starts from the config's ``model`` and
 moves the ``model.*`` keys named in the ``identify:`` section to minimise a loss computed
@@ -21,7 +21,7 @@ What was chosen, and why:
   traces. The optimiser sees the loss divided by its starting value, so its numbers are
   O(1) whatever the units; ``history`` holds the raw loss (rad², or m² for ``error``).
 - **Gradients** are forward mode (``jax.jacfwd``, one tangent per fitted key) through the
-  scan, as in :mod:`fpijax.sensitivity`: the keys are few, and forward mode keeps no tape.
+  scan, as in :mod:`fpijax.analysis._sensitivity`: the keys are few, and forward mode keeps no tape.
 - **adam's eps.** adam divides each coordinate's step by that coordinate's own gradient
   scale, so a parameter whose gradient is a million times smaller would still take full
   steps, driven by noise. On the normalised loss, ``eps`` 1e-2 sets the scale below which a
@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import (
+from fpijax.io._config import (
     Config,
     ConfigError,
     field_of,
@@ -57,7 +57,7 @@ from .config import (
     normalize_overrides,
     refuse_unknown_keys,
 )
-from .precision import enable_x64
+from fpijax._precision import enable_x64
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
 LOSS_DOC = {"sigma_d": "mean σ_d² (rad²)", "sigma_q": "mean σ_q² (rad²)", "error": "mean e0² (m²)"}
@@ -212,7 +212,7 @@ def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
     """
     import jax
 
-    from .sensitivity import guard_zero_rms, summaries_at
+    from fpijax.analysis._sensitivity import guard_zero_rms, summaries_at
 
     def f(values, params, static):
         vec, full = summaries_at(values, params, static, keys, (summary,))
@@ -341,8 +341,8 @@ class IdentifyResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``identify.json`` and ``identify.png`` to ``out``."""
-        from .results import prepare_directory, write_figure, write_json
-        from .sensitivity import _close, _json_ready
+        from fpijax.io._results import prepare_directory, write_figure, write_json
+        from fpijax.analysis._sensitivity import _close, _json_ready
 
         out = Path(out)
         prepare_directory(out, force)
@@ -416,7 +416,7 @@ def identify(
     (``fpijax.identify("sweeps/identify.yaml", model__m2=1.5)``).
 
     ``with_sensitivity`` also computes part 1's ranking at the config's point
-    (:func:`fpijax.sensitivity`) for the report.
+    (:func:`fpijax.analysis._sensitivity`) for the report.
     """
     cfg = load_config(config, normalize_overrides(overrides))
     spec = parse_identify(cfg)
@@ -425,7 +425,7 @@ def identify(
     import jax.numpy as jnp
     import optax
 
-    from .params import from_config
+    from fpijax._params import from_config
 
     t0 = time.perf_counter()
     params, static = from_config(cfg)
@@ -495,7 +495,7 @@ def identify(
     final = dict(zip(keys, map(float, to_values(x)), strict=True))
     sens = None
     if with_sensitivity:
-        from .sensitivity import sensitivity
+        from fpijax.analysis._sensitivity import sensitivity
 
         sens = sensitivity(cfg, summaries=(spec.summary,))
     timings = {

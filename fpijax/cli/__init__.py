@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .config import ConfigError, load_config, parse_set
+from fpijax.io._config import ConfigError, load_config, parse_set
 
 
 def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.yaml") -> None:
@@ -34,7 +34,7 @@ def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from fpijax import __version__
 
     parser = argparse.ArgumentParser(
         prog="fpijax",
@@ -101,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("keys", help="list every config key with its default and unit")
 
-    from .cli_analysis import register
+    from fpijax.cli._analysis import register
 
     register(sub)  # sensitivity, identify, gsa
     return parser
@@ -118,11 +118,11 @@ def _print_summary(summary: dict) -> None:
 
 
 def cmd_run(args) -> int:
-    from .run import run
+    from fpijax._run import run
 
     config = load_config(args.config, parse_set(args.overrides))
     out = args.out or Path("results") / config.name
-    from .results import ResultsError
+    from fpijax.io._results import ResultsError
 
     if (out / "manifest.json").exists() and not args.force:
         raise ResultsError(
@@ -141,7 +141,7 @@ def cmd_run(args) -> int:
 
 def _parse_trace_points(items, grid):
     """'plant.m2=0.5,plant.kc=1e4' → {axis name: value} for each item."""
-    from .config import parse_yaml
+    from fpijax.io._config import parse_yaml
 
     names = {a.name for a in grid.axes}
     points = []
@@ -163,8 +163,8 @@ def _parse_trace_points(items, grid):
 
 
 def cmd_sweep(args) -> int:
-    from .distributed import check_flags
-    from .grid import parse_grid
+    from fpijax.batch._distributed import check_flags
+    from fpijax.batch._grid import parse_grid
 
     config = load_config(args.config, parse_set(args.overrides))
     grid = parse_grid(config)
@@ -176,8 +176,8 @@ def cmd_sweep(args) -> int:
     flags = (args.coordinator, args.num_processes, args.process_id)
     explicit = check_flags(*flags)
     out = args.out or Path("results") / config.name
-    from .distributed import DistributedError, cluster_environment
-    from .resume import ChunkStore
+    from fpijax.batch._distributed import DistributedError, cluster_environment
+    from fpijax.batch._resume import ChunkStore
 
     def open_store():
         return ChunkStore.open(out, config, resume=args.resume, force=args.force)
@@ -186,7 +186,7 @@ def cmd_sweep(args) -> int:
     if not explicit and cluster_environment() is None:
         store = open_store()  # one process: refuse before starting JAX, not after computing
     if args.devices is not None:
-        from .devices import request_cpu_devices
+        from fpijax.batch._devices import request_cpu_devices
 
         request_cpu_devices(args.devices)  # before JAX starts
     try:
@@ -197,7 +197,7 @@ def cmd_sweep(args) -> int:
 
 
 def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -> int:
-    from . import distributed
+    from fpijax.batch import _distributed as distributed
 
     if store is None:
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
@@ -222,11 +222,11 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             )
         return 0
     if not args.no_cache:
-        from .cache import enable_compile_cache
+        from fpijax.batch._cache import enable_compile_cache
 
         enable_compile_cache()
     _use_agg()
-    from .sweep import DEFAULT_BATCH, sweep
+    from fpijax.batch._sweep import DEFAULT_BATCH, sweep
 
     processes = distributed.process_count()
     shape = " x ".join(str(n) for n in grid.shape)
@@ -262,7 +262,7 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             f"process 0 writes {out}/"
         )
         return 0
-    from .results import save_sweep
+    from fpijax.io._results import save_sweep
 
     save_sweep(result, out, force=True, keep=("chunks",))  # chunks go only once merged
     store.remove()
@@ -289,7 +289,7 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
 
 
 def _write_trace_point(result, point, out: Path) -> None:
-    from .run import run
+    from fpijax._run import run
 
     index = {
         a.name: int(abs(a.values - point[a.name]).argmin()) for a in result.axes if a.name in point
@@ -311,7 +311,7 @@ def cmd_check(args) -> int:
     config = load_config(args.config, parse_set(args.overrides))
     print(f"config '{config.name}' is valid: {config.n_cycles} cycles of {config.simulation.dt} s")
     if config.sweep is not None:
-        from .grid import parse_grid
+        from fpijax.batch._grid import parse_grid
 
         grid = parse_grid(config)
         print(f"sweep grid: {' x '.join(str(n) for n in grid.shape)} = {grid.size} points")
@@ -324,7 +324,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_keys(args) -> int:
-    from .config import describe_keys
+    from fpijax.io._config import describe_keys
 
     print(describe_keys())
     return 0
@@ -341,7 +341,7 @@ COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from .results import ResultsError
+    from fpijax.io._results import ResultsError
 
     try:
         handler = getattr(args, "handler", None) or COMMANDS[args.command]

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from .derivatives import lie_chain
+from fpijax._lie import lie_chain
 
 
 class NominalParams(NamedTuple):

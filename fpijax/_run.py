@@ -1,4 +1,4 @@
-"""``fpijax.run``: one closed-loop simulation, with its summary, traces and figures."""
+"""``fpijax._run``: one closed-loop simulation, with its summary, traces and figures."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, load_config, normalize_overrides
-from .precision import enable_x64
+from fpijax.io._config import Config, load_config, normalize_overrides
+from fpijax._precision import enable_x64
 
 
 @dataclass
@@ -26,20 +26,20 @@ class RunResult:
 
     def plot(self, which: str | None = None):
         """Paper-style figures: a dict name → Figure, or one Figure if ``which`` is given."""
-        from . import plots
+        from fpijax import plots
 
         return plots.run_figures(self.traces, only=which)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write summary.json, traces.npz, config.yaml and the PNG figures to ``out``."""
-        from .results import save_run
+        from fpijax.io._results import save_run
 
         return save_run(self, Path(out), force=force)
 
 
 def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     """Device scalars → JSON-ready Python values (t_diverged is None unless diverged)."""
-    from .names import SUMMARY_NAMES
+    from fpijax._names import SUMMARY_NAMES
 
     out: dict[str, Any] = {}
     for key in SUMMARY_NAMES:
@@ -57,7 +57,7 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
 def run(config: str | Path | Mapping | Config | None = None, **overrides) -> RunResult:
     """Simulate one closed loop.
 
-    ``config`` is a YAML path, a mapping or a :class:`~fpijax.config.Config`; keyword
+    ``config`` is a YAML path, a mapping or a :class:`~fpijax.io._config.Config`; keyword
     overrides use ``section__key`` (``fpijax.run("sweeps/exact.yaml", plant__m2=2.0)``), or
     pass dotted keys with ``**{"plant.m2": 2.0}``. The ``sweep`` section is ignored.
     """
@@ -65,8 +65,8 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     enable_x64()
     import jax
 
-    from .params import from_config
-    from .simulate import closed_loop_jit
+    from fpijax._params import from_config
+    from fpijax._loop import closed_loop_jit
 
     params, static = from_config(cfg)
     start = time.perf_counter()

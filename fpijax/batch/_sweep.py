@@ -1,4 +1,4 @@
-"""``fpijax.sweep``: summaries over a grid of perturbed parameters, vmapped in chunks.
+"""``fpijax.batch._sweep``: summaries over a grid of perturbed parameters, vmapped in chunks.
 
 One jit-compiled ``vmap`` of the summary-only closed loop serves every chunk: the last chunk
 is padded to the same batch size, so nothing recompiles. Summaries are reduced in the scan
@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, ConfigError, load_config, normalize_overrides
-from .devices import points_mesh, request_cpu_devices, shard_points
-from .grid import Axis, Grid, parse_grid
-from .names import SUMMARY_NAMES
-from .precision import enable_x64
+from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
+from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
+from fpijax.batch._grid import Axis, Grid, parse_grid
+from fpijax._names import SUMMARY_NAMES
+from fpijax._precision import enable_x64
 
 DEFAULT_BATCH = 4096
 
@@ -86,7 +86,7 @@ class SweepResult:
 
     def plot(self, name: str | None = None, ax=None):
         """The map of one summary (1-D curve or 2-D heatmap), or the default maps' figure."""
-        from . import plots
+        from fpijax import plots
 
         return plots.plot_sweep(self, name=name, ax=ax)
 
@@ -107,13 +107,13 @@ class SweepResult:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
-        from .results import save_sweep
+        from fpijax.io._results import save_sweep
 
         return save_sweep(self, Path(out), force=force)
 
     @classmethod
     def load(cls, path: str | Path) -> SweepResult:
-        from .results import load_sweep
+        from fpijax.io._results import load_sweep
 
         return load_sweep(Path(path))
 
@@ -121,7 +121,7 @@ class SweepResult:
 def _batched_fn(out_shardings=None):
     import jax
 
-    from .simulate import closed_loop
+    from fpijax._loop import closed_loop
 
     def summaries(params, static, axes):
         run = lambda p: closed_loop(p, static, traces=False)[0]  # noqa: E731
@@ -166,7 +166,7 @@ def batch_params(base, values: Mapping[str, np.ndarray], size: int):
     import jax
     import jax.numpy as jnp
 
-    from .params import mark_batched, replace_dotted
+    from fpijax._params import mark_batched, replace_dotted
 
     params = base
     axes = jax.tree.map(lambda _: None, base)
@@ -202,7 +202,7 @@ def evaluate_points(
 
     Each chunk's batch axis is sharded over ``devices`` devices per process (default: all);
     under ``jax.distributed`` over those of every process (a global mesh), in lockstep.
-    ``store`` (a :class:`fpijax.resume.ChunkStore`) persists each chunk as it finishes and
+    ``store`` (a :class:`fpijax.batch._resume.ChunkStore`) persists each chunk as it finishes and
     supplies the ones an interrupted run finished; under ``jax.distributed`` only process 0's
     store is used (the others may pass None) and only process 0's summaries include resumed
     chunks (the others hold NaN or 0 there). Returns (summaries of shape (P,), timings).
@@ -213,9 +213,9 @@ def evaluate_points(
     enable_x64()
     import jax
 
-    from . import distributed
-    from .cache import cache_state, count_cache_hits
-    from .params import from_config
+    from fpijax.batch import _distributed as distributed
+    from fpijax.batch._cache import cache_state, count_cache_hits
+    from fpijax._params import from_config
 
     base, static = from_config(config)
     mesh = points_mesh(devices)
@@ -330,12 +330,12 @@ def sweep(
 ) -> SweepResult:
     """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
 
-    Keyword overrides use ``section__key`` like :func:`fpijax.run`. ``devices`` is the number
+    Keyword overrides use ``section__key`` like :func:`fpijax._run`. ``devices`` is the number
     of devices to shard each chunk over (default: all local devices; on CPU one per core).
-    ``store`` (:meth:`fpijax.resume.ChunkStore.open`) makes the sweep resumable: each chunk
+    ``store`` (:meth:`fpijax.batch._resume.ChunkStore.open`) makes the sweep resumable: each chunk
     is written to the result directory as it finishes, and finished ones are not redone.
 
-    Under ``jax.distributed`` (:func:`fpijax.distributed.initialize`, before any JAX work)
+    Under ``jax.distributed`` (:func:`fpijax.batch._distributed.initialize`, before any JAX work)
     every process calls this with the same arguments; the chunks are sharded over the
     devices of all processes, and process 0 gets the complete result.
     """
@@ -358,7 +358,7 @@ def sweep(
     summaries, timings = evaluate_points(
         cfg, values, batch_size, progress=progress, devices=devices, store=store
     )
-    from .run import summary_to_python
+    from fpijax._run import summary_to_python
 
     floor = summary_to_python({k: v[-1] for k, v in summaries.items()})
     shaped = {k: v[:-1].reshape(grid.shape) for k, v in summaries.items()}
@@ -380,7 +380,7 @@ def _manifest(
 
     import fpijax
 
-    from .resume import config_hash
+    from fpijax.batch._resume import config_hash
 
     points = grid.size
     cycles = cfg.n_cycles

@@ -1,4 +1,4 @@
-"""Parameter pytrees for one run, built from a :class:`fpijax.config.Config`.
+"""Parameter pytrees for one run, built from a :class:`fpijax.io._config.Config`.
 
 Arrays (anything a sweep may vary) live in :class:`RunParams`; the few shape-determining
 settings live in the hashable :class:`Static`, which is a static argument of the jitted
@@ -12,9 +12,9 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from .config import Config
-from .nominal import NominalParams
-from .plant import PlantParams
+from fpijax.io._config import Config
+from fpijax._nominal import NominalParams
+from fpijax.plants.two_mass import PlantParams
 
 
 class ControllerParams(NamedTuple):

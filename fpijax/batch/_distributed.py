@@ -2,7 +2,7 @@
 
 Every process runs the same program. After :func:`initialize`, ``jax.devices()`` lists the
 devices of all processes; the sweep shards each chunk's batch over a global 1-D ``points``
-mesh of them (:func:`fpijax.devices.points_mesh`), so every process computes its share of
+mesh of them (:func:`fpijax.batch._devices.points_mesh`), so every process computes its share of
 every chunk, and the compiled program all-gathers the summaries (on CPU through JAX's gloo
 collectives over TCP). Only process 0 reads and writes the result directory.
 
@@ -22,7 +22,7 @@ import os
 from collections.abc import Callable
 from typing import Any
 
-from .config import ConfigError
+from fpijax.io._config import ConfigError
 
 # How long one process waits for another at a share/gather point (s). Processes reach these
 # points together (the chunks run in lockstep), so a long wait means a peer has died.
@@ -165,7 +165,7 @@ def share(name: str, produce: Callable[[], Any], timeout_s: float = WAIT_SECONDS
     process (as a ResultsError on the others, naming process 0), so all of them stop with
     the same message. Single-process: just ``produce()``.
     """
-    from .results import ResultsError
+    from fpijax.io._results import ResultsError
 
     key = _key(name)
     if process_count() == 1:

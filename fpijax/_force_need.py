@@ -2,15 +2,15 @@
 
 For the frictionless model form, q2'''' is affine in Q (relative order 4), so the inverse is
 exact. :func:`force_need` is SPEC §3's hand-derived closed form; :func:`force_need_autodiff`
-derives the same from :func:`fpijax.plant.vector_field` alone, and the tests hold them equal.
+derives the same from :func:`fpijax.plants.two_mass.vector_field` alone, and the tests hold them equal.
 """
 
 from __future__ import annotations
 
 import jax
 
-from .derivatives import output_derivatives
-from .plant import PlantParams, elongations, spring1_force, spring2_force
+from fpijax._lie import output_derivatives
+from fpijax.plants.two_mass import PlantParams, elongations, spring1_force, spring2_force
 
 
 def force_need(s, r, model: PlantParams):

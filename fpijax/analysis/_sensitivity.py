@@ -1,4 +1,4 @@
-"""``fpijax.sensitivity``: local sensitivities of the smooth summaries, by forward-mode autodiff.
+"""``fpijax.analysis._sensitivity``: local sensitivities of the smooth summaries, by forward-mode autodiff.
 
 At the config's point, for every numeric ``plant.*`` key p (or the keys asked for),
 
@@ -10,7 +10,7 @@ the summary by about 0.01·d_log). The max summaries are not smooth and are not 
 
 How it is computed, and what was chosen:
 
-- ``jax.jacfwd`` through the whole ``lax.scan`` of :func:`fpijax.simulate.closed_loop`: one
+- ``jax.jacfwd`` through the whole ``lax.scan`` of :func:`fpijax._loop.closed_loop`: one
   tangent per key, all in one compiled program. Forward mode suits the shape of the problem
   (about ten inputs, three outputs, ten thousand cycles) and keeps no per-cycle tape, and
   its ``jnp.where`` tangents are selects, so the divergence freeze cannot poison them.
@@ -42,8 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from .config import Config, ConfigError, PlantConfig, field_of, load_config, normalize_overrides
-from .precision import enable_x64
+from fpijax.io._config import Config, ConfigError, PlantConfig, field_of, load_config, normalize_overrides
+from fpijax._precision import enable_x64
 
 SMOOTH_SUMMARIES = ("sigma_d_rms", "sigma_q_rms", "error_rms")
 # Every numeric plant key, in SPEC §1's order.
@@ -111,7 +111,7 @@ def check_summaries(names: Sequence[str], what: str = "summaries") -> tuple[str,
 
 def set_values(params, keys: Sequence[str], values):
     """RunParams with each dotted key set to ``values[i]`` (a scalar array, maybe traced)."""
-    from .params import replace_dotted
+    from fpijax._params import replace_dotted
 
     for i, key in enumerate(keys):
         params = replace_dotted(params, key, values[i])
@@ -129,7 +129,7 @@ def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str
     """(vector of the named summaries, full summary dict) with ``keys`` set to ``values``."""
     import jax.numpy as jnp
 
-    from .simulate import closed_loop
+    from fpijax._loop import closed_loop
 
     summary, _ = closed_loop(set_values(params, keys, values), static, traces=False)
     return jnp.stack([summary[n] for n in names]), summary
@@ -160,7 +160,7 @@ def jacobian(config: Config, keys: Sequence[str], names: Sequence[str] = SMOOTH_
     import jax
     import jax.numpy as jnp
 
-    from .params import from_config
+    from fpijax._params import from_config
 
     params, static = from_config(config)
     keys, names = tuple(keys), tuple(names)
@@ -257,7 +257,7 @@ class SensitivityResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``sensitivity.json`` and ``sensitivity.png`` to ``out``."""
-        from .results import prepare_directory, write_figure, write_json
+        from fpijax.io._results import prepare_directory, write_figure, write_json
 
         out = Path(out)
         prepare_directory(out, force)
@@ -347,7 +347,7 @@ def sensitivity(
     """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff.
 
     ``keys`` defaults to every numeric ``plant.*`` key; keyword overrides use
-    ``section__key`` as in :func:`fpijax.run` (``fpijax.sensitivity(None, plant__m2=1.2)``).
+    ``section__key`` as in :func:`fpijax._run` (``fpijax.sensitivity(None, plant__m2=1.2)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
     keys = check_keys(list(keys) if keys is not None else list(PLANT_KEYS))
@@ -361,7 +361,7 @@ def sensitivity(
         n: {k: float(J[i, j] * base[j]) for j, k in enumerate(keys)} for i, n in enumerate(names)
     }
     values = {n: float(summary[n]) for n in names}
-    from .run import summary_to_python
+    from fpijax._run import summary_to_python
 
     return SensitivityResult(
         cfg,

@@ -1,0 +1,1 @@
+"""fpijax.batch."""

@@ -1,0 +1,5 @@
+"""python -m fpijax.cli"""
+
+from fpijax.cli import main
+
+raise SystemExit(main())
