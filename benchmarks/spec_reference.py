@@ -467,7 +467,15 @@ def force_need(A, B, r):
 # Nominal trajectories (SPEC §2, §7.3): y_N and its exact derivatives to order r at t_n
 # ======================================================================================
 
-VDP_DEFAULTS = {"m": 5.0, "k": 500.0, "a": 0.01, "mu": 1.0e5, "x0": 1.0e-4, "v0": 0.0, "shift": 0.05}
+VDP_DEFAULTS = {
+    "m": 5.0,
+    "k": 500.0,
+    "a": 0.01,
+    "mu": 1.0e5,
+    "x0": 1.0e-4,
+    "v0": 0.0,
+    "shift": 0.05,
+}
 NOMINAL_KEYS = {
     "vdp": tuple(VDP_DEFAULTS),
     "sine": ("amplitude", "omega", "phase", "offset"),
@@ -539,12 +547,20 @@ class ApproachNominal:
         z = (n * self.dt) / self.tc
         ez = np.exp(-z)
         out = np.empty((r + 1, self.m))
-        out[0] = self.T + (self.S - self.T) * ez * sum(z**k / math.factorial(k) for k in range(r + 1))
+        out[0] = self.T + (self.S - self.T) * ez * sum(
+            z**k / math.factorial(k) for k in range(r + 1)
+        )
         for j in range(1, r + 1):
-            g = -sum(
-                math.comb(j - 1, i) * (-1.0) ** (j - 1 - i) * z ** (r - i) / math.factorial(r - i)
-                for i in range(j)
-            ) * ez
+            g = (
+                -sum(
+                    math.comb(j - 1, i)
+                    * (-1.0) ** (j - 1 - i)
+                    * z ** (r - i)
+                    / math.factorial(r - i)
+                    for i in range(j)
+                )
+                * ez
+            )
             out[j] = (self.S - self.T) * g / self.tc**j
         return out
 
@@ -595,10 +611,15 @@ def rotate_general(r_real_prev, r_des, r_def_prev, lam, D):
     a, b = r_real_prev, r_des
     ca, cb, dc = _aug_diff(a, b, D)
     u = np.append(a, ca) / D
-    diff = np.append(b - a, -dc) / D  # w − u (stable)
+    diff = np.append(b - a, dc) / D  # w − u (stable: dc = cb − ca)
     phi = aug_angle(a, b, D)
-    z = np.append(r_def_prev, math.sqrt((D - math.sqrt(np.dot(r_def_prev, r_def_prev)))
-                                        * (D + math.sqrt(np.dot(r_def_prev, r_def_prev)))))
+    z = np.append(
+        r_def_prev,
+        math.sqrt(
+            (D - math.sqrt(np.dot(r_def_prev, r_def_prev)))
+            * (D + math.sqrt(np.dot(r_def_prev, r_def_prev)))
+        ),
+    )
     v = diff - np.dot(diff, u) * u
     nv = float(np.sqrt(np.dot(v, v)))
     if nv == 0.0:
@@ -692,7 +713,9 @@ def build_config(overrides: dict | None) -> SimpleNamespace:
             raise ValueError(f"unknown key {key!r}")
     for name, (_, unit, (lo, hi)) in plant.params.items():
         for which, d in (("plant", p), ("model", mp)):
-            if name in d and ((lo is not None and d[name] < lo) or (hi is not None and d[name] > hi)):
+            if name in d and (
+                (lo is not None and d[name] < lo) or (hi is not None and d[name] > hi)
+            ):
                 raise ValueError(f"{which}.{name} = {d[name]} {unit} is outside [{lo}, {hi}]")
     missing = [k for k in NOMINAL_KEYS[kind] if k not in nom]
     if missing:
@@ -750,15 +773,22 @@ def make_nominal(cfg):
 
 
 def run(cfg) -> dict:
-    """One run: SPEC §3 steps 1–7 for n = 0..N−1, summaries of §4 / §7.1."""
-    plant, p, mp = cfg.plant, cfg.p, cfg.mp
-    m, r, tau, D = plant.m, plant.r, cfg.tau, cfg.D
-    c = cfg.c
+    """One run: the initial state, then SPEC §3 steps 1–7 for n = 0..N−1 (:func:`_cycles`)."""
+    plant = cfg.plant
     nominal = make_nominal(cfg)
     yN = nominal.derivatives(0)
-    s = plant.initial_state(p, yN[0], yN[1])
-    for name, val in cfg.initial.items():
+    s = plant.initial_state(cfg.p, yN[0], yN[1])
+    for name, val in cfg.initial.items():  # initial.<state> replaces single components
         s[plant.states.index(name)] = val
+    with np.errstate(all="ignore"):  # a diverging run may produce inf/NaN on its way out
+        return _cycles(cfg, nominal, s)
+
+
+def _cycles(cfg, nominal, s) -> dict:
+    """The control cycles from state s, with the summaries of §4 / §7.1 in the carry."""
+    plant, p, mp = cfg.plant, cfg.p, cfg.mp
+    m, r, tau, D, c = plant.m, plant.r, cfg.tau, cfg.D, cfg.c
+    K, Bf, Af = cfg.rfpt
 
     def field(u):
         return lambda S: plant.f(S, u, p)
@@ -767,10 +797,11 @@ def run(cfg) -> dict:
     r_real_prev = np.zeros(m)  # r_real,−1
     r_def_prev = np.zeros(m)  # r_def,−1
     E = np.zeros(m)  # E_0
-    acc = dict.fromkeys(("sd_max", "sd_sq", "sq_max", "sq_sq", "e_max", "e_sq", "f_max", "phi_max"), 0.0)
+    acc = dict.fromkeys(
+        ("sd_max", "sd_sq", "sq_max", "sq_sq", "e_max", "e_sq", "f_max", "phi_max"), 0.0
+    )
     count = overflow = 0
     diverged, t_div = False, None
-    K, Bf, Af = cfg.rfpt
     for n in range(cfg.n_cycles):
         t_n = n * tau
         try:
@@ -854,7 +885,16 @@ def run(cfg) -> dict:
         }
     else:
         out = dict.fromkeys(
-            ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "sigma_q_rms", "error_max", "error_rms", "force_max", "phi_max"),
+            (
+                "sigma_d_max",
+                "sigma_d_rms",
+                "sigma_q_max",
+                "sigma_q_rms",
+                "error_max",
+                "error_rms",
+                "force_max",
+                "phi_max",
+            ),
             nan,
         )
     out.update(overflow=overflow, diverged=diverged, t_diverged=t_div)
@@ -913,7 +953,11 @@ def self_test() -> float:
     tm = PLANTS["two_mass"]
     for pv, s, Q in (
         ({"b1": 0.3, "b2": 0.2}, [0.2512, 0.1501, 0.03, -0.02], 5.0),
-        ({"b1": 0.7, "b2": 0.1, "kc": 1e4, "k6": 0.0, "eps": 1e-3, "m2": 1.3}, [0.2003, 0.1001, 0.01, 0.02], 2.0),
+        (
+            {"b1": 0.7, "b2": 0.1, "kc": 1e4, "k6": 0.0, "eps": 1e-3, "m2": 1.3},
+            [0.2003, 0.1001, 0.01, 0.02],
+            2.0,
+        ),
         ({"kc": 300.0}, [0.199, 0.1005, 0.3, -0.1], -3.0),
     ):
         p = {**tm.defaults(), **pv}
@@ -977,7 +1021,9 @@ def self_test() -> float:
     for a, b, zz in ((123.0, 456.0, -77.0), (-3000.0, 2500.0, 9000.0), (5.0, 5.0 + 1e-9, 1.0)):
         g1, ph1 = rotate_general(np.array([a]), np.array([b]), np.array([zz]), 0.5, 1e4)
         g2, ph2 = rotate_scalar(np.array([a]), np.array([b]), np.array([zz]), 0.5, 1e4)
-        worst = max(worst, abs(g1[0] - g2[0]) / 1e4, abs(abs(ph2) - ph1) / max(ph1, 1e-300) * 1e-6)
+        # absolute: r_def relative to D, φ in rad (the scalar form's arcsin difference
+        # cancels for nearly equal inputs, so a relative test of φ would be unfair to it)
+        worst = max(worst, abs(g1[0] - g2[0]) / 1e4, abs(abs(ph2) - ph1))
     a, b = np.array([30.0, -20.0]), np.array([35.0, 12.0])
     g1, _ = rotate_general(a, b, a.copy(), 1.0, 100.0)
     worst = max(worst, rel(g1, b))
@@ -985,26 +1031,49 @@ def self_test() -> float:
 
 
 SPEC6 = [
-    ({"plant.m2": 1.5, "simulation.t_end": 3.0},
-     (2.607012e-3, 2.607036e-4, 1.093217e-5, 5.182553, 1.167289e-3)),
-    ({"plant.m2": 1.5, "controller.adaptive": False, "simulation.t_end": 3.0},
-     (2.572867e-3, 2.572891e-4, 4.124850e-5, 5.179905, 0.0)),
-    ({"plant.b1": 0.3, "plant.b2": 0.2, "simulation.t_end": 3.0},
-     (1.918186e-4, 1.918210e-5, 1.433695e-5, 6.102602, 1.959373e-2)),
+    (
+        {"plant.m2": 1.5, "simulation.t_end": 3.0},
+        (2.607012e-3, 2.607036e-4, 1.093217e-5, 5.182553, 1.167289e-3),
+    ),
+    (
+        {"plant.m2": 1.5, "controller.adaptive": False, "simulation.t_end": 3.0},
+        (2.572867e-3, 2.572891e-4, 4.124850e-5, 5.179905, 0.0),
+    ),
+    (
+        {"plant.b1": 0.3, "plant.b2": 0.2, "simulation.t_end": 3.0},
+        (1.918186e-4, 1.918210e-5, 1.433695e-5, 6.102602, 1.959373e-2),
+    ),
 ]
 SPEC75 = [
-    ({"plant.type": "duffing", "plant.k3": 15.0, "simulation.t_end": 5.0},
-     (5.001525e-02, 5.000837e-03, 1.585522e-04, 1.500161e01, 1.042092e-04)),
-    ({"plant.type": "duffing", "plant.k3": 15.0, "controller.law": "rfpt", "simulation.t_end": 5.0},
-     (5.001526e-02, 5.000837e-03, 1.585362e-04, 1.500161e01, 0.0)),
-    ({"plant.type": "arm2", "plant.m2": 1.5, "simulation.t_end": 3.0},
-     (6.406027e-02, 4.150497e-03, 9.754354e-05, 4.233297e01, 1.248501e-02)),
-    ({"plant.type": "bergman", "plant.p3": 2.5175e-5, "simulation.t_end": 300},
-     (2.315825e-03, 5.334493e-04, 1.452513e-01, 1.437671e04, 1.529616e-04)),
-    ({"plant.type": "bergman", "initial.M": 3.0, "model.w": 0.0, "simulation.t_end": 300},
-     (1.380444e-02, 2.349912e-03, 2.254044e01, 1.935165e04, 1.508519e-02)),
-    ({"plant.m2": 1.5, "controller.law": "rfpt", "simulation.t_end": 3.0},
-     (2.607025e-03, 2.607048e-04, 1.093390e-05, 5.182552e00, 0.0)),
+    (
+        {"plant.type": "duffing", "plant.k3": 15.0, "simulation.t_end": 5.0},
+        (5.001525e-02, 5.000837e-03, 1.585522e-04, 1.500161e01, 1.042092e-04),
+    ),
+    (
+        {
+            "plant.type": "duffing",
+            "plant.k3": 15.0,
+            "controller.law": "rfpt",
+            "simulation.t_end": 5.0,
+        },
+        (5.001526e-02, 5.000837e-03, 1.585362e-04, 1.500161e01, 0.0),
+    ),
+    (
+        {"plant.type": "arm2", "plant.m2": 1.5, "simulation.t_end": 3.0},
+        (6.406027e-02, 4.150497e-03, 9.754354e-05, 4.233297e01, 1.248501e-02),
+    ),
+    (
+        {"plant.type": "bergman", "plant.p3": 2.5175e-5, "simulation.t_end": 300},
+        (2.315825e-03, 5.334493e-04, 1.452513e-01, 1.437671e04, 1.529616e-04),
+    ),
+    (
+        {"plant.type": "bergman", "initial.M": 3.0, "model.w": 0.0, "simulation.t_end": 300},
+        (1.380444e-02, 2.349912e-03, 2.254044e01, 1.935165e04, 1.508519e-02),
+    ),
+    (
+        {"plant.m2": 1.5, "controller.law": "rfpt", "simulation.t_end": 3.0},
+        (2.607025e-03, 2.607048e-04, 1.093390e-05, 5.182552e00, 0.0),
+    ),
 ]
 CHECK_KEYS = ("sigma_d_max", "sigma_q_max", "error_max", "force_max", "phi_max")
 CHECK_RTOL = 1.0e-6
@@ -1025,7 +1094,8 @@ def check(verbose: bool = True) -> bool:
             dt = time.perf_counter() - t0
             label = ", ".join(f"{k} {v}" for k, v in ov.items())
             if verbose:
-                print(f"  {label}   ({dt:.2f} s; diverged {out['diverged']}, overflow {out['overflow']})")
+                flags = f"diverged {out['diverged']}, overflow {out['overflow']}"
+                print(f"  {label}   ({dt:.2f} s; {flags})")
             for key, ref in zip(CHECK_KEYS, expected):
                 got = out[key]
                 if ref == 0.0:
@@ -1036,7 +1106,8 @@ def check(verbose: bool = True) -> bool:
                     good = dev <= CHECK_RTOL
                 ok &= good
                 if verbose:
-                    print(f"    {key:12s} {got:.9e}  SPEC {ref:.6e}  rel {dev:.1e}{'' if good else '  <-- FAIL'}")
+                    mark = "" if good else "  <-- FAIL"
+                    print(f"    {key:12s} {got:.9e}  SPEC {ref:.6e}  rel {dev:.1e}{mark}")
             ok &= not out["diverged"] and out["overflow"] == 0
     if verbose:
         print("\ncheck:", "pass" if ok else "FAIL")

@@ -1,138 +1,119 @@
 """One control cycle, in the order of SPEC §3 (the paper's Figure 1 block diagram):
 
-    measure → errors → kinematic block → rotational deformation → model inverse → plant
+    measure → errors → kinematic block → adaptive law → model inverse → plant
     → realized response → metrics
 
-The hot path uses the hand-derived chains of :mod:`fpijax.plants.two_mass_closed` and the scalar
-(angle-coordinate) form of the rotation, both held equal to their autodiff and general
-counterparts by the tests. Two reuses change no number:
-- y0..y3 at s_{n+1} under Q_n, computed for the realized response, *are* the next cycle's
-  measurement, so they are carried instead of recomputed;
-- y3 is affine in the held force, so y3(s_n, Q_n) = y3(s_n, Q_{n−1}) + b1·(Q_n − Q_{n−1})/(m1·m2).
+The cycle knows no plant and no law: it calls the plant's :class:`~fpijax._lie.Derivations`
+and an :class:`~fpijax._law.AdaptiveLaw`. Two reuses change no number:
+- y0..y^(r−1) at s_{n+1} under Q_n, computed for the realized response, *are* the next
+  cycle's measurement, so they are carried instead of recomputed;
+- where y^(r−1) is affine in the held input with a constant slope (two_mass's closed form:
+  b1/(m1·m2)), y^(r−1)(s_n, Q_n) = y^(r−1)(s_n, Q_{n−1}) + slope·(Q_n − Q_{n−1}).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-from fpijax.plants import two_mass_closed as closed_form
-from fpijax import _kinematic as kinematic
-from fpijax._params import RunParams, Static
-from fpijax.plants.two_mass import PlantState, vector_field
+from fpijax._kinematic import desired_response
+from fpijax._metrics import significance
 from fpijax._rk4 import rk4
-from fpijax._rotation import angle_coordinate, deform_scalar
 
 
 class ControllerMemory(NamedTuple):
     """What the loop carries from cycle n − 1 into cycle n."""
 
-    state: PlantState  # s_n = (q1, q2, v1, v2), m and m/s
-    force: jnp.ndarray  # Q_{n−1} (N); Q_{−1} = 0
-    measured: tuple  # (y0, y1, y2, y3) at s_n under Q_{n−1}
-    integrated_error: jnp.ndarray  # E_n = τ Σ_{i<n} e0_i (m s)
-    theta_real: jnp.ndarray  # θ(r_real,n−1) (rad); r_real,−1 = 0
-    theta_def: jnp.ndarray  # θ(r_def,n−1) (rad); r_def,−1 = 0
-    clipped: jnp.ndarray  # bool: r_real,n−1 or r_def,n−1 was clipped in its augmentation
+    state: tuple  # s_n
+    force: jnp.ndarray  # Q_{n−1}; Q_{−1} = 0
+    measured: tuple  # (y, …, y^(r−1)) at s_n under Q_{n−1}
+    integrated_error: jnp.ndarray  # E_n = τ Σ_{i<n} e0_i
+    law: Any  # the adaptive law's state
 
 
 class CycleRecord(NamedTuple):
-    """Signals of cycle n (SI units; angles in rad)."""
+    """Signals of cycle n (scalars for m = 1, shape (m,) otherwise; angles in rad)."""
 
-    error: jnp.ndarray  # e0 = q2N − q2 (m)
-    force: jnp.ndarray  # Q_n (N)
-    r_des: jnp.ndarray  # m/s⁴
-    r_def: jnp.ndarray  # m/s⁴
-    r_real: jnp.ndarray  # m/s⁴
+    error: jnp.ndarray  # e0 = y_N − y
+    force: jnp.ndarray  # Q_n
+    r_des: jnp.ndarray
+    r_def: jnp.ndarray
+    r_real: jnp.ndarray
     sigma_d: jnp.ndarray  # ∠_D(r_real, r_def)
     sigma_q: jnp.ndarray  # ∠_Dq(Q_n, Q̂(s_n, r_real))
-    phi: jnp.ndarray  # θ(r_des,n) − θ(r_real,n−1), 0 when not adapting
-    overflow: jnp.ndarray  # bool: an input of the rotation was clipped this cycle
+    phi: jnp.ndarray  # the law's adaptation angle, 0 when not adapting
+    overflow: jnp.ndarray  # bool: an input of the law was clipped this cycle
 
 
-def initial_memory(state: PlantState, params: RunParams) -> ControllerMemory:
-    zero = jnp.zeros((), dtype=state.q1.dtype)
+def apply_need(need, r):
+    """Q̂ = a + b·r (a matrix product for m > 1)."""
+    a, b = need
+    return a + (b * r if jnp.ndim(b) == 0 else b @ r)
+
+
+def initial_memory(state, zero_signal, params, ops, law) -> ControllerMemory:
     return ControllerMemory(
         state=state,
-        force=zero,
-        measured=closed_form.output_chain(state, zero, params.plant),
-        integrated_error=zero,
-        theta_real=zero,
-        theta_def=zero,
-        clipped=jnp.zeros((), bool),
+        force=zero_signal,
+        measured=ops.output_chain(state, zero_signal, params.plant),
+        integrated_error=zero_signal,
+        law=law.init(zero_signal),
     )
 
 
-def control_cycle(
-    memory: ControllerMemory, nominal, n, coeffs, params: RunParams, static: Static
-) -> tuple[ControllerMemory, CycleRecord]:
+def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, ops, law):
     """Advance the closed loop by one control cycle.
 
-    ``nominal`` is (q2N, q2N', q2N'', q2N''', q2N'''') at t_n; ``coeffs`` the kinematic
-    block's (c4, c3, c2, c1, c0).
+    ``nominal`` is (y_N, …, y_N^(r)) at t_n; ``coeffs`` the kinematic block's (c_r, …, c_0).
+    Returns (memory for cycle n + 1, CycleRecord of cycle n).
     """
-    plant, model, ctrl, dt = params.plant, params.model, params.controller, params.simulation.dt
+    plant, ctrl, dt = params.plant, params.controller, params.simulation.dt
+    r = static.plant.order
     s = memory.state
 
-    # 1–2. Measure y0..y3 under the force currently applied (carried), and form the errors.
-    errors = tuple(n_j - y_j for n_j, y_j in zip(nominal[:4], memory.measured))
+    # 1–2. Measure y..y^(r−1) under the force currently applied (carried); the errors.
+    errors = tuple(n_j - y_j for n_j, y_j in zip(nominal[:r], memory.measured))
 
     # 3. Kinematic block.
-    r_des = kinematic.desired_response(nominal[4], errors, memory.integrated_error, coeffs)
+    r_des = desired_response(nominal[r], errors, memory.integrated_error, coeffs)
 
-    # 4. Rotational adaptive deformation (scalar form of rotation.deform).
+    # 4. Adaptive deformation.
     adapting = ctrl.adaptive & (n >= ctrl.start)
-    theta_des, des_clipped = angle_coordinate(r_des, ctrl.D)
-    r_def = jnp.where(
-        adapting,
-        deform_scalar(memory.theta_real, theta_des, memory.theta_def, ctrl.lam, ctrl.D),
-        r_des,
-    )
-    phi = jnp.where(adapting, theta_des - memory.theta_real, 0.0)
-    overflow = adapting & (des_clipped | memory.clipped)
+    proposal, phi, overflow = law.update(memory.law, r_des, ctrl)
+    r_def = jnp.where(adapting, proposal, r_des)
+    phi = jnp.where(adapting, phi, 0.0)
+    overflow = adapting & overflow
 
-    # 5. Force from the approximate model: Q̂(s, r) = A + B·r.
-    need_a, need_b = closed_form.force_need_affine(s, model)
-    force = need_a + need_b * r_def
+    # 5. Force from the approximate model.
+    need = ops.force_need(s, params.model)
+    force = apply_need(need, r_def)
 
     # 6. Plant, under the force held over the cycle.
+    vector_field = static.plant.vector_field
     s_next = rk4(lambda x: vector_field(x, force, plant), s, dt, static.substeps)
 
     # 7. Realized response.
-    measured_next = closed_form.output_chain(s_next, force, plant)
+    measured_next = ops.output_chain(s_next, force, plant)
     if static.response == "average":
-        y3_start = memory.measured[3] + plant.b1 * (force - memory.force) / (plant.m1 * plant.m2)
-        r_real = (measured_next[3] - y3_start) / dt
+        if ops.chain_slope is not None:
+            top_start = memory.measured[r - 1] + ops.chain_slope(plant) * (force - memory.force)
+        else:
+            top_start = ops.output_chain(s, force, plant)[r - 1]
+        r_real = (measured_next[r - 1] - top_start) / dt
     else:
-        r_real = closed_form.output_fourth(s, force, plant)
+        r_real = ops.output_top(s, force, plant)
 
-    # Metrics: for scalars ∠_D(a, b) = |θ(a) − θ(b)| (see rotation.py).
-    theta_real, real_clipped = angle_coordinate(r_real, ctrl.D)
-    theta_def, def_clipped = angle_coordinate(r_def, ctrl.D)
-    sigma_d = jnp.abs(theta_real - theta_def)
-    theta_q, _ = angle_coordinate(force, ctrl.D_q)
-    theta_q_real, _ = angle_coordinate(need_a + need_b * r_real, ctrl.D_q)
-    sigma_q = jnp.abs(theta_q - theta_q_real)
+    # Metrics: they do not depend on the law.
+    sigma_d = significance(r_real, r_def, ctrl.D)
+    sigma_q = significance(force, apply_need(need, r_real), ctrl.D_q)
 
     memory = ControllerMemory(
-        state=s_next,
+        state=tuple(s_next),
         force=force,
-        measured=measured_next,
+        measured=tuple(measured_next),
         integrated_error=memory.integrated_error + dt * errors[0],
-        theta_real=theta_real,
-        theta_def=theta_def,
-        clipped=real_clipped | def_clipped,
+        law=law.observe(memory.law, r_real, r_def, ctrl),
     )
-    record = CycleRecord(
-        error=errors[0],
-        force=force,
-        r_des=r_des,
-        r_def=r_def,
-        r_real=r_real,
-        sigma_d=sigma_d,
-        sigma_q=sigma_q,
-        phi=phi,
-        overflow=overflow,
-    )
+    record = CycleRecord(errors[0], force, r_des, r_def, r_real, sigma_d, sigma_q, phi, overflow)
     return memory, record

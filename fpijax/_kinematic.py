@@ -1,12 +1,13 @@
-"""The backstepping kinematic block (SPEC §3, step 3).
+"""The backstepping kinematic block of order r (SPEC §3 step 3, §7.1).
 
-The error hierarchy ξ1 = E (integrated tracking error), ξ_{i+1} = ξ_i' + Λ_i·ξ_i, and
-ξ5' = −Λ5·ξ5 gives the error dynamics  Π_{i=1..5}(d/dt + Λ_i) E = 0, i.e. the desired
-4th derivative of the output
+The error hierarchy ξ1 = E (integrated tracking error), ξ_{i+1} = ξ_i' + Λ_i·ξ_i and
+ξ_{r+1}' = −Λ_{r+1}·ξ_{r+1} gives the error dynamics Π_{i=1..r+1}(d/dt + Λ_i) E = 0, i.e.
+the desired r-th derivative of the output
 
-    r_des = q2N'''' + c4·e3 + c3·e2 + c2·e1 + c1·e0 + c0·E
+    r_des = y_N^(r) + c_r·e_{r−1} + … + c_1·e_0 + c_0·E,
+    s^(r+1) + c_r·s^r + … + c_1·s + c_0 = Π_i (s + Λ_i).
 
-with s⁵ + c4 s⁴ + c3 s³ + c2 s² + c1 s + c0 = Π (s + Λ_i).
+Each output component has its own block with the same Λ.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import jax.numpy as jnp
 
 
 def coefficients(lambdas):
-    """(c4, c3, c2, c1, c0) of Π_i (s + Λ_i) for Λ of shape (5,) in 1/s."""
+    """(c_r, …, c_1, c_0) of Π_i (s + Λ_i), highest power first, for Λ of shape (r + 1,)."""
     poly = jnp.ones((1,), dtype=jnp.result_type(lambdas, float))
     for i in range(lambdas.shape[0]):
         # (poly · s) + (poly · Λ_i), coefficients highest power first.
@@ -25,8 +26,13 @@ def coefficients(lambdas):
     return poly[1:]
 
 
-def desired_response(nominal4, errors, integrated_error, coeffs):
-    """r_des (m/s⁴) from q2N'''' , errors (e0, e1, e2, e3) and E = ∫e0 dt (m s)."""
-    c4, c3, c2, c1, c0 = coeffs
-    e0, e1, e2, e3 = errors
-    return nominal4 + c4 * e3 + c3 * e2 + c2 * e1 + c1 * e0 + c0 * integrated_error
+def desired_response(nominal_top, errors, integrated_error, coeffs):
+    """r_des from y_N^(r), the errors (e_0, …, e_{r−1}) and E = ∫e_0 dt.
+
+    ``coeffs`` is (c_r, …, c_0) from :func:`coefficients`.
+    """
+    r = len(errors)
+    out = nominal_top
+    for j in reversed(range(r)):  # c_r·e_{r−1} first, as SPEC writes it
+        out = out + coeffs[r - 1 - j] * errors[j]
+    return out + coeffs[r] * integrated_error

@@ -1,39 +1,91 @@
-"""Lie-derivative chains: exact time derivatives of an output along a vector field.
+"""Derivations from a plant's declaration alone: Lie chains and the affine force need.
 
-For dx/dt = f(x) and an output h(x), the j-th time derivative of h along the flow is
-L_f^j h(x), with L_f h = ∇h · f. Nested ``jax.jvp`` computes these exactly (to rounding),
-never by finite differences.
+For ds/dt = f(s, u) with u held and an output h(s), the j-th time derivative of h along the
+flow is L_f^j h(s), with L_f h = ∇h · f. Nested ``jax.jvp`` computes these exactly (to
+rounding), never by finite differences. The model's r-th derivative is affine in u,
+y^(r) = A(s) + B(s)·u, so its force need is Q̂(s, r) = B⁻¹·(r − A), with B the Jacobian in u
+(SPEC §7.1). A plant's :class:`~fpijax._plant.ClosedForm` replaces these where present.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from fpijax.plants.two_mass import PlantState, vector_field
-
 
 def lie_derivative(h: Callable, f: Callable) -> Callable:
-    """x ↦ L_f h(x) = dh/dx · f(x)."""
+    """s ↦ L_f h(s) = dh/ds · f(s)."""
 
-    def lf_h(x):
-        return jax.jvp(h, (x,), (f(x),))[1]
+    def lf_h(s):
+        return jax.jvp(h, (s,), (f(s),))[1]
 
     return lf_h
 
 
-def lie_chain(h: Callable, f: Callable, x, order: int):
-    """[h(x), L_f h(x), ..., L_f^order h(x)], stacked into shape (order + 1,) + h's shape."""
+def lie_chain(h: Callable, f: Callable, s, order: int) -> tuple:
+    """(h(s), L_f h(s), …, L_f^order h(s)), a tuple of order + 1 values shaped like h(s)."""
     funcs = [h]
     for _ in range(order):
         funcs.append(lie_derivative(funcs[-1], f))
-    return jnp.stack([g(x) for g in funcs])
+    return tuple(g(s) for g in funcs)
 
 
-def output_derivatives(s, force, p, order: int = 4):
-    """Time derivatives of the output q2, orders 0..order, at plant state s under the held
-    force (N). Units: m, m/s, m/s², m/s³, m/s⁴. Shape (order + 1,)."""
-    s = PlantState(*s)
-    return lie_chain(lambda x: x[1], lambda x: vector_field(x, force, p), s, order)
+def output_derivatives(plant, s, u, p, order: int) -> tuple:
+    """(y, y', …, y^(order)) of ``plant`` at state s under the held input u, parameters p."""
+    return lie_chain(
+        lambda x: plant.output(x, p), lambda x: plant.vector_field(x, u, p), tuple(s), order
+    )
+
+
+def force_need(plant, s, model) -> tuple:
+    """(a, b) with Q̂(s, r) = a + b·r: the input for which the model's y^(r) equals r.
+
+    For m = 1, a and b are scalars; for m > 1, b = B⁻¹ is (m, m) and a = −B⁻¹·A is (m,).
+    """
+    m = plant.inputs
+    dtype = jnp.result_type(s[0])
+    zero = jnp.zeros((), dtype) if m == 1 else jnp.zeros((m,), dtype)
+
+    def top(u):
+        return output_derivatives(plant, s, u, model, plant.order)[-1]
+
+    if m == 1:
+        A, B = jax.jvp(top, (zero,), (jnp.ones_like(zero),))
+        return -A / B, 1.0 / B
+    A = top(zero)
+    B = jax.jacfwd(top)(zero)
+    gain = jnp.linalg.inv(B)
+    return -gain @ A, gain
+
+
+class Derivations(NamedTuple):
+    """What the cycle needs from a plant, from its closed forms or derived by autodiff.
+
+    - ``output_chain(s, u, p)``: (y, …, y^(r−1)) under the held input;
+    - ``output_top(s, u, p)``: y^(r);
+    - ``force_need(s, model)``: (a, b) with Q̂(s, r) = a + b·r (b a matrix for m > 1);
+    - ``chain_slope``: ``p → ∂y^(r−1)/∂u`` where y^(r−1) is known to be affine in u with a
+      constant slope, else None (then y^(r−1)(s_n, Q_n) is evaluated afresh).
+    """
+
+    output_chain: Callable
+    output_top: Callable
+    force_need: Callable
+    chain_slope: Callable | None
+
+
+def derivations(plant, closed_form: bool = True) -> Derivations:
+    """The plant's closed forms where it has them and ``closed_form`` is set, else autodiff."""
+    if closed_form and plant.closed_form is not None:
+        cf = plant.closed_form
+        return Derivations(cf.output_chain, cf.output_top, cf.force_need, cf.chain_slope)
+    r = plant.order
+    return Derivations(
+        lambda s, u, p: output_derivatives(plant, s, u, p, r - 1),
+        lambda s, u, p: output_derivatives(plant, s, u, p, r)[-1],
+        lambda s, model: force_need(plant, s, model),
+        None,
+    )

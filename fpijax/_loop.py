@@ -3,27 +3,27 @@
 Summaries are reduced inside the scan carry, so a summary-only run (what a sweep uses)
 stores nothing per cycle. With ``traces=True`` the per-cycle signals come out too.
 
-Divergence (SPEC §4): at the first cycle n whose end state, force or deformed response is
-not finite, or whose |e0| exceeds ``simulation.error_limit``, the controller and plant carry
-freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on.
+Divergence (SPEC §4, §7.1): at the first cycle n whose end state, force or deformed response
+is not finite, or whose max_i |e0,i| exceeds ``simulation.error_limit``, the controller and
+plant carry freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on.
 """
 
 from __future__ import annotations
 
 from functools import partial
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from fpijax.plants import two_mass_closed as closed_form
-from fpijax import _kinematic as kinematic
-from fpijax import _nominal as nominal_mod
 from fpijax._cycle import ControllerMemory, control_cycle, initial_memory
-from fpijax._names import TRACE_NAMES
+from fpijax._kinematic import coefficients
+from fpijax._lie import derivations
+from fpijax._names import trace_names
+from fpijax._nominal import KINDS
 from fpijax._params import RunParams, Static
-from fpijax.plants.two_mass import PlantState, elongations, spring1_force, spring2_force, vector_field
 from fpijax._rk4 import rk4
+from fpijax.laws import get_law
 
 
 class Accumulators(NamedTuple):
@@ -45,35 +45,8 @@ class Accumulators(NamedTuple):
 
 class LoopCarry(NamedTuple):
     memory: ControllerMemory
-    nominal_state: tuple  # van der Pol (x, x') (NominalState)
+    nominal_state: Any  # the nominal kind's carry (van der Pol (x, x'); () otherwise)
     acc: Accumulators
-
-
-def equilibrium_elongation(target_force, p, iterations: int = 60):
-    """Δ1* with F1(Δ1*) = target_force (N), by Newton's method from target/k1 (SPEC §1).
-
-    F1 is strictly increasing, so Newton converges; a fixed count keeps it jit- and
-    vmap-friendly (it reaches rounding level within a handful of iterations).
-    """
-    f = lambda d: spring1_force(d, p) - target_force  # noqa: E731
-    df = jax.grad(f)
-
-    def step(d, _):
-        return d - f(d) / df(d), None
-
-    d, _ = jax.lax.scan(step, target_force / p.k1, None, length=iterations)
-    return d
-
-
-def initial_state(params: RunParams):
-    """s_0 on the nominal trajectory (SPEC §1), with ``initial.*`` overrides applied."""
-    pl, no = params.plant, params.nominal
-    q2 = pl.l2 + no.shift + no.x0
-    v = no.v0
-    d1 = equilibrium_elongation(spring2_force(q2 - pl.l2, pl), pl)
-    default = (q2 + pl.l1 + d1, q2, v, v)
-    given = params.initial
-    return PlantState(*(jnp.where(jnp.isnan(given[i]), default[i], given[i]) for i in range(4)))
 
 
 def _zero_acc(dtype) -> Accumulators:
@@ -95,7 +68,12 @@ def _zero_acc(dtype) -> Accumulators:
     )
 
 
-def _accumulate(acc: Accumulators, rec, counted, diverging, t) -> Accumulators:
+def _largest(x):
+    """max_i |x_i| of an m-vector signal (|x| for a scalar)."""
+    return jnp.max(jnp.abs(x)) if jnp.ndim(x) else jnp.abs(x)
+
+
+def _accumulate(acc: Accumulators, rec, error, counted, diverging, t) -> Accumulators:
     def add(total, x):
         return jnp.where(counted, total + x * x, total)
 
@@ -109,9 +87,9 @@ def _accumulate(acc: Accumulators, rec, counted, diverging, t) -> Accumulators:
         sigma_d_max=top(acc.sigma_d_max, rec.sigma_d),
         sigma_q_sq=add(acc.sigma_q_sq, rec.sigma_q),
         sigma_q_max=top(acc.sigma_q_max, rec.sigma_q),
-        error_sq=add(acc.error_sq, rec.error),
-        error_max=top(acc.error_max, rec.error),
-        force_max=top(acc.force_max, rec.force),
+        error_sq=add(acc.error_sq, error),
+        error_max=top(acc.error_max, error),
+        force_max=top(acc.force_max, _largest(rec.force)),
         phi_max=top(acc.phi_max, rec.phi),
         overflow=acc.overflow + (counted & rec.overflow).astype(jnp.int32),
         diverged=acc.diverged | diverging,
@@ -151,88 +129,110 @@ def finalize(acc: Accumulators) -> dict:
 
 def _all_finite(*trees):
     leaves = jax.tree.leaves(trees)
-    finite = jnp.isfinite(leaves[0])
+    finite = jnp.all(jnp.isfinite(leaves[0]))
     for leaf in leaves[1:]:
-        finite = finite & jnp.isfinite(leaf)
+        finite = finite & jnp.all(jnp.isfinite(leaf))
     return finite
+
+
+def _nominal_chain(kind, params: RunParams, static: Static):
+    """carry, t ↦ (y_N, …, y_N^(r)) at t, each of the signal's shape."""
+    plant = static.plant
+    offset = 0.0
+    if kind.name == "vdp" and plant.vdp_offset is not None:
+        offset = plant.vdp_offset(params.plant)
+    m = plant.inputs
+
+    def chain(carry, t):
+        values = kind.chain(carry, t, params.nominal, plant.order, offset)
+        if m > 1:
+            values = tuple(jnp.broadcast_to(v, (m,)) for v in values)
+        return values
+
+    return chain
+
+
+def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
+    """s_0 from the plant's rule (SPEC §1, §7.4), with ``initial.*`` overrides applied."""
+    default = static.plant.initial_state(nominal0, params.plant)
+    given = params.initial
+    return tuple(
+        jnp.where(jnp.isnan(given[i]), default[i], given[i]) for i in range(len(default))
+    )
 
 
 def closed_loop(params: RunParams, static: Static, traces: bool = False):
     """Run the closed loop for ``static.n_cycles`` cycles.
 
     Returns ``(summary, traces)``: summary maps SPEC §4's names to scalars; traces maps
-    TRACE_NAMES to arrays of shape (n_cycles,), or is None when ``traces`` is False.
-    Pure and unjitted: callers jit (and vmap) it.
+    :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles, or is None
+    when ``traces`` is False. Pure and unjitted: callers jit (and vmap) it.
     """
+    plant = static.plant
+    kind = KINDS[static.nominal]
+    law = get_law(static.law)
+    ops = derivations(plant, static.closed_form)
     dt = params.simulation.dt
-    dtype = params.plant.m1.dtype
-    coeffs = kinematic.coefficients(params.controller.lambdas)
-    s0 = initial_state(params)
-    l2 = params.plant.l2
-    nominal_step = lambda z: rk4(  # noqa: E731
-        lambda x: nominal_mod.vector_field(x, params.nominal), z, dt, static.substeps
-    )
+    dtype = params.simulation.dt.dtype
+    r, m = plant.order, plant.inputs
+    zero_signal = jnp.zeros((), dtype) if m == 1 else jnp.zeros((m,), dtype)
+    coeffs = coefficients(params.controller.lambdas)
+    nominal_chain = _nominal_chain(kind, params, static)
+    nominal_carry0 = kind.init(params.nominal)
+    s0 = initial_state(params, static, nominal_chain(nominal_carry0, jnp.zeros((), dtype)))
 
     def step(carry: LoopCarry, n):
         t = n * dt
-        x, *higher = closed_form.nominal_chain(carry.nominal_state, params.nominal)
-        nominal = (l2 + params.nominal.shift + x, *higher)
-        memory, rec = control_cycle(carry.memory, nominal, n, coeffs, params, static)
+        nominal = nominal_chain(carry.nominal_state, t)
+        memory, rec = control_cycle(carry.memory, nominal, n, coeffs, params, static, ops, law)
+        error = _largest(rec.error)
         diverging = ~_all_finite(memory.state, rec.force, rec.r_def) | (
-            jnp.abs(rec.error) > params.simulation.error_limit
+            error > params.simulation.error_limit
         )
         frozen = carry.acc.diverged | diverging
         counted = ~frozen & (t >= params.simulation.t_skip)
-        acc = _accumulate(carry.acc, rec, counted, diverging, t)
+        acc = _accumulate(carry.acc, rec, error, counted, diverging, t)
         memory = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), memory, carry.memory)
         out = None
         if traces:
             s = carry.memory.state
-            signals = dict(
-                q1=s.q1,
-                q2=s.q2,
-                v1=s.v1,
-                v2=s.v2,
-                error=rec.error,
-                force=rec.force,
-                r_des=rec.r_des,
-                r_def=rec.r_def,
-                r_real=rec.r_real,
-                sigma_d=rec.sigma_d,
-                sigma_q=rec.sigma_q,
-                phi=rec.phi,
-                spring1_elongation=elongations(s, params.plant)[0],
-            )
+            signals = dict(zip(plant.states, s))
+            signals.update(rec._asdict())
+            del signals["overflow"]
+            signals.update({name: fn(s, params.plant) for name, fn in plant.traces.items()})
             out = {k: jnp.where(frozen, jnp.nan, v) for k, v in signals.items()}
             out["t"] = t
-            out["q2_nominal"] = nominal[0]
-            out["v2_nominal"] = nominal[1]
-        return LoopCarry(memory, nominal_step(carry.nominal_state), acc), out
+            for i, o in enumerate(plant.outputs):
+                out[f"{o}_nominal"] = nominal[0] if m == 1 else nominal[0][i]
+                out[f"{o}_nominal_rate"] = nominal[1] if (m == 1 or r == 0) else nominal[1][i]
+        next_nominal = kind.advance(carry.nominal_state, params.nominal, dt, static.substeps)
+        return LoopCarry(memory, next_nominal, acc), out
 
-    carry0 = LoopCarry(
-        initial_memory(s0, params), nominal_mod.initial_state(params.nominal), _zero_acc(dtype)
-    )
-    cycles = jnp.arange(static.n_cycles)
-    carry, out = jax.lax.scan(step, carry0, cycles)
+    memory0 = initial_memory(s0, zero_signal, params, ops, law)
+    carry0 = LoopCarry(memory0, nominal_carry0, _zero_acc(dtype))
+    carry, out = jax.lax.scan(step, carry0, jnp.arange(static.n_cycles))
     summary = finalize(carry.acc)
     if not traces:
         return summary, None
     free = free_motion(s0, params, static)
-    out["q1_free"], out["q2_free"] = free.q1, free.q2
-    return summary, {k: out[k] for k in TRACE_NAMES}
+    for name, values in zip(plant.states, free):
+        out[f"{name}_free"] = values
+    return summary, {k: out[k] for k in trace_names(plant)}
 
 
 def free_motion(s0, params: RunParams, static: Static):
-    """The exact plant's motion under Q ≡ 0 from s0, sampled at t_n (a PlantState of arrays
-    of shape (n_cycles,))."""
-    zero = jnp.zeros((), s0.q1.dtype)
+    """The exact plant's motion under u ≡ 0 from s0, sampled at t_n (a tuple of arrays of
+    shape (n_cycles,), one per state)."""
+    m = static.plant.inputs
+    dtype = params.simulation.dt.dtype
+    zero = jnp.zeros((), dtype) if m == 1 else jnp.zeros((m,), dtype)
+    field = static.plant.vector_field
 
     def step(s, _):
-        return rk4(
-            lambda x: vector_field(x, zero, params.plant), s, params.simulation.dt, static.substeps
-        ), s
+        nxt = rk4(lambda x: field(x, zero, params.plant), s, params.simulation.dt, static.substeps)
+        return tuple(nxt), s
 
-    _, states = jax.lax.scan(step, s0, None, length=static.n_cycles)
+    _, states = jax.lax.scan(step, tuple(s0), None, length=static.n_cycles)
     return states
 
 

@@ -18,24 +18,21 @@ SUMMARY_NAMES = (
 # The real-valued summaries (without the overflow count and the divergence flag and time).
 REAL_SUMMARIES = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))
 
-# Traces of one run, one value per control cycle.
-TRACE_NAMES = (
-    "t",
-    "q1",
-    "q2",
-    "v1",
-    "v2",
-    "q2_nominal",
-    "v2_nominal",  # beyond SPEC: q2N', for the phase plot
-    "error",
-    "force",
-    "r_des",
-    "r_def",
-    "r_real",
-    "sigma_d",
-    "sigma_q",
-    "phi",
-    "spring1_elongation",
-    "q1_free",
-    "q2_free",
-)
+# Traces of one run, one value per control cycle (shape (cycles,), or (cycles, m) for the
+# m-vector signals of a plant with m > 1): time, each state by name, the nominal output and
+# its rate per output component, the cycle's signals, the plant's own extra traces, and the
+# free motion (u ≡ 0) of each state.
+SIGNAL_TRACES = ("error", "force", "r_des", "r_def", "r_real", "sigma_d", "sigma_q", "phi")
+
+
+def trace_names(plant) -> tuple[str, ...]:
+    """Every trace name of a run of ``plant`` (a :class:`fpijax.Plant`), in output order."""
+    nominal = [f"{o}_nominal" for o in plant.outputs] + [f"{o}_nominal_rate" for o in plant.outputs]
+    return (
+        "t",
+        *plant.states,
+        *nominal,
+        *SIGNAL_TRACES,
+        *plant.traces,
+        *(f"{s}_free" for s in plant.states),
+    )

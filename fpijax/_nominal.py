@@ -1,52 +1,161 @@
-"""The nominal trajectory: a shifted van der Pol oscillator (SPEC §2).
+"""Nominal trajectories (SPEC §2, §7.3): y_N and its exact derivatives up to order r.
 
-    m·x'' + μ·(x² − a²)·x' + k·x = 0,    q2N(t) = l2 + shift + x(t)
+- ``vdp``: a shifted van der Pol oscillator, m·x'' + μ·(x² − a²)·x' + k·x = 0, integrated by
+  RK4 with the control cycle; y_N = offset + shift + x, where the offset is the plant's
+  (two_mass: its l2; others 0). Derivatives are Lie derivatives of the oscillator's vector
+  field (a closed form up to order 4, tested equal to the nested-jvp chain).
+- ``sine``: y_N = offset + amplitude·sin(omega·t + phase), derivatives in closed form.
+- ``approach``: y_N = target + (start − target)·e^{−t/tau}·Σ_{k=0..r}(t/tau)^k/k!, a smooth
+  move whose derivatives 1..r vanish at t = 0; derivatives by nested jvp in t (exact).
 
-It starts near its unstable equilibrium and grows into a limit cycle of about 0.02 m.
+A kind is a :class:`NominalKind`: its keys, the defaults it has for any plant, and three pure
+functions (``init``, ``chain``, ``advance``) over a small carry. sine and approach keys may be
+one value or a list of m; vdp keys are scalars (with m > 1 every output follows one oscillator).
+This module imports no JAX at import time.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
 
-import jax.numpy as jnp
-
-from fpijax._lie import lie_chain
-
-
-class NominalParams(NamedTuple):
-    """van der Pol parameters (SI)."""
-
-    m: jnp.ndarray  # kg
-    k: jnp.ndarray  # N/m
-    a: jnp.ndarray  # m
-    mu: jnp.ndarray  # N s/m^3
-    x0: jnp.ndarray  # m
-    v0: jnp.ndarray  # m/s
-    shift: jnp.ndarray  # m
+from fpijax._jnp import jnp
 
 
-class NominalState(NamedTuple):
-    x: jnp.ndarray  # m
-    v: jnp.ndarray  # m/s
+class NominalKind(NamedTuple):
+    name: str
+    keys: tuple[str, ...]
+    defaults: Mapping[str, float]  # defaults for every plant (SPEC §7.3)
+    units: Callable[[str, str], dict[str, str]]  # (y unit, t unit) → key → unit
+    checks: Mapping[str, str]  # key → "positive" or "nonnegative"
+    vector_keys: bool  # keys may be lists of m
+    init: Callable  # p → carry
+    chain: Callable  # (carry, t, p, order, offset) → (y_N, …, y_N^(order))
+    advance: Callable  # (carry, p, dt, substeps) → carry
+
+    @property
+    def param_type(self):
+        return _PARAM_TYPES[self.name]
 
 
-def initial_state(p: NominalParams) -> NominalState:
-    """z(0) = (x0, v0)."""
-    return NominalState(p.x0, p.v0)
+# --- van der Pol -------------------------------------------------------------------------
 
 
-def vector_field(z, p: NominalParams) -> NominalState:
+def vdp_field(z, p):
     """dz/dt for z = (x, x')."""
-    x, v = z[0], z[1]
-    return NominalState(v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m)
+    x, v = z
+    return (v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m)
 
 
-def trajectory_derivatives(z, p: NominalParams, l2):
-    """q2N and its first four time derivatives at oscillator state z, shape (5,).
+def vdp_closed_chain(z, p):
+    """(x, x', x'', x''', x''''): the oscillator state z = (x, v) and its Lie derivatives."""
+    x, v = z
+    gap = x * x - p.a * p.a
+    acc = -(p.mu * gap * v + p.k * x) / p.m
+    jerk = -(p.mu * (2.0 * x * v * v + gap * acc) + p.k * v) / p.m
+    snap = -(p.mu * (2.0 * v**3 + 6.0 * x * v * acc + gap * jerk) + p.k * acc) / p.m
+    return (x, v, acc, jerk, snap)
 
-    These are Lie derivatives of the oscillator's vector field, exact to rounding.
-    """
-    z = NominalState(*z)
-    chain = lie_chain(lambda z: z[0], lambda z: vector_field(z, p), z, 4)
-    return chain.at[0].add(l2 + p.shift)
+
+def _vdp_chain(z, t, p, order, offset):
+    if order <= 4:
+        chain = vdp_closed_chain(z, p)[: order + 1]
+    else:
+        from fpijax._lie import lie_chain
+
+        chain = lie_chain(lambda z: z[0], lambda z: vdp_field(z, p), z, order)
+    return (offset + p.shift + chain[0], *chain[1:])
+
+
+def _vdp_advance(z, p, dt, substeps):
+    from fpijax._rk4 import rk4
+
+    return rk4(lambda x: vdp_field(x, p), z, dt, substeps)
+
+
+# --- sine ----------------------------------------------------------------------------------
+
+
+def _sine_chain(_, t, p, order, offset):
+    angle = p.omega * t + p.phase
+    s, c = jnp.sin(angle), jnp.cos(angle)
+    cycle = (s, c, -s, -c)  # d^j/dθ^j sin θ
+    out = [p.offset + p.amplitude * s]
+    scale = p.amplitude
+    for j in range(1, order + 1):
+        scale = scale * p.omega
+        out.append(scale * cycle[j % 4])
+    return tuple(out)
+
+
+# --- approach ------------------------------------------------------------------------------
+
+
+def _approach_chain(_, t, p, order, offset):
+    import jax
+
+    def y(t):
+        x = t / p.tau
+        term, total = 1.0 + 0.0 * x, 1.0 + 0.0 * x
+        for k in range(1, order + 1):
+            term = term * x / k
+            total = total + term
+        return p.target + (p.start - p.target) * jnp.exp(-x) * total
+
+    out, f = [y(t)], y
+    for _ in range(order):
+        f = (lambda g: lambda t: jax.jvp(g, (t,), (jnp.ones_like(t),))[1])(f)
+        out.append(f(t))
+    return tuple(out)
+
+
+def _no_carry(p):
+    return ()
+
+
+def _same(carry, p, dt, substeps):
+    return carry
+
+
+KINDS: dict[str, NominalKind] = {
+    "vdp": NominalKind(
+        "vdp",
+        ("m", "k", "a", "mu", "x0", "v0", "shift"),
+        {"m": 5.0, "k": 500.0, "a": 0.01, "mu": 1.0e5, "x0": 1.0e-4, "v0": 0.0, "shift": 0.05},
+        lambda y, t: {"m": "kg", "k": "N/m", "a": y, "mu": "N s/m^3", "x0": y, "v0": f"{y}/{t}",
+                      "shift": y},
+        {"m": "positive", "k": "positive", "a": "positive", "mu": "nonnegative"},
+        False,
+        lambda p: (p.x0, p.v0),
+        _vdp_chain,
+        _vdp_advance,
+    ),
+    "sine": NominalKind(
+        "sine",
+        ("amplitude", "omega", "phase", "offset"),
+        {"phase": 0.0},
+        lambda y, t: {"amplitude": y, "omega": f"rad/{t}", "phase": "rad", "offset": y},
+        {},
+        True,
+        _no_carry,
+        _sine_chain,
+        _same,
+    ),
+    "approach": NominalKind(
+        "approach",
+        ("start", "target", "tau"),
+        {},
+        lambda y, t: {"start": y, "target": y, "tau": t},
+        {"tau": "positive"},
+        True,
+        _no_carry,
+        _approach_chain,
+        _same,
+    ),
+}
+
+_PARAM_TYPES: dict[str, Any] = {
+    name: NamedTuple(f"{name.capitalize()}Params", [(k, Any) for k in kind.keys])
+    for name, kind in KINDS.items()
+}
+

@@ -1,87 +1,94 @@
-"""Parameter pytrees for one run, built from a :class:`fpijax.io._config.Config`.
+"""Parameter pytrees for one run, built from a validated :class:`~fpijax.io._config.Config`.
 
-Arrays (anything a sweep may vary) live in :class:`RunParams`; the few shape-determining
-settings live in the hashable :class:`Static`, which is a static argument of the jitted
-entry points.
+Arrays (anything a sweep may vary) live in :class:`RunParams`; the few shape- or
+program-determining settings live in the hashable :class:`Static`, a static argument of the
+jitted entry points. Plant and model parameters are the plant type's ``param_type``
+NamedTuple; nominal parameters the nominal kind's.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
 
-from fpijax.io._config import Config
-from fpijax._nominal import NominalParams
-from fpijax.plants.two_mass import PlantParams
-
 
 class ControllerParams(NamedTuple):
-    lambdas: jnp.ndarray  # (5,) 1/s, backstepping poles −Λ_i
+    lambdas: jnp.ndarray  # (r + 1,) 1/time, backstepping poles −Λ_i
     adaptive: jnp.ndarray  # bool
     start: jnp.ndarray  # int, first adaptive cycle
-    lam: jnp.ndarray  # fraction of the full rotation angle
-    D: jnp.ndarray  # m/s⁴, augmentation norm of r
-    D_q: jnp.ndarray  # N, augmentation norm of Q in σ_q
+    lam: jnp.ndarray  # fraction λ of the full rotation angle
+    D: jnp.ndarray  # augmentation norm of r (units of y^(r))
+    D_q: jnp.ndarray  # augmentation norm of Q in σ_q (units of u)
+    rfpt_K: jnp.ndarray  # RFPT offset K (units of y^(r))
+    rfpt_B: jnp.ndarray  # RFPT gain B
+    rfpt_A: jnp.ndarray  # RFPT sensitivity A (1/units of y^(r))
 
 
 class SimulationParams(NamedTuple):
-    dt: jnp.ndarray  # s, control cycle τ
-    t_skip: jnp.ndarray  # s, summaries cover t_n ≥ t_skip
-    error_limit: jnp.ndarray  # m, |e0| above it is divergence
+    dt: jnp.ndarray  # control cycle τ (time unit)
+    t_skip: jnp.ndarray  # summaries cover t_n ≥ t_skip
+    error_limit: jnp.ndarray  # max_i |e0,i| above it is divergence
 
 
 class RunParams(NamedTuple):
     """Everything array-valued that one closed-loop run needs."""
 
-    plant: PlantParams
-    model: PlantParams  # frictionless: b1 = b2 = 0
-    nominal: NominalParams
+    plant: Any  # plant.param_type: the exact plant
+    model: Any  # plant.param_type: the approximate model (plant-only parameters at 0)
+    nominal: Any  # the nominal kind's parameters; (m,) leaves for vector keys when m > 1
     controller: ControllerParams
     simulation: SimulationParams
-    initial: jnp.ndarray  # (4,) overrides of (q1, q2, v1, v2); NaN keeps SPEC's default
+    initial: jnp.ndarray  # (len(states),) overrides of the initial state; NaN keeps it
 
 
 class Static(NamedTuple):
-    """Shape-determining settings (hashable; a change recompiles)."""
+    """Shape- and program-determining settings (hashable; a change recompiles)."""
 
     n_cycles: int
     substeps: int
     response: str  # "average" or "start"
+    law: str  # "rotation" or "rfpt"
+    plant: Any  # the Plant declaration (hashed by identity)
+    nominal: str  # nominal kind
+    closed_form: bool = True  # use the plant's closed forms where it has them
 
 
 def _f(x):
     return jnp.asarray(x, dtype=float)
 
 
-def from_config(config: Config) -> tuple[RunParams, Static]:
+def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
     """Convert a validated config into (RunParams, Static)."""
-    pl, mo, no, co, si = (
-        config.plant,
-        config.model,
-        config.nominal,
-        config.controller,
-        config.simulation,
+    plant_type, kind = config.plant_type, config.nominal_kind
+    m, r = plant_type.inputs, plant_type.order
+    names = plant_type.params
+    plant = plant_type.param_type(*(_f(config.plant[k]) for k in names))
+    model = plant_type.param_type(
+        *(_f(config.model[k]) if k in config.model else _f(0.0) for k in names)
     )
-    plant = PlantParams(*(_f(getattr(pl, f)) for f in PlantParams._fields))
-    model = PlantParams(
-        *(_f(getattr(mo, f)) if f not in ("b1", "b2") else _f(0.0) for f in PlantParams._fields)
+    shape = (m,) if (m > 1 and kind.vector_keys) else ()
+    nominal = kind.param_type(
+        *(_f(np.broadcast_to(np.asarray(config.nominal[k], float), shape)) for k in kind.keys)
     )
-    nominal = NominalParams(*(_f(getattr(no, f)) for f in NominalParams._fields))
-    lambdas = np.broadcast_to(np.asarray(co.Lambda, dtype=float), (5,))
+    co, si = config.controller, config.simulation
     controller = ControllerParams(
-        lambdas=_f(lambdas),
+        lambdas=_f(np.broadcast_to(np.asarray(co.Lambda, dtype=float), (r + 1,))),
         adaptive=jnp.asarray(co.adaptive),
         start=jnp.asarray(co.start),
         lam=_f(co.lam),
         D=_f(co.D),
         D_q=_f(co.D_q),
+        rfpt_K=_f(co.rfpt_K),
+        rfpt_B=_f(co.rfpt_B),
+        rfpt_A=_f(co.rfpt_A),
     )
     simulation = SimulationParams(_f(si.dt), _f(si.t_skip), _f(si.error_limit))
-    init = config.initial
-    initial = _f([np.nan if v is None else v for v in (init.q1, init.q2, init.v1, init.v2)])
-    static = Static(config.n_cycles, si.substeps, co.response)
+    initial = _f([np.nan if config.initial[k] is None else config.initial[k]
+                  for k in plant_type.states])
+    static = Static(config.n_cycles, si.substeps, co.response, co.law, plant_type, kind.name,
+                    closed_form)
     return RunParams(plant, model, nominal, controller, simulation, initial), static
 
 
@@ -97,17 +104,16 @@ def mark_batched(axes: RunParams, key: str) -> RunParams:
     return axes._replace(**{section: node._replace(**{name: 0})})
 
 
-def replace_dotted(params: RunParams, key: str, value) -> RunParams:
+def replace_dotted(params: RunParams, key: str, value, batched: bool = False) -> RunParams:
     """Set one dotted key (``plant.m2``, ``controller.Lambda``, ...) to an array value.
 
-    ``value`` may carry leading batch dimensions; ``controller.Lambda`` broadcasts a common
-    Λ to all five levels.
+    With ``batched`` the value has one leading batch axis. A scalar per point fills every
+    component of a vector leaf (all r + 1 levels of Λ, all m outputs of a nominal key).
     """
-    section, name = key.split(".")
+    section, name = _field(key)
     node = getattr(params, section)
-    value = jnp.asarray(value, dtype=getattr(node, name).dtype)
-    if (section, name) == ("controller", "Lambda"):
-        name = "lambdas"
-        if value.shape[-1:] != (5,):
-            value = jnp.broadcast_to(value[..., None], value.shape + (5,))
+    leaf = getattr(node, name)
+    value = jnp.asarray(value, dtype=leaf.dtype)
+    if leaf.ndim == 1 and value.ndim == int(batched):
+        value = jnp.broadcast_to(value[..., None], value.shape + leaf.shape)
     return params._replace(**{section: node._replace(**{name: value})})

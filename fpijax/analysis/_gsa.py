@@ -181,13 +181,13 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
     if not isinstance(key, str) or "." not in key:
         _refuse("params", key, "dotted keys like plant.m2")
     section = key.split(".")[0]
-    if section not in SWEEPABLE_SECTIONS or field_of(key) is None:
+    if section not in SWEEPABLE_SECTIONS or field_of(key, config) is None:
         _refuse(
             "params",
             key,
             "numeric keys of " + ", ".join(SWEEPABLE_SECTIONS) + " (see `fpijax keys`)",
         )
-    if key in SHAPE_KEYS or key in NON_NUMERIC or field_of(key).metadata["kind"] is int:
+    if key in SHAPE_KEYS or key in NON_NUMERIC or field_of(key, config).kind != "float":
         _refuse(
             "params",
             key,
@@ -218,7 +218,7 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
         lo, hi = sorted((lo * base, hi * base))
     for v in (lo, hi):
         try:
-            check_value(key, v)
+            check_value(key, v, config)
         except ConfigError as exc:
             raise ConfigError(f"gsa.{where}: bound {v!r} out of range for {exc}") from None
     return lo, hi

@@ -136,21 +136,13 @@ def parse_identify(config: Config) -> IdentifySpec:
         _refuse("params", keys, "a non-empty list of model.* keys, e.g. [model.m2, model.k1]")
     seen = []
     for key in keys:
-        if not isinstance(key, str) or not key.startswith("model.") or field_of(key) is None:
-            if isinstance(key, str) and key in ("model.b1", "model.b2"):
-                _refuse(
-                    "params",
-                    key,
-                    "model.* keys other than b1, b2: the approximate model "
-                    "is frictionless by definition",
-                )
+        if not isinstance(key, str) or not key.startswith("model.") or field_of(key, config) is None:
+            plant = config.plant_type
             _refuse(
                 "params",
                 key,
-                "model.* keys ("
-                + ", ".join(
-                    f"model.{f}" for f in ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2")
-                )
+                f"model.* keys of plant.type {plant.name!r} ("
+                + ", ".join(f"model.{f}" for f in plant.model_params)
                 + ")",
             )
         if key in seen:

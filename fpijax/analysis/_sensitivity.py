@@ -42,12 +42,15 @@ from typing import Any
 
 import numpy as np
 
-from fpijax.io._config import Config, ConfigError, PlantConfig, field_of, load_config, normalize_overrides
+from fpijax.io._config import Config, ConfigError, field_of, load_config, normalize_overrides
 from fpijax._precision import enable_x64
 
+def plant_keys(config: Config) -> tuple[str, ...]:
+    """Every ``plant.*`` parameter key of the config's plant type, in declaration order."""
+    return tuple(f"plant.{k}" for k in config.plant_type.params)
+
+
 SMOOTH_SUMMARIES = ("sigma_d_rms", "sigma_q_rms", "error_rms")
-# Every numeric plant key, in SPEC §1's order.
-PLANT_KEYS = tuple(f"plant.{f.name}" for f in dataclasses.fields(PlantConfig))
 SUMMARY_UNITS = {"sigma_d_rms": "rad", "sigma_q_rms": "rad", "error_rms": "m"}
 DIFFERENTIABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # Shape-setting or non-numeric keys have no derivative.
@@ -62,7 +65,7 @@ NOT_DIFFERENTIABLE = (
 )
 
 
-def check_keys(keys: Sequence[str], what: str = "keys") -> tuple[str, ...]:
+def check_keys(keys: Sequence[str], config: Config, what: str = "keys") -> tuple[str, ...]:
     """Validate dotted keys that can be differentiated (raises ConfigError)."""
     if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys:
         raise ConfigError(
@@ -74,13 +77,14 @@ def check_keys(keys: Sequence[str], what: str = "keys") -> tuple[str, ...]:
         if not isinstance(key, str) or "." not in key:
             raise ConfigError(f"{what}: got {key!r}; allowed: a dotted key like plant.m2")
         section = key.split(".")[0]
-        if section not in DIFFERENTIABLE_SECTIONS or field_of(key) is None:
+        spec = field_of(key, config)
+        if section not in DIFFERENTIABLE_SECTIONS or spec is None or not spec.numeric:
             raise ConfigError(
                 f"{what}: unknown key {key!r}; allowed: numeric keys of "
                 + ", ".join(DIFFERENTIABLE_SECTIONS)
                 + " (see `fpijax keys`)"
             )
-        if key in NOT_DIFFERENTIABLE:
+        if key in NOT_DIFFERENTIABLE or spec.kind != "float":
             raise ConfigError(
                 f"{what}: {key} has no derivative (it is discrete or sets the "
                 "shape of the simulation); allowed: any other numeric key"
@@ -350,7 +354,7 @@ def sensitivity(
     ``section__key`` as in :func:`fpijax._run` (``fpijax.sensitivity(None, plant__m2=1.2)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
-    keys = check_keys(list(keys) if keys is not None else list(PLANT_KEYS))
+    keys = check_keys(list(keys) if keys is not None else list(plant_keys(cfg)), cfg)
     names = check_summaries(summaries)
     start = time.perf_counter()
     J, summary = jacobian(cfg, keys, names)

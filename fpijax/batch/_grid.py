@@ -73,7 +73,7 @@ def _refuse(name, spec, allowed):
     raise ConfigError(f"sweep.{name}: got {spec!r}; allowed: {allowed}")
 
 
-def _check_key(name: str, key: Any) -> str:
+def _check_key(name: str, key: Any, config: Config) -> str:
     if not isinstance(key, str) or "." not in key:
         raise ConfigError(f"sweep.{name}: got key {key!r}; allowed: a dotted key like plant.m2")
     section = key.split(".")[0]
@@ -83,13 +83,14 @@ def _check_key(name: str, key: Any) -> str:
             f"simulation. Allowed: numeric keys of {', '.join(SWEEPABLE_SECTIONS)} except "
             + ", ".join(SHAPE_KEYS)
         )
-    if section not in SWEEPABLE_SECTIONS or field_of(key) is None:
+    spec = field_of(key, config)
+    if section not in SWEEPABLE_SECTIONS or spec is None:
         raise ConfigError(
             f"sweep.{name}: unknown key {key!r}; allowed: numeric keys of "
             + ", ".join(SWEEPABLE_SECTIONS)
             + " (see `fpijax keys`)"
         )
-    if key in NON_NUMERIC:
+    if key in NON_NUMERIC or not (spec.numeric or key in BOOLEAN):
         raise ConfigError(f"sweep.{name}: {key} is not numeric and cannot be a sweep axis")
     return key
 
@@ -132,11 +133,11 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
         keys = spec["keys"]
         if not isinstance(keys, list) or not keys:
             _refuse(name, keys, "keys: a non-empty list of dotted keys")
-        keys = tuple(_check_key(name, k) for k in keys)
+        keys = tuple(_check_key(name, k, config) for k in keys)
         if "." in str(name):
             raise ConfigError(f"sweep.{name}: a tied axis needs a plain name (like k), not a key")
     else:
-        keys = (_check_key(name, name),)
+        keys = (_check_key(name, name, config),)
     scale = spec.get("scale", "linear")
     if scale not in ("linear", "log"):
         _refuse(f"{name}.scale", scale, "linear or log")
@@ -178,7 +179,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
         key_values = {}
         for k in keys:
             base_value = config.get(k)
-            if isinstance(base_value, list):  # controller.Lambda given as five values
+            if isinstance(base_value, list):  # a vector key given as a list
                 raise ConfigError(f"sweep.{name}: relative needs a single base value for {k}")
             key_values[k] = factors * float(base_value)
     else:
@@ -192,10 +193,10 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
     for k, vals in key_values.items():
         for v in (vals.min(), vals.max()):
             try:
-                check_value(k, int(v) if field_of(k).metadata["kind"] is int else float(v))
+                check_value(k, int(v) if field_of(k, config).kind == "int" else float(v), config)
             except ConfigError as exc:
                 raise ConfigError(f"sweep.{name}: value {v!r} out of range for {exc}") from None
-        if field_of(k).metadata["kind"] is int and not np.all(vals == np.round(vals)):
+        if field_of(k, config).kind == "int" and not np.all(vals == np.round(vals)):
             raise ConfigError(f"sweep.{name}: {k} takes integers; got {vals.tolist()}")
     return Axis(str(name), keys, key_values[keys[0]], key_values)
 

@@ -81,10 +81,10 @@ def cmd_sensitivity(args) -> int:
     config, out = _prepare(args, "sensitivity")
     _refuse_existing(out, args.force)
     _use_agg()
-    from fpijax.analysis._sensitivity import PLANT_KEYS, sensitivity
+    from fpijax.analysis._sensitivity import plant_keys, sensitivity
 
     print(
-        f"sensitivity '{config.name}': d summary / d ln p for {len(PLANT_KEYS)} plant keys, "
+        f"sensitivity '{config.name}': d summary / d ln p for {len(plant_keys(config))} plant keys, "
         f"{config.n_cycles} cycles, forward mode"
     )
     result = sensitivity(config)

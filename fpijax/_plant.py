@@ -1,0 +1,234 @@
+"""The plant contract (SPEC §7.1): a plant is declared once, and everything else is derived.
+
+A :class:`Plant` names its states, its input/output count m and relative order r, its
+parameters (each a :class:`Param` with default, unit and allowed range), its vector field
+s' = f(s, u; p) and output y = h(s; p), and how it starts from the nominal trajectory.
+From that single declaration fpijax derives the config schema and its validation, the
+``fpijax keys`` listing, units on axes and in outputs, the sweepable keys, the model
+section, the Lie chain, the model's force need and the traces.
+
+Conventions, chosen so that a batch of grid points stays a structure of arrays:
+- a state is a tuple of scalars, one per state name;
+- for m = 1 the input u and output y are scalars; for m > 1 they are arrays of shape (m,);
+- ``p`` is a NamedTuple of scalars (:attr:`Plant.param_type`), with attribute access.
+
+This module imports no JAX: declaring a plant, validating a config and ``fpijax keys``
+stay fast.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, NamedTuple
+
+
+@dataclass(frozen=True)
+class Param:
+    """One plant parameter.
+
+    ``low``/``high`` bound the allowed values (inclusive; ``low`` exclusive when
+    ``positive``). ``plant_only`` parameters exist in the exact plant alone: the model form
+    lacks them (it holds them at 0), as two_mass's friction.
+    """
+
+    default: float
+    unit: str
+    low: float
+    high: float
+    doc: str = ""
+    positive: bool = False
+    plant_only: bool = False
+
+    def __post_init__(self):
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+            raise ValueError(f"Param range must be finite with low < high, got {self.range_text}")
+        if self.problem(self.default):
+            raise ValueError(f"default {self.default!r} outside {self.range_text}")
+
+    @property
+    def range_text(self) -> str:
+        left = "(" if self.positive else "["
+        return f"{left}{self.low:g}, {self.high:g}]"
+
+    def problem(self, value: float) -> str | None:
+        """None if ``value`` is allowed, else what is allowed."""
+        too_low = value <= self.low if self.positive else value < self.low
+        if too_low or value > self.high:
+            return f"a number in {self.range_text} {self.unit}".rstrip()
+        return None
+
+
+def _default_initial(plant: Plant):
+    """States (y, y', …, y^(r−1)) per output component: x = y_N(0), v = y_N'(0), …"""
+
+    def initial(nominal, p):
+        out = []
+        for j in range(plant.order):
+            y = nominal[j]
+            out.extend([y] if plant.inputs == 1 else [y[i] for i in range(plant.inputs)])
+        return tuple(out)
+
+    return initial
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """A plant type. Hashable by identity, so it can be a static argument of ``jax.jit``.
+
+    Attributes:
+        name: the ``plant.type`` that selects it.
+        states: state names (also the ``initial.*`` keys and the trace names).
+        order: relative order r of every output in the input (r >= 1).
+        params: parameter name → :class:`Param`.
+        vector_field: ``f(s, u, p) -> tuple`` of state derivatives (per time unit).
+        output: ``h(s, p) -> y``, a scalar for m = 1, shape (m,) otherwise.
+        inputs: m, the number of inputs and of outputs (square systems).
+        outputs: names of the output components (trace names ``<name>_nominal``).
+        initial_state: ``(nominal, p) -> tuple`` of states, where ``nominal`` is
+            (y_N, y_N', …, y_N^(r)) at t = 0. Default: (y_N, …, y_N^(r−1)) component-wise,
+            for plants whose states are the output and its derivatives.
+        units: units of the states, output, input and time: keys ``state names``,
+            ``"y"``, ``"u"``, ``"t"``.
+        defaults: per-plant defaults of other sections: ``{"nominal": {"kind": ..., ...},
+            "controller": {...}, "simulation": {...}}``.
+        vdp_offset: ``p -> offset`` added to a van der Pol nominal (two_mass: l2).
+        traces: extra trace name → ``fn(s, p)`` (two_mass: spring1_elongation).
+        closed_form: optional hand-derived derivations (:class:`ClosedForm`), used instead of
+            autodiff where present and tested equal to it.
+        doc: one line on what the plant is.
+    """
+
+    name: str
+    states: tuple[str, ...]
+    order: int
+    params: Mapping[str, Param]
+    vector_field: Callable
+    output: Callable
+    inputs: int = 1
+    outputs: tuple[str, ...] = ("y",)
+    initial_state: Callable | None = None
+    units: Mapping[str, str] = field(default_factory=dict)
+    defaults: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    vdp_offset: Callable | None = None
+    traces: Mapping[str, Callable] = field(default_factory=dict)
+    closed_form: Any = None
+    doc: str = ""
+
+    def __post_init__(self):
+        if self.order < 1 or self.inputs < 1:
+            raise ValueError(f"plant {self.name!r}: order and inputs must be >= 1")
+        if len(self.outputs) != self.inputs:
+            raise ValueError(f"plant {self.name!r}: give one output name per input")
+        clash = set(self.states) & set(self.traces)
+        if clash:
+            raise ValueError(f"plant {self.name!r}: trace names {clash} clash with states")
+        fields = [(name, Any) for name in self.params]
+        param_type = NamedTuple(f"{_camel(self.name)}Params", fields)
+        object.__setattr__(self, "param_type", param_type)
+        object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
+        if self.initial_state is None:
+            if len(self.states) != self.order * self.inputs:
+                raise ValueError(
+                    f"plant {self.name!r}: give initial_state (the default needs the states "
+                    "to be the outputs and their first r − 1 derivatives)"
+                )
+            object.__setattr__(self, "initial_state", _default_initial(self))
+
+    def __repr__(self) -> str:
+        return f"Plant({self.name!r}, m={self.inputs}, r={self.order})"
+
+    @property
+    def model_params(self) -> tuple[str, ...]:
+        """The parameters the approximate model has (all but the plant-only ones)."""
+        return tuple(k for k, v in self.params.items() if not v.plant_only)
+
+    def unit(self, what: str) -> str:
+        """Unit of a state name, ``"y"``, ``"u"`` or ``"t"`` ('' if undeclared)."""
+        return self.units.get(what, "")
+
+
+class ClosedForm(NamedTuple):
+    """Hand-derived derivations that replace the autodiff ones (tested equal to them).
+
+    - ``output_chain(s, u, p)``: (y, y', …, y^(r−1)) under the held input;
+    - ``output_top(s, u, p)``: y^(r);
+    - ``force_need(s, p)``: (a, b) with Q̂(s, r) = a + b·r for the model parameters p;
+    - ``chain_slope(p)``: ∂y^(r−1)/∂u, a constant: y^(r−1) is affine in u.
+    """
+
+    output_chain: Callable
+    output_top: Callable
+    force_need: Callable
+    chain_slope: Callable
+
+
+def _camel(name: str) -> str:
+    return "".join(part.capitalize() for part in name.replace("-", "_").split("_")) or "Plant"
+
+
+# ---------------------------------------------------------------------------------------
+# The registry. Shipped plants register on first use; installed packages add theirs under
+# the entry-point group ``fpijax.plants`` (each entry point names a Plant object). A YAML
+# file never imports code: it only names a registered type.
+# ---------------------------------------------------------------------------------------
+
+ENTRY_POINT_GROUP = "fpijax.plants"
+_REGISTRY: dict[str, Plant] = {}
+_SHIPPED = ("two_mass", "duffing", "arm2", "bergman")
+
+
+def register(plant: Plant, *, replace: bool = False) -> Plant:
+    """Make ``plant`` selectable as ``plant.type: <plant.name>``; returns it."""
+    if not isinstance(plant, Plant):
+        raise TypeError(f"register expects a fpijax.Plant, got {type(plant).__name__}")
+    known = _REGISTRY.get(plant.name)
+    if known is not None and known is not plant and not replace:
+        raise ValueError(f"a plant named {plant.name!r} is already registered")
+    _REGISTRY[plant.name] = plant
+    return plant
+
+
+def _load_shipped() -> None:
+    if all(name in _REGISTRY for name in _SHIPPED):
+        return
+    import importlib
+
+    for name in _SHIPPED:
+        module = importlib.import_module(f"fpijax.plants.{name}")
+        _REGISTRY.setdefault(name, module.PLANT)
+
+
+def _entry_points():
+    from importlib.metadata import entry_points
+
+    return entry_points(group=ENTRY_POINT_GROUP)
+
+
+def _load_entry_point(name: str) -> Plant | None:
+    for ep in _entry_points():
+        if ep.name == name:
+            plant = ep.load()
+            if not isinstance(plant, Plant):
+                raise TypeError(
+                    f"entry point {ep.value!r} ({ENTRY_POINT_GROUP}) is not a fpijax.Plant"
+                )
+            return register(plant)
+    return None
+
+
+def plant_types() -> tuple[str, ...]:
+    """Every selectable ``plant.type``: shipped, registered and installed."""
+    _load_shipped()
+    return tuple(dict.fromkeys([*_REGISTRY, *(ep.name for ep in _entry_points())]))
+
+
+def get_plant(name: str) -> Plant:
+    """The Plant registered as ``name`` (KeyError naming the known types otherwise)."""
+    _load_shipped()
+    plant = _REGISTRY.get(name) or _load_entry_point(name)
+    if plant is None:
+        raise KeyError(name)
+    return plant
