@@ -10,20 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from fpijax.cli._args import add_config_arguments, use_agg
 from fpijax.io._config import ConfigError, load_config, parse_set
-
-
-def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.yaml") -> None:
-    """The CONFIG positional and the repeatable --set KEY=VALUE, shared by every command."""
-    p.add_argument("config", help=f"YAML config file (e.g. {example})")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a dotted key, e.g. --set plant.m2=1.5 (repeatable; YAML scalars)",
-    )
 
 
 def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
@@ -128,7 +116,7 @@ def cmd_run(args) -> int:
         raise ResultsError(
             f"{out} holds a sweep result; choose another --out or pass --force to overwrite"
         )
-    _use_agg()
+    use_agg()
     result = run(config)
     result.save(out, force=args.force)
     print(
@@ -225,7 +213,7 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
         from fpijax.batch._cache import enable_compile_cache
 
         enable_compile_cache()
-    _use_agg()
+    use_agg()
     from fpijax.batch._sweep import DEFAULT_BATCH, sweep
 
     processes = distributed.process_count()
@@ -328,12 +316,6 @@ def cmd_keys(args) -> int:
 
     print(describe_keys())
     return 0
-
-
-def _use_agg() -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
 
 
 COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_keys}

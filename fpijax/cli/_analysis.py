@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fpijax.cli import add_config_arguments
+from fpijax.cli._args import add_config_arguments, use_agg
 from fpijax.io._config import load_config, parse_set
 
 COMMANDS = ("sensitivity", "identify", "gsa")
@@ -71,16 +71,10 @@ def _refuse_existing(out: Path, force: bool) -> None:
     prepare_directory(out, force)  # refuse before computing, not after
 
 
-def _use_agg() -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-
-
 def cmd_sensitivity(args) -> int:
     config, out = _prepare(args, "sensitivity")
     _refuse_existing(out, args.force)
-    _use_agg()
+    use_agg()
     from fpijax.analysis._sensitivity import plant_keys, sensitivity
 
     print(
@@ -109,7 +103,7 @@ def cmd_identify(args) -> int:
 
     spec = parse_identify(config)
     _refuse_existing(out, args.force)
-    _use_agg()
+    use_agg()
     from fpijax.analysis._identify import LOSS_DOC, identify
 
     print(
@@ -137,7 +131,7 @@ def cmd_gsa(args) -> int:
     spec = parse_gsa(config)
     require_salib()
     _refuse_existing(out, args.force)
-    _use_agg()
+    use_agg()
     from fpijax.analysis._gsa import gsa
 
     print(
