@@ -1,22 +1,32 @@
 """fpijax: which parameters of my model must I identify precisely?
 
-Batched JAX simulations of a Fixed-Point-Iteration adaptive controller with rotational
-adaptive deformations, and the parameter-estimation-error significance metrics built on it.
+Batched JAX simulations of a Fixed-Point-Iteration adaptive controller (backstepping
+kinematic block + rotational or RFPT adaptive deformation), and the parameter-estimation-
+error significance metrics built on it, for any plant declared as a :class:`Plant`.
+
+    run, sweep, load                 one closed loop; a grid of them; read results back
+    sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
+    Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
 """
 
 __version__ = "0.1.0"
 
-from fpijax.io._config import Config as Config
-from fpijax.io._config import ConfigError as ConfigError
-from fpijax.io._config import load_config as load_config
+from fpijax._plant import ClosedForm as ClosedForm
+from fpijax._plant import Param as Param
+from fpijax._plant import Plant as Plant
+from fpijax._plant import plant_types as plant_types
+from fpijax._plant import register as register
+from fpijax._run import run as run
 from fpijax.analysis._gsa import GSAResult as GSAResult
 from fpijax.analysis._gsa import gsa as gsa
 from fpijax.analysis._identify import IdentifyResult as IdentifyResult
 from fpijax.analysis._identify import identify as identify
-from fpijax.io._results import load as load
-from fpijax._run import RunResult as RunResult
-from fpijax._run import run as run
 from fpijax.analysis._sensitivity import SensitivityResult as SensitivityResult
 from fpijax.analysis._sensitivity import sensitivity as sensitivity
-from fpijax.batch._sweep import SweepResult as SweepResult
 from fpijax.batch._sweep import sweep as sweep
+from fpijax.io._config import Config as Config
+from fpijax.io._config import ConfigError as ConfigError
+from fpijax.io._config import load_config as load_config
+from fpijax.io._results import RunResult as RunResult
+from fpijax.io._results import SweepResult as SweepResult
+from fpijax.io._results import load as load

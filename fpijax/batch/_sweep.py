@@ -10,17 +10,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
-from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
-from fpijax.batch._grid import Axis, Grid, parse_grid
 from fpijax._names import SUMMARY_NAMES
 from fpijax._precision import enable_x64
+from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
+from fpijax.batch._grid import Grid, parse_grid
+from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
+from fpijax.io._results import SweepResult, summary_to_python
 
 DEFAULT_BATCH = 4096
 
@@ -28,94 +27,14 @@ DEFAULT_BATCH = 4096
 def model_value(config: Config, key: str):
     """The approximate model's value of a swept key: where the sweep is 'exact'.
 
-    For ``plant.X`` it is ``model.X`` (0 for the friction terms, which the model lacks);
-    for any other key it is the config's own value.
+    For ``plant.X`` it is ``model.X`` (0 for a plant-only parameter, which the model form
+    lacks); for any other key it is the config's own value.
     """
     section, name = key.split(".")
     if section == "plant":
-        return 0.0 if name in ("b1", "b2") else float(getattr(config.model, name))
+        return float(config.model[name]) if name in config.model else 0.0
     value = config.get(key)
     return float(value[0]) if isinstance(value, list) else float(value)
-
-
-@dataclass
-class SweepResult:
-    """A finished sweep. ``summary[name]`` is an array shaped like the grid (``shape``), with
-    axes in ``axes`` order; ``floor`` holds the exact-model (plant = model) summaries."""
-
-    config: Config
-    axes: tuple[Axis, ...]
-    summary: dict[str, np.ndarray] = field(repr=False)
-    floor: dict[str, Any] = field(default_factory=dict)
-    manifest: dict[str, Any] = field(default_factory=dict, repr=False)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return tuple(a.values.size for a in self.axes)
-
-    @property
-    def coords(self) -> dict[str, np.ndarray]:
-        return {a.name: a.values for a in self.axes}
-
-    def _axis_index(self, name: str) -> int:
-        name = name.replace("__", ".")
-        names = [a.name for a in self.axes]
-        if name in names:
-            return names.index(name)
-        short = [i for i, a in enumerate(self.axes) if a.name.split(".")[-1] == name]
-        if len(short) == 1:
-            return short[0]
-        raise KeyError(f"no axis {name!r}; axes are {', '.join(names)}")
-
-    def sel(self, selection: Mapping[str, float] | None = None, **coords):
-        """Pick the grid points nearest to the given coordinates.
-
-        ``result.sel(m2=1.2)``, ``result.sel(plant__m2=1.2)`` or ``result.sel({"plant.m2": 1.2})``.
-        Returns a SweepResult over the remaining axes, or a dict of scalars when none remain.
-        """
-        wanted = {**(selection or {}), **coords}
-        index: list[Any] = [slice(None)] * len(self.axes)
-        for name, value in wanted.items():
-            i = self._axis_index(name)
-            index[i] = int(np.argmin(np.abs(self.axes[i].values - value)))
-        keep = [a for a, ix in zip(self.axes, index) if isinstance(ix, slice)]
-        picked = {k: v[tuple(index)] for k, v in self.summary.items()}
-        if not keep:
-            return {k: v.item() for k, v in picked.items()}
-        return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest)
-
-    def plot(self, name: str | None = None, ax=None):
-        """The map of one summary (1-D curve or 2-D heatmap), or the default maps' figure."""
-        from fpijax import plots
-
-        return plots.plot_sweep(self, name=name, ax=ax)
-
-    def to_xarray(self):
-        """An ``xarray.Dataset`` (needs the ``xarray`` extra); ``.to_netcdf()`` exports it."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError('to_xarray needs xarray: pip install "fpijax[xarray]"') from None
-        dims = [a.name for a in self.axes]
-        data = {k: (dims, v) for k, v in self.summary.items()}
-        coords = {a.name: a.values for a in self.axes}
-        attrs = {
-            "config": repr(self.config.to_dict()),
-            "floor_sigma_d_max": self.floor.get("sigma_d_max", np.nan),
-            "tied_keys": repr({a.name: list(a.keys) for a in self.axes}),
-        }
-        return xr.Dataset(data, coords=coords, attrs=attrs)
-
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        from fpijax.io._results import save_sweep
-
-        return save_sweep(self, Path(out), force=force)
-
-    @classmethod
-    def load(cls, path: str | Path) -> SweepResult:
-        from fpijax.io._results import load_sweep
-
-        return load_sweep(Path(path))
 
 
 def _batched_fn(out_shardings=None):
@@ -174,19 +93,14 @@ def batch_params(base, values: Mapping[str, np.ndarray], size: int):
         vals = np.asarray(vals)
         if vals.shape != (size,):
             raise ValueError(f"{key}: expected {size} values, got shape {vals.shape}")
-        params = replace_dotted(params, key, vals)
+        params = replace_dotted(params, key, vals, batched=True)
         axes = mark_batched(axes, key)
     return jax.tree.map(jnp.asarray, params), axes
 
 
-def _exact_model_values(config: Config) -> dict[str, float]:
-    """Plant keys set to the model's values (friction off): the exact-model floor point."""
-    out = {
-        f"plant.{k}": float(getattr(config.model, k))
-        for k in ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2")
-    }
-    out.update({"plant.b1": 0.0, "plant.b2": 0.0})
-    return out
+def exact_model_values(config: Config) -> dict[str, float]:
+    """Every plant parameter set to the model's value (plant-only ones at 0): the floor point."""
+    return {f"plant.{k}": model_value(config, f"plant.{k}") for k in config.plant_type.params}
 
 
 def evaluate_points(
@@ -213,9 +127,9 @@ def evaluate_points(
     enable_x64()
     import jax
 
+    from fpijax._params import from_config
     from fpijax.batch import _distributed as distributed
     from fpijax.batch._cache import cache_state, count_cache_hits
-    from fpijax._params import from_config
 
     base, static = from_config(config)
     mesh = points_mesh(devices)
@@ -346,7 +260,7 @@ def sweep(
         raise ConfigError(f"--batch-size: got {batch_size!r}; allowed: an integer >= 1")
     flat = grid.flat_values()
     # The exact-model floor rides along as one extra point of the same compiled batch.
-    floor_point = _exact_model_values(cfg)
+    floor_point = exact_model_values(cfg)
     keys = sorted(set(flat) | set(floor_point))
     values = {}
     for key in keys:
@@ -358,7 +272,6 @@ def sweep(
     summaries, timings = evaluate_points(
         cfg, values, batch_size, progress=progress, devices=devices, store=store
     )
-    from fpijax._run import summary_to_python
 
     floor = summary_to_python({k: v[-1] for k, v in summaries.items()})
     shaped = {k: v[:-1].reshape(grid.shape) for k, v in summaries.items()}
@@ -379,7 +292,6 @@ def _manifest(
     import jax
 
     import fpijax
-
     from fpijax.batch._resume import config_hash
 
     points = grid.size

@@ -28,7 +28,7 @@ from typing import Any
 import yaml
 
 from fpijax._nominal import KINDS
-from fpijax._plant import Plant, get_plant, plant_types
+from fpijax._plant import Plant, get_plant, plant_types, register
 from fpijax.laws import LAW_NAMES
 
 
@@ -399,6 +399,11 @@ def _section_mapping(name: str, raw: Any) -> Mapping:
 
 def _resolve_plant(raw_plant: Mapping) -> Plant:
     name = raw_plant.get("type", DEFAULT_PLANT)
+    if isinstance(name, Plant):  # the Python API may pass a declaration itself
+        try:
+            return register(name)
+        except ValueError as exc:
+            raise ConfigError(f"plant.type: {exc}") from None
     if not isinstance(name, str):
         raise ConfigError(f"plant.type: got {_describe(name)}; allowed: a string naming a plant")
     try:
@@ -485,6 +490,8 @@ def from_dict(raw: Mapping | None) -> Config:
         )
     sections = {name: _section_mapping(name, raw.get(name)) for name in SECTIONS}
     plant = _resolve_plant(sections["plant"])
+    if not isinstance(sections["plant"].get("type", ""), str):
+        sections["plant"] = {**sections["plant"], "type": plant.name}
     kind = _resolve_kind(plant, sections["nominal"])
     keys = schema(plant, kind)
     built = {name: _build_section(name, sections[name], keys, plant) for name in SECTIONS}

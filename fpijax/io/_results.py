@@ -8,16 +8,21 @@ leaves a half-written file under a final name.
 from __future__ import annotations
 
 import io
+import math
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+
+from fpijax._names import SUMMARY_NAMES
+from fpijax.io._config import Config
 
 
 class ResultsError(RuntimeError):
@@ -98,6 +103,42 @@ def json_safe(value):
 # ---------------------------------------------------------------------------------------
 
 
+@dataclass
+class RunResult:
+    """One run. ``summary`` holds SPEC §4's summary names (plus ``cycles`` and
+    ``wall_seconds``); ``traces`` maps trace names to NumPy arrays of shape (cycles,)."""
+
+    config: Config
+    summary: dict[str, Any]
+    traces: dict[str, np.ndarray] = field(repr=False)
+
+    def plot(self, which: str | None = None):
+        """Paper-style figures: a dict name → Figure, or one Figure if ``which`` is given."""
+        from fpijax import plots
+
+        return plots.run_figures(self.traces, only=which)
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        """Write summary.json, traces.npz, config.yaml and the PNG figures to ``out``."""
+        return save_run(self, Path(out), force=force)
+
+
+def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """Device scalars → JSON-ready Python values (t_diverged is None unless diverged)."""
+    out: dict[str, Any] = {}
+    for key in SUMMARY_NAMES:
+        value = np.asarray(summary[key])
+        if key == "diverged":
+            out[key] = bool(value)
+        elif key == "overflow":
+            out[key] = int(value)
+        else:
+            v = float(value)
+            out[key] = None if (key == "t_diverged" and math.isnan(v)) else v
+    return out
+
+
+
 def save_run(result, out: Path, force: bool = False) -> Path:
     """Write a :class:`~fpijax._run.RunResult` to ``out``.
 
@@ -113,7 +154,7 @@ def save_run(result, out: Path, force: bool = False) -> Path:
     write_json(out / "summary.json", {k: json_safe(v) for k, v in result.summary.items()})
     write_npz(out / "traces.npz", result.traces)
     write_yaml(out / "config.yaml", result.config.to_dict())
-    for name, fig in plots.run_figures(result.traces).items():
+    for name, fig in plots.run_figures(result).items():
         write_figure(out / f"{name}.png", fig)
         plots.close(fig)
     return out
@@ -125,13 +166,9 @@ def load(path: str | Path):
 
     path = Path(path)
     if (path / "manifest.json").exists():
-        from fpijax.batch._sweep import SweepResult
-
         return SweepResult.load(path)
     if not (path / "summary.json").exists():
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
-    from fpijax._run import RunResult
-
     summary = json.loads((path / "summary.json").read_text())
     with np.load(path / "traces.npz") as data:
         traces = {k: data[k] for k in data.files}
@@ -194,6 +231,82 @@ def _csv(result) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclass
+class SweepResult:
+    """A finished sweep. ``summary[name]`` is an array shaped like the grid (``shape``), with
+    axes in ``axes`` order; ``floor`` holds the exact-model (plant = model) summaries."""
+
+    config: Config
+    axes: tuple  # of fpijax.batch._grid.Axis, in grid order
+    summary: dict[str, np.ndarray] = field(repr=False)
+    floor: dict[str, Any] = field(default_factory=dict)
+    manifest: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.values.size for a in self.axes)
+
+    @property
+    def coords(self) -> dict[str, np.ndarray]:
+        return {a.name: a.values for a in self.axes}
+
+    def _axis_index(self, name: str) -> int:
+        name = name.replace("__", ".")
+        names = [a.name for a in self.axes]
+        if name in names:
+            return names.index(name)
+        short = [i for i, a in enumerate(self.axes) if a.name.split(".")[-1] == name]
+        if len(short) == 1:
+            return short[0]
+        raise KeyError(f"no axis {name!r}; axes are {', '.join(names)}")
+
+    def sel(self, selection: Mapping[str, float] | None = None, **coords):
+        """Pick the grid points nearest to the given coordinates.
+
+        ``result.sel(m2=1.2)``, ``result.sel(plant__m2=1.2)`` or ``result.sel({"plant.m2": 1.2})``.
+        Returns a SweepResult over the remaining axes, or a dict of scalars when none remain.
+        """
+        wanted = {**(selection or {}), **coords}
+        index: list[Any] = [slice(None)] * len(self.axes)
+        for name, value in wanted.items():
+            i = self._axis_index(name)
+            index[i] = int(np.argmin(np.abs(self.axes[i].values - value)))
+        keep = [a for a, ix in zip(self.axes, index) if isinstance(ix, slice)]
+        picked = {k: v[tuple(index)] for k, v in self.summary.items()}
+        if not keep:
+            return {k: v.item() for k, v in picked.items()}
+        return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest)
+
+    def plot(self, name: str | None = None, ax=None):
+        """The map of one summary (1-D curve or 2-D heatmap), or the default maps' figure."""
+        from fpijax import plots
+
+        return plots.plot_sweep(self, name=name, ax=ax)
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` (needs the ``xarray`` extra); ``.to_netcdf()`` exports it."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError('to_xarray needs xarray: pip install "fpijax[xarray]"') from None
+        dims = [a.name for a in self.axes]
+        data = {k: (dims, v) for k, v in self.summary.items()}
+        coords = {a.name: a.values for a in self.axes}
+        attrs = {
+            "config": repr(self.config.to_dict()),
+            "floor_sigma_d_max": self.floor.get("sigma_d_max", np.nan),
+            "tied_keys": repr({a.name: list(a.keys) for a in self.axes}),
+        }
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        return save_sweep(self, Path(out), force=force)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SweepResult:
+        return load_sweep(Path(path))
+
+
 def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = ()) -> Path:
     """Write summary.npz, summary.csv, manifest.json and the map PNGs, each atomically.
 
@@ -227,9 +340,8 @@ def _finite_json(obj):
 
 
 def load_sweep(path: Path):
-    from fpijax.io._config import load_config
     from fpijax.batch._grid import Axis
-    from fpijax.batch._sweep import SweepResult
+    from fpijax.io._config import load_config
 
     manifest = json.loads((path / "manifest.json").read_text())
     with np.load(path / "summary.npz") as data:
