@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from helpers import params_for
 
-from fpijax.plants.two_mass import PlantState, elongations, smooth_min0, spring1_force, vector_field
+from fpijax.plants.two_mass import elongations, smooth_min0, spring1_force, vector_field
 from fpijax._rk4 import rk4
 
 
@@ -29,7 +29,7 @@ def energy(s, p):
 
 def simulate_free(s0, p, dt, n, substeps=4):
     zero = jnp.zeros(())
-    s0 = PlantState(*s0)
+    s0 = tuple(s0)
 
     def step(s, _):
         s = rk4(lambda x: vector_field(x, zero, p), s, dt, substeps)
@@ -56,7 +56,7 @@ def test_free_frictionless_plant_conserves_energy(overrides):
     drift = float(jnp.max(jnp.abs(energies - e0)) / e0)
     assert drift < 1e-6, drift
     # The motion really does visit compression (otherwise the test would not test kc, k6).
-    assert float(jnp.min(states.q1 - states.q2 - p.l1)) < -1e-3
+    assert float(jnp.min(states[0] - states[1] - p.l1)) < -1e-3
 
 
 def test_friction_dissipates_energy_monotonically():

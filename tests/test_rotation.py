@@ -7,7 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from fpijax._rotation import angle_metric, augment, deform, rotate_in_plane
+from fpijax._metrics import angle_metric, augment
+from fpijax.laws.rotation import deform, rotate_in_plane
 
 D = 10.0
 settings.register_profile("fpijax", max_examples=60, deadline=None)
@@ -137,7 +138,8 @@ def test_overflow_is_clipped_and_counted():
 )
 def test_angle_coordinate_form_equals_the_general_rotation(a, b, c, lam):
     """The controller's scalar path (angle coordinates) against the vector code of any length."""
-    from fpijax._rotation import angle_coordinate, deform_scalar
+    from fpijax._metrics import angle_coordinate
+    from fpijax.laws.rotation import deform_scalar
 
     ta, tb, tc = (angle_coordinate(jnp.asarray(x), D)[0] for x in (a, b, c))
     general, full, _ = deform(jnp.array([a]), jnp.array([b]), jnp.array([c]), lam, D)
@@ -149,7 +151,7 @@ def test_angle_coordinate_form_equals_the_general_rotation(a, b, c, lam):
 
 
 def test_angle_coordinate_clips_like_augment():
-    from fpijax._rotation import angle_coordinate
+    from fpijax._metrics import angle_coordinate
 
     theta, over = angle_coordinate(jnp.asarray(-2.5 * D), D)
     assert bool(over) and float(theta) == pytest.approx(-np.pi / 2, abs=2e-6)
