@@ -87,7 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a config and print the resolved grid size")
     _common(p, out=False)
 
-    sub.add_parser("keys", help="list every config key with its default and unit")
+    keys = sub.add_parser("keys", help="list every config key with its default and unit")
+    keys.add_argument("--plant", default=None, metavar="TYPE",
+                      help="the plant type whose keys to list (default: two_mass)")
 
     from fpijax.cli._analysis import register
 
@@ -314,7 +316,7 @@ def cmd_check(args) -> int:
 def cmd_keys(args) -> int:
     from fpijax.io._config import describe_keys
 
-    print(describe_keys())
+    print(describe_keys(args.plant))
     return 0
 
 

@@ -1,0 +1,105 @@
+"""The package's shape: no import cycles, no private names taken across modules, plots that
+never import the engine, and plant declarations, config and CLI help free of JAX."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "fpijax"
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph():
+    """module → set of fpijax modules it imports (anywhere in it), and private names taken."""
+    files = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+    edges, private = {m: set() for m in files}, []
+    for mod, path in files.items():
+        is_pkg = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+                    base = base[: len(base) - (node.level - 1)] if node.level > 1 else base
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                for alias in node.names:
+                    sub = f"{target}.{alias.name}"
+                    if sub in files:
+                        edges[mod].add(sub)
+                    elif target in files:
+                        edges[mod].add(target)
+                        if alias.name.startswith("_") and not alias.name.startswith("__"):
+                            private.append(f"{mod} takes {alias.name} from {target}")
+            elif isinstance(node, ast.Import):
+                edges[mod].update(a.name for a in node.names if a.name in files)
+    # A package's __init__ re-exporting its children is not a cycle of design.
+    for mod in edges:
+        edges[mod] = {t for t in edges[mod] if t != mod and not mod.startswith(t + ".")}
+    return edges, private
+
+
+def cycles(edges):
+    """Strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in edges:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycles_and_no_private_cross_imports():
+    edges, private = import_graph()
+    assert cycles(edges) == []
+    assert private == []
+
+
+def test_the_cycle_finder_finds_a_planted_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+def test_plots_never_import_the_engine():
+    edges, _ = import_graph()
+    engine = ("fpijax._loop", "fpijax._cycle", "fpijax._lie", "fpijax._params", "fpijax.batch",
+              "fpijax.laws", "fpijax._run", "fpijax.analysis")
+    for mod, targets in edges.items():
+        if mod.startswith("fpijax.plots"):
+            assert not [t for t in targets if t.startswith(engine)], mod
+
+
+def test_declarations_config_and_help_import_no_jax():
+    code = (
+        "import sys, fpijax.cli, fpijax.io._config as c, fpijax._plant as p;"
+        "[p.get_plant(t) for t in p.plant_types()];"
+        "c.load_config({'plant': {'type': 'arm2'}}); c.describe_keys('bergman');"
+        "print('jax' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
