@@ -87,7 +87,7 @@ def test_axis_forms_and_product_order():
         ({"simulation.dt": {"values": [1e-3]}}, ["simulation.dt", "shape"]),
         ({"simulation.t_end": {"values": [1.0]}}, ["simulation.t_end", "shape"]),
         ({"plant.kc": {"start": -1.0, "stop": 10.0, "num": 3, "scale": "log"}}, ["log", "> 0"]),
-        ({"plant.m2": {"start": -1.0, "stop": 2.0, "num": 3}}, ["plant.m2", "-1.0", "> 0"]),
+        ({"plant.m2": {"start": -1.0, "stop": 2.0, "num": 3}}, ["plant.m2", "-1.0", "(0, 1e+06] kg"]),
         ({"plant.m2": {"start": 0.5, "num": 3}}, ["start, stop and num"]),
         ({"plant.m2": [0.5, 1.0]}, ["plant.m2", "mapping"]),
         ({"plant.m2": {"values": [1.0], "step": 2}}, ["unknown field", "step"]),
@@ -113,15 +113,26 @@ def test_bad_sweep_specs_exit_2(tmp_path, axis, words):
     assert not out.exists()
 
 
-def test_one_compilation_serves_all_chunks():
+PLANT_AXES = {
+    "two_mass": ("plant.m2", 0.6, 1.4, {"plant.k1": 110.0}),
+    "duffing": ("plant.k3", 5.0, 20.0, {"plant.m": 1.1}),
+    "arm2": ("plant.m2", 0.6, 1.4, {"plant.a1": 1.1}),
+    "bergman": ("plant.p3", 2.5e-5, 1e-4, {"plant.n": 0.1}),
+}
+
+
+@pytest.mark.parametrize("plant_type", list(PLANT_AXES))
+def test_one_compilation_serves_all_chunks(plant_type):
+    key, lo, hi, other = PLANT_AXES[plant_type]
     compiles = []
     listener = lambda event, duration, **kw: compiles.append(event)  # noqa: E731
     jax.monitoring.register_event_duration_secs_listener(listener)
     try:
-        cfg = small({"plant.m2": {"start": 0.6, "stop": 1.4, "num": 7}})
+        cfg = {"plant": {"type": plant_type}, "simulation": {"t_end": 200.0 if plant_type == "bergman" else 0.2},
+               "sweep": {key: {"start": lo, "stop": hi, "num": 7}}}
         fpijax.sweep(cfg, batch_size=2)  # warm up: 4 chunks
         compiles.clear()
-        result = fpijax.sweep(cfg, batch_size=2, plant__k1=110.0)  # new values, same shapes
+        result = fpijax.sweep(cfg, batch_size=2, **other)  # new values, same shapes
         backend = [e for e in compiles if "backend_compile" in e]
         assert len(backend) <= 1, backend  # at most the one (cached) lowering, never per chunk
         assert result.manifest["chunks"] == 4

@@ -191,7 +191,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
         key_values = {k: grid for k in keys}
 
     for k, vals in key_values.items():
-        for v in (vals.min(), vals.max()):
+        for v in (float(vals.min()), float(vals.max())):
             try:
                 check_value(k, int(v) if field_of(k, config).kind == "int" else float(v), config)
             except ConfigError as exc:
