@@ -19,13 +19,14 @@ import time
 import numpy as np
 
 
-def measure(batch: int, t_end: float, repeats: int) -> float:
-    """Seconds per control cycle for the whole batch (minimum of repeats)."""
+def measure(batch: int, t_end: float, repeats: int) -> tuple[float, float]:
+    """(seconds per control cycle for the whole batch (minimum of repeats), a checksum of
+    the summaries: a stand-in that took effect changes it)."""
     import jax
 
-    from fpijax.io._config import load_config
     from fpijax._params import from_config
     from fpijax.batch._sweep import _batched_fn, batch_params
+    from fpijax.io._config import load_config
 
     config = load_config({"simulation": {"t_end": t_end}})
     base, static = from_config(config)
@@ -34,9 +35,10 @@ def measure(batch: int, t_end: float, repeats: int) -> float:
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        jax.block_until_ready(compiled(params))
+        out = jax.block_until_ready(compiled(params))
         best = min(best, time.perf_counter() - t0)
-    return best / config.n_cycles
+    checksum = float(np.nansum(out["sigma_d_rms"]) + np.nansum(out["error_rms"]))
+    return best / config.n_cycles, checksum
 
 
 def main(argv=None) -> int:
@@ -49,45 +51,35 @@ def main(argv=None) -> int:
     from fpijax._precision import enable_x64
 
     enable_x64()
-    import jax.numpy as jnp
-
-    import fpijax._cycle as controller
-    import fpijax._loop as simulate
-    from fpijax.plants.two_mass import vector_field
+    import fpijax._cycle as cycle
+    import fpijax._metrics as metrics
+    import fpijax._rk4 as rk4_module
+    import fpijax.laws.rotation as rotation
 
     run = lambda: measure(args.batch, args.t_end, args.repeats)  # noqa: E731
-    full = run()
-    rows = {}
+    full, checksum = run()
+    rows, took_effect = {}, {}
 
     def ablate(name, module, attr, stand_in):
         original = getattr(module, attr)
         setattr(module, attr, stand_in)
         try:
-            rows[name] = full - run()
+            seconds, changed = run()
+            rows[name] = full - seconds
+            took_effect[name] = changed != checksum
         finally:
             setattr(module, attr, original)
 
-    euler = lambda f, x, dt, substeps: type(x)(*(a + dt * b for a, b in zip(x, f(x))))  # noqa: E731
-    ablate("plant RK4: 15 of its 16 vector-field evaluations", controller, "rk4", euler)
-    ablate(
-        "nominal RK4: 15 of its 16 evaluations",
-        simulate,
-        "rk4",
-        lambda f, x, dt, n: euler(f, x, dt, n),
-    )
-    ablate(
-        "five arcsin (angle coordinates)",
-        controller,
-        "angle_coordinate",
-        lambda x, D: (x / D, jnp.abs(x) >= D),
-    )
-    ablate(
-        "one sine (deformation)",
-        controller,
-        "deform_scalar",
-        lambda tr, td, tf, lam, D: D * (tf + lam * (td - tr)),
-    )
-    del vector_field
+    def euler(f, x, dt, substeps):
+        return type(x)(a + dt * b for a, b in zip(x, f(x)))
+
+    # The plant's RK4 is fpijax._cycle's binding; the nominal's (van der Pol) is looked up
+    # in fpijax._rk4 at trace time.
+    ablate("plant RK4: 15 of its 16 vector-field evaluations", cycle, "rk4", euler)
+    ablate("nominal RK4: 15 of its 16 evaluations", rk4_module, "rk4", euler)
+    # Every angle coordinate (the law's and the metrics') goes through fpijax._metrics.asin.
+    ablate("five arcsin (angle coordinates)", metrics, "asin", lambda z: z)
+    ablate("one sine (deformation)", rotation, "sin", lambda z: z)
     per_point_ns = full / args.batch * 1e9
     out = {
         "batch": args.batch,
@@ -96,6 +88,7 @@ def main(argv=None) -> int:
         "ns_per_point_cycle": per_point_ns,
         "saved_ns_per_point_cycle": {k: v / args.batch * 1e9 for k, v in rows.items()},
         "share_of_cycle": {k: v / full for k, v in rows.items()},
+        "stand_in_changed_the_summaries": took_effect,
     }
     print(json.dumps(out, indent=2))
     return 0
