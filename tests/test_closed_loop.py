@@ -1,4 +1,5 @@
-"""The closed loop against SPEC §6's independent check values and the paper's findings."""
+"""The closed loop against SPEC §6's and §7.5's independent check values and the paper's
+findings."""
 
 import numpy as np
 import pytest
@@ -18,6 +19,32 @@ SPEC_CHECKS = [
     (
         {"plant.b1": 0.3, "plant.b2": 0.2, "simulation.t_end": 3.0},
         [1.918186e-4, 1.918210e-5, 1.433695e-5, 6.102602, 1.959373e-2],
+    ),
+    # SPEC §7.5: the other plants, the rfpt law, two outputs, the patient with a meal.
+    (
+        {"plant.type": "duffing", "plant.k3": 15.0, "simulation.t_end": 5.0},
+        [5.001525e-02, 5.000837e-03, 1.585522e-04, 1.500161e01, 1.042092e-04],
+    ),
+    (
+        {"plant.type": "duffing", "plant.k3": 15.0, "controller.law": "rfpt",
+         "simulation.t_end": 5.0},
+        [5.001526e-02, 5.000837e-03, 1.585362e-04, 1.500161e01, 0.0],
+    ),
+    (
+        {"plant.type": "arm2", "plant.m2": 1.5, "simulation.t_end": 3.0},
+        [6.406027e-02, 4.150497e-03, 9.754354e-05, 4.233297e01, 1.248501e-02],
+    ),
+    (
+        {"plant.type": "bergman", "plant.p3": 2.5175e-5, "simulation.t_end": 300},
+        [2.315825e-03, 5.334493e-04, 1.452513e-01, 1.437671e04, 1.529616e-04],
+    ),
+    (
+        {"plant.type": "bergman", "initial.M": 3.0, "model.w": 0.0, "simulation.t_end": 300},
+        [1.380444e-02, 2.349912e-03, 2.254044e01, 1.935165e04, 1.508519e-02],
+    ),
+    (
+        {"plant.m2": 1.5, "controller.law": "rfpt", "simulation.t_end": 3.0},
+        [2.607025e-03, 2.607048e-04, 1.093390e-05, 5.182552e00, 0.0],
     ),
 ]
 CHECKED = ["sigma_d_max", "sigma_q_max", "error_max", "force_max", "phi_max"]
