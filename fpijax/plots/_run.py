@@ -1,0 +1,329 @@
+"""Run figures for any plant: names, components and units come from the plant declaration.
+
+Each ``plot_*`` takes a :class:`~fpijax.RunResult` (or its ``traces`` dict), ``ax=`` (made
+if None), and returns the axes it drew on. The m-vector signals (error, force, r_*) of a
+plant with m > 1 have shape (cycles, m): one curve per component, named by the plant's
+output names.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from fpijax.plots._common import (
+    axes,
+    clip_log_axis,
+    legend,
+    per_time,
+    pyplot,
+    with_unit,
+)
+
+
+class _Undeclared:
+    """What the figures need of a plant, read off the trace names when no registered plant
+    matches them (no units then)."""
+
+    def __init__(self, traces: Mapping[str, np.ndarray]):
+        names = list(traces)
+        outputs = tuple(n[: -len("_nominal")] for n in names if n.endswith("_nominal"))
+        self.outputs = outputs or ("y",)
+        self.states = tuple(n[: -len("_free")] for n in names if n.endswith("_free"))
+        self.inputs = len(self.outputs)
+        self.order = None
+
+    def unit(self, what: str) -> str:
+        return ""
+
+
+def _traces(obj) -> Mapping[str, np.ndarray]:
+    return obj.traces if hasattr(obj, "traces") else obj
+
+
+def plant_of(result):
+    """The plant declaration behind a run: ``result.config.plant_type``; for a bare traces
+    dict, the registered plant whose trace names these are."""
+    config = getattr(result, "config", None)
+    if config is not None:
+        return config.plant_type
+    traces = _traces(result)
+    from fpijax._names import trace_names
+    from fpijax._plant import get_plant, plant_types
+
+    names = set(traces)
+    for name in plant_types():
+        plant = get_plant(name)
+        if set(trace_names(plant)) == names:
+            return plant
+    return _Undeclared(traces)
+
+
+def _components(values, plant) -> list[tuple[str, np.ndarray]]:
+    """[(output name, 1-D array)] for a (cycles, m) trace; [("", array)] for a scalar one."""
+    values = np.asarray(values)
+    if values.ndim == 1:
+        return [("", values)]
+    names = list(plant.outputs)
+    names += [f"#{i}" for i in range(len(names), values.shape[1])]
+    return [(names[i], values[:, i]) for i in range(values.shape[1])]
+
+
+def _time_label(plant) -> str:
+    return with_unit("time t", plant.unit("t"))
+
+
+def _output_label(plant, what: str) -> str:
+    outputs = list(plant.outputs)
+    return f"{what} {outputs[0]}" if len(outputs) == 1 else f"{what}s " + ", ".join(outputs)
+
+
+def _named(label: str, component: str) -> str:
+    return f"{label} {component}" if component else label
+
+
+def plot_tracking(result, ax=None):
+    """Free (u ≡ 0), nominal and controlled output over time, per output component."""
+    tr, plant, ax = _traces(result), plant_of(result), axes(ax)
+    single = len(plant.outputs) == 1
+    for i, o in enumerate(plant.outputs):
+        colour = "k" if single else f"C{i}"
+        if f"{o}_free" in tr:
+            ax.plot(
+                tr["t"],
+                tr[f"{o}_free"],
+                color="0.6" if single else colour,
+                lw=1.0,
+                ls="-" if single else ":",
+                label=f"free motion {o} (u = 0)",
+            )
+        ax.plot(
+            tr["t"],
+            tr[f"{o}_nominal"],
+            color=colour,
+            lw=2.2,
+            alpha=1.0 if single else 0.45,
+            label=f"nominal {o}_N",
+        )
+        if o in tr:
+            ax.plot(
+                tr["t"],
+                tr[o],
+                color="C3" if single else colour,
+                lw=1.0,
+                ls="--",
+                label=f"controlled {o}",
+            )
+    _focus_on_tracking(ax, tr, plant)
+    ax.set(
+        xlabel=_time_label(plant),
+        ylabel=with_unit(_output_label(plant, "output"), plant.unit("y")),
+        title="Trajectory tracking",
+    )
+    legend(ax)
+    return ax
+
+
+def _focus_on_tracking(ax, tr, plant) -> None:
+    """Keep the y range on the nominal and controlled outputs when the free motion runs far
+    off (an arm falling under gravity): it then leaves the axes, and its label says so."""
+    tracked = [np.ravel(tr[f"{o}_nominal"]) for o in plant.outputs]
+    tracked += [np.ravel(tr[o]) for o in plant.outputs if o in tr]
+    free = [np.ravel(tr[f"{o}_free"]) for o in plant.outputs if f"{o}_free" in tr]
+    tracked = np.concatenate(tracked)
+    tracked = tracked[np.isfinite(tracked)]
+    if not free or not tracked.size:
+        return
+    free = np.concatenate(free)
+    free = free[np.isfinite(free)]
+    lo, hi = tracked.min(), tracked.max()
+    span = max(hi - lo, 1e-12 * max(1.0, abs(hi)))
+    if free.size and (free.min() < lo - 2.0 * span or free.max() > hi + 2.0 * span):
+        ax.set_ylim(lo - 0.5 * span, hi + 0.5 * span)
+        for line in ax.get_lines():
+            if line.get_label().startswith("free motion"):
+                line.set_label(line.get_label() + ", leaves the axes")
+
+
+def plot_phase(result, ax=None):
+    """Phase portrait: output against its rate, nominal and controlled, per component.
+
+    The controlled rate is the time derivative of the sampled output trace (one value per
+    control cycle); the nominal rate is exact.
+    """
+    tr, plant, ax = _traces(result), plant_of(result), axes(ax, figsize=(7.0, 4.5))
+    single = len(plant.outputs) == 1
+    t = np.asarray(tr["t"], dtype=float)
+    for i, o in enumerate(plant.outputs):
+        colour = "k" if single else f"C{i}"
+        suffix = "" if single else f" {o}"
+        ax.plot(
+            tr[f"{o}_nominal"],
+            tr[f"{o}_nominal_rate"],
+            color=colour,
+            lw=2.2,
+            alpha=1.0 if single else 0.45,
+            label="nominal" + suffix,
+        )
+        if o in tr and t.size > 1:
+            y = np.asarray(tr[o], dtype=float)
+            ax.plot(
+                y,
+                np.gradient(y, t),
+                color="C3" if single else colour,
+                lw=1.0,
+                ls="--",
+                label="controlled" + suffix,
+            )
+    y_unit = plant.unit("y")
+    ax.set(
+        xlabel=with_unit(_output_label(plant, "output"), y_unit),
+        ylabel=with_unit("rate", per_time(y_unit, plant.unit("t"))),
+        title="Phase portrait",
+    )
+    legend(ax)
+    return ax
+
+
+def _signal(result, name: str, ax, colour: str, ylabel: str, title: str, zero: bool = True):
+    tr, plant = _traces(result), plant_of(result)
+    parts = _components(tr[name], plant)
+    for i, (component, values) in enumerate(parts):
+        ax.plot(
+            tr["t"],
+            values,
+            color=colour if len(parts) == 1 else f"C{i}",
+            lw=0.9,
+            label=component or name,
+        )
+    if zero:
+        ax.axhline(0.0, color="0.7", lw=0.6)
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    ax.set(xlabel=_time_label(plant), ylabel=ylabel, title=title)
+    if len(parts) > 1:
+        legend(ax)
+    return ax
+
+
+def plot_error(result, ax=None):
+    """Tracking error e0 = y_N − y over time, per output component (the y unit)."""
+    plant = plant_of(result)
+    label = with_unit("error $e_0$", plant.unit("y"))
+    return _signal(result, "error", axes(ax), "C0", label, "Tracking error")
+
+
+def plot_phi(result, ax=None):
+    """Adaptive rotation angle φ (rad), before the factor λ."""
+    return _signal(result, "phi", axes(ax), "C2", "angle φ (rad)", "Adaptive rotation angle")
+
+
+def plot_force(result, ax=None):
+    """Control input u over time, per input component (the u unit)."""
+    plant = plant_of(result)
+    label = with_unit("control input u", plant.unit("u"))
+    return _signal(result, "force", axes(ax), "C4", label, "Control input", zero=False)
+
+
+def plot_metrics(result, ax=None):
+    """Significance metrics σ_d and σ_q (rad), log scale: they span decades."""
+    tr, plant, ax = _traces(result), plant_of(result), axes(ax)
+    floor = np.finfo(float).tiny
+    ax.semilogy(
+        tr["t"],
+        np.maximum(tr["sigma_d"], floor),
+        color="C0",
+        lw=0.9,
+        label="derivative-based $\\sigma_d$",
+    )
+    ax.semilogy(
+        tr["t"],
+        np.maximum(tr["sigma_q"], floor),
+        color="C1",
+        lw=0.9,
+        label="force-based $\\sigma_q$",
+    )
+    ax.set(xlabel=_time_label(plant), ylabel="angle (rad)", title="Significance metrics")
+    clip_log_axis(ax, np.concatenate([np.ravel(tr["sigma_d"]), np.ravel(tr["sigma_q"])]))
+    legend(ax)
+    return ax
+
+
+def plot_responses(result, ax=None):
+    """The r-th output derivatives r_des, r_def and r_real (r the relative order), per
+    component, in the y unit per time unit to the r."""
+    tr, plant, ax = _traces(result), plant_of(result), axes(ax)
+    kinds = (
+        ("r_des", "desired $r_{des}$", dict(lw=2.0, alpha=0.5)),
+        ("r_def", "deformed $r_{def}$", dict(lw=1.0)),
+        ("r_real", "realized $r_{real}$", dict(lw=0.8, ls="--")),
+    )
+    single_colours = {"r_des": "k", "r_def": "C1", "r_real": "C0"}
+    for name, label, style in kinds:
+        parts = _components(tr[name], plant)
+        for i, (component, values) in enumerate(parts):
+            colour = single_colours[name] if len(parts) == 1 else f"C{i}"
+            if len(parts) == 1 and name == "r_des":
+                style = dict(lw=2.0)
+            ax.plot(tr["t"], values, color=colour, label=_named(label, component), **style)
+    r = plant.order
+    derivative = f"$y^{{({r})}}$" if r else "$y^{(r)}$"
+    unit = per_time(plant.unit("y"), plant.unit("t"), r) if r else ""
+    ax.set(
+        xlabel=_time_label(plant),
+        ylabel=with_unit(derivative, unit),
+        title=f"Output derivatives of order r = {r}" if r else "Output derivatives",
+    )
+    legend(ax)
+    return ax
+
+
+def plot_states(result, ax=None):
+    """Every state over time, controlled against free motion (u ≡ 0), one panel each.
+
+    ``ax`` is a sequence of axes, one per state (made if None); returns them as an array.
+    """
+    tr, plant = _traces(result), plant_of(result)
+    states = [s for s in plant.states if s in tr]
+    if ax is None:
+        rows = max(1, len(states))
+        _, ax = pyplot().subplots(
+            rows, 1, figsize=(9.0, 1.9 * rows + 0.6), sharex=True, layout="constrained"
+        )
+    panels = np.atleast_1d(ax)
+    for a, s in zip(panels, states):
+        if f"{s}_free" in tr:
+            a.plot(tr["t"], tr[f"{s}_free"], color="0.6", lw=1.0, label="free motion (u = 0)")
+        a.plot(tr["t"], tr[s], color="C3", lw=1.0, label="controlled")
+        a.set_ylabel(with_unit(s, plant.unit(s)))
+        a.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))
+    panels[0].set_title("States")
+    panels[-1].set_xlabel(_time_label(plant))
+    legend(panels[0])
+    return panels
+
+
+RUN_FIGURES: dict[str, Callable[..., Any]] = {
+    "tracking": plot_tracking,
+    "phase": plot_phase,
+    "error": plot_error,
+    "phi": plot_phi,
+    "metrics": plot_metrics,
+    "force": plot_force,
+    "responses": plot_responses,
+    "states": plot_states,
+}
+
+
+def _figure(drawn):
+    return np.atleast_1d(drawn)[0].figure
+
+
+def run_figures(result, only: str | None = None):
+    """All run figures as {name: Figure}; with ``only``, just that one Figure."""
+    if only is not None:
+        if only not in RUN_FIGURES:
+            raise ValueError(f"unknown figure {only!r}; choose from {', '.join(RUN_FIGURES)}")
+        return _figure(RUN_FIGURES[only](result))
+    return {name: _figure(fn(result)) for name, fn in RUN_FIGURES.items()}
