@@ -7,8 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from fpijax.io._config import ConfigError, load_config, read_raw
+import fpijax.cli
 from fpijax.analysis._gsa import gsa, oat_lines, parse_gsa
+from fpijax.io._config import ConfigError, load_config, read_raw
 
 PM30 = {"relative": [0.7, 1.3]}
 PARAMS = {
@@ -46,6 +47,8 @@ BAD = [
     ({"params": {**PARAMS, "plant.b2": PM30}}, "plant.b2 is 0"),
     ({"params": {**PARAMS, "plant.m1": {"relative": [-1.0, 1.3]}}}, "out of range"),
     ({"params": {**PARAMS, "plant.mass": PM30}}, "plant.mass"),
+    ({"params": {**PARAMS, "plant.k3": PM30}}, "plant.k3.*'two_mass'"),
+    ({"params": {**PARAMS, "controller.Lambda": PM30}}, "continuous numeric keys"),
     ({"params": {**PARAMS, "simulation.t_end": PM30}}, "simulation.t_end"),
     ({"params": {**PARAMS, "plant.m1": {"range": [2.0, 1.0]}}}, "low < high"),
     ({"params": {**PARAMS, "plant.m1": [0.7, 1.3]}}, "relative"),
@@ -72,9 +75,7 @@ def test_missing_salib_gives_the_install_hint(monkeypatch, capsys, tmp_path):
     monkeypatch.setitem(sys.modules, "SALib", None)  # import SALib → ImportError
     with pytest.raises(ConfigError, match=r'pip install "fpijax\[gsa\]"'):
         gsa(_config())
-    from fpijax.cli._analysis import main
-
-    assert main(["gsa", "sweeps/gsa.yaml", "--out", str(tmp_path / "g")]) == 2
+    assert fpijax.cli.main(["gsa", "sweeps/gsa.yaml", "--out", str(tmp_path / "g")]) == 2
     err = capsys.readouterr().err
     assert 'pip install "fpijax[gsa]"' in err and "Traceback" not in err
 
@@ -149,10 +150,36 @@ def test_morris_ranks_like_the_one_at_a_time_sweep():
             assert v["mu_star"] >= 0 and v["mu_star_conf"] >= 0
 
 
+def test_bergman_keys_ranges_and_units():
+    """Any plant type: its keys, its ranges (from its declaration), its units."""
+    pytest.importorskip("SALib")
+    raw = {
+        "plant": {"type": "bergman", "p3": 2.5175e-5},
+        "simulation": {"t_end": 300.0},
+        "gsa": {
+            "method": "morris",
+            "samples": 8,
+            "oat_points": 5,
+            "params": {"plant.p3": {"relative": [0.5, 1.5]}, "plant.Gb": {"range": [130, 150]}},
+            "outputs": ["sigma_d_max", "error_max", "force_max"],
+        },
+    }
+    outside = {"plant.p3": {"range": [0.0, 1e-4]}, "plant.Gb": {"range": [130, 150]}}
+    with pytest.raises(ConfigError, match=r"plant.p3: bound .* a number in \(0, 1\]"):
+        parse_gsa(load_config({**raw, "gsa": {**raw["gsa"], "params": outside}}))
+    result = gsa(raw)
+    assert result.spec.bounds["plant.p3"] == pytest.approx((1.25875e-5, 3.77625e-5))
+    assert result.diverged == 0
+    table = result.table()
+    assert "sigma_d_max (rad)" in table
+    assert "error_max (mg/dL)" in table and "force_max (uU/min)" in table
+    ax = result.plot("error_max")
+    assert ax.get_ylabel() == "Morris $\\mu^*$ (mg/dL)"
+
+
 def test_save_and_cli(tmp_path, capsys):
     pytest.importorskip("SALib")
-    from fpijax.cli._analysis import main
-
+    main = fpijax.cli.main
     out = tmp_path / "cli"
     argv = [
         "gsa",
@@ -165,7 +192,9 @@ def test_save_and_cli(tmp_path, capsys):
         str(out),
     ]
     assert main(argv) == 0
-    assert "ST" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert text.startswith("gsa 'gsa' (two_mass): computing sobol indices")
+    assert "ST" in text
     data = json.loads((out / "gsa.json").read_text())
     assert data["method"] == "sobol"
     assert set(data["indices"]["sigma_d_max"]) == set(PARAMS)

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
+import fpijax.cli
+from fpijax.analysis._identify import identify, loss_doc, parse_identify
 from fpijax.io._config import ConfigError, load_config
-from fpijax.analysis._identify import identify, parse_identify
 
 # The default preset's plant (m2 = 1 kg, kc = 100 N/m); the model starts 30 % off in both.
 FIT = {
@@ -76,7 +77,8 @@ def test_loss_is_the_mean_square_of_sigma_d(fit):
 BAD = [
     ({"params": ["model.m2"], "stepz": 3}, "identify.stepz"),
     ({"params": ["plant.m2"]}, "plant.m2"),
-    ({"params": ["model.b1"]}, "frictionless"),
+    ({"params": ["model.b1"]}, "model form of two_mass has no b1"),
+    ({"params": ["model.k3"]}, r"model\.\* keys of plant.type 'two_mass' \(model.m1, "),
     ({"params": []}, "identify.params"),
     ({"params": ["model.m2", "model.m2"]}, "each key once"),
     ({"params": ["model.m2"], "steps": 0}, "identify.steps"),
@@ -99,14 +101,58 @@ def test_log_parameters_need_a_positive_start():
         parse_identify(config)
 
 
+def test_a_plant_only_key_is_refused_by_name():
+    """two_mass's friction exists in the exact plant only: the model form has no b2."""
+    with pytest.raises(ConfigError) as info:
+        identify({"identify": {"params": ["model.m2", "model.b2"]}})
+    message = str(info.value)
+    assert message.startswith("identify.params: got 'model.b2'")
+    assert "approximate model form of two_mass has no b2" in message
+    assert "exact plant only (plant.b2)" in message
+    assert "model.m2" in message  # what is allowed
+
+
+def test_the_keys_are_those_of_the_plant_type():
+    bergman = {"plant": {"type": "bergman"}, "identify": {"params": ["model.p3", "model.Gb"]}}
+    spec = parse_identify(load_config(bergman))
+    assert spec.params == ("model.p3", "model.Gb")
+    with pytest.raises(ConfigError, match=r"'duffing' \(model.m, model.b, model.k, model.k3\)"):
+        parse_identify(
+            load_config({"plant": {"type": "duffing"}, "identify": {"params": ["model.m2"]}})
+        )
+
+
+def test_loss_units_follow_the_plant():
+    plants = {t: load_config({"plant": {"type": t}}).plant_type for t in ("two_mass", "bergman")}
+    assert loss_doc("error", plants["two_mass"]) == "mean e0² (m²)"
+    assert loss_doc("error", plants["bergman"]) == "mean e0² ((mg/dL)²)"
+    assert loss_doc("sigma_d", plants["bergman"]) == "mean σ_d² (rad²)"
+
+
+def test_duffing_fit_recovers_k3():
+    """duffing with plant.k3 = 15 (SPEC §7.5); the model starts at the type's k3 = 10. Adam
+    oscillates about the optimum and settles within 1 % after about 70 steps."""
+    fit = identify(
+        {
+            "plant": {"type": "duffing", "k3": 15.0},
+            "simulation": {"t_end": 1.0},
+            "identify": {"params": ["model.k3"], "steps": 100, "learning_rate": 0.05},
+        },
+        with_sensitivity=False,
+    )
+    assert fit.start == {"model.k3": 10.0} and fit.true == {"model.k3": 15.0}
+    assert abs(fit.relative_error("model.k3")) < 0.01, fit.report()
+    assert fit.identifiable["model.k3"] is True
+    assert "rad²" in fit.report()
+
+
 def test_no_identify_section():
     with pytest.raises(ConfigError, match="no identify section"):
         identify(None)
 
 
 def test_cli_identify(tmp_path, capsys):
-    from fpijax.cli._analysis import main
-
+    main = fpijax.cli.main
     out = tmp_path / "cli"
     argv = [
         "identify",
@@ -120,6 +166,7 @@ def test_cli_identify(tmp_path, capsys):
     ]
     assert main(argv) == 0
     text = capsys.readouterr().out
+    assert text.startswith("identify 'identify' (two_mass): fitting model.m2, model.kc")
     assert "model.m2" in text and "sensitivity ranking" in text
     assert (out / "identify.json").exists() and (out / "identify.png").exists()
     # A bad section is refused before anything runs, with exit code 2.

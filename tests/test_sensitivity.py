@@ -1,17 +1,16 @@
 """Local sensitivities: forward-mode derivatives through the whole scan against central
-finite differences, finiteness at the degenerate points, outputs and the CLI."""
+finite differences (two_mass, duffing, bergman), finiteness at the degenerate points, units
+from the plant declaration, outputs and the CLI."""
 
 import importlib
 import json
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fpijax.io._config import ConfigError, load_config
-from fpijax._params import from_config
+import fpijax.cli
 from fpijax.batch._sweep import evaluate_points
+from fpijax.io._config import ConfigError, load_config
 
 # The package re-exports the function `fpijax.analysis._sensitivity`, which shadows the module name.
 S = importlib.import_module("fpijax.analysis._sensitivity")
@@ -26,8 +25,10 @@ STEPS = (1e-4, 1e-5, 1e-6, 1e-7)
 TINY = 1e-5
 
 
-def central_differences(config, keys, steps=STEPS):
-    """FD[h][summary] (K,) of ∂summary/∂ln p (keys with value 0: ∂/∂p), by the sweep engine."""
+def central_differences(config, keys=None, steps=STEPS):
+    """FD[h][summary] (K,) of ∂summary/∂ln p (keys with value 0: ∂/∂p), by the sweep engine.
+    ``keys`` defaults to every plant.* parameter of the config's plant type."""
+    keys = S.plant_keys(config) if keys is None else keys
     base = S.base_values(config, keys)
     values = {k: [] for k in keys}
     for h in steps:
@@ -56,28 +57,35 @@ def central_differences(config, keys, steps=STEPS):
 def point(request):
     config = load_config(None, {**SHORT, **request.param})
     result = S.sensitivity(config)
-    return config, result, central_differences(config, S.PLANT_KEYS)
+    return config, result, central_differences(config)
+
+
+def agreeing(result, fd, steps=STEPS):
+    """How many derivatives agree with the central differences within 1 % at one of the
+    steps (tiny ones skipped); fails on the first that does not."""
+    checked = 0
+    for name in S.SMOOTH_SUMMARIES:
+        row = result.d_log[name]
+        big = max(abs(v) for v in row.values())
+        for j, key in enumerate(result.keys):
+            exact = row[key] if result.base[key] != 0 else result.d_abs[name][key]
+            if abs(exact) < TINY * big:
+                continue
+            best = min(abs(fd[h][name][j] / exact - 1) for h in steps)
+            assert best < 0.01, (name, key, exact, [fd[h][name][j] for h in steps])
+            checked += 1
+    return checked
 
 
 def test_forward_mode_matches_central_differences(point):
     config, result, fd = point
     assert result.finite
-    checked = 0
-    for name in S.SMOOTH_SUMMARIES:
-        row = result.d_log[name]
-        big = max(abs(v) for v in row.values())
-        for j, key in enumerate(S.PLANT_KEYS):
-            exact = row[key] if result.base[key] != 0 else result.d_abs[name][key]
-            if abs(exact) < TINY * big:
-                continue
-            best = min(abs(fd[h][name][j] / exact - 1) for h in STEPS)
-            assert best < 0.01, (name, key, exact, [fd[h][name][j] for h in STEPS])
-            checked += 1
-    assert checked >= 20  # m1, m2, k1, k2, l1, l2, b1, b2 for each summary
+    assert result.keys == S.plant_keys(config)
+    assert agreeing(result, fd) >= 20  # m1, m2, k1, k2, l1, l2, b1, b2 for each summary
     if config.plant.m2 != config.model.m2:
         # Away from the floor, the m2 derivative is far from any cusp: h = 1e-5 alone
         # gives 1e-4.
-        j = S.PLANT_KEYS.index("plant.m2")
+        j = result.keys.index("plant.m2")
         for name in S.SMOOTH_SUMMARIES:
             assert fd[1e-5][name][j] == pytest.approx(result.d_log[name]["plant.m2"], rel=1e-4)
 
@@ -100,7 +108,7 @@ DEGENERATE = [
     # No adaptation: phi = 0, the rotation's plane is never used.
     ({"controller.adaptive": False}, None),
     # Exact model with the instantaneous response: sigma_q is 0 (to rounding) on every cycle,
-    # so sigma_q_rms is √0 or nearly (the guarded NaN origin, simulate.finalize).
+    # so sigma_q_rms is √ of nearly 0.
     ({"controller.response": "start"}, "zero_rms"),
 ]
 
@@ -117,28 +125,15 @@ def test_gradients_finite_at_degenerate_points(overrides, what):
         assert result.values["sigma_q_rms"] < 1e-15  # 0 up to the rounding of the fused jvp
 
 
-def test_one_cycle_run_has_finite_gradients():
-    """One cycle: e0 = 0 there (the plant starts on the nominal), so error_rms = sqrt(0)."""
+def test_an_rms_of_exactly_zero_has_a_zero_tangent():
+    """One cycle: e0 = 0 there (the plant starts on the nominal), so error_rms = √0, whose
+    derivative is infinite. The tangents are jacfwd's own (nothing patches them): the double
+    where in fpijax._loop.finalize makes them exactly 0, where a bare √ gives NaN."""
     result = S.sensitivity(None, **{"simulation.t_end": 1e-3})
     assert result.values["error_rms"] == 0.0
     assert result.finite
-
-
-def test_the_only_nan_origin_is_the_unguarded_sqrt_of_a_zero_rms():
-    """Without the guard, a NaN tangent appears exactly where an rms summary is 0 (the
-    √ in simulate.finalize), and nowhere else."""
-    config = load_config(None, {**SHORT, "controller.response": "start"})
-    params, static = from_config(config)
-    keys, names = S.PLANT_KEYS, S.SMOOTH_SUMMARIES
-
-    def f(values):
-        return S.summaries_at(values, params, static, keys, names)[0]
-
-    values = jnp.asarray(S.base_values(config, keys))
-    raw = np.asarray(jax.jit(jax.jacfwd(f))(values))
-    value = np.asarray(jax.jit(f)(values))
-    nan_rows = np.isnan(raw).any(axis=1)
-    assert np.all(nan_rows <= (value == 0))
+    assert all(v == 0.0 for v in result.d_abs["error_rms"].values())
+    assert any(v != 0.0 for v in result.d_abs["sigma_d_rms"].values())
 
 
 def test_ranking_at_m2_error_puts_m2_first_and_the_spring_details_last():
@@ -160,10 +155,16 @@ def test_save_writes_json_and_tornado(tmp_path, point):
     assert set(data) >= {"point", "d_log"}
     assert data["point"]["simulation"]["t_end"] == 0.5
     assert set(data["d_log"]) == set(S.SMOOTH_SUMMARIES)
-    assert set(data["d_log"]["sigma_d_rms"]) == set(S.PLANT_KEYS)
+    assert set(data["d_log"]["sigma_d_rms"]) == set(result.keys)
+    assert data["units"]["summaries"] == {
+        "sigma_d_rms": "rad",
+        "sigma_q_rms": "rad",
+        "error_rms": "m",
+    }
+    assert data["units"]["keys"]["plant.k1"] == "N/m"
     assert (out / "sensitivity.png").stat().st_size > 10_000
     ax = result.plot("sigma_q_rms")
-    assert len(ax.patches) == len(S.PLANT_KEYS)
+    assert len(ax.patches) == len(result.keys)
 
 
 def test_bad_keys_are_refused():
@@ -175,13 +176,76 @@ def test_bad_keys_are_refused():
         S.sensitivity(None, summaries=["sigma_d_max"])
 
 
-def test_cli_sensitivity(tmp_path, capsys):
-    from fpijax.cli._analysis import main
+def test_vector_and_foreign_keys_are_refused():
+    with pytest.raises(ConfigError, match="nominal.amplitude holds one value per output"):
+        S.sensitivity({"plant": {"type": "arm2"}}, keys=["nominal.amplitude"])
+    with pytest.raises(ConfigError, match="plant.m2.*'duffing'"):
+        S.sensitivity({"plant": {"type": "duffing"}}, keys=["plant.m2"])
 
+
+# ---------------------------------------------------------------------------------------
+# Other plant types: the keys and units come from the plant declaration
+# ---------------------------------------------------------------------------------------
+
+
+def test_duffing_matches_central_differences_at_the_exact_model():
+    config = load_config({"plant": {"type": "duffing"}, "simulation": {"t_end": 2.0}})
+    result = S.sensitivity(config)
+    assert result.keys == ("plant.m", "plant.b", "plant.k", "plant.k3")
+    assert result.finite and not result.summary["diverged"]
+    assert agreeing(result, central_differences(config)) == 12  # 4 keys x 3 summaries
+    table = result.table()
+    assert "error_rms in m" in table and "N/m^3" in table
+
+
+BERGMAN_P3 = {"plant": {"type": "bergman", "p3": 2.5175e-5}, "simulation": {"t_end": 300.0}}
+
+
+def test_bergman_at_a_p3_error():
+    """plant.p3 at half the model's value (SPEC §7.4). Measured: raising the plant's p3
+    towards the model's lowers σ_d; the basal glucose Gb leads error_rms (a 1 % error in Gb
+    is a 1.4 mg/dL offset); p3 ranks above p1 and p2 on sigma_d_rms; without a meal
+    (M ≡ 0) w and meal_tau have no effect at all."""
+    config = load_config(BERGMAN_P3)
+    result = S.sensitivity(config)
+    assert result.finite and not result.summary["diverged"]
+    assert len(result.keys) == 9
+    assert agreeing(result, central_differences(config)) == 21  # all but w and meal_tau
+    d = result.d_log["sigma_d_rms"]
+    assert d["plant.p3"] < 0
+    sigma_rank = [k for k, _ in result.ranking("sigma_d_rms")]
+    assert sigma_rank.index("plant.p3") < min(
+        sigma_rank.index("plant.p1"), sigma_rank.index("plant.p2")
+    )
+    assert result.ranking("error_rms")[0][0] == "plant.Gb"
+    for name in S.SMOOTH_SUMMARIES:
+        assert result.d_abs[name]["plant.w"] == 0.0
+        assert result.d_abs[name]["plant.meal_tau"] == 0.0
+    assert result.unit("error_rms") == "mg/dL"
+    table = result.table("error_rms")
+    assert "error_rms in mg/dL" in table and "1/min^2 per uU/mL" in table
+    ax = result.plot("error_rms")
+    assert "(mg/dL)" in ax.get_xlabel() and ax.get_title().endswith("mg/dL")
+
+
+def test_help_names_each_commands_own_example(capsys):
+    for command, example in (
+        ("sensitivity", "sweeps/exact.yaml"),
+        ("identify", "sweeps/identify.yaml"),
+        ("gsa", "sweeps/gsa.yaml"),
+    ):
+        with pytest.raises(SystemExit):
+            fpijax.cli.main([command, "--help"])
+        assert f"(e.g. {example})" in " ".join(capsys.readouterr().out.split())
+
+
+def test_cli_sensitivity(tmp_path, capsys):
+    main = fpijax.cli.main
     out = tmp_path / "cli"
     argv = ["sensitivity", "sweeps/m2.yaml", "--set", "simulation.t_end=0.2", "--out", str(out)]
     assert main(argv) == 0
     text = capsys.readouterr().out
+    assert text.startswith("sensitivity 'm2' (two_mass): computing d summary / d ln p")
     assert "rank" in text and "plant.m2" in text
     assert (out / "sensitivity.json").exists() and (out / "sensitivity.png").exists()
     assert main(argv) == 2  # refuses to overwrite without --force

@@ -18,8 +18,12 @@ The ``gsa:`` section names the parameter ranges, the method and the sample count
       oat_points: 9            # one-at-a-time lines for the ranking check (0: none)
       batch_size: 1024         # points per vmapped chunk
 
-Each parameter is sampled uniformly over its range. All samples run through
-:func:`fpijax.batch._sweep.evaluate_points`, the sweep's vmapped-chunk engine (one compile).
+The keys are any continuous numeric keys of the config's plant type (``plant.k3`` for
+duffing, ``plant.p3`` or ``model.p3`` for bergman; see ``fpijax keys --plant TYPE``); the
+outputs are in their units for that plant (the errors in its output unit, the force in its
+input unit, the angles in rad). Each parameter is sampled uniformly over its range. All
+samples run through :func:`fpijax.batch._sweep.evaluate_points`, the sweep's vmapped-chunk
+engine (one compile).
 
 Besides the indices, the result holds a one-at-a-time (OAT) check: for each parameter, the
 spread (max − min) of each output along a line through the config's point over the same
@@ -40,6 +44,10 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._jsonio import close_figure, json_ready
+from fpijax._names import REAL_SUMMARIES
+from fpijax.analysis._sensitivity import summary_unit
+from fpijax.batch._grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
 from fpijax.io._config import (
     Config,
     ConfigError,
@@ -49,8 +57,6 @@ from fpijax.io._config import (
     normalize_overrides,
     refuse_unknown_keys,
 )
-from fpijax.batch._grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
-from fpijax._names import REAL_SUMMARIES
 
 METHODS = ("sobol", "morris")
 # The flags and counts are no output for variance analysis.
@@ -69,16 +75,6 @@ FIELDS = (
     "oat_points",
     "batch_size",
 )
-UNITS = {
-    "sigma_d_max": "rad",
-    "sigma_d_rms": "rad",
-    "sigma_q_max": "rad",
-    "sigma_q_rms": "rad",
-    "error_max": "m",
-    "error_rms": "m",
-    "force_max": "N",
-    "phi_max": "rad",
-}
 # OAT spreads further apart than this factor count as a clear ordering (see ranking_agrees).
 SEPARATION = 2.0
 INSTALL_HINT = 'fpijax gsa needs SALib, an optional extra: pip install "fpijax[gsa]"'
@@ -185,8 +181,12 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
         _refuse(
             "params",
             key,
-            "numeric keys of " + ", ".join(SWEEPABLE_SECTIONS) + " (see `fpijax keys`)",
+            "numeric keys of "
+            + ", ".join(SWEEPABLE_SECTIONS)
+            + f" for plant.type {config.plant_type.name!r} "
+            + f"(see `fpijax keys --plant {config.plant_type.name}`)",
         )
+    # Vector keys (Lambda, the nominal of an m > 1 plant) hold several values: not one axis.
     if key in SHAPE_KEYS or key in NON_NUMERIC or field_of(key, config).kind != "float":
         _refuse(
             "params",
@@ -204,10 +204,7 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
     form, value = next(iter(spec.items()))
     lo, hi = _pair(f"{where}.{form}", value)
     if form == "relative":
-        base = config.get(key)
-        if isinstance(base, list):
-            _refuse(where, spec, f"range: [low, high] ({key} is a list of five here)")
-        base = float(base)
+        base = float(config.get(key))
         if base == 0.0:
             _refuse(
                 where,
@@ -415,7 +412,8 @@ class GSAResult:
         lines = []
         for out in outputs:
             idx = self.indices[out]
-            lines.append(f"{out} ({UNITS[out]}), ranked by {self.score_name}:")
+            unit = summary_unit(out, self.config.plant_type) or "-"
+            lines.append(f"{out} ({unit}), ranked by {self.score_name}:")
             if self.spec.method == "sobol":
                 lines.append(
                     f"  {'parameter':<{width}}  {'S1':>9} {'± conf':>8}  "
@@ -489,15 +487,14 @@ class GSAResult:
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``gsa.json``, ``gsa.png`` and ``samples.npz`` (X and the outputs)."""
         from fpijax.io._results import prepare_directory, write_figure, write_json, write_npz
-        from fpijax.analysis._sensitivity import _close, _json_ready
 
         out = Path(out)
         prepare_directory(out, force)
         write_npz(out / "samples.npz", {"X": self.X, "keys": np.array(self.spec.keys), **self.Y})
         fig = self.plot()
         write_figure(out / "gsa.png", fig)
-        _close(fig)
-        write_json(out / "gsa.json", _json_ready(self.to_dict()))
+        close_figure(fig)
+        write_json(out / "gsa.json", json_ready(self.to_dict()))
         return out
 
 
@@ -534,7 +531,8 @@ def plot_indices(result: GSAResult, output: str, ax=None):
             yerr=[idx[k]["mu_star_conf"] for k in keys],
             capsize=3,
         )
-        ax.set(ylabel=f"Morris $\\mu^*$ ({UNITS[output]})")
+        unit = summary_unit(output, result.config.plant_type) or "-"
+        ax.set(ylabel=f"Morris $\\mu^*$ ({unit})")
     ax.axhline(0.0, color="0.3", lw=0.8)
     ax.set_xticks(x, labels)
     ax.set(

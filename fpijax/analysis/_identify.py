@@ -1,7 +1,8 @@
-"""``fpijax.analysis._identify``: fit the controller's model to the plant from the significance metric.
+"""``fpijax.analysis._identify``: fit the controller's model to the plant from the metric.
 
 The "true" system is the config's ``plant``; the fit starts from the config's ``model`` and
-moves the ``model.*`` keys named in the ``identify:`` section to minimise a loss computed
+moves the ``model.*`` keys named in the ``identify:`` section (any parameter of the model
+form of the config's plant type, ``plant.model_params``) to minimise a loss computed
 from the closed loop alone, by gradient descent with optax through the whole simulation::
 
     identify:
@@ -19,7 +20,8 @@ What was chosen, and why:
 - **Loss.** ``sigma_d`` is the mean of σ_d² over the cycles the summaries cover, i.e.
   ``sigma_d_rms²`` (exactly the per-cycle mean when ``simulation.t_skip`` is 0): it needs no
   traces. The optimiser sees the loss divided by its starting value, so its numbers are
-  O(1) whatever the units; ``history`` holds the raw loss (rad², or m² for ``error``).
+  O(1) whatever the units; ``history`` holds the raw loss (rad², or the square of the
+  plant's output unit for ``error``: m² for two_mass, (mg/dL)² for bergman).
 - **Gradients** are forward mode (``jax.jacfwd``, one tangent per fitted key) through the
   scan, as in :mod:`fpijax.analysis._sensitivity`: the keys are few, and forward mode keeps no tape.
 - **adam's eps.** adam divides each coordinate's step by that coordinate's own gradient
@@ -49,6 +51,8 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._jsonio import close_figure, json_ready
+from fpijax._precision import enable_x64
 from fpijax.io._config import (
     Config,
     ConfigError,
@@ -57,10 +61,9 @@ from fpijax.io._config import (
     normalize_overrides,
     refuse_unknown_keys,
 )
-from fpijax._precision import enable_x64
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
-LOSS_DOC = {"sigma_d": "mean σ_d² (rad²)", "sigma_q": "mean σ_q² (rad²)", "error": "mean e0² (m²)"}
+_LOSS_SYMBOL = {"sigma_d": "σ_d", "sigma_q": "σ_q", "error": "e0"}
 OPTIMIZERS = ("adam", "sgd", "rmsprop", "adabelief")
 FIELDS = ("params", "loss", "optimizer", "steps", "learning_rate", "log", "eps", "threshold")
 DEFAULTS = {
@@ -105,6 +108,22 @@ class IdentifySpec:
         }
 
 
+def squared_unit(unit: str, superscript: str = "²") -> str:
+    """'m' → 'm²', 'mg/dL' → '(mg/dL)²', '' → ''."""
+    if not unit:
+        return ""
+    simple = unit.isalnum()
+    return f"{unit}{superscript}" if simple else f"({unit}){superscript}"
+
+
+def loss_doc(loss: str, plant) -> str:
+    """What a loss is, in the units of ``plant``: 'mean σ_d² (rad²)', 'mean e0² (m²)'."""
+    from fpijax.analysis._sensitivity import summary_unit
+
+    unit = squared_unit(summary_unit(LOSSES[loss], plant))
+    return f"mean {_LOSS_SYMBOL[loss]}²" + (f" ({unit})" if unit else "")
+
+
 def _refuse(key, value, allowed):
     raise ConfigError(f"identify.{key}: got {value!r}; allowed: {allowed}")
 
@@ -134,24 +153,32 @@ def parse_identify(config: Config) -> IdentifySpec:
         keys = [keys]
     if not isinstance(keys, list) or not keys:
         _refuse("params", keys, "a non-empty list of model.* keys, e.g. [model.m2, model.k1]")
+    plant = config.plant_type
+    allowed = (
+        f"model.* keys of plant.type {plant.name!r} ("
+        + ", ".join(f"model.{f}" for f in plant.model_params)
+        + ")"
+    )
     seen = []
     for key in keys:
-        if not isinstance(key, str) or not key.startswith("model.") or field_of(key, config) is None:
-            plant = config.plant_type
-            _refuse(
-                "params",
-                key,
-                f"model.* keys of plant.type {plant.name!r} ("
-                + ", ".join(f"model.{f}" for f in plant.model_params)
-                + ")",
-            )
+        if not isinstance(key, str) or not key.startswith("model."):
+            _refuse("params", key, allowed)
+        name = key.split(".", 1)[1]
+        if field_of(key, config) is None:
+            if name in plant.params and plant.params[name].plant_only:
+                raise ConfigError(
+                    f"identify.params: got {key!r}; the approximate model form of "
+                    f"{plant.name} has no {name}: it exists in the exact plant only "
+                    f"(plant.{name}); allowed: {allowed}"
+                )
+            _refuse("params", key, allowed)
         if key in seen:
             _refuse("params", keys, "each key once")
         seen.append(key)
     spec = dict(DEFAULTS)
     spec.update({k: v for k, v in raw.items() if k != "params"})
     if spec["loss"] not in LOSSES:
-        _refuse("loss", spec["loss"], ", ".join(f"{k} ({v})" for k, v in LOSS_DOC.items()))
+        _refuse("loss", spec["loss"], ", ".join(f"{k} ({loss_doc(k, plant)})" for k in LOSSES))
     if spec["optimizer"] not in OPTIMIZERS:
         _refuse("optimizer", spec["optimizer"], ", ".join(OPTIMIZERS) + " (optax)")
     steps = spec["steps"]
@@ -200,11 +227,12 @@ def make_optimizer(spec: IdentifySpec):
 def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
     """Jitted ``(values (K,), params, static) → (loss, ∂loss/∂values (K,), diverged)``.
 
-    loss = summary² (the mean square over the counted cycles), ``values`` absolute.
+    loss = summary² (the mean square over the counted cycles), ``values`` absolute. Where
+    the rms is exactly 0 its tangent is 0 (finalize's double ``where``), so is the gradient.
     """
     import jax
 
-    from fpijax.analysis._sensitivity import guard_zero_rms, summaries_at
+    from fpijax.analysis._sensitivity import summaries_at
 
     def f(values, params, static):
         vec, full = summaries_at(values, params, static, keys, (summary,))
@@ -212,7 +240,7 @@ def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
 
     def vg(values, params, static):
         g, (rms, diverged) = jax.jacfwd(f, has_aux=True)(values, params, static)
-        return rms**2, guard_zero_rms(rms, g), diverged
+        return rms**2, g, diverged
 
     return jax.jit(vg, static_argnames=("static",))
 
@@ -256,8 +284,9 @@ class IdentifyResult:
         """The final estimates, their identifiability, and part 1's sensitivity ranking."""
         width = max(len(k) for k in self.final)
         lines = [
-            f"loss ({LOSS_DOC[self.spec.loss]}): {self.loss_start:.4e} at the start, "
-            f"{self.loss_final:.4e} after {len(self.history) - 1} steps",
+            f"loss ({loss_doc(self.spec.loss, self.config.plant_type)}): "
+            f"{self.loss_start:.4e} at the start, {self.loss_final:.4e} after "
+            f"{len(self.history) - 1} steps",
             f"  {'parameter':<{width}}  {'start':>10}  {'final':>10}  {'plant':>10}  "
             f"{'error':>9}  {'detectable':>10}  identifiable",
         ]
@@ -283,9 +312,11 @@ class IdentifyResult:
             lines.append(
                 f"sensitivity ranking at the config's point (d {name}/d ln p, fpijax sensitivity):"
             )
-            for i, (key, value) in enumerate(self.sensitivity.ranking(name)):
+            ranking = self.sensitivity.ranking(name)
+            kw = max(12, *(len(k) for k, _ in ranking))
+            for i, (key, value) in enumerate(ranking):
                 mark = "  <- fitted" if key in fitted else ""
-                lines.append(f"  {i + 1:>2}  {key:<12} {value:>+12.4e}{mark}")
+                lines.append(f"  {i + 1:>2}  {key:<{kw}} {value:>+12.4e}{mark}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -334,14 +365,13 @@ class IdentifyResult:
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``identify.json`` and ``identify.png`` to ``out``."""
         from fpijax.io._results import prepare_directory, write_figure, write_json
-        from fpijax.analysis._sensitivity import _close, _json_ready
 
         out = Path(out)
         prepare_directory(out, force)
         fig = self.plot()
         write_figure(out / "identify.png", fig)
-        _close(fig)
-        write_json(out / "identify.json", _json_ready(self.to_dict()))
+        close_figure(fig)
+        write_json(out / "identify.json", json_ready(self.to_dict()))
         return out
 
 
@@ -363,10 +393,12 @@ def plot_loss(result: IdentifyResult, ax=None):
     steps = [h["step"] for h in result.history]
     loss = np.array([h["loss"] for h in result.history])
     ax.semilogy(steps, np.maximum(loss, np.finfo(float).tiny), color="C0", lw=1.2)
-    unit = "m$^2$" if result.spec.loss == "error" else "rad$^2$"
+    from fpijax.analysis._sensitivity import summary_unit
+
+    unit = squared_unit(summary_unit(result.spec.summary, result.config.plant_type), "$^2$")
     ax.set(
         xlabel="optimizer step",
-        ylabel=f"loss: mean {_SQUARE[result.spec.loss]} ({unit})",
+        ylabel=f"loss: mean {_SQUARE[result.spec.loss]} ({unit or '-'})",
         title=f"{result.spec.optimizer}, learning rate {result.spec.learning_rate:g}",
     )
     ax.grid(color="0.9", lw=0.6)
@@ -527,6 +559,7 @@ def _entry(step, loss, keys, values) -> dict:
 
 
 def _plant_value(cfg: Config, key: str) -> float:
+    """The exact plant's value of a model key: model.X pairs with plant.X."""
     return float(cfg.get("plant." + key.split(".", 1)[1]))
 
 

@@ -1,12 +1,14 @@
-"""``fpijax.analysis._sensitivity``: local sensitivities of the smooth summaries, by forward-mode autodiff.
+"""``fpijax.analysis._sensitivity``: local sensitivities of the smooth summaries (autodiff).
 
-At the config's point, for every numeric ``plant.*`` key p (or the keys asked for),
+At the config's point, for every ``plant.*`` parameter p of the config's plant type (or the
+keys asked for),
 
     d_log[summary][p] = ∂summary/∂ln p = p · ∂summary/∂p,
 
-for the smooth summaries ``sigma_d_rms``, ``sigma_q_rms`` (rad) and ``error_rms`` (m), so a
-value reads "change of the summary per unit relative change of p" (a 1 % error in p moves
-the summary by about 0.01·d_log). The max summaries are not smooth and are not offered.
+for the smooth summaries ``sigma_d_rms``, ``sigma_q_rms`` (rad) and ``error_rms`` (in the
+plant's output unit: m for two_mass, mg/dL for bergman), so a value reads "change of the
+summary per unit relative change of p" (a 1 % error in p moves the summary by about
+0.01·d_log). The max summaries are not smooth and are not offered.
 
 How it is computed, and what was chosen:
 
@@ -15,14 +17,11 @@ How it is computed, and what was chosen:
   (about ten inputs, three outputs, ten thousand cycles) and keeps no per-cycle tape, and
   its ``jnp.where`` tangents are selects, so the divergence freeze cannot poison them.
 - The tangents are taken with respect to p itself (``d_abs``) and then scaled by p. That is
-  the same number as differentiating in ln p, and it stays defined where p = 0 (the friction
-  terms b1 = b2 = 0 of the paper preset): there d_log is exactly 0 by definition, and
+  the same number as differentiating in ln p, and it stays defined where p = 0 (two_mass's
+  friction b1 = b2 = 0 in the paper preset): there d_log is exactly 0 by definition, and
   ``d_abs`` (per unit of p) is what tells whether a small friction would matter.
-- ``simulate.finalize`` takes √(Σx²/n) without a guard, so an rms that is exactly 0 (one
-  counted cycle of e0, or σ_q with ``response: start`` and model = plant) has a NaN tangent
-  (∞·0). Where the primal rms is exactly 0 this module sets the tangent to 0: the value the
-  double-``where`` pattern gives, and the only place that NaN can come from. No other number
-  changes.
+- An rms that is exactly 0 (one counted cycle of e0) has tangent 0, not NaN: the rms in
+  :func:`fpijax._loop.finalize` is a double ``where`` around the √.
 - Near the exact-model point the rms summaries sit on their discretisation floor and behave
   like a rounded cusp, √(floor² + (δ·slope)²): the derivative there is well defined and
   finite, but it holds only for relative changes below about floor/slope (often 1e-4); the
@@ -31,7 +30,6 @@ How it is computed, and what was chosen:
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import time
@@ -42,8 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from fpijax.io._config import Config, ConfigError, field_of, load_config, normalize_overrides
+from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
+from fpijax.io._config import Config, ConfigError, field_of, load_config, normalize_overrides
+
 
 def plant_keys(config: Config) -> tuple[str, ...]:
     """Every ``plant.*`` parameter key of the config's plant type, in declaration order."""
@@ -51,7 +51,6 @@ def plant_keys(config: Config) -> tuple[str, ...]:
 
 
 SMOOTH_SUMMARIES = ("sigma_d_rms", "sigma_q_rms", "error_rms")
-SUMMARY_UNITS = {"sigma_d_rms": "rad", "sigma_q_rms": "rad", "error_rms": "m"}
 DIFFERENTIABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # Shape-setting or non-numeric keys have no derivative.
 NOT_DIFFERENTIABLE = (
@@ -63,6 +62,21 @@ NOT_DIFFERENTIABLE = (
     "controller.start",
     "controller.Lambda",
 )
+
+
+def summary_unit(name: str, plant) -> str:
+    """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
+    σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
+    a ratio none ('')."""
+    if name.endswith("_ratio"):
+        return ""
+    if name.startswith(("sigma_", "phi_")):
+        return "rad"
+    if name.startswith("error_"):
+        return plant.unit("y")
+    if name.startswith("force_"):
+        return plant.unit("u")
+    return ""
 
 
 def check_keys(keys: Sequence[str], config: Config, what: str = "keys") -> tuple[str, ...]:
@@ -80,14 +94,19 @@ def check_keys(keys: Sequence[str], config: Config, what: str = "keys") -> tuple
         spec = field_of(key, config)
         if section not in DIFFERENTIABLE_SECTIONS or spec is None or not spec.numeric:
             raise ConfigError(
-                f"{what}: unknown key {key!r}; allowed: numeric keys of "
+                f"{what}: unknown key {key!r} for plant.type {config.plant_type.name!r}; "
+                "allowed: numeric keys of "
                 + ", ".join(DIFFERENTIABLE_SECTIONS)
-                + " (see `fpijax keys`)"
+                + f" (see `fpijax keys --plant {config.plant_type.name}`)"
             )
-        if key in NOT_DIFFERENTIABLE or spec.kind != "float":
+        if key in NOT_DIFFERENTIABLE or spec.kind == "int":
             raise ConfigError(
                 f"{what}: {key} has no derivative (it is discrete or sets the "
                 "shape of the simulation); allowed: any other numeric key"
+            )
+        if spec.kind != "float":
+            raise ConfigError(
+                f"{what}: {key} holds one value per output component; allowed: scalar numeric keys"
             )
         if key in out:
             raise ConfigError(f"{what}: {key} is listed twice")
@@ -122,13 +141,6 @@ def set_values(params, keys: Sequence[str], values):
     return params
 
 
-def guard_zero_rms(value, tangent):
-    """0 for the tangent of an rms whose value is exactly 0 (see the module docstring)."""
-    import jax.numpy as jnp
-
-    return jnp.where(value == 0, jnp.zeros_like(tangent), tangent)
-
-
 def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str, ...]):
     """(vector of the named summaries, full summary dict) with ``keys`` set to ``values``."""
     import jax.numpy as jnp
@@ -147,9 +159,7 @@ def jacobian_fn(keys: tuple[str, ...], names: tuple[str, ...]):
 
     def jac(values, params, static):
         f = functools.partial(summaries_at, params=params, static=static, keys=keys, names=names)
-        J, summary = jax.jacfwd(f, has_aux=True)(values)
-        vec = jax.numpy.stack([summary[n] for n in names])
-        return guard_zero_rms(vec[:, None], J), summary
+        return jax.jacfwd(f, has_aux=True)(values)
 
     return jax.jit(jac, static_argnames=("static",))
 
@@ -182,9 +192,9 @@ def jacobian(config: Config, keys: Sequence[str], names: Sequence[str] = SMOOTH_
 class SensitivityResult:
     """Local sensitivities at one point.
 
-    ``d_log[name][key]`` = ∂name/∂ln key (units of the summary: rad or m);
-    ``d_abs[name][key]`` = ∂name/∂key (per unit of the key); ``values[name]`` the summaries
-    themselves; ``base[key]`` the key's value at the point.
+    ``d_log[name][key]`` = ∂name/∂ln key (in the summary's unit, :meth:`unit`);
+    ``d_abs[name][key]`` = ∂name/∂key (per unit of the key, ``config.unit(key)``);
+    ``values[name]`` the summaries themselves; ``base[key]`` the key's value at the point.
     """
 
     config: Config
@@ -199,6 +209,10 @@ class SensitivityResult:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(self.d_log)
+
+    def unit(self, name: str) -> str:
+        """Unit of a summary: rad for σ_d and σ_q, the plant's output unit for error_rms."""
+        return summary_unit(name, self.config.plant_type)
 
     @property
     def finite(self) -> bool:
@@ -218,26 +232,29 @@ class SensitivityResult:
         name = name or self.names[0]
         ranks = {n: {k: i + 1 for i, (k, _) in enumerate(self.ranking(n))} for n in self.names}
         width = max(len(k) for k in self.keys)
-        head = f"{'rank':>4}  {'parameter':<{width}}  {'value':>10}"
+        key_units = {k: self.config.unit(k) for k in self.keys}
+        uwidth = max(4, *(len(u) for u in key_units.values()))
+        head = f"{'rank':>4}  {'parameter':<{width}}  {'value':>10} {'unit':<{uwidth}}"
         for n in self.names:
             head += f"  {'d ' + n + '/d ln p':>24}"
         lines = [head]
         zero_based = []
         for i, (key, _) in enumerate(self.ranking(name)):
-            line = f"{i + 1:>4}  {key:<{width}}  {self.base[key]:>10.4g}"
+            line = f"{i + 1:>4}  {key:<{width}}  {self.base[key]:>10.4g} {key_units[key]:<{uwidth}}"
             for n in self.names:
                 line += f"  {self.d_log[n][key]:>+17.4e} ({ranks[n][key]:>2})"
             lines.append(line)
             if self.base[key] == 0.0:
                 zero_based.append(key)
-        units = ", ".join(f"{n} in {SUMMARY_UNITS.get(n, '')}" for n in self.names)
+        units = ", ".join(f"{n} in {self.unit(n) or '-'}" for n in self.names)
         lines.append(
             f"(per unit ln p: {units}; ranked by |d {name}/d ln p|; the rank in each "
             "column in parentheses)"
         )
         for key in zero_based:
+            per = f"per {key_units[key]}" if key_units[key] else f"per unit of {key}"
             lines.append(
-                f"{key} is 0 here, so its d/d ln p is 0 by definition; per unit of {key}: "
+                f"{key} is 0 here, so its d/d ln p is 0 by definition; {per}: "
                 + ", ".join(f"d {n}/dp = {self.d_abs[n][key]:+.4e}" for n in self.names)
             )
         return "\n".join(lines)
@@ -248,6 +265,10 @@ class SensitivityResult:
             "d_log": self.d_log,
             "d_abs": self.d_abs,
             "values": self.values,
+            "units": {
+                "summaries": {n: self.unit(n) for n in self.names},
+                "keys": {k: self.config.unit(k) for k in self.keys},
+            },
             "ranking": {n: [k for k, _ in self.ranking(n)] for n in self.names},
             "diverged": bool(self.summary.get("diverged", False)),
             "timings": self.timings,
@@ -267,8 +288,8 @@ class SensitivityResult:
         prepare_directory(out, force)
         fig = self.plot()
         write_figure(out / "sensitivity.png", fig)
-        _close(fig)
-        write_json(out / "sensitivity.json", _json_ready(self.to_dict()))
+        close_figure(fig)
+        write_json(out / "sensitivity.json", json_ready(self.to_dict()))
         return out
 
 
@@ -276,11 +297,13 @@ class SensitivityResult:
 # Plots (matplotlib; each takes ax= and returns what it drew, as in fpijax.plots)
 # ---------------------------------------------------------------------------------------
 
-_LABELS = {
-    "sigma_d_rms": "$\\partial\\,$rms $\\sigma_d$ / $\\partial \\ln p$ (rad)",
-    "sigma_q_rms": "$\\partial\\,$rms $\\sigma_q$ / $\\partial \\ln p$ (rad)",
-    "error_rms": "$\\partial\\,$rms $e_0$ / $\\partial \\ln p$ (m)",
-}
+_SYMBOLS = {"sigma_d_rms": "$\\sigma_d$", "sigma_q_rms": "$\\sigma_q$", "error_rms": "$e_0$"}
+
+
+def _axis_label(name: str, unit: str) -> str:
+    symbol = _SYMBOLS.get(name)
+    what = f"$\\partial\\,$rms {symbol} / $\\partial \\ln p$" if symbol else f"d {name} / d ln p"
+    return f"{what} ({unit or '-'})"
 
 
 def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
@@ -297,9 +320,10 @@ def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
     ax.set_yticks(np.arange(vals.size), labels)
     ax.axvline(0.0, color="0.3", lw=0.8)
     ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 2))
+    unit = result.unit(name)
     ax.set(
-        xlabel=_LABELS.get(name, f"d {name} / d ln p"),
-        title=f"{name} = {result.values[name]:.3e} {SUMMARY_UNITS.get(name, '')}",
+        xlabel=_axis_label(name, unit),
+        title=f"{name} = {result.values[name]:.3e} {unit}".rstrip(),
     )
     ax.grid(axis="x", color="0.9", lw=0.6)
     ax.set_axisbelow(True)
@@ -317,28 +341,10 @@ def tornado_figure(result: SensitivityResult):
     for ax, name in zip(axes.ravel(), result.names, strict=True):
         plot_tornado(result, name, ax=ax)
     fig.suptitle(
-        f"{result.config.name}: local sensitivities at the config's point "
-        "(red: the summary grows with p)"
+        f"{result.config.name} ({result.config.plant_type.name}): local sensitivities at the "
+        "config's point (red: the summary grows with p)"
     )
     return fig
-
-
-def _close(fig) -> None:
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-
-
-def _json_ready(obj):
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_ready(v) for v in obj]
-    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
-        return None
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def sensitivity(
@@ -350,8 +356,9 @@ def sensitivity(
 ) -> SensitivityResult:
     """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff.
 
-    ``keys`` defaults to every numeric ``plant.*`` key; keyword overrides use
-    ``section__key`` as in :func:`fpijax._run` (``fpijax.sensitivity(None, plant__m2=1.2)``).
+    ``keys`` defaults to every ``plant.*`` parameter of the config's plant type; keyword
+    overrides use ``section__key`` as in :func:`fpijax.run`
+    (``fpijax.sensitivity(None, plant__m2=1.2)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
     keys = check_keys(list(keys) if keys is not None else list(plant_keys(cfg)), cfg)
@@ -365,7 +372,7 @@ def sensitivity(
         n: {k: float(J[i, j] * base[j]) for j, k in enumerate(keys)} for i, n in enumerate(names)
     }
     values = {n: float(summary[n]) for n in names}
-    from fpijax._run import summary_to_python
+    from fpijax.io._results import summary_to_python
 
     return SensitivityResult(
         cfg,

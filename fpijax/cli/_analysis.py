@@ -1,10 +1,11 @@
 """The analysis subcommands of ``fpijax``: ``sensitivity``, ``identify`` and ``gsa``.
 
-:func:`register` adds them to the main parser's subparsers; each handler returns an exit
-code. Configs are validated (including their ``identify:``/``gsa:`` sections) and the result
-directory is checked before anything is computed. JAX is imported only inside the handlers,
-so ``fpijax --help`` stays fast. ConfigError and ResultsError propagate to the main CLI,
-which prints them and exits 2.
+:func:`register` adds them to the main parser's subparsers (:func:`fpijax.cli.main` runs
+them); each handler returns an exit code. Configs are validated (including their
+``identify:``/``gsa:`` sections) and the result directory is checked before anything is
+computed, and a line says what is being computed before the long work starts. JAX is
+imported only inside the handlers, so ``fpijax --help`` stays fast. ConfigError and
+ResultsError propagate to the main CLI, which prints them and exits 2.
 """
 
 from __future__ import annotations
@@ -15,11 +16,16 @@ from pathlib import Path
 from fpijax.cli._args import add_config_arguments, use_agg
 from fpijax.io._config import load_config, parse_set
 
-COMMANDS = ("sensitivity", "identify", "gsa")
+# The shipped config each command's help names as its example.
+EXAMPLES = {
+    "sensitivity": "sweeps/exact.yaml",
+    "identify": "sweeps/identify.yaml",
+    "gsa": "sweeps/gsa.yaml",
+}
 
 
 def _common(p: argparse.ArgumentParser, command: str) -> None:
-    add_config_arguments(p, example="sweeps/identify.yaml")
+    add_config_arguments(p, example=EXAMPLES[command])
     p.add_argument(
         "--out", type=Path, help=f"result directory (default: results/<name>-{command}/)"
     )
@@ -32,8 +38,9 @@ def register(subparsers) -> None:
         "sensitivity",
         help="local sensitivities d summary / d ln p of every plant parameter (autodiff)",
         description="Forward-mode derivatives of sigma_d_rms, sigma_q_rms and error_rms with "
-        "respect to ln p for every numeric plant.* key, at the config's point. Writes "
-        "sensitivity.json and a tornado chart, and prints the ranked table.",
+        "respect to ln p for every plant.* parameter of the config's plant type, at the "
+        "config's point. Writes sensitivity.json and a tornado chart, and prints the ranked "
+        "table.",
     )
     _common(p, "sensitivity")
     p.set_defaults(handler=cmd_sensitivity)
@@ -78,8 +85,10 @@ def cmd_sensitivity(args) -> int:
     from fpijax.analysis._sensitivity import plant_keys, sensitivity
 
     print(
-        f"sensitivity '{config.name}': d summary / d ln p for {len(plant_keys(config))} plant keys, "
-        f"{config.n_cycles} cycles, forward mode"
+        f"sensitivity '{config.name}' ({config.plant_type.name}): computing d summary / d ln p "
+        f"for {len(plant_keys(config))} plant keys over {config.n_cycles} cycles "
+        "(forward mode; compiling can take tens of seconds)...",
+        flush=True,
     )
     result = sensitivity(config)
     result.save(out, force=True)
@@ -89,7 +98,8 @@ def cmd_sensitivity(args) -> int:
     )
     if result.summary.get("diverged"):
         print(
-            f"warning: the run diverges at t = {result.summary['t_diverged']} s; the "
+            f"warning: the run diverges at t = {result.summary['t_diverged']} "
+            f"{config.plant_type.unit('t')}; the "
             "derivatives cover the cycles before it"
         )
     print(result.table())
@@ -104,13 +114,15 @@ def cmd_identify(args) -> int:
     spec = parse_identify(config)
     _refuse_existing(out, args.force)
     use_agg()
-    from fpijax.analysis._identify import LOSS_DOC, identify
+    from fpijax.analysis._identify import identify, loss_doc
 
     print(
-        f"identify '{config.name}': fit {', '.join(spec.params)} to the plant from "
-        f"{LOSS_DOC[spec.loss]}; {spec.optimizer} on {'ln p' if spec.log else 'p'}, "
-        f"learning rate {spec.learning_rate:g}, {spec.steps} steps, "
-        f"{config.n_cycles} cycles per run"
+        f"identify '{config.name}' ({config.plant_type.name}): fitting "
+        f"{', '.join(spec.params)} to the plant from "
+        f"{loss_doc(spec.loss, config.plant_type)}; {spec.optimizer} on "
+        f"{'ln p' if spec.log else 'p'}, learning rate {spec.learning_rate:g}, "
+        f"{spec.steps} steps, {config.n_cycles} cycles per run",
+        flush=True,
     )
     result = identify(config, progress=True)
     result.save(out, force=True)
@@ -135,9 +147,10 @@ def cmd_gsa(args) -> int:
     from fpijax.analysis._gsa import gsa
 
     print(
-        f"gsa '{config.name}': {spec.method}, {spec.samples} samples of "
-        f"{len(spec.keys)} parameters = {spec.evaluations} runs (+ "
-        f"{len(spec.keys) * spec.oat_points} one-at-a-time) x {config.n_cycles} cycles"
+        f"gsa '{config.name}' ({config.plant_type.name}): computing {spec.method} indices from "
+        f"{spec.samples} samples of {len(spec.keys)} parameters = {spec.evaluations} runs (+ "
+        f"{len(spec.keys) * spec.oat_points} one-at-a-time) x {config.n_cycles} cycles",
+        flush=True,
     )
     result = gsa(config, progress=True)
     result.save(out, force=True)
@@ -155,25 +168,3 @@ def cmd_gsa(args) -> int:
     print(result.table())
     print(f"results written to {out}/ (gsa.json, gsa.png, samples.npz)")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run one analysis command on its own (``python -m fpijax.cli._analysis gsa ...``), with
-    the main CLI's error handling: ConfigError/ResultsError → message and exit code 2."""
-    import sys
-
-    from fpijax.io._config import ConfigError
-    from fpijax.io._results import ResultsError
-
-    parser = argparse.ArgumentParser(prog="fpijax")
-    register(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
-    args = parser.parse_args(argv)
-    try:
-        return args.handler(args)
-    except (ConfigError, ResultsError) as exc:
-        print(f"fpijax: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,0 +1,35 @@
+"""What the result writers of the analyses share: JSON-ready values and figure clean-up.
+
+No JAX import, and matplotlib only inside :func:`close_figure`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+
+def json_ready(obj: Any) -> Any:
+    """``obj`` with NumPy scalars and arrays made Python values, tuples made lists and
+    NaN/±inf made None, recursively, so ``json.dumps(..., allow_nan=False)`` accepts it."""
+    if isinstance(obj, Mapping):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_ready(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def close_figure(fig) -> None:
+    """Release a matplotlib figure once it is written (pyplot keeps every open one)."""
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
