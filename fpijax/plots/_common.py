@@ -62,13 +62,20 @@ def clip_log_axis(ax, values) -> None:
         ax.set_ylim(lo / 2.0, v.max() * 2.0)
 
 
-def log_axis(ax, which: str) -> None:
-    """Log scale labelled at 1, 2 and 5 per decade (short ranges keep readable ticks), with
-    unlabelled minor ticks (their labels would overlap)."""
+def log_axis(ax, which: str, values=None) -> None:
+    """Log scale labelled at 1, 2 and 5 per decade (short ranges keep readable ticks; under
+    about 1.5 decades of ``values`` also at 3 and 7), with unlabelled minor ticks (their
+    labels would overlap)."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+    subs = (1.0, 2.0, 5.0)
+    if values is not None:
+        v = np.asarray(values, dtype=float)
+        v = v[np.isfinite(v) & (v > 0)]
+        if v.size and np.log10(v.max() / v.min()) < 1.5:
+            subs = (1.0, 2.0, 3.0, 5.0, 7.0)
     getattr(ax, f"set_{which}scale")("log")
     axis = getattr(ax, f"{which}axis")
-    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0), numticks=20))
+    axis.set_major_locator(LogLocator(base=10.0, subs=subs, numticks=20))
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     axis.set_minor_formatter(NullFormatter())

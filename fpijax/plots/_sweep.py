@@ -176,7 +176,7 @@ def plot_sweep_1d(result, name: str = "sigma_d_max", ax=None):
     if shown.size and shown.min() > 0:
         ax.set_yscale("log")
     if _is_log_axis(x):
-        log_axis(ax, "x")
+        log_axis(ax, "x", x)
     else:
         _linear_ticks(ax, "x", x)
     _boolean_ticks(ax, "x", axis, config)
@@ -248,7 +248,7 @@ def plot_sweep_2d(result, name: str = "sigma_d_max", ax=None):
     )
     for which, axis in (("x", ax_x), ("y", ax_y)):
         if _is_log_axis(axis.values):
-            log_axis(ax, which)
+            log_axis(ax, which, axis.values)
         else:
             _linear_ticks(ax, which, axis.values)
     _boolean_ticks(ax, "x", ax_x, config)
