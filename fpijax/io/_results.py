@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fpijax._jsonio import json_ready
 from fpijax._names import SUMMARY_NAMES
 from fpijax.io._config import Config
 
@@ -91,13 +92,6 @@ def write_figure(path: Path, fig) -> None:
     write_bytes(path, buffer.getvalue())
 
 
-def json_safe(value):
-    """NaN/inf → None, so JSON files stay standard."""
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
-
-
 # ---------------------------------------------------------------------------------------
 # Runs
 # ---------------------------------------------------------------------------------------
@@ -151,7 +145,7 @@ def save_run(result, out: Path, force: bool = False) -> Path:
         )
     from fpijax import plots
 
-    write_json(out / "summary.json", {k: json_safe(v) for k, v in result.summary.items()})
+    write_json(out / "summary.json", json_ready(result.summary))
     write_npz(out / "traces.npz", result.traces)
     write_yaml(out / "config.yaml", result.config.to_dict())
     for name, fig in plots.run_figures(result).items():
@@ -326,17 +320,9 @@ def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = (
         plots.close(fig)
     write_npz(out / "summary.npz", arrays)
     manifest = dict(result.manifest)
-    manifest["floor"] = {k: json_safe(v) for k, v in result.floor.items()}
-    write_json(out / "manifest.json", _finite_json(manifest))
+    manifest["floor"] = result.floor
+    write_json(out / "manifest.json", json_ready(manifest))
     return out
-
-
-def _finite_json(obj):
-    if isinstance(obj, dict):
-        return {k: _finite_json(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite_json(v) for v in obj]
-    return json_safe(obj)
 
 
 def load_sweep(path: Path):
