@@ -110,7 +110,7 @@ class RunResult:
         """Paper-style figures: a dict name → Figure, or one Figure if ``which`` is given."""
         from fpijax import plots
 
-        return plots.run_figures(self.traces, only=which)
+        return plots.run_figures(self, only=which)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write summary.json, traces.npz, config.yaml and the PNG figures to ``out``."""
