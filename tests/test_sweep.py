@@ -260,6 +260,7 @@ def test_check_prints_grid_size():
     assert proc.returncode == 0 and "272 points" in proc.stdout
 
 
+@pytest.mark.serial  # its peak RSS exceeded 2 GiB only beside other xdist workers
 def test_65536_point_summary_sweep_stays_under_2_gib(tmp_path):
     code = (
         "import fpijax, resource;"
