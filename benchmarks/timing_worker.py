@@ -1,0 +1,232 @@
+"""Compile and time fpijax's batched summary-only loop: a library for throughput.py, or a
+JSON-lines worker process.
+
+It works with the package as it is and with the pre-redesign layout (flat modules
+``fpijax.config``, ``fpijax.params``, ``fpijax.sweep``, ..., commit 763b24f), so that
+``throughput.py`` can time both in one run. As a worker::
+
+    python benchmarks/timing_worker.py --serve [--path DIR]
+
+imports ``fpijax`` from ``DIR`` alone (:func:`isolate`), then reads one JSON request
+per line on stdin and answers one JSON line on stdout:
+
+    {"op": "hello"}                          -> fpijax.__file__, layout, devices, jax version
+    {"op": "prepare", "id": ..., "config": {...}, "key": "plant.m2", "grid": [lo, hi],
+     "batch": 4096, "devices": 1, "closed_form": true}
+                                             -> compile_seconds, cycles, devices
+    {"op": "time", "id": ..., "repeats": 3}  -> seconds, cpu_seconds: one per repeat
+    {"op": "summary", "id": ..., "names": [...]} -> the summaries of the grid, as lists
+    {"op": "quit"}
+
+Timing is the same everywhere: AOT ``lower().compile()`` timed on its own, then each run
+ended by ``jax.block_until_ready``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+
+def isolate(path: str) -> None:
+    """Import ``fpijax`` from ``path`` alone: put it first on ``sys.path`` and drop the
+    editable install's meta-path finder, which would otherwise supply any submodule missing
+    from ``path``'s package (``fpijax._params`` for the old layout) from the working tree."""
+    sys.path.insert(0, path)
+    sys.meta_path[:] = [
+        f
+        for f in sys.meta_path
+        if not (
+            getattr(f, "__name__", "") == "_EditableFinder"
+            and "fpijax" in getattr(f, "__module__", "")
+        )
+    ]
+
+
+def foreign_modules() -> list[str]:
+    """Loaded ``fpijax.*`` modules whose file lies outside the imported package."""
+    import fpijax
+
+    home = Path(fpijax.__file__).resolve().parent
+    out = []
+    for name, mod in list(sys.modules.items()):
+        if name == "fpijax" or name.startswith("fpijax."):
+            f = getattr(mod, "__file__", None)
+            if f is not None and home not in Path(f).resolve().parents:
+                out.append(f"{name}: {f}")
+    return out
+
+
+def package() -> SimpleNamespace:
+    """The modules this process's ``fpijax`` has, under one set of names."""
+    import fpijax
+
+    if (Path(fpijax.__file__).parent / "_params.py").exists():
+        from fpijax import _params as params
+        from fpijax import _precision as precision
+        from fpijax.batch import _devices as devices
+        from fpijax.batch import _sweep as sweep
+        from fpijax.io import _config as config
+
+        layout = "redesign"
+    else:  # the pre-redesign flat layout; fpijax.sweep there is also a function's name
+        config, devices, params, precision, sweep = (
+            importlib.import_module(f"fpijax.{m}")
+            for m in ("config", "devices", "params", "precision", "sweep")
+        )
+        layout = "pre-redesign"
+    return SimpleNamespace(
+        fpijax=fpijax,
+        layout=layout,
+        config=config,
+        params=params,
+        devices=devices,
+        sweep=sweep,
+        precision=precision,
+    )
+
+
+def start() -> SimpleNamespace:
+    """One CPU device per core (before JAX starts), float64; returns :func:`package`."""
+    pkg = package()
+    pkg.devices.request_cpu_devices(pkg.devices.available_cores())
+    pkg.precision.enable_x64()
+    return pkg
+
+
+@dataclass
+class Prepared:
+    compiled: Any
+    params: Any
+    batch: int
+    cycles: int
+    devices: int
+    compile_seconds: float
+    flops: float
+
+
+def prepare(
+    pkg: SimpleNamespace,
+    config: dict,
+    key: str,
+    grid: tuple[float, float],
+    batch: int,
+    devices: int,
+    closed_form: bool | None = None,
+) -> Prepared:
+    """Compile the batched loop over ``batch`` values of ``key`` in ``linspace(*grid)``,
+    sharded over ``devices`` CPU devices. ``closed_form`` None: the package's default."""
+    cfg = pkg.config.load_config(config)
+    if closed_form is None:
+        base, static = pkg.params.from_config(cfg)
+    elif pkg.layout == "pre-redesign":
+        if not closed_form:
+            raise ValueError("the pre-redesign package has no autodiff path")
+        base, static = pkg.params.from_config(cfg)
+    else:
+        base, static = pkg.params.from_config(cfg, closed_form=closed_form)
+    mesh = pkg.devices.points_mesh(devices)
+    values = np.linspace(grid[0], grid[1], batch)
+    params, axes = pkg.sweep.batch_params(base, {key: values}, batch)
+    params = pkg.devices.shard_points(params, mesh, axes)
+    t0 = time.perf_counter()
+    compiled = pkg.sweep.batched_summaries().lower(params, static, axes).compile()
+    compile_seconds = time.perf_counter() - t0
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, (list, tuple)) else cost
+    flops = float(cost.get("flops", float("nan"))) if cost else float("nan")
+    return Prepared(compiled, params, batch, cfg.n_cycles, mesh.size, compile_seconds, flops)
+
+
+def time_runs(prepared: Prepared, repeats: int) -> list[float]:
+    """Seconds of ``repeats`` runs, each ended by ``block_until_ready``."""
+    return [wall for wall, _ in timed_runs(prepared, repeats)]
+
+
+def timed_runs(prepared: Prepared, repeats: int) -> list[tuple[float, float]]:
+    """(wall seconds, this process's CPU seconds, all threads) of ``repeats`` runs.
+
+    On a shared machine the CPU time is the steadier measure of the work: it does not grow
+    while other processes hold the cores (wall time does)."""
+    import jax
+
+    out = []
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        jax.block_until_ready(prepared.compiled(prepared.params))
+        out.append((time.perf_counter() - t0, time.process_time() - c0))
+    return out
+
+
+def summaries(prepared: Prepared, names) -> dict[str, list]:
+    res = prepared.compiled(prepared.params)
+    return {n: np.asarray(res[n]).tolist() for n in names}
+
+
+def serve() -> int:
+    pkg = start()
+    import jax
+
+    held: dict[str, Prepared] = {}
+    for line in sys.stdin:
+        if not line.strip():
+            continue
+        req = json.loads(line)
+        op = req["op"]
+        try:
+            if op == "quit":
+                break
+            if op == "hello":
+                reply = {
+                    "file": pkg.fpijax.__file__,
+                    "layout": pkg.layout,
+                    "devices": len(jax.local_devices()),
+                    "jax": jax.__version__,
+                    "foreign_modules": foreign_modules(),
+                }
+            elif op == "prepare":
+                p = prepare(
+                    pkg,
+                    req["config"],
+                    req["key"],
+                    tuple(req["grid"]),
+                    req["batch"],
+                    req["devices"],
+                    req.get("closed_form"),
+                )
+                held[req["id"]] = p
+                reply = {
+                    "compile_seconds": p.compile_seconds,
+                    "cycles": p.cycles,
+                    "devices": p.devices,
+                    "flops": p.flops,
+                    "foreign_modules": foreign_modules(),
+                }
+            elif op == "time":
+                runs = timed_runs(held[req["id"]], req["repeats"])
+                reply = {"seconds": [w for w, _ in runs], "cpu_seconds": [c for _, c in runs]}
+            elif op == "summary":
+                reply = summaries(held[req["id"]], req["names"])
+            else:
+                raise ValueError(f"unknown op {op!r}")
+        except Exception as exc:  # the parent reports it
+            reply = {"error": f"{type(exc).__name__}: {exc}"}
+        sys.stdout.write(json.dumps(reply) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    if "--serve" not in sys.argv:
+        sys.exit(__doc__)
+    if "--path" in sys.argv:
+        isolate(sys.argv[sys.argv.index("--path") + 1])
+    sys.exit(serve())
