@@ -15,6 +15,14 @@ SUMMARY_NAMES = (
     "t_diverged",
 )
 
+# The significance ratios of SPEC §8: each point's sigma_*_max over that of its exact-model
+# floor run (the same configuration with every plant parameter at the model's value).
+RATIO_NAMES = ("sigma_d_ratio", "sigma_q_ratio")
+
+# What every run summary and sweep point reports: the engine's summaries, the ratios, and
+# whether the point's floor run diverged (then the ratios are NaN).
+RESULT_NAMES = (*SUMMARY_NAMES, *RATIO_NAMES, "floor_diverged")
+
 # The real-valued summaries (without the overflow count and the divergence flag and time).
 REAL_SUMMARIES = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))
 

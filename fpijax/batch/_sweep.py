@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpijax._names import SUMMARY_NAMES
+from fpijax._names import RATIO_NAMES, RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
 from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
 from fpijax.batch._grid import Grid, parse_grid
@@ -96,11 +96,6 @@ def batch_params(base, values: Mapping[str, np.ndarray], size: int):
         params = replace_dotted(params, key, vals, batched=True)
         axes = mark_batched(axes, key)
     return jax.tree.map(jnp.asarray, params), axes
-
-
-def exact_model_values(config: Config) -> dict[str, float]:
-    """Every plant parameter set to the model's value (plant-only ones at 0): the floor point."""
-    return {f"plant.{k}": model_value(config, f"plant.{k}") for k in config.plant_type.params}
 
 
 def evaluate_points(
@@ -259,26 +254,77 @@ def sweep(
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError(f"--batch-size: got {batch_size!r}; allowed: an integer >= 1")
     flat = grid.flat_values()
-    # The exact-model floor rides along as one extra point of the same compiled batch.
-    floor_point = exact_model_values(cfg)
-    keys = sorted(set(flat) | set(floor_point))
-    values = {}
-    for key in keys:
-        base = np.full(grid.size, _base_value(cfg, key)) if key not in flat else flat[key]
-        extra = floor_point.get(
-            key, model_value(cfg, key) if key in flat else _base_value(cfg, key)
-        )
-        values[key] = np.append(base, extra)
-    summaries, timings = evaluate_points(
-        cfg, values, batch_size, progress=progress, devices=devices, store=store
+    values = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
+    # The base config's own floor (model = plant at every unswept key) rides along too.
+    base_point = {key: np.asarray([model_value(cfg, key)]) for key in flat}
+    summaries, timings, base_floor = evaluate_with_floors(
+        cfg, values, batch_size, progress=progress, devices=devices, store=store,
+        extra_floor=base_point,
     )
-
-    floor = summary_to_python({k: v[-1] for k, v in summaries.items()})
-    shaped = {k: v[:-1].reshape(grid.shape) for k, v in summaries.items()}
+    floor = summary_to_python(base_floor)
+    shaped = {k: v.reshape(grid.shape) for k, v in summaries.items()}
     wall = time.perf_counter() - start
     diverged = int(np.sum(shaped["diverged"]))
     manifest = _manifest(cfg, grid, timings, wall, floor, diverged)
     return SweepResult(cfg, grid.axes, shaped, floor, manifest)
+
+
+def floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The floor point of every point (SPEC §8): each plant parameter at that point's model
+    value (plant-only ones at 0); every other key as the point has it."""
+    size = len(next(iter(values.values()))) if values else 1
+    out = {k: np.asarray(v, dtype=float) for k, v in values.items()}
+    for name in config.plant_type.params:
+        model_key = f"model.{name}"
+        if model_key in values:
+            out[f"plant.{name}"] = np.asarray(values[model_key], dtype=float)
+        else:
+            out[f"plant.{name}"] = np.full(size, model_value(config, f"plant.{name}"))
+    return out
+
+
+def evaluate_with_floors(
+    config: Config,
+    values: Mapping[str, np.ndarray],
+    batch_size: int = DEFAULT_BATCH,
+    extra_floor: Mapping[str, np.ndarray] | None = None,
+    **kwargs,
+):
+    """Summaries at the points, with the ratios of SPEC §8 over each point's own floor.
+
+    The distinct floor points (points sharing a model share one) are appended to the batch,
+    so they run in the same compiled call. ``extra_floor`` (one point, unswept keys at their
+    config values) adds one more floor, returned as the third value (a dict of scalars), or
+    None. Returns (summaries with RESULT_NAMES of shape (P,), timings, extra floor).
+    """
+    size = len(next(iter(values.values()))) if values else 1
+    floors = floor_values(config, values)
+    if extra_floor is not None:
+        extra = floor_values(config, {k: np.asarray(v, float) for k, v in extra_floor.items()})
+        floors = {k: np.append(floors[k], extra[k]) for k in floors}
+    keys = sorted(floors)  # every plant parameter, and the swept keys
+    unique, inverse = np.unique(np.stack([floors[k] for k in keys], axis=1), axis=0,
+                                return_inverse=True)
+    inverse = inverse.reshape(-1)
+    points = {k: values[k] if k in values else np.full(size, _base_value(config, k)) for k in keys}
+    batch = {k: np.concatenate([np.asarray(points[k], float), unique[:, i]])
+             for i, k in enumerate(keys)}
+    summaries, timings = evaluate_points(config, batch, batch_size, **kwargs)
+    floor_of = inverse[:size]
+    floor_summary = {k: v[size:] for k, v in summaries.items()}
+    out = {k: v[:size] for k, v in summaries.items()}
+    floor_diverged = floor_summary["diverged"][floor_of]
+    for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max")):
+        below = floor_summary[metric][floor_of]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = out[metric] / below
+        out[name] = np.where(floor_diverged, np.nan, ratio)
+    out["floor_diverged"] = floor_diverged
+    extra_summary = None
+    if extra_floor is not None:
+        j = inverse[size]
+        extra_summary = {k: v[j] for k, v in floor_summary.items()}
+    return out, timings, extra_summary
 
 
 def _base_value(config: Config, key: str) -> float:
@@ -311,7 +357,7 @@ def _manifest(
             }
             for a in grid.axes
         ],
-        "summary_names": list(SUMMARY_NAMES),
+        "summary_names": list(RESULT_NAMES),
         "floor": floor,
         "versions": {"fpijax": fpijax.__version__, "jax": jax.__version__, "numpy": np.__version__},
         "device": str(jax.devices()[0]),

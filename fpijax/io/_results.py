@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from fpijax._jsonio import json_ready
-from fpijax._names import SUMMARY_NAMES
+from fpijax._names import RESULT_NAMES
 from fpijax.io._config import Config
 
 
@@ -120,9 +120,9 @@ class RunResult:
 def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     """Device scalars → JSON-ready Python values (t_diverged is None unless diverged)."""
     out: dict[str, Any] = {}
-    for key in SUMMARY_NAMES:
+    for key in (k for k in RESULT_NAMES if k in summary):
         value = np.asarray(summary[key])
-        if key == "diverged":
+        if key in ("diverged", "floor_diverged"):
             out[key] = bool(value)
         elif key == "overflow":
             out[key] = int(value)

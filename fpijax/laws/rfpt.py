@@ -26,9 +26,10 @@ def init(zero) -> RfptState:
 
 
 def update(state: RfptState, r_des, ctrl):
-    K = ctrl.rfpt_K
-    factor = 1.0 + ctrl.rfpt_B * jnp.tanh(ctrl.rfpt_A * (state.real - r_des))
-    r_def = (state.deformed + K) * factor - K
+    # (r + K)(1 + B·tanh) − K, written as r + (r + K)·B·tanh: the same number without the
+    # cancellation of K (|K| = 1e4 against |r| ~ 1e-3 for bergman costs 1e-7 relative).
+    step = ctrl.rfpt_B * jnp.tanh(ctrl.rfpt_A * (state.real - r_des))
+    r_def = state.deformed + (state.deformed + ctrl.rfpt_K) * step
     return r_def, jnp.zeros((), r_def.dtype), jnp.zeros((), bool)
 
 
