@@ -4,6 +4,7 @@ Batched JAX simulations of a Fixed-Point-Iteration adaptive controller (backstep
 kinematic block + rotational or RFPT adaptive deformation), and the parameter-estimation-
 error significance metrics built on it, for any plant declared as a :class:`Plant`.
 
+    rank                             which parameters must I identify precisely?
     run, sweep, load                 one closed loop; a grid of them; read results back
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
@@ -18,6 +19,8 @@ from fpijax._plant import plant_types as plant_types
 from fpijax._plant import register as register
 from fpijax._run import run as run
 from fpijax.analysis._gsa import GSAResult as GSAResult
+from fpijax.analysis._rank import RankResult as RankResult
+from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._gsa import gsa as gsa
 from fpijax.analysis._identify import IdentifyResult as IdentifyResult
 from fpijax.analysis._identify import identify as identify

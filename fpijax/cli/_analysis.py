@@ -18,6 +18,7 @@ from fpijax.io._config import load_config, parse_set
 
 # The shipped config each command's help names as its example.
 EXAMPLES = {
+    "rank": "sweeps/exact.yaml",
     "sensitivity": "sweeps/exact.yaml",
     "identify": "sweeps/identify.yaml",
     "gsa": "sweeps/gsa.yaml",
@@ -33,7 +34,19 @@ def _common(p: argparse.ArgumentParser, command: str) -> None:
 
 
 def register(subparsers) -> None:
-    """Add the ``sensitivity``, ``identify`` and ``gsa`` subcommands."""
+    """Add the ``rank``, ``sensitivity``, ``identify`` and ``gsa`` subcommands."""
+    p = subparsers.add_parser(
+        "rank",
+        help="which parameters must I identify precisely? a ranked table for the config's plant",
+        description="For every model parameter of the config's plant type, one at a time, "
+        "put the exact plant 10 %% and 50 %% off the model's value (each way) and run all "
+        "points, adaptive and not, in one batched call. Prints the parameters ranked by the "
+        "significance ratio (sigma_d over the exact-model floor) in three bands, and writes "
+        "rank.json, rank.csv and rank.png.",
+    )
+    _common(p, "rank")
+    p.set_defaults(handler=cmd_rank)
+
     p = subparsers.add_parser(
         "sensitivity",
         help="local sensitivities d summary / d ln p of every plant parameter (autodiff)",
@@ -76,6 +89,29 @@ def _refuse_existing(out: Path, force: bool) -> None:
     from fpijax.io._results import prepare_directory
 
     prepare_directory(out, force)  # refuse before computing, not after
+
+
+def cmd_rank(args) -> int:
+    config, out = _prepare(args, "rank")
+    _refuse_existing(out, args.force)
+    use_agg()
+    from fpijax.analysis._rank import STEPS, rank
+
+    count = len(config.plant_type.model_params)
+    print(
+        f"rank '{config.name}' ({config.plant_type.name}): {count} parameters x "
+        f"{len(STEPS)} steps x adaptive on/off = {2 * count * len(STEPS)} runs of "
+        f"{config.n_cycles} cycles, in one batched call...",
+        flush=True,
+    )
+    result = rank(config)
+    result.save(out, force=True)
+    print(result.table())
+    print(
+        f"done in {result.info['wall_seconds']:.1f} s (compile {result.info['compile_seconds']:.1f}"
+        f" s); results written to {out}/ (rank.json, rank.csv, rank.png)"
+    )
+    return 0
 
 
 def cmd_sensitivity(args) -> int:
