@@ -18,6 +18,7 @@ from fpijax._names import RATIO_NAMES, RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
 from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
 from fpijax.batch._grid import Grid, parse_grid
+from fpijax.batch._progress import Progress
 from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
 from fpijax.io._results import SweepResult, summary_to_python
 
@@ -162,18 +163,9 @@ def evaluate_points(
         cache_hits = len(hits)
     compile_seconds = time.perf_counter() - t0
 
-    from tqdm.auto import tqdm
-
     parts: dict[tuple[int, int], dict | None] = {}
     run_seconds = 0.0
-    bar = tqdm(
-        total=total,
-        unit="pt",
-        desc=label,
-        dynamic_ncols=True,
-        disable=None if progress and me == 0 else True,
-    )
-    with bar:
+    with Progress(total, label, enabled=progress and me == 0) as bar:
         for lo, hi in ranges:
             if (lo, hi) in done:
                 parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
