@@ -241,11 +241,3 @@ def closed_loop_jit(params: RunParams, static: Static, traces: bool = False):
     """Jitted :func:`closed_loop` for one parameter set."""
     return closed_loop(params, static, traces)
 
-
-@partial(jax.jit, static_argnames=("static",))
-def closed_loop_with_floor(params: RunParams, floor_params: RunParams, static: Static):
-    """(summary, traces, floor summary): one traced run and its summary-only exact-model floor
-    run (SPEC §8), in one compiled call."""
-    summary, traces = closed_loop(params, static, traces=True)
-    floor, _ = closed_loop(floor_params, static, traces=False)
-    return summary, traces, floor

@@ -23,6 +23,8 @@ from fpijax.io._config import Config, ConfigError, load_config, normalize_overri
 from fpijax.io._results import SweepResult, summary_to_python
 
 DEFAULT_BATCH = 4096
+# Points per device share are padded to a multiple of this (see evaluate_points).
+LANES = 32
 
 
 def model_value(config: Config, key: str):
@@ -145,7 +147,11 @@ def evaluate_points(
     plan = distributed.share("chunks", layout) if processes > 1 else layout()
     chunk = int(plan["chunk"])
     done = {tuple(r) for r in plan["done"]}
-    batch = mesh.size * math.ceil(chunk / mesh.size)  # > chunk only for a resumed plan
+    # Each device's share is padded to a multiple of LANES, so that every layout (devices,
+    # batch size, processes, resume history) runs one code path: XLA's CPU code for a share
+    # of 1 point, or a remainder loop, rounds differently from its vector loop (measured:
+    # 5e-16 relative with one point per device), and a point must not depend on its layout.
+    batch = mesh.size * LANES * math.ceil(chunk / (mesh.size * LANES))
     ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
     pending = [r for r in ranges if r not in done]
     fn = batched_summaries(mesh)
