@@ -47,12 +47,11 @@ import numpy as np
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._names import REAL_SUMMARIES
 from fpijax.analysis._sensitivity import summary_unit
-from fpijax.batch._grid import NON_NUMERIC, SHAPE_KEYS, SWEEPABLE_SECTIONS
+from fpijax.batch._grid import varied_key
 from fpijax.io._config import (
     Config,
     ConfigError,
     check_value,
-    field_of,
     load_config,
     normalize_overrides,
     refuse_unknown_keys,
@@ -174,27 +173,8 @@ def _pair(key, value):
 
 def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
     where = f"params.{key}"
-    if not isinstance(key, str) or "." not in key:
-        _refuse("params", key, "dotted keys like plant.m2")
-    section = key.split(".")[0]
-    if section not in SWEEPABLE_SECTIONS or field_of(key, config) is None:
-        _refuse(
-            "params",
-            key,
-            "numeric keys of "
-            + ", ".join(SWEEPABLE_SECTIONS)
-            + f" for plant.type {config.plant_type.name!r} "
-            + f"(see `fpijax keys --plant {config.plant_type.name}`)",
-        )
-    # Vector keys (Lambda, the nominal of an m > 1 plant) hold several values: not one axis.
-    if key in SHAPE_KEYS or key in NON_NUMERIC or field_of(key, config).kind != "float":
-        _refuse(
-            "params",
-            key,
-            "continuous numeric keys (not "
-            + ", ".join((*SHAPE_KEYS, *NON_NUMERIC, "controller.start"))
-            + ")",
-        )
+    # Continuous keys only: vector keys (Lambda, an m > 1 plant's nominal) hold several values.
+    varied_key(key, config, "gsa.params", kinds=("float",))
     if (
         not isinstance(spec, Mapping)
         or len(spec) != 1

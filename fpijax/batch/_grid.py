@@ -26,10 +26,8 @@ from fpijax.io._config import Config, ConfigError, check_value, field_of
 SWEEPABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # These set the number of cycles or the unrolled substeps: they shape the compiled program.
 SHAPE_KEYS = ("simulation.dt", "simulation.t_end", "simulation.substeps")
-NON_NUMERIC = ("controller.response",)
-# A boolean key can be an axis of explicit values, e.g. adaptive: {values: [false, true]};
-# its coordinates are 0.0 and 1.0.
-BOOLEAN = ("controller.adaptive",)
+# A boolean key (KeySpec kind "bool", e.g. controller.adaptive) is an axis of explicit
+# values, {values: [false, true]}; its coordinates are 0.0 and 1.0.
 SPEC_KEYS = {"start", "stop", "num", "scale", "values", "relative", "keys"}
 
 
@@ -73,25 +71,36 @@ def _refuse(name, spec, allowed):
     raise ConfigError(f"sweep.{name}: got {spec!r}; allowed: {allowed}")
 
 
-def _check_key(name: str, key: Any, config: Config) -> str:
+def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool", "vector")):
+    """The one check of a key that a sweep, gsa or sensitivity varies: a key of the config's
+    schema, in a section that may vary, not shaping the compiled program, of one of ``kinds``
+    (KeySpec kinds). Returns its KeySpec; raises ConfigError naming ``what``."""
     if not isinstance(key, str) or "." not in key:
-        raise ConfigError(f"sweep.{name}: got key {key!r}; allowed: a dotted key like plant.m2")
-    section = key.split(".")[0]
+        raise ConfigError(f"{what}: got key {key!r}; allowed: a dotted key like plant.m2")
     if key in SHAPE_KEYS:
         raise ConfigError(
-            f"sweep.{name}: {key} cannot be a sweep axis; it sets the shape of the compiled "
-            f"simulation. Allowed: numeric keys of {', '.join(SWEEPABLE_SECTIONS)} except "
+            f"{what}: {key} cannot vary; it sets the shape of the compiled simulation. "
+            f"Allowed: numeric keys of {', '.join(SWEEPABLE_SECTIONS)} except "
             + ", ".join(SHAPE_KEYS)
         )
     spec = field_of(key, config)
-    if section not in SWEEPABLE_SECTIONS or spec is None:
+    if key.split(".")[0] not in SWEEPABLE_SECTIONS or spec is None:
         raise ConfigError(
-            f"sweep.{name}: unknown key {key!r}; allowed: numeric keys of "
-            + ", ".join(SWEEPABLE_SECTIONS)
-            + " (see `fpijax keys`)"
+            f"{what}: unknown key {key!r} for plant.type {config.plant['type']!r}; allowed: "
+            f"numeric keys of {', '.join(SWEEPABLE_SECTIONS)} (see `fpijax keys`)"
         )
-    if key in NON_NUMERIC or not (spec.numeric or key in BOOLEAN):
-        raise ConfigError(f"sweep.{name}: {key} is not numeric and cannot be a sweep axis")
+    if spec.kind not in kinds:
+        allowed = {"float": "continuous numeric", "int": "integer", "bool": "boolean",
+                   "vector": "vector"}
+        raise ConfigError(
+            f"{what}: {key} is a {spec.kind} key and cannot vary here; allowed: "
+            + ", ".join(allowed[k] for k in kinds) + " keys"
+        )
+    return spec
+
+
+def _check_key(name: str, key: Any, config: Config) -> str:
+    varied_key(key, config, f"sweep.{name}")
     return key
 
 
@@ -142,7 +151,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
     if scale not in ("linear", "log"):
         _refuse(f"{name}.scale", scale, "linear or log")
 
-    if any(k in BOOLEAN for k in keys):
+    if any(field_of(k, config).kind == "bool" for k in keys):
         raw = spec.get("values")
         if (
             set(spec) - {"values", "keys"}
