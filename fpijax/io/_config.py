@@ -19,16 +19,21 @@ messages would have to be caught and rewritten one by one, for a few dozen lines
 from __future__ import annotations
 
 import math
+import numbers
+import os
 import re
+import reprlib
+import shutil
+import stat
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
 from fpijax._nominal import KINDS
 from fpijax._plant import Plant, get_plant, plant_types, register
+from fpijax.io._yaml import MAX_BYTES, MAX_DEPTH, YamlError, clip, decode, loads
 from fpijax.laws import LAW_NAMES
 
 
@@ -37,60 +42,75 @@ class ConfigError(ValueError):
 
 
 # --------------------------------------------------------------------------------------
-# YAML loading.  PyYAML follows YAML 1.1, in which `1e-4` and `1.0e12` are *strings*.
-# Control researchers write exponents like that all the time, so we resolve floats the
-# YAML 1.2 way (any decimal or exponent literal is a float).
+# YAML loading: fpijax/io/_yaml.py (YAML 1.2 core-schema scalars, so `1e-4` is a float and
+# `1:30`, `010`, `1_000`, `yes` are text; strict UTF-8; size, depth and alias limits;
+# duplicate keys refused).
 # --------------------------------------------------------------------------------------
 
 
-class _Loader(yaml.SafeLoader):
-    pass
-
-
-_FLOAT_12 = re.compile(
-    r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-    |[-+]?\.(?:inf|Inf|INF)
-    |\.(?:nan|NaN|NAN))$""",
-    re.X,
-)
-_Loader.yaml_implicit_resolvers = {
-    k: [(tag, rx) for tag, rx in v if tag != "tag:yaml.org,2002:float"]
-    for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789."))
-
-
-def parse_yaml(text: str) -> Any:
-    """Parse YAML text with YAML 1.2 float literals (``1e-4`` is a float)."""
-    return yaml.load(text, Loader=_Loader)
+def parse_yaml(text: str, where: str = "YAML") -> Any:
+    """Parse YAML text under the rules of :mod:`fpijax.io._yaml` (ConfigError otherwise)."""
+    try:
+        return loads(text)
+    except YamlError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 # --------------------------------------------------------------------------------------
 # Keys.  A KeySpec says what one dotted key accepts; the schema of a config is a dict of
 # them, generated from the plant type and the nominal kind.
+#
+# Every numeric key has a finite range. Plant and model parameters take theirs from the
+# plant's declaration (Param.low/high). The ranges of the common keys below are wide
+# enough for any of the shipped plants' regimes and narrow enough that float64 arithmetic
+# stays meaningful: no magnitude reaches 1e30, where y_N + x or r/D lose every digit, and
+# the horizon holds at most MAX_CYCLES cycles. `fpijax keys` lists every range.
 # --------------------------------------------------------------------------------------
 
 # Value kinds: "float", "int", "bool", "str", "optional" (a number or null), and
 # "vector" (one number, or a list of ``length`` numbers).
 Check = Callable[[Any], "str | None"]
 
+MAX_CYCLES = 10**9  # N = round(t_end / dt)
+MAX_NAME = 100  # characters of ``name`` (it names the results directory)
+
 
 def _any(x):
     return None
 
 
-def _positive(x):
-    return None if x > 0 else "a number > 0"
+def _fmt(x: float) -> str:
+    return f"{x:g}"
 
 
-def _nonneg(x):
-    return None if x >= 0 else "a number >= 0"
+@dataclass(frozen=True)
+class Span:
+    """A closed range [low, high] (``(low, high]`` with ``open_low``), as a Check."""
 
+    low: float
+    high: float
+    open_low: bool = False
+    unit: str = ""
+    integer: bool = False
 
-def _fraction(x):
-    return None if 0 <= x <= 1 else "a number in [0, 1]"
+    @property
+    def text(self) -> str:
+        if self.integer:
+            lo, hi = (f"{int(v)}" if abs(v) < 1e6 else _fmt(v) for v in (self.low, self.high))
+            return f"[{lo}, {hi}]"
+        return f"{'(' if self.open_low else '['}{_fmt(self.low)}, {_fmt(self.high)}]"
+
+    @property
+    def allowed(self) -> str:
+        what = "an integer" if self.integer else "a number"
+        return f"{what} in {self.text} {self.unit}".rstrip()
+
+    def ok(self, x) -> bool:
+        low_ok = x > self.low if self.open_low else x >= self.low
+        return bool(low_ok and x <= self.high)
+
+    def __call__(self, x) -> str | None:
+        return None if self.ok(x) else self.allowed
 
 
 def _choice(*allowed: str) -> Check:
@@ -98,11 +118,13 @@ def _choice(*allowed: str) -> Check:
     return lambda x: None if x in allowed else text
 
 
-def _int_range(lo: int, hi: int) -> Check:
-    return lambda x: None if lo <= x <= hi else f"an integer in [{lo}, {hi}]"
+def _int_range(lo: int, hi: int, unit: str = "") -> Span:
+    return Span(lo, hi, unit=unit, integer=True)
 
 
-_CHECKS = {"positive": _positive, "nonnegative": _nonneg}
+def _param_check(param) -> Span:
+    """The declared range of a plant parameter (the same rule as Param.problem)."""
+    return Span(param.low, param.high, param.positive, param.unit)
 
 
 @dataclass(frozen=True)
@@ -121,29 +143,84 @@ class KeySpec:
     def numeric(self) -> bool:
         return self.kind in ("float", "int", "vector")
 
+    @property
+    def span(self) -> Span | None:
+        """The key's range, where it is one (numeric keys), else None."""
+        return self.check if isinstance(self.check, Span) else None
 
-# Common keys with their SPEC defaults; the plant type may override the defaults.
+    @property
+    def allowed(self) -> str:
+        """What the key accepts, in words (the range of ``fpijax keys``)."""
+        if self.span is not None:
+            text = f"{self.span.text} {self.unit}".rstrip()
+            if self.kind == "vector" and self.length > 1:
+                text += f", or a list of {self.length}"
+            if self.kind == "optional":
+                text += " or null"
+            return text
+        if self.kind == "bool":
+            return "true or false"
+        problem = self.check(object())
+        return problem.removeprefix("one of ") if problem else ""
+
+
+# Common keys with their SPEC defaults and ranges (low, high, open low); the plant type may
+# override the defaults. Units: {t} time, {y} output, {u} input, {r} the output's r-th
+# derivative (the units of Λ^r y).
 _CONTROLLER = (
-    ("Lambda", 20.0, "vector", _positive, "1/{t}", "backstepping pole Λ, or a list of r + 1"),
-    ("adaptive", True, "bool", _any, "", "apply the adaptive law"),
-    ("start", 1, "int", _int_range(0, 10**12), "cycles", "first adaptive cycle"),
-    ("lam", 0.5, "float", _fraction, "", "fraction λ of the full rotation angle"),
-    ("D", 1.0e4, "float", _positive, "{r}", "augmentation norm for r (and σ_d)"),
-    ("D_q", 1.0e3, "float", _positive, "{u}", "augmentation norm for Q in σ_q"),
+    ("Lambda", 20.0, "vector", (0.0, 1e6, True), "1/{t}",
+     "backstepping pole Λ, or a list of r + 1"),
+    ("adaptive", True, "bool", None, "", "apply the adaptive law"),
+    ("start", 1, "int", (0, MAX_CYCLES), "cycles",
+     "first adaptive cycle (past the last cycle: never adapts)"),
+    ("lam", 0.5, "float", (0.0, 1.0, False), "", "fraction λ of the full rotation angle"),
+    ("D", 1.0e4, "float", (1e-9, 1e12, False), "{r}", "augmentation norm for r (and σ_d)"),
+    ("D_q", 1.0e3, "float", (1e-9, 1e12, False), "{u}", "augmentation norm for Q in σ_q"),
     ("response", "average", "str", _choice("average", "start"), "",
      "'average': cycle average of y^(r); 'start': y^(r)(s_n, Q_n)"),
     ("law", "rotation", "str", _choice(*LAW_NAMES), "", "adaptive law: rotation or rfpt"),
-    ("rfpt_K", -1.0e4, "float", _any, "{r}", "RFPT offset K"),
-    ("rfpt_B", 1.0, "float", _any, "", "RFPT gain B"),
-    ("rfpt_A", 5.0e-5, "float", _any, "1/({r})", "RFPT sensitivity A"),
+    ("rfpt_K", -1.0e4, "float", (-1e12, 1e12, False), "{r}", "RFPT offset K"),
+    ("rfpt_B", 1.0, "float", (-1e3, 1e3, False), "", "RFPT gain B"),
+    ("rfpt_A", 5.0e-5, "float", (-1e9, 1e9, False), "1/({r})", "RFPT sensitivity A"),
 )
 _SIMULATION = (
-    ("dt", 1.0e-3, "float", _positive, "{t}", "control cycle τ"),
-    ("t_end", 10.0, "float", _positive, "{t}", "horizon"),
-    ("substeps", 4, "int", _int_range(1, 1000), "", "RK4 substeps per cycle"),
-    ("t_skip", 0.0, "float", _nonneg, "{t}", "summaries cover cycles with t_n >= t_skip"),
-    ("error_limit", 1.0, "float", _positive, "{y}", "max |e0| above this is divergence"),
+    ("dt", 1.0e-3, "float", (1e-9, 1e4, False), "{t}",
+     "control cycle τ (t_end / dt at most 1e9 cycles)"),
+    ("t_end", 10.0, "float", (1e-9, 1e9, False), "{t}", "horizon"),
+    ("substeps", 4, "int", (1, 1000), "", "RK4 substeps per cycle"),
+    ("t_skip", 0.0, "float", (0.0, 1e9, False), "{t}",
+     "summaries cover cycles with t_n >= t_skip (at most the last cycle's time)"),
+    ("error_limit", 1.0, "float", (0.0, 1e12, True), "{y}",
+     "max |e0| above this is divergence"),
 )
+# Ranges of the nominal kinds' keys (low, high, open low), by kind and key; units as the
+# kind declares them. Keys of a kind not listed here get its own check ("positive",
+# "nonnegative") within ±_NOMINAL_DEFAULT_BOUND.
+_NOMINAL_RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
+    "vdp": {
+        "m": (0.0, 1e6, True),
+        "k": (0.0, 1e9, True),
+        "a": (0.0, 1e3, True),
+        "mu": (0.0, 1e12, False),
+        "x0": (-1e3, 1e3, False),
+        "v0": (-1e6, 1e6, False),
+        "shift": (-1e4, 1e4, False),
+    },
+    "sine": {
+        "amplitude": (-1e4, 1e4, False),
+        "omega": (-1e5, 1e5, False),
+        "phase": (-1e3, 1e3, False),
+        "offset": (-1e4, 1e4, False),
+    },
+    "approach": {
+        "start": (-1e4, 1e4, False),
+        "target": (-1e4, 1e4, False),
+        "tau": (1e-9, 1e9, False),
+    },
+}
+_NOMINAL_DEFAULT_BOUND = 1e12
+# initial.* (any state, in its unit), or null for "from the nominal".
+_INITIAL_RANGE = (-1e9, 1e9, False)
 SECTIONS = ("plant", "model", "nominal", "controller", "simulation", "initial")
 # Sections owned by other commands: `run` carries them along without reading them.
 RESERVED = ("sweep", "identify", "gsa")
@@ -156,8 +233,14 @@ def _units(plant: Plant) -> dict[str, str]:
     return {"y": y, "u": u, "t": t, "r": r}
 
 
-def _param_check(param) -> Check:
-    return param.problem
+def _nominal_span(kind, key: str, unit: str) -> Span:
+    given = _NOMINAL_RANGES.get(kind.name, {}).get(key)
+    if given is None:
+        b = _NOMINAL_DEFAULT_BOUND
+        given = {"positive": (0.0, b, True), "nonnegative": (0.0, b, False)}.get(
+            kind.checks.get(key), (-b, b, False)
+        )
+    return Span(*given, unit=unit)
 
 
 def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
@@ -186,22 +269,31 @@ def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
     nominal_units = kind.units(units["y"], units["t"])
     m = plant.inputs if kind.vector_keys else 1
     for key in kind.keys:
+        unit = nominal_units[key]
         out[f"nominal.{key}"] = KeySpec(
             f"nominal.{key}", defaults.get(key, REQUIRED), "vector" if m > 1 else "float",
-            _CHECKS.get(kind.checks.get(key), _any), nominal_units[key], f"{nominal_kind} {key}",
-            m,
+            _nominal_span(kind, key, unit), unit, f"{nominal_kind} {key}", m,
         )
     for section, table in (("controller", _CONTROLLER), ("simulation", _SIMULATION)):
         overrides = plant.defaults.get(section, {})
-        for name, default, kind_, check, unit, doc in table:
+        for name, default, kind_, rule, unit, doc in table:
             length = plant.order + 1 if name == "Lambda" else 1
+            unit = unit.format(**units)
+            if rule is None:
+                check = _any
+            elif callable(rule):
+                check = rule
+            elif kind_ == "int":
+                check = _int_range(*rule, unit=unit if unit != "cycles" else "")
+            else:
+                check = Span(*rule, unit=unit)
             out[f"{section}.{name}"] = KeySpec(
-                f"{section}.{name}", overrides.get(name, default), kind_, check,
-                unit.format(**units), doc, length,
+                f"{section}.{name}", overrides.get(name, default), kind_, check, unit, doc, length,
             )
     for state in plant.states:
+        unit = plant.unit(state)
         out[f"initial.{state}"] = KeySpec(
-            f"initial.{state}", None, "optional", _any, plant.unit(state),
+            f"initial.{state}", None, "optional", Span(*_INITIAL_RANGE, unit=unit), unit,
             f"initial {state} (null: from the nominal)",
         )
     return out
@@ -309,11 +401,17 @@ class Config:
         return out
 
 
-def _plain(obj):
+def _plain(obj, depth: int = 0):
+    """Plain dicts and lists (a deep copy); ConfigError past MAX_DEPTH (or a cycle)."""
+    if depth > MAX_DEPTH:
+        raise ConfigError(
+            f"config: nested deeper than {MAX_DEPTH} levels (or a structure that contains "
+            "itself); a config needs a handful"
+        )
     if isinstance(obj, Mapping):
-        return {k: _plain(v) for k, v in obj.items()}
+        return {k: _plain(v, depth + 1) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [_plain(v, depth + 1) for v in obj]
     return obj
 
 
@@ -322,9 +420,72 @@ def _plain(obj):
 # --------------------------------------------------------------------------------------
 
 
-def _describe(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 200 else text[:200] + f"... ({len(text)} characters)"
+class _Repr(reprlib.Repr):
+    """A bounded repr: long strings, big containers, deep nesting and huge integers are
+    abbreviated while they are formatted, never formatted in full and then cut."""
+
+    def __init__(self):
+        super().__init__()
+        self.maxlevel, self.maxdict, self.maxlist, self.maxtuple = 3, 6, 8, 8
+        self.maxset = self.maxfrozenset = self.maxdeque = self.maxarray = 8
+        self.maxstring = self.maxother = 120
+
+    def repr_str(self, x, level):
+        return repr(x) if len(x) <= self.maxstring else (
+            f"{x[: self.maxstring]!r}... ({len(x)} characters)"
+        )
+
+    def repr_int(self, x, level):
+        if x.bit_length() > 200:
+            digits = int(x.bit_length() * 0.30103) + 1
+            return f"<an integer of about {digits} digits>"
+        return repr(x)
+
+
+_REPR = _Repr()
+
+
+def describe(value: Any) -> str:
+    """``repr(value)`` for an error message, at most a few hundred characters, whatever the
+    value (a 300 MB string, a deeply nested alias expansion, a 5000-digit integer)."""
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # a foreign object whose repr fails
+        text = f"<{type(value).__name__} object>"
+    return clip(text, 300)
+
+
+_describe = describe
+
+
+def _key(key: Any) -> str:
+    """A (dotted) key as it appears in a message, capped."""
+    return clip(str(key) if isinstance(key, str) else describe(key), 120)
+
+
+_NOT_A_NUMBER_HINTS = (
+    (re.compile(r"[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?"),
+     "YAML 1.2 reads 1:30 as text, not as sexagesimal 90"),
+    (re.compile(r"[-+]?0[0-9]+"),
+     "a leading zero is ambiguous (YAML 1.1 octal, YAML 1.2 decimal), so it stays text: "
+     "write the number without it"),
+    (re.compile(r"[-+]?[0-9.][0-9_.]*_[0-9_.]*(?:[eE][-+]?[0-9_]+)?"),
+     "underscores in numbers are not allowed: write 1000, not 1_000"),
+    (re.compile(r"yes|no|on|off|y|n", re.I), "YAML 1.2 reads yes/no/on/off as text"),
+)
+
+
+def _hint(value: Any) -> str:
+    if not isinstance(value, str) or len(value) > 60:
+        return ""
+    for pattern, hint in _NOT_A_NUMBER_HINTS:
+        if pattern.fullmatch(value.strip()):
+            return f" ({hint})"
+    return ""
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and type(v).__name__ != "bool_"
 
 
 def coerce(spec: KeySpec, value: Any) -> Any:
@@ -332,14 +493,14 @@ def coerce(spec: KeySpec, value: Any) -> Any:
     key = spec.key
 
     def refuse(allowed):
-        raise ConfigError(f"{key}: got {_describe(value)}; allowed: {allowed}")
+        raise ConfigError(f"{_key(key)}: got {describe(value)}; allowed: {allowed}{_hint(value)}")
 
     def number(v, what="a number"):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if not _is_number(v):
             refuse(what)
         try:
             v = float(v)
-        except OverflowError:
+        except (OverflowError, ValueError, TypeError):
             refuse(f"a finite {what.removeprefix('a ')}")
         if not math.isfinite(v):
             refuse(f"a finite {what.removeprefix('a ')}")
@@ -350,15 +511,16 @@ def coerce(spec: KeySpec, value: Any) -> Any:
             refuse("true or false")
         return value
     if spec.kind == "int":
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and math.isfinite(value) and value.is_integer():
-                value = int(value)
-            else:
-                refuse("an integer")
-        problem = spec.check(value)
+        if _is_number(value) and isinstance(value, numbers.Integral):
+            whole = int(value)
+        elif _is_number(value) and math.isfinite(float(value)) and float(value).is_integer():
+            whole = int(float(value))
+        else:
+            refuse(spec.span.allowed if spec.span else "an integer")
+        problem = spec.check(whole)
         if problem:
             refuse(problem)
-        return value
+        return whole
     if spec.kind == "str":
         if not isinstance(value, str):
             refuse("a string")
@@ -367,10 +529,16 @@ def coerce(spec: KeySpec, value: Any) -> Any:
             refuse(problem)
         return value
     if spec.kind == "optional":
-        return None if value is None else number(value, "a number or null")
+        if value is None:
+            return None
+        what = f"{spec.span.allowed} or null" if spec.span else "a number or null"
+        v = number(value, what)
+        if spec.check(v):
+            refuse(what)
+        return v
     if spec.kind == "vector":
-        one = spec.check(1.0) is None and spec.check(-1.0) is not None
-        what = f"one number{' > 0' if one else ''}, or a list of {spec.length}"
+        one = spec.span.allowed.replace("a number", "one number") if spec.span else "one number"
+        what = f"{one}, or a list of {spec.length} such numbers"
         if isinstance(value, (list, tuple)):
             if len(value) != spec.length:
                 refuse(what)
@@ -382,7 +550,7 @@ def coerce(spec: KeySpec, value: Any) -> Any:
         if spec.check(v):
             refuse(what)
         return v
-    v = number(value)
+    v = number(value, spec.span.allowed if spec.span else "a number")
     problem = spec.check(v)
     if problem:
         refuse(problem)
@@ -393,7 +561,7 @@ def _section_mapping(name: str, raw: Any) -> Mapping:
     if raw is None:
         return {}
     if not isinstance(raw, Mapping):
-        raise ConfigError(f"{name}: got {_describe(raw)}; allowed: a mapping of keys to values")
+        raise ConfigError(f"{name}: got {describe(raw)}; allowed: a mapping of keys to values")
     return raw
 
 
@@ -405,12 +573,12 @@ def _resolve_plant(raw_plant: Mapping) -> Plant:
         except ValueError as exc:
             raise ConfigError(f"plant.type: {exc}") from None
     if not isinstance(name, str):
-        raise ConfigError(f"plant.type: got {_describe(name)}; allowed: a string naming a plant")
+        raise ConfigError(f"plant.type: got {describe(name)}; allowed: a string naming a plant")
     try:
         return get_plant(name)
     except KeyError:
         raise ConfigError(
-            f"plant.type: got {_describe(name)}; allowed: one of "
+            f"plant.type: got {describe(name)}; allowed: one of "
             + ", ".join(repr(t) for t in plant_types())
             + " (installed packages add plants under the entry-point group 'fpijax.plants')"
         ) from None
@@ -418,9 +586,9 @@ def _resolve_plant(raw_plant: Mapping) -> Plant:
 
 def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> str:
     kind = raw_nominal.get("kind", plant.defaults.get("nominal", {}).get("kind", "vdp"))
-    if kind not in KINDS:
+    if not isinstance(kind, str) or kind not in KINDS:
         raise ConfigError(
-            f"nominal.kind: got {_describe(kind)}; allowed: one of "
+            f"nominal.kind: got {describe(kind)}; allowed: one of "
             + ", ".join(repr(k) for k in KINDS)
         )
     return kind
@@ -434,12 +602,12 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
         if dotted not in keys:
             if name == "model" and key in plant.params:
                 raise ConfigError(
-                    f"{dotted}: got {_describe(value)}; the approximate model form of "
+                    f"{dotted}: got {describe(value)}; the approximate model form of "
                     f"{plant.name} has no {key}: it exists in the exact plant only "
                     f"(plant.{key})"
                 )
             raise ConfigError(
-                f"{dotted}: unknown key (value {_describe(value)}); allowed keys in "
+                f"{_key(dotted)}: unknown key (value {describe(value)}); allowed keys in "
                 f"'{name}' for plant.type {plant.name!r}: {', '.join(allowed)}"
             )
         values[key] = coerce(keys[dotted], value)
@@ -452,8 +620,8 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
         if default is REQUIRED:
             kind = raw.get("kind", "?") if name == "nominal" else "?"
             raise ConfigError(
-                f"{name}.{key}: missing; nominal.kind {kind!r} for plant.type {plant.name!r} "
-                f"needs {', '.join(allowed[1:])}"
+                f"{name}.{key}: missing; nominal.kind {describe(kind)} for plant.type "
+                f"{plant.name!r} needs {', '.join(allowed[1:])}"
             )
         out[key] = list(default) if isinstance(default, (list, tuple)) else default
     return Section(out)
@@ -466,13 +634,13 @@ def from_dict(raw: Mapping | None) -> Config:
     """Validate a nested mapping (as parsed from YAML) into a :class:`Config`."""
     raw = {} if raw is None else raw
     if not isinstance(raw, Mapping):
-        raise ConfigError(f"config: got {_describe(raw)}; allowed: a mapping of sections")
+        raise ConfigError(f"config: got {describe(raw)}; allowed: a mapping of sections")
     allowed = ["name", "description", *SECTIONS, *RESERVED]
     for key in raw:
         if key not in allowed:
             raise ConfigError(
-                f"{key}: unknown key (value {_describe(raw[key])}); allowed top-level keys: "
-                + ", ".join(allowed)
+                f"{_key(key)}: unknown key (value {describe(raw[key])}); allowed top-level "
+                "keys: " + ", ".join(allowed)
             )
     text: dict[str, str] = {"name": "paper", "description": ""}
     for key in ("name", "description"):
@@ -481,12 +649,15 @@ def from_dict(raw: Mapping | None) -> Config:
             if value is None and key == "description":
                 value = ""
             if not isinstance(value, (str, int, float)) or isinstance(value, bool):
-                raise ConfigError(f"{key}: got {_describe(value)}; allowed: a string")
-            text[key] = str(value)
-    if not _NAME.fullmatch(text["name"]) or text["name"] in (".", ".."):
+                raise ConfigError(f"{key}: got {describe(value)}; allowed: a string")
+            text[key] = str(value) if not isinstance(value, int) or value.bit_length() < 64 \
+                else describe(value)
+    name = text["name"]
+    if not _NAME.fullmatch(name) or name in (".", "..") or len(name) > MAX_NAME:
         raise ConfigError(
-            f"name: got {_describe(text['name'])}; allowed: letters, digits, '.', '_' and '-', "
-            "not '.' or '..' (it names the results directory)"
+            f"name: got {describe(name)}; allowed: 1 to {MAX_NAME} letters, digits, '.', '_' "
+            "and '-', not '.' or '..' (it names the results directory; without a name: it "
+            "is the config file's name)"
         )
     sections = {name: _section_mapping(name, raw.get(name)) for name in SECTIONS}
     plant = _resolve_plant(sections["plant"])
@@ -499,47 +670,331 @@ def from_dict(raw: Mapping | None) -> Config:
     for section in RESERVED:
         if raw.get(section) is not None:
             if not isinstance(raw[section], Mapping):
-                raise ConfigError(f"{section}: got {_describe(raw[section])}; allowed: a mapping")
+                raise ConfigError(f"{section}: got {describe(raw[section])}; allowed: a mapping")
             reserved[section] = _plain(raw[section])
     config = Config(**text, **built, **reserved, keys=keys)
     check_consistency(config)
     return config
 
 
+# --------------------------------------------------------------------------------------
+# Cross-key rules, for the config and for every grid point.
+# --------------------------------------------------------------------------------------
+
+
+def _cross_problem(dt: float, t_end: float, t_skip: float, t: str) -> tuple[str, str] | None:
+    """(key, what is wrong) for the first cross-key rule that (dt, t_end, t_skip) break."""
+    if not dt <= t_end:
+        return "simulation.dt", (
+            f"got {dt!r}; allowed: a number > 0 and <= simulation.t_end ({t_end!r} {t})"
+        )
+    cycles = t_end / dt
+    if not round(cycles) <= MAX_CYCLES:
+        return "simulation.t_end", (
+            f"t_end / dt = {t_end!r} / {dt!r} = {cycles:.3g} cycles; allowed: at most "
+            f"{MAX_CYCLES:.0e} cycles: a larger simulation.dt or a shorter simulation.t_end"
+        )
+    last = (round(cycles) - 1) * dt
+    if not t_skip <= last:
+        return "simulation.t_skip", (
+            f"got {t_skip!r}; allowed: a number >= 0 and <= the last cycle's time "
+            f"{last!r} {t} (< simulation.t_end {t_end!r}): summaries must cover a cycle"
+        )
+    return None
+
+
 def check_consistency(config: Config, where: str = "") -> None:
     """Cross-key rules (raise ConfigError); ``where`` names the grid point, if any."""
     sim = config.simulation
-    t = config.plant_type.unit("t")
-    if sim.dt > sim.t_end:
+    found = _cross_problem(sim.dt, sim.t_end, sim.t_skip, config.plant_type.unit("t"))
+    if found:
+        key, problem = found
+        raise ConfigError(f"{key}{where}: {problem}")
+
+
+def _point_label(values: Mapping[str, Any]) -> str:
+    parts = []
+    for key, value in values.items():
+        v = value.item() if hasattr(value, "item") and not isinstance(value, list) else value
+        parts.append(f"{_key(key)}={v:.6g}" if _is_number(v) else f"{_key(key)}={describe(v)}")
+    return clip(", ".join(parts), 300)
+
+
+def _point_value(spec: KeySpec, value: Any) -> Any:
+    if hasattr(value, "item") and not isinstance(value, (list, tuple)):
+        value = value.item()  # NumPy scalars
+    if spec.kind == "bool" and _is_number(value) and value in (0, 1):
+        return bool(value)
+    return value
+
+
+def check_point(config: Config, values: Mapping[str, Any], where: str | None = None) -> None:
+    """Validate one grid point: ``values`` maps dotted keys to the point's values.
+
+    Each value must be what its key accepts (its type and range: integer keys take whole
+    numbers in range, a boolean key 0/1 or true/false), and the cross-key rules must hold
+    with these values put into ``config`` (dt <= t_end, at most MAX_CYCLES cycles, t_skip at
+    most the last cycle's time). ConfigError names the point: ``grid point plant.m2=2,
+    simulation.t_skip=12: simulation.t_skip: got 12.0; allowed: ...``.
+    """
+    label = where if where is not None else _point_label(values)
+    prefix = f"grid point {label}: "
+    sim = dict(config.simulation)
+    for key, value in values.items():
+        spec = field_of(key, config) if isinstance(key, str) else None
+        if spec is None:
+            raise ConfigError(
+                f"{prefix}{_key(key)}: unknown key for plant.type {config.plant['type']!r}"
+            )
+        try:
+            checked = coerce(spec, _point_value(spec, value))
+        except ConfigError as exc:
+            raise ConfigError(prefix + str(exc)) from None
+        if key.startswith("simulation."):
+            sim[key.split(".", 1)[1]] = checked
+    found = _cross_problem(sim["dt"], sim["t_end"], sim["t_skip"], config.plant_type.unit("t"))
+    if found:
+        raise ConfigError(f"{prefix}{found[0]}: {found[1]}")
+
+
+def check_points(config: Config, values: Mapping[str, Any]) -> None:
+    """:func:`check_point` for every point of flat, equally long value arrays (one per
+    dotted key; a scalar applies to every point), vectorized with NumPy: the first point
+    that breaks a rule is refused by name. Give it ``Grid.flat_values()``, or each axis's
+    values alone where no cross-key rule links the axes."""
+    import numpy as np
+
+    if not values:
+        return
+    arrays = {}
+    for key, value in values.items():
+        spec = field_of(key, config) if isinstance(key, str) else None
+        if spec is None:
+            raise ConfigError(f"{_key(key)}: unknown key for plant.type {config.plant['type']!r}")
+        try:
+            arrays[key] = np.asarray(value, dtype=float).ravel()
+        except (TypeError, ValueError):
+            check_point(config, {key: value})  # a non-numeric value: refused by name
+            raise ConfigError(f"{_key(key)}: got {describe(value)}; allowed: numbers") from None
+    size = max(a.size for a in arrays.values())
+    for key, a in arrays.items():
+        if a.size not in (1, size):
+            raise ConfigError(f"check_points: {key} has {a.size} values, others {size}")
+    bad = np.zeros(size, dtype=bool)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        for key, a in arrays.items():
+            spec = field_of(key, config)
+            wrong = ~np.isfinite(a)
+            if spec.kind == "bool":
+                wrong |= (a != 0) & (a != 1)
+            elif spec.kind == "str":
+                wrong |= True
+            else:
+                if spec.kind == "int":
+                    wrong |= a != np.round(a)
+                span = spec.span
+                if span is not None:
+                    low_ok = a > span.low if span.open_low else a >= span.low
+                    wrong |= ~(low_ok & (a <= span.high))
+                else:  # a check without a range: ask it once per distinct value
+                    for v in np.unique(a[np.isfinite(a)]):
+                        if spec.check(float(v)):
+                            wrong |= a == v
+            bad |= np.broadcast_to(wrong, (size,))
+        sim = config.simulation
+
+        def column(name):
+            return arrays.get(f"simulation.{name}", np.asarray([float(sim[name])]))
+
+        dt, t_end, t_skip = column("dt"), column("t_end"), column("t_skip")
+        cycles = np.round(t_end / dt)
+        cross = ~(dt <= t_end) | ~(cycles <= MAX_CYCLES) | ~(t_skip <= (cycles - 1) * dt)
+        bad |= np.broadcast_to(cross, (size,))
+    for i in np.flatnonzero(bad)[:100]:
+        point = {k: a[i if a.size > 1 else 0] for k, a in arrays.items()}
+        check_point(config, point)  # raises, naming the point
+    if bad.any():  # a mask without a reason (should not happen): refuse all the same
+        i = int(np.flatnonzero(bad)[0])
+        point = {k: a[i if a.size > 1 else 0] for k, a in arrays.items()}
+        raise ConfigError(f"grid point {_point_label(point)}: refused")
+
+
+# --------------------------------------------------------------------------------------
+# Resource estimates (no JAX): what a run or sweep will hold in memory and write to disk.
+# --------------------------------------------------------------------------------------
+
+_FLOAT_BYTES = 8
+# A run's traces live on the device, in the host copy and in the npz buffer while saving.
+_TRACE_COPIES = 3
+# A sweep's per-point values: chunk outputs, the merged arrays, the floor points, the files.
+_POINT_COPIES = 4
+
+
+def trace_values_per_cycle(config: Config) -> int:
+    """Float64 values one run traces per cycle: one per trace name, m for the m-vector
+    signals (error, force, r_*, sigma_*, phi) of a plant with m > 1."""
+    plant = config.plant_type
+    return sum(plant.inputs if n in SIGNAL_TRACES else 1 for n in trace_names(plant))
+
+
+def trace_bytes(config: Config) -> int:
+    """Bytes of one run's traces: cycles × values per cycle × 8."""
+    return config.n_cycles * trace_values_per_cycle(config) * _FLOAT_BYTES
+
+
+def _axes_keys(config: Config) -> int:
+    sweep = config.sweep or {}
+    keys = 0
+    for spec in sweep.values():
+        keys += len(spec["keys"]) if isinstance(spec, Mapping) and isinstance(
+            spec.get("keys"), list) else 1
+    return keys
+
+
+def estimate_memory(config: Config, points: int = 1, traces: bool = True) -> int:
+    """Peak bytes of memory that ``points`` closed loops of ``config`` need, traced or not.
+
+    Traces: per traced point, cycles × :func:`trace_values_per_cycle` × 8 bytes, held three
+    times (device buffers, host copy, the npz buffer while saving). Summaries: per point,
+    the result names and the swept keys' values, 8 bytes each, held four times. The
+    compiled program and the batch working set are not counted (tens of MB).
+    """
+    points = max(int(points), 0)
+    per_point = (len(RESULT_NAMES) + _axes_keys(config)) * _FLOAT_BYTES * _POINT_COPIES
+    total = points * per_point
+    if traces:
+        total += points * trace_bytes(config) * _TRACE_COPIES
+    return total
+
+
+def estimate_disk(config: Config, points: int = 1, traces: bool = True) -> int:
+    """Bytes that the results of ``points`` closed loops write: traces.npz per traced
+    point; per point the summary values in summary.npz, summary.csv (~25 characters a
+    value) and the resumable chunk store."""
+    points = max(int(points), 0)
+    values = len(RESULT_NAMES) + _axes_keys(config)
+    total = points * values * (_FLOAT_BYTES * 2 + 25)
+    if traces:
+        total += points * trace_bytes(config)
+    return total
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to this process now: MemAvailable, capped by a cgroup
+    limit (containers, SLURM jobs); None where neither is known."""
+    found = []
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    found.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    for limit, used in (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+         "/sys/fs/cgroup/memory/memory.usage_in_bytes"),
+    ):
+        try:
+            cap = Path(limit).read_text().strip()
+            if cap != "max" and int(cap) < 1 << 60:
+                found.append(int(cap) - int(Path(used).read_text().strip()))
+        except (OSError, ValueError):
+            pass
+    if not found:
+        try:
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            return None
+    return max(min(found), 0)
+
+
+def available_disk(path: str | Path) -> int | None:
+    """Free bytes on the file system that holds ``path`` (or its nearest existing parent)."""
+    p = Path(path).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return shutil.disk_usage(p).free
+    except OSError:
+        return None
+
+
+def size_text(n: float) -> str:
+    """Bytes in words: '512 B', '3.2 GiB', '1.1e+04 TiB'."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024:
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TiB" if n < 1e4 else f"{n:.2g} TiB"
+
+
+def check_resources(
+    config: Config,
+    points: int = 1,
+    traces: bool = True,
+    out: str | Path | None = None,
+    memory: int | None = None,
+    disk: int | None = None,
+    hint: str = "",
+) -> None:
+    """Refuse (ConfigError) what would not fit: :func:`estimate_memory` against ``memory``
+    (default :func:`available_memory`), and with ``out`` :func:`estimate_disk` against
+    ``disk`` (default the free space where ``out`` goes). Call it before computing.
+    ``hint`` adds the command's own remedy (e.g. "pass --no-traces")."""
+    memory = available_memory() if memory is None else memory
+    need = estimate_memory(config, points, traces)
+    n = config.n_cycles
+    what = (
+        f"{points} point(s) x {n} cycles"
+        + (f" x {trace_values_per_cycle(config)} traced values x 8 bytes" if traces else "")
+    )
+    remedy = hint or (
+        "a shorter simulation.t_end or a larger simulation.dt"
+        + (", or no traces (a sweep keeps summaries only)" if traces else "")
+        + (", or fewer grid points" if points > 1 else "")
+        + ", or a machine with more memory"
+    )
+    if memory is not None and need > memory:
         raise ConfigError(
-            f"simulation.dt{where}: got {sim.dt!r}; allowed: a number > 0 and <= "
-            f"simulation.t_end ({sim.t_end!r} {t})"
+            f"resources: {what} need about {size_text(need)} of memory, but "
+            f"{size_text(memory)} are available; use {remedy}"
         )
-    if sim.t_skip >= sim.t_end:
-        raise ConfigError(
-            f"simulation.t_skip{where}: got {sim.t_skip!r}; allowed: a number >= 0 and < "
-            f"simulation.t_end ({sim.t_end!r} {t})"
-        )
+    if out is not None:
+        disk = available_disk(out) if disk is None else disk
+        writes = estimate_disk(config, points, traces)
+        if disk is not None and writes > disk:
+            raise ConfigError(
+                f"resources: {what} write about {size_text(writes)} to {clip(str(out), 200)}, "
+                f"but {size_text(disk)} are free there; use {hint or 'another --out, ' + remedy}"
+            )
+
+
+# --------------------------------------------------------------------------------------
+# Loading.
+# --------------------------------------------------------------------------------------
 
 
 def _set_dotted(raw: dict, key: str, value: Any) -> None:
+    if not isinstance(key, str):
+        raise ConfigError(f"{describe(key)}: allowed: a dotted key like 'plant.m2'")
     if "." not in key:
         raw[key] = value
         return
     # `sweep.plant.m2={...}` sets one sweep axis: reserved sections take dotted names.
     section, name = key.split(".", 1)
     if not section or not name or ("." in name and section not in RESERVED):
-        raise ConfigError(f"{key}: got {_describe(value)}; allowed: a key like 'plant.m2'")
+        raise ConfigError(f"{_key(key)}: got {describe(value)}; allowed: a key like 'plant.m2'")
     if section not in SECTIONS and section not in RESERVED:
         raise ConfigError(
-            f"{key}: unknown section '{section}'; allowed sections: "
+            f"{_key(key)}: unknown section '{_key(section)}'; allowed sections: "
             + ", ".join([*SECTIONS, *RESERVED])
         )
     node = raw.setdefault(section, {})
     if node is None:
         node = raw[section] = {}
     if not isinstance(node, dict):
-        raise ConfigError(f"{section}: got {_describe(node)}; allowed: a mapping")
+        raise ConfigError(f"{section}: got {describe(node)}; allowed: a mapping")
     node[name] = value
 
 
@@ -550,11 +1005,10 @@ def parse_set(assignments: list[str] | None) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise ConfigError(f"--set: got {item!r}; allowed: dotted.key=value, e.g. plant.m2=1.5")
-        try:
-            out[key] = parse_yaml(text) if text.strip() else None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{key}: could not parse {text!r} as a YAML value ({exc})") from None
+            raise ConfigError(
+                f"--set: got {describe(item)}; allowed: dotted.key=value, e.g. plant.m2=1.5"
+            )
+        out[key] = parse_yaml(text, f"--set {_key(key)}") if text.strip() else None
     return out
 
 
@@ -563,23 +1017,46 @@ def normalize_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
     return {k.replace("__", "."): v for k, v in overrides.items()}
 
 
+def _read_bytes(path: Path) -> bytes:
+    """At most MAX_BYTES + 1 bytes of ``path``; never blocks on a FIFO without a writer."""
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    fd = os.open(path, flags)
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError(21, "Is a directory")
+        if getattr(os, "O_NONBLOCK", 0) and not stat.S_ISREG(mode):
+            os.set_blocking(fd, True)
+        chunks, size = [], 0
+        while size <= MAX_BYTES:
+            chunk = os.read(fd, MAX_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
 def read_raw(path: str | Path) -> dict:
     """Read a YAML file into a mapping, with clear errors for missing or malformed files."""
     path = Path(path)
+    where = clip(str(path), 200)
     try:
-        text = path.read_text()
+        data = _read_bytes(path)
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the config file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+        raise ConfigError(
+            f"{where}: cannot read the config file ({exc.strerror or exc})"
+        ) from None
     try:
-        raw = parse_yaml(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        raw = loads(decode(data))
+    except YamlError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        raise ConfigError(f"{path}: got {_describe(raw)}; allowed: a mapping of sections")
+        raise ConfigError(f"{where}: got {describe(raw)}; allowed: a mapping of sections")
     raw.setdefault("name", path.stem)
     return raw
 
@@ -623,39 +1100,64 @@ def refuse_unknown_keys(section: str, raw: Mapping, allowed) -> None:
     for key in raw:
         if key not in allowed:
             raise ConfigError(
-                f"{section}.{key}: unknown key (value {_describe(raw[key])}); allowed keys in "
-                f"'{section}': " + ", ".join(allowed)
+                f"{section}.{_key(key)}: unknown key (value {describe(raw[key])}); allowed keys "
+                f"in '{section}': " + ", ".join(allowed)
             )
 
 
 def field_of(key: str, config: Config) -> KeySpec | None:
     """The KeySpec of a dotted key such as ``plant.m2`` in ``config``'s schema (None if
     unknown)."""
-    return config.keys.get(key)
+    return config.keys.get(key) if isinstance(key, str) else None
 
 
 def check_value(key: str, value: Any, config: Config) -> Any:
     """Validate one value for a dotted key, as the config would (raises ConfigError)."""
     spec = field_of(key, config)
     if spec is None:
-        raise ConfigError(f"{key}: unknown key for plant.type {config.plant['type']!r}")
+        raise ConfigError(f"{_key(key)}: unknown key for plant.type {config.plant['type']!r}")
     return coerce(spec, value)
 
 
+def _default_text(value) -> str:
+    if isinstance(value, float) and len(repr(value)) > 10:
+        return f"{value:g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_default_text(v) for v in value) + "]"
+    return repr(value)
+
+
 def describe_keys(plant_type: str | None = None) -> str:
-    """A table of every key, its default, unit and meaning (for ``fpijax keys``)."""
+    """A table of every key: its default, unit, allowed range and meaning (for ``fpijax
+    keys``); the nominal kinds other than the plant's own follow with their keys."""
     plant = _resolve_plant({"type": plant_type or DEFAULT_PLANT})
     kind = plant.defaults.get("nominal", {}).get("kind", "vdp")
     keys = schema(plant, kind)
-    rows = [(k, repr(s.default), s.unit, s.doc) for k, s in keys.items()]
-    w0 = max(len(r[0]) for r in rows)
-    w1 = min(max(len(r[1]) for r in rows), 14)
-    w2 = max(len(r[2]) for r in rows)
-    lines = [f"plant.type {plant.name!r}: {plant.doc}"]
-    lines += [f"{a:<{w0}}  {b:<{w1}}  {c:<{w2}}  {d}" for a, b, c, d in rows]
+    rows = [(k, _default_text(s.default), s.unit, s.allowed, s.doc) for k, s in keys.items()]
     others = [k for k in KINDS if k != kind]
+    extra = []
+    for other in others:
+        for k, s in schema(plant, other).items():
+            if k.startswith("nominal.") and k != "nominal.kind":
+                extra.append((other, (k, _default_text(s.default), s.unit, s.allowed, s.doc)))
+    every = rows + [r for _, r in extra]
+    w = [max(len(r[i]) for r in every) for i in range(4)]
+    w[1], w[3] = min(w[1], 14), min(w[3], 34)
+
+    def line(r):
+        return f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}"
+
+    lines = [f"plant.type {plant.name!r}: {plant.doc}"]
+    lines.append(line(("key", "default", "unit", "allowed", "meaning")))
+    lines += [line(r) for r in rows]
     lines.append(
-        f"(nominal.kind {', '.join(others)} have their own keys; other plant types: "
-        f"{', '.join(t for t in plant_types() if t != plant.name)}: fpijax keys --plant TYPE)"
+        f"t_end / dt is at most {MAX_CYCLES:.0e} cycles; t_skip at most the last cycle's time"
+    )
+    for other in others:
+        lines.append(f"with nominal.kind: {other}")
+        lines += [line(r) for o, r in extra if o == other]
+    lines.append(
+        f"(other plant types: {', '.join(t for t in plant_types() if t != plant.name)}: "
+        "fpijax keys --plant TYPE)"
     )
     return "\n".join(lines)
