@@ -117,6 +117,16 @@ def test_bergman_run_units():
     assert [ax.get_ylabel() for ax in figures["states"].axes][2] == "I (µU/mL)"
 
 
+def test_run_metrics_draw_the_exact_model_floor(duffing_run):
+    ax = plots.plot_metrics(duffing_run)
+    floors = [line for line in ax.get_lines() if line.get_label().startswith("exact-model floor")]
+    assert len(floors) == 2
+    s = duffing_run.summary
+    expected = s["sigma_d_max"] / s["sigma_d_ratio"]
+    np.testing.assert_allclose(floors[0].get_ydata()[0], expected, rtol=1e-12)
+    assert "×" in floors[0].get_label() and "rad" in floors[0].get_label()
+
+
 # ---------------------------------------------------------------------------------------
 # Sweep maps
 # ---------------------------------------------------------------------------------------
@@ -149,31 +159,117 @@ def sweep_2d():
     )
 
 
-def test_map_1d_curve_units_model_value_and_diverged_marker(sweep_1d):
-    assert sweep_1d.summary["diverged"].tolist() == [False, False, False, True]
-    fig = plots.plot_sweep(sweep_1d)
-    panels = fig.axes
-    assert len(panels) == len(plots.MAP_SUMMARIES)
-    for ax, name in zip(panels, plots.MAP_SUMMARIES):
+@pytest.fixture(scope="module")
+def sweep_flag():
+    # A boolean axis beside a continuous one (as sweeps/friction.yaml): the non-adaptive
+    # controller diverges at m = 8 kg, the adaptive one overflows at m = 0.2 kg.
+    return fpijax.sweep(
+        {
+            "plant": {"type": "duffing", "k3": 20.0},
+            "simulation": {"t_end": 0.5, "error_limit": 1e-2},
+            "sweep": {
+                "controller.adaptive": {"values": [False, True]},
+                "plant.m": {"values": [0.2, 0.5, 1.0, 2.0, 8.0]},
+            },
+        }
+    )
+
+
+def _with_ratios(result):
+    """The result with the SPEC §8 ratios: the engine's where it gives them, else built by
+    hand from its raw summaries and its floor (every point of these grids shares the
+    config's model and controller but sweep_flag's), so the figures' tests do not depend on
+    the engine providing them."""
+    summary = dict(result.summary)
+    for metric in ("d", "q"):
+        summary.setdefault(
+            f"sigma_{metric}_ratio",
+            np.asarray(summary[f"sigma_{metric}_max"]) / result.floor[f"sigma_{metric}_max"],
+        )
+    summary.setdefault("floor_diverged", np.zeros_like(np.asarray(summary["diverged"])))
+    return SweepResult(result.config, result.axes, summary, result.floor, result.manifest)
+
+
+def _without_ratios(result):
+    drop = ("sigma_d_ratio", "sigma_q_ratio", "floor_diverged")
+    summary = {k: v for k, v in result.summary.items() if k not in drop}
+    return SweepResult(result.config, result.axes, summary, result.floor, result.manifest)
+
+
+def _labelled_ticks(ax, which: str) -> list[str]:
+    """Tick labels shown inside the view (after a draw)."""
+    ax.figure.canvas.draw()
+    lo, hi = sorted(getattr(ax, f"get_{which}lim")())
+    axis = getattr(ax, f"{which}axis")
+    return [
+        t.get_text()
+        for t, loc in zip(axis.get_majorticklabels(), axis.get_majorticklocs())
+        if t.get_text() and lo <= loc <= hi
+    ]
+
+
+def _has_unit(label: str) -> bool:
+    return label.endswith(")") and "(" in label
+
+
+def test_map_1d_reads_the_ratio_with_the_perfect_model_line(sweep_1d):
+    result = _with_ratios(sweep_1d)
+    assert result.summary["diverged"].tolist() == [False, False, False, True]
+    assert plots.map_summaries(result) == ("sigma_d_ratio", "error_max")
+    fig = plots.plot_sweep(result)
+    ratio, error = fig.axes
+    for ax in fig.axes:
         assert ax.get_xlabel() == "plant.k3 (N/m³)"
-        curve = _marker_line(ax, name)
-        y = curve.get_ydata()
-        assert np.isfinite(y[:3]).all() and np.isnan(y[3])  # the diverged point leaves it
         crosses = _marker_line(ax, "diverged")
         assert crosses.get_marker() == "x" and crosses.get_label() == "diverged (1)"
         np.testing.assert_array_equal(crosses.get_xdata(), [4000.0])
         model = _marker_line(ax, "model's value")
+        assert model.get_label() == "model's value (k3 = 10 N/m³)"
         assert model.get_xdata()[0] == 10.0
-    assert panels[0].get_ylabel() == "max $\\sigma_d$ (rad)"
-    assert panels[2].get_ylabel() == "max $|e_0|$ (m)"
+    assert ratio.get_ylabel() == "max $\\sigma_d$ / exact-model floor (-)"
+    assert ratio.get_yscale() == "log"
+    curve = _marker_line(ratio, "sigma_d_ratio")
+    y = curve.get_ydata()
+    np.testing.assert_allclose(y[:3], result.summary["sigma_d_ratio"][:3])
+    assert np.isnan(y[3])  # the diverged point leaves the curve
+    perfect = _marker_line(ratio, "1 = indistinguishable")
+    assert perfect.get_ydata()[0] == 1.0
+    # σ_q/σ_d is one constant here: no σ_q curve repeats σ_d's.
+    assert not any(label.startswith("sigma_q") for label in _labels(ratio))
+    # The error panel has no "floor" that errors could sit below; it names the exact
+    # model's own error instead.
+    assert error.get_ylabel() == "max $|e_0|$ (m)"
+    assert not any("floor" in label for label in _labels(error))
+    exact = _marker_line(error, "error with the exact model")
+    assert exact.get_ydata()[0] == result.floor["error_max"]
     assert "1 diverged" in fig._suptitle.get_text()
+    assert "exact-model floor" in fig._suptitle.get_text()
 
 
-def test_map_2d_mesh_units_and_markers(sweep_2d):
-    diverged = sweep_2d.summary["diverged"]
-    overflowed = (sweep_2d.summary["overflow"] > 0) & ~diverged
+def test_raw_sigma_stays_available_with_each_points_floor(sweep_1d):
+    result = _with_ratios(sweep_1d)
+    ax = result.plot("sigma_d_max").axes[0]
+    assert ax.get_ylabel() == "max $\\sigma_d$ (rad)"
+    floor = _marker_line(ax, "exact-model floor (plant = model)")
+    np.testing.assert_allclose(floor.get_ydata()[0], result.floor["sigma_d_max"], rtol=1e-12)
+    assert floor.get_label().endswith(" rad")
+
+
+def test_results_without_ratios_fall_back_on_raw_sigma(sweep_1d):
+    result = _without_ratios(sweep_1d)
+    assert plots.map_summaries(result) == ("sigma_d_max", "error_max")
+    ax = plots.plot_sweep(result).axes[0]
+    assert ax.get_ylabel() == "max $\\sigma_d$ (rad)"
+    floor = _marker_line(ax, "exact-model floor (plant = model)")
+    assert floor.get_ydata()[0] == result.floor["sigma_d_max"]
+
+
+def test_map_2d_heatmap_units_and_markers(sweep_2d):
+    result = _with_ratios(sweep_2d)
+    diverged = result.summary["diverged"]
+    overflowed = (result.summary["overflow"] > 0) & ~diverged
     assert diverged[:, 2].all() and diverged.sum() == 3 and overflowed.sum() == 2
-    ax = plots.plot_sweep_2d(sweep_2d, "error_max")
+    ax = plots.plot_sweep_2d(result, "error_max")
     meshes = [c for c in ax.collections if isinstance(c, matplotlib.collections.QuadMesh)]
     assert len(meshes) == 1
     shown = meshes[0].get_array()
@@ -186,13 +282,159 @@ def test_map_2d_mesh_units_and_markers(sweep_2d):
     assert crosses.get_label() == "diverged (3)"
     np.testing.assert_array_equal(crosses.get_xdata(), [4000.0] * 3)
     circles = _marker_line(ax, "overflow")
-    assert circles.get_label() == "overflow (2)" and circles.get_marker() == "o"
+    assert circles.get_label() == "overflow, input clipped at D (2)"
+    assert circles.get_marker() == "o"
     np.testing.assert_array_equal(circles.get_ydata(), [0.2, 0.2])
     star = _marker_line(ax, "model's values")
+    assert star.get_label() == "model's values (m = 1 kg, k3 = 10 N/m³)"
     assert (star.get_xdata()[0], star.get_ydata()[0]) == (10.0, 1.0)
-    assert _legend_texts(ax)  # the legend names every marker
-    # The default figure has a panel per map summary, each with its colour bar.
-    assert len(plots.plot_sweep(sweep_2d).axes) == 2 * len(plots.MAP_SUMMARIES)
+    assert set(_legend_texts(ax)) == {crosses.get_label(), circles.get_label(), star.get_label()}
+    # The default figure: the ratio first, then the error, each with its colour bar.
+    fig = plots.plot_sweep(result)
+    names = plots.map_summaries(result)
+    assert names[0] == "sigma_d_ratio" and names[-1] == "error_max"
+    assert len(fig.axes) == 2 * len(names)
+    assert fig.axes[0].get_title() == "max $\\sigma_d$ / exact-model floor (-)"
+    for panel in fig.axes:
+        assert _has_unit(panel.get_xlabel() or panel.get_ylabel())
+
+
+def test_boolean_axis_beside_another_gives_one_curve_per_value(sweep_flag):
+    result = _with_ratios(sweep_flag)
+    assert plots.map_summaries(result)[0] == "sigma_d_ratio"
+    fig = plots.plot_sweep(result)
+    assert not any(
+        isinstance(c, matplotlib.collections.QuadMesh) for ax in fig.axes for c in ax.collections
+    )  # never a two-row heatmap
+    m = [0.2, 0.5, 1.0, 2.0, 8.0]
+    for ax, name in zip(fig.axes, plots.map_summaries(result)):
+        assert ax.get_xlabel() == "plant.m (kg)"
+        assert _has_unit(ax.get_ylabel())
+        false, true = _marker_line(ax, "adaptive = false"), _marker_line(ax, "adaptive = true")
+        np.testing.assert_array_equal(false.get_xdata()[:4], m[:4])  # m = 8 kg diverged
+        np.testing.assert_array_equal(true.get_xdata(), m)
+        np.testing.assert_allclose(true.get_ydata(), result.summary[name][1])
+        assert np.isnan(false.get_ydata()[-1])  # diverged
+        crosses = _marker_line(ax, "diverged")
+        assert crosses.get_label() == "diverged (1)" and crosses.get_xdata().tolist() == [8.0]
+        circles = _marker_line(ax, "overflow")
+        assert circles.get_label() == "overflow, input clipped at D (1)"
+        assert circles.get_xdata().tolist() == [0.2]
+        assert _marker_line(ax, "model's value").get_label() == "model's value (m = 1 kg)"
+    # Raw σ_d: each controller's own exact-model floor.
+    ax = plots.plot_sweep_2d(result, "sigma_d_max")
+    floors = [line for line in ax.get_lines() if "exact-model floor" in line.get_label()]
+    assert [f.get_label().split(": ")[0] for f in floors] == [
+        "exact-model floor (plant = model), adaptive = false",
+        "exact-model floor (plant = model), adaptive = true",
+    ]
+
+
+def _synthetic(config, axes, **summary):
+    shape = tuple(a.values.size for a in axes)
+    full = {n: np.full(shape, 1e-3) for n in ("sigma_d_max", "sigma_q_max", "error_max")}
+    full.update(sigma_d_ratio=np.full(shape, 10.0), sigma_q_ratio=np.full(shape, 10.0))
+    full.update(diverged=np.zeros(shape, bool), overflow=np.zeros(shape, int))
+    full.update(floor_diverged=np.zeros(shape, bool))
+    full.update(summary)
+    floor = {"sigma_d_max": 1e-4, "sigma_q_max": 1e-4, "error_max": 1e-3}
+    return SweepResult(config, tuple(axes), full, floor, {})
+
+
+def _axis(key, values):
+    values = np.asarray(values, dtype=float)
+    return Axis(key, (key,), values, {key: values})
+
+
+def test_a_boolean_axis_alone_is_drawn_as_markers():
+    config = load_config({"plant": {"type": "bergman"}})
+    result = _synthetic(
+        config,
+        [_axis("controller.adaptive", [0.0, 1.0])],
+        sigma_d_ratio=np.array([1.0, 3.0]),
+        diverged=np.array([True, False]),
+    )
+    for name in ("sigma_d_ratio", "error_max"):
+        ax = plots.plot_sweep_1d(result, name)
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["false", "true"]
+        curve = _marker_line(ax, name)
+        assert curve.get_linestyle() == "None" and curve.get_marker() == "o"  # no line
+        assert _marker_line(ax, "diverged").get_xdata().tolist() == [0.0]
+        assert not any(label.startswith(("model's", "config's")) for label in _labels(ax))
+    assert ax.get_ylabel() == "max $|e_0|$ (mg/dL)"
+
+
+def test_config_value_of_a_controller_axis_is_named_with_its_value():
+    config = load_config({"plant": {"type": "bergman"}})
+    result = _synthetic(config, [_axis("controller.lam", [0.25, 0.5, 1.0])])
+    ax = plots.plot_sweep_1d(result)
+    line = _marker_line(ax, "config's value")
+    assert line.get_label() == f"config's value (lam = {config.controller.lam:g})"
+
+
+def test_sigma_q_appears_only_where_it_adds_information():
+    config = load_config(None)
+    m2, kc = _axis("plant.m2", [0.5, 1.0, 2.0]), _axis("plant.kc", [50.0, 100.0, 200.0])
+    d = np.array([[30.0, 3.0, 40.0], [20.0, 1.0, 20.0], [50.0, 4.0, 60.0]])
+    alike = _synthetic(config, [m2, kc], sigma_d_ratio=d, sigma_q_ratio=0.1 * d)
+    assert plots.map_summaries(alike) == ("sigma_d_ratio", "error_max")
+    q = d * np.array([[1.0, 5.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
+    differs = _synthetic(config, [m2, kc], sigma_d_ratio=d, sigma_q_ratio=q)
+    assert plots.map_summaries(differs) == ("sigma_d_ratio", "sigma_q_ratio", "error_max")
+    # Overflowed points do not count: their metrics are saturated.
+    overflow = np.zeros((3, 3), int)
+    overflow[0, 1] = 7
+    saturated = _synthetic(config, [m2, kc], sigma_d_ratio=d, sigma_q_ratio=q, overflow=overflow)
+    assert plots.map_summaries(saturated) == ("sigma_d_ratio", "error_max")
+    # On a 1-D map σ_q's ratio becomes a second curve on σ_d's panel.
+    one = _synthetic(config, [m2], sigma_d_ratio=d[0], sigma_q_ratio=q[0])
+    ax = plots.plot_sweep_1d(one)
+    np.testing.assert_array_equal(_marker_line(ax, "sigma_q_ratio").get_ydata(), q[0])
+    assert ax.get_ylabel() == "max $\\sigma_d$, $\\sigma_q$ / exact-model floor (-)"
+
+
+def test_a_diverged_floor_run_is_marked():
+    config = load_config(None)
+    m2 = _axis("plant.m2", [0.5, 1.0, 2.0])
+    result = _synthetic(
+        config,
+        [m2],
+        sigma_d_ratio=np.array([5.0, 1.0, np.nan]),
+        floor_diverged=np.array([False, False, True]),
+    )
+    ax = plots.plot_sweep_1d(result)
+    triangles = _marker_line(ax, "floor run diverged")
+    assert triangles.get_label() == "floor run diverged: no ratio (1)"
+    assert triangles.get_xdata().tolist() == [2.0]
+    assert "1 with a diverged floor run" in plots.plot_sweep(result)._suptitle.get_text()
+
+
+def test_overflow_is_circled_on_a_1d_map_and_log_axes_follow_geometric_grids():
+    config = load_config({"plant": {"type": "bergman"}})
+    p3 = 5.035e-5 * np.geomspace(0.25, 4.0, 5)
+    overflow = np.array([0, 0, 0, 0, 12])
+    result = _synthetic(config, [_axis("plant.p3", p3)], overflow=overflow)
+    ax = plots.plot_sweep_1d(result)
+    circles = _marker_line(ax, "overflow")
+    assert circles.get_label() == "overflow, input clipped at D (1)"
+    np.testing.assert_allclose(circles.get_xdata(), [p3[-1]])
+    assert ax.get_xscale() == "log"  # a factor 16, spaced geometrically
+    assert ax.get_xlabel() == "plant.p3 (1/min² per µU/mL)"
+    assert len(_labelled_ticks(ax, "x")) >= 3
+
+
+def test_log_axes_are_labelled_even_over_less_than_a_decade():
+    config = load_config(None)
+    m2 = _axis("plant.m2", [0.9, 1.0, 1.1])
+    result = _synthetic(config, [m2], sigma_d_ratio=np.array([1.3, 1.1, 1.4]))
+    ax = plots.plot_sweep_1d(result)
+    assert ax.get_yscale() == "log"
+    labels = _labelled_ticks(ax, "y")
+    assert len(labels) >= 3, labels
+    assert all(any(ch.isdigit() for ch in t) for t in labels)
+    assert plots.log_tick_values(1.14e-5, 1.37e-5).size >= 3
+    assert plots.log_tick_values(0.999, 1.001).size >= 3
+    assert 3 <= plots.log_tick_values(1e-6, 1e3).size <= 8
 
 
 def test_sweep_figures_slice_three_axes_at_the_model_values(sweep_2d):
@@ -207,41 +449,6 @@ def test_sweep_figures_slice_three_axes_at_the_model_values(sweep_2d):
     }
     with pytest.raises(ValueError, match="select down"):
         plots.plot_sweep(result)
-
-
-def _synthetic(config, axes, **summary):
-    shape = tuple(a.values.size for a in axes)
-    full = {n: np.full(shape, 1e-3) for n in ("sigma_d_max", "sigma_q_max", "error_max")}
-    full.update(diverged=np.zeros(shape, bool), overflow=np.zeros(shape, int))
-    full.update(summary)
-    return SweepResult(config, tuple(axes), full, {"sigma_d_max": 1e-4}, {})
-
-
-def _axis(key, values):
-    values = np.asarray(values, dtype=float)
-    return Axis(key, (key,), values, {key: values})
-
-
-def test_boolean_axis_ticks_and_config_reference():
-    config = load_config({"plant": {"type": "bergman"}})
-    result = _synthetic(config, [_axis("controller.adaptive", [0.0, 1.0])])
-    ax = plots.plot_sweep_1d(result, "error_max")
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["false", "true"]
-    assert ax.get_ylabel() == "max $|e_0|$ (mg/dL)"
-    assert _marker_line(ax, "config's value").get_xdata()[0] == 1.0  # the config's own
-
-
-def test_overflow_is_circled_on_a_1d_map_and_log_axes_follow_geometric_grids():
-    config = load_config({"plant": {"type": "bergman"}})
-    p3 = 5.035e-5 * np.geomspace(0.25, 4.0, 5)
-    overflow = np.array([0, 0, 0, 0, 12])
-    result = _synthetic(config, [_axis("plant.p3", p3)], overflow=overflow)
-    ax = plots.plot_sweep_1d(result)
-    circles = _marker_line(ax, "overflow")
-    assert circles.get_label() == "overflow (1)"
-    np.testing.assert_allclose(circles.get_xdata(), [p3[-1]])
-    assert ax.get_xscale() == "log"  # a factor 16, spaced geometrically
-    assert ax.get_xlabel() == "plant.p3 (1/min² per µU/mL)"
 
 
 def test_model_value_from_manifest_or_config():

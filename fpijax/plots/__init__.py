@@ -7,6 +7,9 @@ and the config: this package never imports the simulation engine.
 """
 
 from fpijax.plots._common import close as close
+from fpijax.plots._common import log_tick_values as log_tick_values
+from fpijax.plots._common import log_ticks as log_ticks
+from fpijax.plots._common import number as number
 from fpijax.plots._common import pretty_unit as pretty_unit
 from fpijax.plots._run import RUN_FIGURES as RUN_FIGURES
 from fpijax.plots._run import plant_of as plant_of
@@ -21,10 +24,16 @@ from fpijax.plots._run import plot_tracking as plot_tracking
 from fpijax.plots._run import run_figures as run_figures
 from fpijax.plots._sweep import LABELS as LABELS
 from fpijax.plots._sweep import MAP_SUMMARIES as MAP_SUMMARIES
+from fpijax.plots._sweep import RAW_MAP_SUMMARIES as RAW_MAP_SUMMARIES
+from fpijax.plots._sweep import adds_information as adds_information
 from fpijax.plots._sweep import axis_label as axis_label
+from fpijax.plots._sweep import map_summaries as map_summaries
 from fpijax.plots._sweep import model_value as model_value
 from fpijax.plots._sweep import plot_sweep as plot_sweep
 from fpijax.plots._sweep import plot_sweep_1d as plot_sweep_1d
 from fpijax.plots._sweep import plot_sweep_2d as plot_sweep_2d
+from fpijax.plots._sweep import plot_sweep_curves as plot_sweep_curves
+from fpijax.plots._sweep import reference_label as reference_label
+from fpijax.plots._sweep import significance_name as significance_name
 from fpijax.plots._sweep import summary_label as summary_label
 from fpijax.plots._sweep import sweep_figures as sweep_figures

@@ -62,20 +62,94 @@ def clip_log_axis(ax, values) -> None:
         ax.set_ylim(lo / 2.0, v.max() * 2.0)
 
 
-def log_axis(ax, which: str, values=None) -> None:
-    """Log scale labelled at 1, 2 and 5 per decade (short ranges keep readable ticks; under
-    about 1.5 decades of ``values`` also at 3 and 7), with unlabelled minor ticks (their
-    labels would overlap)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+# Mantissas of the labelled log ticks, sparsest first: the locator takes the first set that
+# puts at least MIN_TICKS labels inside the view.
+LOG_MANTISSAS = (
+    (1.0, 2.0, 5.0),
+    (1.0, 1.5, 2.0, 3.0, 5.0, 7.0),
+    (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0),
+    tuple(1.0 + 0.1 * i for i in range(90)),
+    tuple(1.0 + 0.05 * i for i in range(180)),
+    tuple(1.0 + 0.02 * i for i in range(450)),
+    tuple(1.0 + 0.01 * i for i in range(900)),
+)
+MAX_TICKS = 8
+MIN_TICKS = 3
 
-    subs = (1.0, 2.0, 5.0)
-    if values is not None:
-        v = np.asarray(values, dtype=float)
-        v = v[np.isfinite(v) & (v > 0)]
-        if v.size and np.log10(v.max() / v.min()) < 1.5:
-            subs = (1.0, 2.0, 3.0, 5.0, 7.0)
-    getattr(ax, f"set_{which}scale")("log")
-    axis = getattr(ax, f"{which}axis")
-    axis.set_major_locator(LogLocator(base=10.0, subs=subs, numticks=20))
-    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
+def number(value: float, digits: int = 4) -> str:
+    """A tick or reference value for reading: '20000', '0.0014', '1.5e-5' (no '+' or
+    padded exponents)."""
+    value = float(value)
+    if value == 0 or not np.isfinite(value):
+        return f"{value:g}"
+    if 1e-3 <= abs(value) < 1e5:
+        return np.format_float_positional(value, precision=digits, fractional=False, trim="-")
+    mantissa, exponent = f"{value:.{digits - 1}e}".split("e")
+    mantissa = mantissa.rstrip("0").rstrip(".")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def log_tick_values(vmin: float, vmax: float) -> np.ndarray:
+    """Labelled tick positions for a log axis viewing [vmin, vmax]: 1, 2, 5 per decade over
+    a wide range, denser mantissas (1.5, 3, 7; then every integer; then tenths) over short
+    ones, so that at least MIN_TICKS fall inside even over less than a decade."""
+    lo, hi = sorted((float(vmin), float(vmax)))
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= 0:
+        return np.array([])
+    lo = max(lo, hi * 1e-300)
+    decades = np.arange(np.floor(np.log10(lo)) - 1, np.ceil(np.log10(hi)) + 1)
+    inside = np.array([])
+    for mantissas in LOG_MANTISSAS:
+        candidates = np.array([m * 10.0**d for d in decades for m in mantissas])
+        inside = candidates[(candidates >= lo * (1 - 1e-9)) & (candidates <= hi * (1 + 1e-9))]
+        if inside.size >= MIN_TICKS:
+            break
+    if inside.size > 12:  # a wide range: every decade's 1, 2, 5 would crowd; decades only
+        decade_ticks = inside[np.isclose(np.log10(inside) % 1.0, 0.0, atol=1e-9)]
+        if decade_ticks.size >= MIN_TICKS:
+            inside = decade_ticks
+    if inside.size < MIN_TICKS:  # a sliver of a decade: plain linear ticks
+        from matplotlib.ticker import MaxNLocator
+
+        linear = MaxNLocator(nbins=4).tick_values(lo, hi)
+        inside = linear[(linear >= lo) & (linear <= hi)]
+    step = int(np.ceil(inside.size / MAX_TICKS)) if inside.size > MAX_TICKS else 1
+    return inside[::step]
+
+
+def log_ticks(axis, values=None) -> None:
+    """Labelled major ticks on a log-scaled matplotlib ``axis`` (``ax.xaxis``, a colour
+    bar's ``yaxis``) from :func:`log_tick_values` over its current view, which keeps labels
+    over less than a decade; unlabelled minor ticks at every integer mantissa. ``values``
+    is accepted for compatibility (the view decides)."""
+    from matplotlib.ticker import Formatter, Locator, LogLocator, NullFormatter
+
+    class LabelledLogLocator(Locator):
+        def __call__(self):
+            vmin, vmax = self.axis.get_view_interval()
+            return self.tick_values(vmin, vmax)
+
+        def tick_values(self, vmin, vmax):
+            return log_tick_values(vmin, vmax)
+
+    class DistinctFormatter(Formatter):
+        """:func:`number` with as many digits as keep the labels apart (1, 1.0005, ...)."""
+
+        def __call__(self, x, pos=None):
+            locs = [v for v in getattr(self, "locs", []) if v > 0]
+            for digits in range(4, 10):
+                if len({number(v, digits) for v in locs}) == len(set(locs)):
+                    break
+            return number(x, digits)
+
+    axis.set_major_locator(LabelledLogLocator())
+    axis.set_major_formatter(DistinctFormatter())
+    axis.set_minor_locator(LogLocator(base=10.0, subs=tuple(range(1, 10)), numticks=100))
     axis.set_minor_formatter(NullFormatter())
+
+
+def log_axis(ax, which: str, values=None) -> None:
+    """Log scale on ``ax``'s ``which`` ("x" or "y") axis, labelled as :func:`log_ticks`."""
+    getattr(ax, f"set_{which}scale")("log")
+    log_ticks(getattr(ax, f"{which}axis"), values)

@@ -17,6 +17,7 @@ from fpijax.plots._common import (
     axes,
     clip_log_axis,
     legend,
+    number,
     per_time,
     pyplot,
     with_unit,
@@ -244,10 +245,37 @@ def plot_metrics(result, ax=None):
         lw=0.9,
         label="force-based $\\sigma_q$",
     )
+    shown = [np.ravel(tr["sigma_d"]), np.ravel(tr["sigma_q"])]
+    for metric, colour in (("d", "C0"), ("q", "C1")):
+        floor, ratio = _floor_of_run(result, metric)
+        if floor is not None:
+            ax.axhline(
+                floor,
+                color=colour,
+                ls="--",
+                lw=0.9,
+                label=f"exact-model floor of max $\\sigma_{metric}$: {number(floor, 3)} rad "
+                f"(this run's max: {number(ratio, 3)}×)",
+            )
+            shown.append(np.array([floor]))
     ax.set(xlabel=_time_label(plant), ylabel="angle (rad)", title="Significance metrics")
-    clip_log_axis(ax, np.concatenate([np.ravel(tr["sigma_d"]), np.ravel(tr["sigma_q"])]))
+    clip_log_axis(ax, np.concatenate(shown))
     legend(ax)
     return ax
+
+
+def _floor_of_run(result, metric: str):
+    """(floor, ratio) of σ_``metric``'s max from a run's summary (SPEC §8: the max over its
+    ratio), or (None, None) for a bare traces dict or a run without the ratio."""
+    summary = getattr(result, "summary", None) or {}
+    ratio = summary.get(f"sigma_{metric}_ratio")
+    raw = summary.get(f"sigma_{metric}_max")
+    if ratio is None or raw is None:
+        return None, None
+    ratio, raw = float(ratio), float(raw)
+    if not (np.isfinite(ratio) and ratio > 0 and np.isfinite(raw)):
+        return None, None
+    return raw / ratio, ratio
 
 
 def plot_responses(result, ax=None):
