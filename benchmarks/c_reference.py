@@ -22,7 +22,6 @@ import argparse
 import ctypes
 import hashlib
 import json
-import math
 import os
 import shutil
 import subprocess
