@@ -88,9 +88,12 @@ def test_overrides_perturb_only_the_plant():
         ({"plant": {"type": "duffing"}, "controller": {"Lambda": [1, 2, 3, 4, 5]}},
          ["controller.Lambda", "list of 3"]),
         ({"plant": {"type": "duffing", "m2": 1.0}}, ["plant.m2", "unknown key", "k3"]),
-        ({"plant": {"type": "arm2"}, "nominal": {"amplitude": [1, 2, 3]}}, ["nominal.amplitude", "list of 2"]),
-        ({"plant": {"type": "duffing"}, "nominal": {"kind": "approach", "start": 0.0}}, ["nominal.target", "missing"]),
-        ({"plant": {"type": "duffing"}, "initial": {"q1": 0.0}}, ["initial.q1", "unknown key", "x, v"]),
+        ({"plant": {"type": "arm2"}, "nominal": {"amplitude": [1, 2, 3]}},
+         ["nominal.amplitude", "list of 2"]),
+        ({"plant": {"type": "duffing"}, "nominal": {"kind": "approach", "start": 0.0}},
+         ["nominal.target", "missing"]),
+        ({"plant": {"type": "duffing"}, "initial": {"q1": 0.0}},
+         ["initial.q1", "unknown key", "x, v"]),
         ({"plant": {"type": "bergman", "p3": -1e-5}}, ["plant.p3", "(0, 1]"]),
         ({"controller": {"response": "end"}}, ["controller.response", "'average'"]),
         ({"plant": {"m2": float("nan")}}, ["plant.m2", "finite"]),
@@ -170,3 +173,354 @@ def test_check_and_help_answer_fast():
         text=True,
     )
     assert proc.stdout.strip() == "False"  # the CLI imports JAX only when it computes
+
+
+# ---------------------------------------------------------------------------------------
+# The hardened YAML loader (fpijax/io/_yaml.py) and complete, early validation (issue 11).
+# ---------------------------------------------------------------------------------------
+
+from fpijax.io._config import (  # noqa: E402
+    MAX_CYCLES,
+    REQUIRED,
+    check_point,
+    check_points,
+    check_resources,
+    describe,
+    estimate_disk,
+    estimate_memory,
+    read_raw,
+    trace_values_per_cycle,
+)
+from fpijax.io._yaml import MAX_DEPTH, YamlError, dumps, loads  # noqa: E402
+
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
+    for p, c in zip("abcdefgh", "bcdefghi")
+)
+
+
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        ("1e-4", 1e-4), ("1.0e12", 1e12), ("-2.5E+3", -2500.0), (".5", 0.5), ("1.", 1.0),
+        ("3", 3), ("-0", 0), ("+5", 5), ("0o17", 15), ("0x1F", 31), ("0", 0),
+        ("true", True), ("False", False), ("~", None), ("null", None), ("", None),
+        # YAML 1.1 leftovers are text in YAML 1.2
+        ("1:30", "1:30"), ("010", "010"), ("00", "00"), ("1_000", "1_000"), ("yes", "yes"),
+        ("off", "off"), ("2001-12-14", "2001-12-14"), ("'1'", "1"), ("!!str 3", "3"),
+        ("!!float 3", 3.0), ("! 5", "5"),
+    ],
+)
+def test_yaml_12_core_scalars(text, value):
+    got = loads(f"a: {text}")["a"]
+    assert got == value and type(got) is type(value)
+
+
+def test_yaml_inf_and_nan_are_floats_refused_as_values():
+    assert loads("a: .inf\nb: -.Inf")["b"] == float("-inf")
+    with pytest.raises(ConfigError, match="plant.m2: got inf; allowed: a finite number"):
+        load_config({"plant": {"m2": loads("a: .inf")["a"]}})
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("a: 1\na: 2\n", ["line 2", "duplicate key 'a'", "first at line 1"]),
+        ("plant:\n  m2: 1\n  m1: 2\n  m2: 3\n", ["line 4", "duplicate key 'm2'", "line 2"]),
+        ("a: &x [1, *x]", ["recursive alias *x"]),
+        ("a: &x {b: *x}", ["recursive alias *x"]),
+        ("a: *nope", ["undefined alias *nope"]),
+        ("gsa:\n  " + BOMB.replace("\n", "\n  "), ["aliases expand to more than"]),
+        ("identify:\n  " + BOMB.replace("\n", "\n  "), ["alias bomb"]),
+        ("a: " + "[" * 40 + "]" * 40, [f"nested deeper than {MAX_DEPTH} levels"]),
+        ("a: " + "7" * 5000, ["an integer of 5000 digits"]),
+        ("a: !!python/object:os.system {}", ["unsupported tag"]),
+        ("a: !!binary aGVsbG8=", ["unsupported tag", "binary"]),
+        ("a: !!set {x, y}", ["unsupported tag"]),
+        ("a: !local 1", ["unsupported tag !local"]),
+        ("a: !!int 1.5", ["not a valid !!int"]),
+        ("base: &b {m2: 1}\nplant:\n  <<: *b\n", ["merge keys (<<)", "not supported"]),
+        ("a: 1\n---\nb: 2\n", ["a second YAML document"]),
+        ("? [1, 2]\n: 3\n", ["a mapping key must be a scalar"]),
+        ("a: [1, 2", ["not valid YAML", "line"]),
+        ("a: \x07", ["control characters are not allowed", "line 1, column 4"]),
+    ],
+)
+def test_yaml_structures_are_refused_by_line(text, words):
+    with pytest.raises(YamlError) as info:
+        loads(text)
+    for word in words:
+        assert word in str(info.value)
+    assert len(str(info.value)) < 400
+
+
+def test_an_alias_bomb_anywhere_is_refused_at_once(tmp_path):
+    import time
+
+    for section in ("gsa", "identify", "sweep", "description", "plant"):
+        path = tmp_path / f"{section}.yaml"
+        path.write_text(f"{section}:\n  " + BOMB.replace("\n", "\n  "))
+        start = time.perf_counter()
+        with pytest.raises(ConfigError, match="alias"):
+            load_config(path)
+        assert time.perf_counter() - start < 0.5
+
+
+def test_aliases_copy_finished_nodes():
+    raw = loads("plant: &p {m2: 1.5}\nmodel: *p\n")
+    assert raw == {"plant": {"m2": 1.5}, "model": {"m2": 1.5}}
+    assert raw["plant"] is not raw["model"]  # an override of one leaves the other alone
+    c = load_config(raw, {"plant.m2": 2.0})
+    assert (c.plant.m2, c.model.m2) == (2.0, 1.5)
+
+
+@pytest.mark.parametrize(
+    "data, words",
+    [
+        ("name: caf\xe9\n".encode("latin-1"), ["not UTF-8 text", "byte 0xe9", "line 1, column 10"]),
+        (b"plant:\n  m2: 1\n\xff\n", ["not UTF-8", "line 3, column 1"]),
+        (bytes(range(256)), ["binary file"]),
+        ("plant: {m2: 1}".encode("utf-16"), ["UTF-16"]),
+        (b"a: '" + b"x" * (1 << 20) + b"'\n", ["larger than 1024 KiB"]),
+    ],
+)
+def test_files_must_be_utf8_text_of_at_most_1_mib(tmp_path, data, words):
+    path = tmp_path / "c.yaml"
+    path.write_bytes(data)
+    with pytest.raises(ConfigError) as info:
+        read_raw(path)
+    for word in words:
+        assert word in str(info.value)
+    assert len(str(info.value)) < 400
+
+
+def test_a_utf8_byte_order_mark_is_fine(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_bytes(b"\xef\xbb\xbfplant: {m2: 1.5}\n")
+    assert load_config(path).plant.m2 == 1.5
+
+
+def test_directories_and_fifos_do_not_hang_or_crash(tmp_path):
+    import os
+
+    with pytest.raises(ConfigError, match="cannot read"):
+        read_raw(tmp_path)
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    assert read_raw(fifo) == {"name": "fifo"}  # no writer: empty, at once
+
+
+@pytest.mark.parametrize(
+    "raw, words",
+    [
+        ({"simulation": {"substeps": "1:30"}}, ["got '1:30'", "sexagesimal"]),
+        ({"simulation": {"substeps": "010"}}, ["got '010'", "leading zero"]),
+        ({"plant": {"m2": "1_000"}}, ["got '1_000'", "underscores"]),
+        ({"controller": {"adaptive": "yes"}}, ["true or false", "yes/no/on/off"]),
+    ],
+)
+def test_yaml_11_leftovers_are_refused_as_the_wrong_type_with_a_hint(raw, words):
+    with pytest.raises(ConfigError) as info:
+        load_config(raw)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_dumps_round_trips_strings_that_look_like_numbers():
+    data = {"a": "1e5", "b": "010", "c": "yes", "d": "1:30", "e": "null", "f": 1e-5,
+            "g": [1, 2.5, None, True], "h": "", "i": "x: y"}
+    assert loads(dumps(data)) == data
+
+
+def test_every_message_caps_what_it_echoes():
+    assert len(describe("x" * 10**7)) < 400
+    assert "5001 digits" in describe(10**5000)
+    deep = []
+    for _ in range(1000):
+        deep = [deep]
+    assert len(describe(deep)) < 400
+    for raw in (
+        {"plant": {"m3": "x" * 10**6}},
+        {"plant": {"m2": ["x" * 10**5] * 1000}},
+        {"x" * 10**6: 1},
+        {"plant": {"x" * 10**6: 1}},
+        {"controller": {"start": 10**5000}},
+        {"plant": {"m2": 10**5000}},
+        {"name": "x" * 10**6},
+    ):
+        with pytest.raises(ConfigError) as info:
+            load_config(raw)
+        assert len(str(info.value)) < 700, str(info.value)[:200]
+    with pytest.raises(ConfigError) as info:
+        load_config({}, parse_set(["plant.m2" + "x" * 10**6 + "=1"]))
+    assert len(str(info.value)) < 700
+    with pytest.raises(ConfigError) as info:
+        load_config({}, parse_set(["plant.m2=" + "[" * 100]))
+    assert len(str(info.value)) < 700
+
+
+def test_python_api_structures_that_contain_themselves_are_refused():
+    loop = {}
+    loop["x"] = loop
+    with pytest.raises(ConfigError, match="nested deeper"):
+        load_config({"gsa": loop})
+
+
+@pytest.mark.parametrize(
+    "raw, words",
+    [
+        ({"simulation": {"dt": 5e-324}}, ["simulation.dt", "5e-324", "[1e-09, 10000] s"]),
+        ({"simulation": {"t_end": 1e308}}, ["simulation.t_end", "[1e-09, 1e+09] s"]),
+        ({"simulation": {"dt": 1e-9, "t_end": 100.0}},
+         ["simulation.t_end", "1e+11 cycles", "at most 1e+09", "larger simulation.dt"]),
+        ({"simulation": {"t_end": 1.0, "t_skip": 0.9995}},
+         ["simulation.t_skip", "last cycle's time 0.999 s"]),
+        ({"nominal": {"shift": 1e30}}, ["nominal.shift", "[-10000, 10000] m"]),
+        ({"plant": {"m2": 1e308}}, ["plant.m2", "(0, 1e+06] kg"]),
+        ({"controller": {"D": 1e308}}, ["controller.D", "[1e-09, 1e+12]"]),
+        ({"controller": {"start": 1e30}}, ["controller.start", "1e+30", "[0, 1e+09]"]),
+        ({"controller": {"start": -1}}, ["controller.start", "an integer in [0, 1e+09]"]),
+        ({"controller": {"Lambda": [1, 2, 3, 4, 1e300]}}, ["controller.Lambda", "(0, 1e+06]"]),
+        ({"controller": {"rfpt_K": -1e300}}, ["controller.rfpt_K"]),
+        ({"simulation": {"error_limit": 1e300}}, ["simulation.error_limit"]),
+        ({"initial": {"q2": 1e300}}, ["initial.q2", "or null"]),
+        ({"model": {"l1": 1e-310}}, ["model.l1", "subnormal"]),
+        ({"plant": {"type": "duffing"}, "nominal": {"omega": 1e300}}, ["nominal.omega"]),
+        ({"plant": {"type": "bergman"}, "nominal": {"tau": 0.0}}, ["nominal.tau", "[1e-09"]),
+        ({"plant": {"type": "arm2"}, "nominal": {"amplitude": [1.0, 1e30]}},
+         ["nominal.amplitude", "list of 2"]),
+        ({"plant": {"type": "duffing"}, "nominal": {"kind": "vdp", "mu": -1.0}}, ["nominal.mu"]),
+        ({"name": "x" * 101}, ["name", "1 to 100"]),
+    ],
+)
+def test_absurd_magnitudes_are_refused_naming_the_range(raw, words):
+    with pytest.raises(ConfigError) as info:
+        load_config(raw)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_every_numeric_key_has_a_finite_range():
+    for plant in ("two_mass", "duffing", "arm2", "bergman"):
+        for kind in ("vdp", "sine", "approach"):
+            from fpijax._plant import get_plant
+            from fpijax.io._config import schema
+
+            for key, spec in schema(get_plant(plant), kind).items():
+                if spec.numeric or spec.kind == "optional":
+                    assert spec.span is not None, key
+                    assert np.isfinite([spec.span.low, spec.span.high]).all(), key
+                    if spec.default is not None and spec.default is not REQUIRED:
+                        for v in np.atleast_1d(spec.default):
+                            assert spec.check(float(v)) is None, (plant, key, spec.default)
+
+
+def test_every_preset_validates():
+    from pathlib import Path
+
+    presets = sorted(Path("sweeps").glob("*.yaml"))
+    assert len(presets) > 20
+    for path in presets:
+        load_config(path)
+
+
+def test_numpy_numbers_are_numbers():
+    c = load_config({"plant": {"m2": np.float32(1.5)}, "controller": {"start": np.int64(3),
+                                                                      "adaptive": np.bool_(True)}})
+    assert (c.plant.m2, c.controller.start, c.controller.adaptive) == (1.5, 3, True)
+    assert type(c.controller.start) is int
+
+
+def test_keys_lists_every_range():
+    from fpijax.io._config import describe_keys
+
+    text = describe_keys("duffing")
+    assert "(0, 1e+06] kg" in text and "[1e-09, 1e+12]" in text and "[0, 1e+09]" in text
+    assert "with nominal.kind: approach" in text and "nominal.tau" in text
+
+
+# --- grid points ------------------------------------------------------------------------
+
+
+SHORT = {"simulation": {"t_end": 1.0}}
+
+
+@pytest.mark.parametrize(
+    "values, words",
+    [
+        ({"controller.start": 1e30}, ["grid point controller.start=1e+30", "[0, 1e+09]"]),
+        ({"controller.start": 2.5}, ["controller.start=2.5", "an integer"]),
+        ({"simulation.t_skip": 2.0, "plant.m2": 1.5},
+         ["grid point simulation.t_skip=2, plant.m2=1.5", "simulation.t_skip", "0.999"]),
+        ({"plant.m2": -1.0}, ["plant.m2=-1", "(0, 1e+06] kg"]),
+        ({"controller.adaptive": 0.5}, ["true or false"]),
+        ({"plant.m3": 1.0}, ["plant.m3", "unknown key"]),
+        ({"controller.Lambda": 1e30}, ["controller.Lambda"]),
+    ],
+)
+def test_check_point_names_the_point(values, words):
+    with pytest.raises(ConfigError) as info:
+        check_point(load_config(SHORT), values)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_check_point_accepts_valid_points():
+    c = load_config(SHORT)
+    check_point(c, {"controller.start": 5.0, "controller.adaptive": 1.0, "plant.m2": 2.0,
+                    "simulation.t_skip": 0.999, "controller.Lambda": np.float64(30.0)})
+
+
+def test_check_points_finds_the_first_bad_point_of_a_million_fast():
+    import time
+
+    c = load_config(SHORT)
+    n = 10**6
+    skip = np.zeros(n)
+    skip[123456] = 5.0
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match="simulation.t_skip=5"):
+        check_points(c, {"plant.m2": np.linspace(0.5, 2.0, n), "simulation.t_skip": skip})
+    assert time.perf_counter() - start < 1.0
+    flags = [0.0, 1.0] * (n // 2)
+    check_points(c, {"plant.m2": np.linspace(0.5, 2.0, n), "controller.adaptive": flags})
+    with pytest.raises(ConfigError, match="controller.start=1e\\+30"):
+        check_points(c, {"controller.start": [1.0, 2.0, 1e30]})
+    with pytest.raises(ConfigError, match="controller.start=1.5"):
+        check_points(c, {"controller.start": [1.0, 1.5]})
+    with pytest.raises(ConfigError, match="plant.m2=nan"):
+        check_points(c, {"plant.m2": [1.0, np.nan]})
+
+
+# --- resources --------------------------------------------------------------------------
+
+
+def test_estimate_memory_counts_traces_and_points():
+    c = load_config(SHORT)
+    values = trace_values_per_cycle(c)
+    assert values == 20  # t, 4 states, 2 nominal, 8 signals, 1 extra, 4 free
+    assert trace_values_per_cycle(load_config({"plant": {"type": "arm2"}})) == 1 + 4 + 4 + 16 + 4
+    assert estimate_memory(c) >= 1000 * values * 8
+    assert estimate_memory(c, traces=False) < 1000
+    assert estimate_memory(c, points=10**6, traces=False) > 10**8
+    assert estimate_disk(c) >= 1000 * values * 8
+
+
+def test_check_resources_refuses_before_computing():
+    huge = load_config({"simulation": {"t_end": 1e6}})  # 1e9 cycles
+    assert huge.n_cycles == MAX_CYCLES
+    with pytest.raises(ConfigError) as info:
+        check_resources(huge, memory=64 * 2**30)
+    message = str(info.value)
+    for word in ("1000000000 cycles", "GiB of memory", "64.0 GiB are available",
+                 "shorter simulation.t_end"):
+        assert word in message
+    check_resources(huge, traces=False, memory=64 * 2**30)  # summaries only: fine
+    small = load_config(SHORT)
+    check_resources(small)  # the machine's own memory
+    with pytest.raises(ConfigError, match="fewer grid points"):
+        check_resources(small, points=10**12, traces=False)
+    with pytest.raises(ConfigError, match="free there"):
+        check_resources(small, out="/tmp/fpijax-nowhere/x", disk=1000)
+    with pytest.raises(ConfigError, match="--no-traces"):
+        check_resources(huge, memory=2**30, hint="--no-traces")

@@ -484,6 +484,12 @@ def _hint(value: Any) -> str:
     return ""
 
 
+# Magnitudes below this are refused in every numeric key (0 itself is fine where the range
+# allows it): subnormal floats (< 2.2e-308) have lost digits, and anything near them makes
+# a divisor of overflow.
+_TINIEST = 1e-300
+
+
 def _is_number(v) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool) and type(v).__name__ != "bool_"
 
@@ -504,9 +510,14 @@ def coerce(spec: KeySpec, value: Any) -> Any:
             refuse(f"a finite {what.removeprefix('a ')}")
         if not math.isfinite(v):
             refuse(f"a finite {what.removeprefix('a ')}")
+        if 0.0 < abs(v) < _TINIEST:
+            refuse(f"{what} (0 or at least {_TINIEST:.0e} in magnitude: subnormal floats "
+                   "lose their precision)")
         return v
 
     if spec.kind == "bool":
+        if type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_"):
+            value = bool(value)
         if not isinstance(value, bool):
             refuse("true or false")
         return value
@@ -945,28 +956,29 @@ def check_resources(
     memory = available_memory() if memory is None else memory
     need = estimate_memory(config, points, traces)
     n = config.n_cycles
-    what = (
-        f"{points} point(s) x {n} cycles"
-        + (f" x {trace_values_per_cycle(config)} traced values x 8 bytes" if traces else "")
+    what = f"{points} point(s) x {n} cycles" + (
+        f" x {trace_values_per_cycle(config)} traced values x 8 bytes"
+        f" (x{_TRACE_COPIES}: device, host and file buffer)"
+        if traces
+        else ""
     )
-    remedy = hint or (
-        "a shorter simulation.t_end or a larger simulation.dt"
-        + (", or no traces (a sweep keeps summaries only)" if traces else "")
-        + (", or fewer grid points" if points > 1 else "")
-        + ", or a machine with more memory"
-    )
+    shorter = "a shorter simulation.t_end or a larger simulation.dt" + (
+        ", or no traces (a sweep keeps summaries only)" if traces else ""
+    ) + (", or fewer grid points" if points > 1 else "")
     if memory is not None and need > memory:
         raise ConfigError(
             f"resources: {what} need about {size_text(need)} of memory, but "
-            f"{size_text(memory)} are available; use {remedy}"
+            f"{size_text(memory)} are available; use {hint or shorter}, or a machine with "
+            "more memory"
         )
     if out is not None:
         disk = available_disk(out) if disk is None else disk
         writes = estimate_disk(config, points, traces)
         if disk is not None and writes > disk:
             raise ConfigError(
-                f"resources: {what} write about {size_text(writes)} to {clip(str(out), 200)}, "
-                f"but {size_text(disk)} are free there; use {hint or 'another --out, ' + remedy}"
+                f"resources: {points} point(s) x {n} cycles write about {size_text(writes)} "
+                f"to {clip(str(out), 200)}, but {size_text(disk)} are free there; use "
+                f"{hint or shorter}, or an --out with more free space"
             )
 
 
