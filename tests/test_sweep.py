@@ -190,7 +190,7 @@ def test_cli_sweep_writes_maps_tables_and_refuses_to_overwrite(tmp_path):
         assert key in manifest
     assert manifest["points"] == 5 and manifest["grid_shape"] == [5]
     rows = (out / "summary.csv").read_text().splitlines()
-    assert rows[0].startswith("plant.m2,sigma_d_max") and len(rows) == 6
+    assert rows[0].startswith("plant.m2 [kg],sigma_d_max [rad]") and len(rows) == 6
     assert (out / "map.png").stat().st_size > 10_000
     assert (out / "points" / "plant.m2=2" / "traces.npz").exists()
     loaded = fpijax.load(out)
@@ -203,7 +203,7 @@ def test_cli_sweep_writes_maps_tables_and_refuses_to_overwrite(tmp_path):
 
 def test_interrupted_write_leaves_no_complete_looking_summary(tmp_path, monkeypatch):
     result = fpijax.sweep(small({"plant.m2": {"values": [0.9, 1.1]}}))
-    import fpijax.io._results as results
+    import fpijax.io._files as results  # atomic writes live there
 
     real_fsync = os.fsync
 

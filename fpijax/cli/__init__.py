@@ -1,24 +1,35 @@
-"""The ``fpijax`` command: parse, load the config, call the library, write, report.
+"""The ``fpijax`` command: parse, load the config, check the output directory, call the
+library, write, report.
 
 JAX is imported only inside the commands that compute, so ``fpijax --help`` and
-``fpijax check`` answer at once.
+``fpijax check`` answer at once. Every refusal (a bad config, an output directory that
+holds something, is locked, is a file or cannot be written) comes before computing, as one
+``fpijax: error: ...`` line and exit 2; warnings are ``fpijax: warning: ...`` lines.
+
+Default result directories: ``results/<name>/`` for ``sweep``, ``results/<name>-run/`` for
+``run`` and ``results/<name>-<command>/`` for the analyses, so no two commands of one config
+share one. See :mod:`fpijax.io._files` for the lock, the listing of what fpijax wrote
+(``fpijax-files.jsonl``) and what ``--force`` removes (only that).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+import warnings
 from pathlib import Path
 
-from fpijax.cli._args import add_config_arguments, use_agg
+from fpijax.cli._args import add_config_arguments, add_output_arguments, use_agg
 from fpijax.io._config import ConfigError, load_config, parse_set
 
-
-def _common(p: argparse.ArgumentParser, out: bool = True) -> None:
-    add_config_arguments(p)
-    if out:
-        p.add_argument("--out", type=Path, help="result directory (default: results/<name>/)")
-        p.add_argument("--force", action="store_true", help="overwrite an existing result")
+# Throughput measured on the development machine (2 CPU cores, 2 devices; sweeps at batch
+# 4096 from benchmarks/throughput_result.json, runs from a second ``fpijax.run`` of each
+# plant's default, traces and the floor run included), in cycles per second. ``fpijax check``
+# turns them into an estimate; a plant not listed gets the slowest.
+SWEEP_CYCLES_PER_SECOND = {"two_mass": 9e6, "duffing": 1.5e7, "arm2": 9e5, "bergman": 1e7}
+RUN_CYCLES_PER_SECOND = {"two_mass": 3e4, "duffing": 6e4, "arm2": 1.3e4, "bergman": 3e4}
+COMPILE_SECONDS = (2, 10)  # what compiling took, from a warm compile cache to a cold one
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,11 +42,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"fpijax {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("run", help="simulate one closed loop; write summary, traces, figures")
-    _common(p)
+    p = sub.add_parser(
+        "run",
+        help="simulate one closed loop; write summary, traces, figures",
+        description="Simulate the config's point (its sweep: section, if any, is not used) "
+        "with its exact-model floor run, print the summaries with units and write "
+        "summary.json, traces.npz, config.yaml and the figures.",
+    )
+    add_config_arguments(p, example="sweeps/exact.yaml")
+    add_output_arguments(p, "results/<name>-run/")
 
-    p = sub.add_parser("sweep", help="run the config's sweep grid; write summary maps")
-    _common(p)
+    p = sub.add_parser(
+        "sweep",
+        help="run the config's sweep grid; write summary maps",
+        description="Run every point of the config's sweep: grid (and the exact-model floor "
+        "runs) in vmapped chunks; write summary.npz, summary.csv (units in its header), "
+        "manifest.json and the maps.",
+    )
+    add_config_arguments(p, example="sweeps/m2.yaml")
+    add_output_arguments(p, "results/<name>/")
     p.add_argument(
         "--batch-size", type=int, default=None, help="grid points per vmapped chunk (default 4096)"
     )
@@ -50,7 +75,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="continue the interrupted sweep in --out (same config and --set "
-        "overrides): keep its finished chunks, compute the rest",
+        "overrides): keep its finished chunks, compute the rest; a missing or empty "
+        "--out starts the sweep",
+    )
+    p.add_argument(
+        "--rebuild-plan",
+        action="store_true",
+        help="with --resume: rebuild a missing or damaged chunks/plan.json from the "
+        "finished chunks' records (checked against the config)",
     )
     p.add_argument(
         "--no-cache",
@@ -80,53 +112,132 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=[],
         metavar="AXIS=VALUE[,AXIS=VALUE]",
-        help="also keep full traces and figures for these grid points (nearest), "
-        "e.g. --trace-points plant.m2=0.5 plant.m2=2.0",
+        help="also keep full traces and figures for these grid points (nearest), in "
+        "points/ of --out, e.g. --trace-points plant.m2=0.5 plant.m2=2.0",
     )
 
-    p = sub.add_parser("check", help="validate a config and print the resolved grid size")
-    _common(p, out=False)
+    p = sub.add_parser(
+        "check",
+        help="validate a config; print the grid, and estimate run time and memory",
+        description="Validate a config (and --set overrides) without computing anything: "
+        "print its cycles, its sweep grid, and an estimate of the run time and memory of "
+        "fpijax run and fpijax sweep from throughput measured on a 2-core machine.",
+    )
+    add_config_arguments(p, example="sweeps/m2_kc.yaml")
 
     keys = sub.add_parser("keys", help="list every config key with its default and unit")
-    keys.add_argument("--plant", default=None, metavar="TYPE",
-                      help="the plant type whose keys to list (default: two_mass)")
+    keys.add_argument(
+        "--plant",
+        default=None,
+        metavar="TYPE",
+        help="the plant type whose keys to list (default: two_mass)",
+    )
 
     from fpijax.cli._analysis import register
 
-    register(sub)  # sensitivity, identify, gsa
+    register(sub)  # rank, sensitivity, identify, gsa
     return parser
 
 
-def _print_summary(summary: dict) -> None:
-    width = max(len(k) for k in summary)
-    for key, value in summary.items():
-        if isinstance(value, float):
-            text = f"{value:.6e}"
-        else:
-            text = str(value)
-        print(f"  {key:<{width}}  {text}")
+# ---------------------------------------------------------------------------------------
+# Shared pieces
+# ---------------------------------------------------------------------------------------
+
+
+def _load(args):
+    overrides = parse_set(args.overrides)
+    return load_config(args.config, overrides), overrides
+
+
+def _warn(message: str) -> None:
+    print(f"fpijax: warning: {message}", file=sys.stderr, flush=True)
+
+
+def _swept_keys(config) -> dict[str, str]:
+    """Dotted key → the sweep axis that sets it."""
+    if config.sweep is None:
+        return {}
+    from fpijax.batch._grid import parse_grid
+
+    return {k: a.name for a in parse_grid(config).axes for k in a.keys}
+
+
+def _warn_swept_overrides(config, overrides) -> None:
+    swept = _swept_keys(config)
+    for key, value in overrides.items():
+        if key in swept:
+            _warn(
+                f"--set {key}={value!r} is not used: {key} is set at every grid point by the "
+                f"sweep axis {swept[key]}; change the axis instead, e.g. "
+                f"--set 'sweep.{key}={{values: [...]}}'"
+            )
+
+
+def _print_summary(summary: dict, plant) -> None:
+    from fpijax.io._results import summary_table
+
+    print(summary_table(summary, plant))
+
+
+def _size(nbytes: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if nbytes < 1000 or unit == "PB":
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1000
+    return f"{nbytes:.3g} PB"
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "forever"
+    if seconds < 0.01:
+        return "under 0.01 s"
+    for unit, size in (("d", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.2g} s"
+
+
+# ---------------------------------------------------------------------------------------
+# run
+# ---------------------------------------------------------------------------------------
 
 
 def cmd_run(args) -> int:
+    from fpijax.io._results import RUN_FILES, prepare_directory, save_run
+
+    config, _ = _load(args)
+    if config.sweep is not None:
+        axes = ", ".join(_swept_keys(config)) or "its axes"
+        _warn(
+            f"run simulates the config's point only: its sweep: section ({axes}) is not "
+            "used (fpijax sweep runs the grid)"
+        )
+    out = args.out or Path("results") / f"{config.name}-run"
+    prepare_directory(out, args.force, command="run", produces=RUN_FILES)  # before computing
+    use_agg()
+    print(
+        f"run '{config.name}' ({config.plant_type.name}): {config.n_cycles} cycles of "
+        f"{config.simulation.dt:g} {config.plant_type.unit('t')}, with its exact-model floor "
+        "run; compiling and simulating...",
+        flush=True,
+    )
     from fpijax._run import run
 
-    config = load_config(args.config, parse_set(args.overrides))
-    out = args.out or Path("results") / config.name
-    from fpijax.io._results import ResultsError
-
-    if (out / "manifest.json").exists() and not args.force:
-        raise ResultsError(
-            f"{out} holds a sweep result; choose another --out or pass --force to overwrite"
-        )
-    use_agg()
     result = run(config)
-    result.save(out, force=args.force)
+    save_run(result, out, force=True)  # the directory was checked (and cleared) above
     print(
-        f"run '{config.name}': {config.n_cycles} cycles in {result.summary['wall_seconds']:.2f} s"
+        f"done: {config.n_cycles} cycles in {result.summary['wall_seconds']:.2f} s "
+        "(compile included)"
     )
-    _print_summary(result.summary)
+    _print_summary(result.summary, config.plant_type)
     print(f"results written to {out}/ (summary.json, traces.npz, config.yaml, *.png)")
     return 0
+
+
+# ---------------------------------------------------------------------------------------
+# sweep
+# ---------------------------------------------------------------------------------------
 
 
 def _parse_trace_points(items, grid):
@@ -141,12 +252,16 @@ def _parse_trace_points(items, grid):
             key, sep, text = part.partition("=")
             if not sep or key.strip() not in names:
                 raise ConfigError(
-                    f"--trace-points: got {item!r}; allowed: AXIS=VALUE pairs joined by commas, "
-                    f"with AXIS one of {', '.join(sorted(names))}"
+                    f"--trace-points: got {item[:200]!r}; allowed: AXIS=VALUE pairs joined by "
+                    f"commas, with AXIS one of {', '.join(sorted(names))}"
                 )
             value = parse_yaml(text)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"--trace-points: {key}: got {text!r}; allowed: a number")
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+            ):
+                raise ConfigError(f"--trace-points: {key}: got {text[:100]!r}; allowed: a number")
             point[key.strip()] = float(value)
         points.append(point)
     return points
@@ -156,21 +271,37 @@ def cmd_sweep(args) -> int:
     from fpijax.batch._distributed import check_flags
     from fpijax.batch._grid import parse_grid
 
-    config = load_config(args.config, parse_set(args.overrides))
+    config, overrides = _load(args)
+    if config.sweep is None:
+        raise ConfigError(
+            f"{args.config}: no sweep: section, so there is no grid to sweep; add one (see "
+            "sweeps/m2.yaml), give one with --set 'sweep.plant.m2={start: 0.5, stop: 2.0, "
+            "num: 31}', or use fpijax run"
+        )
     grid = parse_grid(config)
+    _warn_swept_overrides(config, overrides)
     if args.batch_size is not None and args.batch_size < 1:
         raise ConfigError(f"--batch-size: got {args.batch_size}; allowed: an integer >= 1")
     if args.devices is not None and args.devices < 1:
         raise ConfigError(f"--devices: got {args.devices}; allowed: an integer >= 1")
+    if args.rebuild_plan and not args.resume:
+        raise ConfigError("--rebuild-plan goes with --resume (it repairs a sweep to resume)")
+    if args.resume and args.force:
+        raise ConfigError(
+            "--resume and --force exclude each other: --resume continues the sweep in --out, "
+            "--force starts it over"
+        )
     trace_points = _parse_trace_points(args.trace_points, grid)
     flags = (args.coordinator, args.num_processes, args.process_id)
     explicit = check_flags(*flags)
     out = args.out or Path("results") / config.name
     from fpijax.batch._distributed import DistributedError, cluster_environment
-    from fpijax.batch._resume import ChunkStore
+
+    produces = ("summary.npz", "summary.csv", "manifest.json", "chunks")
+    produces += ("points",) if trace_points else ()
 
     def open_store():
-        return ChunkStore.open(out, config, resume=args.resume, force=args.force)
+        return _open_store(args, config, out, produces)
 
     store = None
     if not explicit and cluster_environment() is None:
@@ -184,6 +315,29 @@ def cmd_sweep(args) -> int:
     except DistributedError as exc:
         print(f"fpijax: error: {exc}", file=sys.stderr)
         return 1
+
+
+def _open_store(args, config, out: Path, produces):
+    """Take ``out`` (lock, refusals, --force clean-up) and open its chunk store."""
+    from fpijax.batch._resume import ChunkStore
+    from fpijax.io._results import LISTING, adopt_sweep, is_empty, prepare_directory
+
+    prepare_directory(out, args.force, command="sweep", resume=args.resume, produces=produces)
+    # The directory is now held by this process and ready: empty, cleared by --force, or
+    # the sweep to resume (which ChunkStore checks). fpijax's own lock file is in it, so a
+    # fresh store is opened with force=True: there is nothing else left to clear.
+    rebuild = args.rebuild_plan or None
+    if args.resume and not is_empty(out):
+        store = ChunkStore.open(out, config, resume=True, rebuild_plan=rebuild)
+        if not (Path(out) / LISTING).exists():
+            adopt_sweep(out)  # written by an fpijax without listings: its chunks are fpijax's
+        return store
+    if args.resume:
+        _warn(
+            f"--resume: {out}/ holds no interrupted sweep, so there is nothing to resume; "
+            "starting the sweep"
+        )
+    return ChunkStore.open(out, config, force=True)
 
 
 def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -> int:
@@ -222,8 +376,11 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
     shape = " x ".join(str(n) for n in grid.shape)
     if me == 0:
         print(
-            f"sweep '{config.name}': {shape} = {grid.size} points x {config.n_cycles} cycles"
+            f"sweep '{config.name}' ({config.plant_type.name}): {shape} = {grid.size} points "
+            f"x {config.n_cycles} cycles, with their exact-model floor runs"
             + (f" on {processes} processes" if processes > 1 else "")
+            + f", into {out}/; compiling...",
+            flush=True,
         )
         if store.resuming:
             planned = store.plan["batch_size"]
@@ -234,7 +391,8 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
                     "is not used"
                     if args.batch_size not in (None, planned)
                     else ""
-                )
+                ),
+                flush=True,
             )
     result = sweep(
         config,
@@ -252,8 +410,9 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             f"process 0 writes {out}/"
         )
         return 0
-    from fpijax.io._results import save_sweep
+    from fpijax.io._results import save_sweep, summary_unit
 
+    print(f"writing {out}/ (summary, manifest, maps)...", flush=True)
     save_sweep(result, out, force=True, keep=("chunks",))  # chunks go only once merged
     store.remove()
     speed = m["cycles_per_second"]
@@ -267,15 +426,52 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
     )
     if m["resumed_chunks"]:
         print(f"resumed {m['resumed_chunks']} of {m['chunks']} chunks from the interrupted run")
-    floor = result.floor
-    print(
-        f"exact-model floor: sigma_d_max {floor['sigma_d_max']:.3e} rad, "
-        f"sigma_q_max {floor['sigma_q_max']:.3e} rad"
-    )
+    _print_sweep_table(result, summary_unit)
     for point in trace_points:
         _write_trace_point(result, point, out)
     print(f"results written to {out}/ (summary.npz, summary.csv, manifest.json, map*.png)")
     return 0
+
+
+def _print_sweep_table(result, summary_unit) -> None:
+    """The floor and the range over the grid of each real summary, with units."""
+    import numpy as np
+
+    plant = result.config.plant_type
+    names = [k for k, v in result.summary.items() if np.asarray(v).dtype.kind == "f"]
+    rows = []
+    for k in names:
+        v = np.asarray(result.summary[k], dtype=float)
+        finite = v[np.isfinite(v)]
+        lo = f"{finite.min():.4e}" if finite.size else "-"
+        hi = f"{finite.max():.4e}" if finite.size else "-"
+        floor = result.floor.get(k)
+        floor = f"{floor:.4e}" if isinstance(floor, float) and math.isfinite(floor) else "-"
+        rows.append((k, floor, lo, hi, summary_unit(k, plant)))
+    head = ("summary", "floor", "grid min", "grid max", "unit")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
+    line = lambda r: (
+        "  "
+        + "  ".join(  # noqa: E731
+            f"{c:<{w}}" if i in (0, 4) else f"{c:>{w}}" for i, (c, w) in enumerate(zip(r, widths))
+        )
+    )
+    print(line(head).rstrip())
+    for r in rows:
+        print(line(r).rstrip())
+    counts = {
+        k: int(np.sum(np.asarray(result.summary[k]) != 0))
+        for k in ("overflow", "diverged", "floor_diverged")
+        if k in result.summary
+    }
+    if counts:
+        print(
+            "  points with "
+            + ", ".join(
+                f"{'overflow (clipped cycles)' if k == 'overflow' else k}: {n}"
+                for k, n in counts.items()
+            )
+        )
 
 
 def _write_trace_point(result, point, out: Path) -> None:
@@ -291,25 +487,97 @@ def _write_trace_point(result, point, out: Path) -> None:
             i = index[axis.name]
             updates.update({k: float(axis.key_values[k][i]) for k in axis.keys})
             label.append(f"{axis.name}={axis.values[i]:.6g}")
+    print(f"  computing traces at {', '.join(label)}...", flush=True)
     run_result = run(result.config, **updates)
     where = out / "points" / ",".join(label)
     run_result.save(where, force=True)
     print(f"  traces at {', '.join(label)}: {where}/")
 
 
+# ---------------------------------------------------------------------------------------
+# check
+# ---------------------------------------------------------------------------------------
+
+
+def estimate(config) -> dict:
+    """What ``run`` and ``sweep`` of ``config`` will take, estimated without computing:
+    points, cycles, seconds (compilation not included) and bytes of memory and disk."""
+    from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
+
+    plant = config.plant_type
+    cycles = config.n_cycles
+    m = plant.inputs
+    traces = len(trace_names(plant)) + (m - 1) * len(SIGNAL_TRACES)
+    run_bytes = 3 * traces * cycles * 8  # device, host and the .npz buffer
+    slow = min(SWEEP_CYCLES_PER_SECOND.values()), min(RUN_CYCLES_PER_SECOND.values())
+    out = {
+        "cycles": cycles,
+        "run_seconds": cycles / RUN_CYCLES_PER_SECOND.get(plant.name, slow[1]),
+        "run_memory_bytes": run_bytes,
+        "run_disk_bytes": traces * cycles * 8,
+        "measured": plant.name in SWEEP_CYCLES_PER_SECOND,
+    }
+    if config.sweep is not None:
+        from fpijax.batch._grid import parse_grid
+
+        grid = parse_grid(config)
+        plant_only = all(k.startswith("plant.") for a in grid.axes for k in a.keys)
+        floors = 1 if plant_only else grid.size  # at most one floor run per grid point
+        points = grid.size + floors
+        per_point = len(RESULT_NAMES) * 8
+        out.update(
+            {
+                "points": points,
+                "grid_points": grid.size,
+                "sweep_seconds": points * cycles / SWEEP_CYCLES_PER_SECOND.get(plant.name, slow[0]),
+                # the merged summaries, their chunks and the files written from them
+                "sweep_memory_bytes": 4 * points * per_point + 4096 * 2048,
+                "sweep_disk_bytes": 3 * points * per_point,
+            }
+        )
+    return out
+
+
 def cmd_check(args) -> int:
-    config = load_config(args.config, parse_set(args.overrides))
-    print(f"config '{config.name}' is valid: {config.n_cycles} cycles of {config.simulation.dt} s")
+    config, overrides = _load(args)
+    t = config.plant_type.unit("t")
+    print(
+        f"config '{config.name}' ({config.plant_type.name}) is valid: {config.n_cycles} "
+        f"cycles of {config.simulation.dt:g} {t} (t_end {config.simulation.t_end:g} {t})"
+    )
     if config.sweep is not None:
         from fpijax.batch._grid import parse_grid
 
         grid = parse_grid(config)
         print(f"sweep grid: {' x '.join(str(n) for n in grid.shape)} = {grid.size} points")
         for axis in grid.axes:
+            unit = config.unit(axis.keys[0]) if hasattr(config, "unit") else ""
+            unit = f" {unit}" if unit else ""
+            tied = f" (tied: {', '.join(axis.keys)})" if len(axis.keys) > 1 else ""
             print(
                 f"  {axis.name}: {axis.values.size} values from {axis.values[0]:g} "
-                f"to {axis.values[-1]:g}"
+                f"to {axis.values[-1]:g}{unit}{tied}"
             )
+        _warn_swept_overrides(config, overrides)
+    e = estimate(config)
+    basis = (
+        f"from throughput measured for {config.plant_type.name} on a 2-core machine"
+        if e["measured"]
+        else f"assuming the slowest shipped plant's throughput ({config.plant_type.name} was "
+        "not measured)"
+    )
+    print(f"estimates ({basis}; compiling adds {COMPILE_SECONDS[0]}-{COMPILE_SECONDS[1]} s):")
+    print(
+        f"  fpijax run:   about {_duration(e['run_seconds'])}, memory about "
+        f"{_size(e['run_memory_bytes'])} (traces), {_size(e['run_disk_bytes'])} on disk"
+    )
+    if "points" in e:
+        print(
+            f"  fpijax sweep: {e['grid_points']} points + up to {e['points'] - e['grid_points']} "
+            f"floor run(s) x {e['cycles']} cycles: about {_duration(e['sweep_seconds'])}, "
+            f"memory about {_size(e['sweep_memory_bytes'])}, {_size(e['sweep_disk_bytes'])} "
+            "on disk (summaries only: memory does not grow with the cycles)"
+        )
     return 0
 
 
@@ -323,23 +591,41 @@ def cmd_keys(args) -> int:
 COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_keys}
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    text = str(message).replace("\n", " ")
+    print(f"fpijax: warning: {text}", file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from fpijax.io._results import ResultsError
+    from fpijax.io._results import ResultsError, release_all, set_default_command
 
-    try:
-        handler = getattr(args, "handler", None) or COMMANDS[args.command]
-        return handler(args)
-    except (ConfigError, ResultsError) as exc:
-        print(f"fpijax: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(
-            "fpijax: interrupted; finished files are complete, nothing half-written "
-            "(a sweep continues with --resume)",
-            file=sys.stderr,
-        )
-        return 130
+    set_default_command(args.command)
+    code = 1
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        try:
+            handler = getattr(args, "handler", None) or COMMANDS[args.command]
+            code = handler(args)
+        except (ConfigError, ResultsError) as exc:
+            print(f"fpijax: error: {exc}", file=sys.stderr)
+            code = 2
+        except KeyboardInterrupt:
+            hint = " (continue it with --resume)" if args.command == "sweep" else ""
+            print(
+                "fpijax: interrupted; the files written are complete, none half-written" + hint,
+                file=sys.stderr,
+            )
+            code = 130
+        except OSError as exc:  # a disk that fills up or goes away while writing
+            print(
+                f"fpijax: error: {exc.filename or 'writing'}: {exc.strerror or exc}",
+                file=sys.stderr,
+            )
+            code = 2
+        finally:
+            release_all(complete=code == 0)
+    return code
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.yaml") -> None:
@@ -14,7 +15,24 @@ def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.y
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a dotted key, e.g. --set plant.m2=1.5 (repeatable; YAML scalars)",
+        help="override a dotted key, e.g. --set plant.m2=1.5 (repeatable; YAML scalars; "
+        "a sweep axis: --set 'sweep.plant.m2={values: [0.5, 2.0]}')",
+    )
+
+
+def add_output_arguments(p: argparse.ArgumentParser, default: str) -> None:
+    """--out and --force, shared by every command that writes a result directory."""
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help=f"result directory (default: {default}); it must be missing or empty, unless --force",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace the result in --out: removes only the files fpijax wrote there "
+        "(listed in its fpijax-files.jsonl), never others",
     )
 
 

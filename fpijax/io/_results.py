@@ -1,96 +1,64 @@
-"""Writing and reading result directories. Every file is written atomically.
+"""Result containers (:class:`RunResult`, :class:`SweepResult`) and their directories.
 
-A file is first written to a temporary name in the same directory, flushed to disk, then
-renamed over its final name (``os.replace`` is atomic on POSIX), so an interrupted run never
-leaves a half-written file under a final name.
+Writing goes through :mod:`fpijax.io._files` (atomic files, the directory lock and the
+listing of what fpijax wrote; see there); units and long names come from
+:mod:`fpijax.io._units`. ``summary.json``, the sweep's ``manifest.json``, the CSV header and
+the xarray Datasets carry them.
 """
 
 from __future__ import annotations
 
-import io
-import math
 import json
-import os
-import tempfile
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from fpijax._jsonio import json_ready
 from fpijax._names import RESULT_NAMES
 from fpijax.io._config import Config
-
-
-class ResultsError(RuntimeError):
-    """A result directory that cannot be written or read as asked."""
-
-
-@contextmanager
-def atomic_open(path: Path, mode: str = "wb") -> Iterator[Any]:
-    """Open a temporary sibling of ``path`` for writing; rename it over ``path`` on success."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results are ordinary files
-        with os.fdopen(fd, mode) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_bytes(path: Path, data: bytes) -> None:
-    with atomic_open(path, "wb") as f:
-        f.write(data)
-
-
-def write_text(path: Path, text: str) -> None:
-    write_bytes(path, text.encode())
-
-
-def write_json(path: Path, obj: Any) -> None:
-    write_text(path, json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n")
-
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
-
-
-def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
-    write_bytes(path, buffer.getvalue())
-
-
-def write_yaml(path: Path, obj: Any) -> None:
-    write_text(path, yaml.safe_dump(obj, sort_keys=False))
-
-
-def write_figure(path: Path, fig) -> None:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format=path.suffix.lstrip("."), dpi=120)
-    write_bytes(path, buffer.getvalue())
-
+from fpijax.io._files import BOOKKEEPING as BOOKKEEPING
+from fpijax.io._files import LISTING as LISTING
+from fpijax.io._files import LOCK as LOCK
+from fpijax.io._files import RUN_FILES as RUN_FILES
+from fpijax.io._files import SWEEP_FILES as SWEEP_FILES
+from fpijax.io._files import DirectoryWarning as DirectoryWarning
+from fpijax.io._files import FiguresWarning as FiguresWarning
+from fpijax.io._files import ResultsError as ResultsError
+from fpijax.io._files import adopt_sweep as adopt_sweep
+from fpijax.io._files import atomic_open as atomic_open
+from fpijax.io._files import claim as claim
+from fpijax.io._files import is_empty as is_empty
+from fpijax.io._files import lock_holder as lock_holder
+from fpijax.io._files import prepare_directory as prepare_directory
+from fpijax.io._files import release as release
+from fpijax.io._files import release_all as release_all
+from fpijax.io._files import result_directory as result_directory
+from fpijax.io._files import set_default_command as set_default_command
+from fpijax.io._files import short_message
+from fpijax.io._files import write_bytes as write_bytes
+from fpijax.io._files import write_figure as write_figure
+from fpijax.io._files import write_figures as write_figures
+from fpijax.io._files import write_json as write_json
+from fpijax.io._files import write_npz as write_npz
+from fpijax.io._files import write_text as write_text
+from fpijax.io._files import write_yaml as write_yaml
+from fpijax.io._units import LONG_NAMES as LONG_NAMES
+from fpijax.io._units import (
+    cf_unit,
+    key_long_name,
+    key_unit,
+    long_name,
+    summary_units,
+    trace_long_name,
+    trace_unit,
+    with_unit,
+)
+from fpijax.io._units import summary_unit as summary_unit
 
 # ---------------------------------------------------------------------------------------
 # Runs
@@ -99,8 +67,9 @@ def write_figure(path: Path, fig) -> None:
 
 @dataclass
 class RunResult:
-    """One run. ``summary`` holds SPEC §4's summary names (plus ``cycles`` and
-    ``wall_seconds``); ``traces`` maps trace names to NumPy arrays of shape (cycles,)."""
+    """One run. ``summary`` holds SPEC §4's summary names, the ratios of §8 and
+    ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
+    to NumPy arrays of shape (cycles,), or (cycles, m) for a plant with m > 1 inputs."""
 
     config: Config
     summary: dict[str, Any]
@@ -112,9 +81,86 @@ class RunResult:
 
         return plots.run_figures(self, only=which)
 
+    def units(self) -> dict[str, str]:
+        """Summary name → unit ('' where dimensionless)."""
+        plant = self.config.plant_type
+        return {k: summary_unit(k, plant) for k in self.summary}
+
+    def table(self) -> str:
+        """The summary as an aligned text table with units."""
+        return summary_table(self.summary, self.config.plant_type)
+
+    def to_xarray(self):
+        """An ``xarray.Dataset`` (needs the ``xarray`` extra): every trace a data variable
+        over the dimension ``t`` (the cycle start times), with a ``component`` dimension
+        (the plant's output names) for the m-vector signals of a plant with m > 1; every
+        summary a 0-d variable. Each carries CF ``units`` and ``long_name`` attributes."""
+        xr = _xarray()
+        plant = self.config.plant_type
+        t = np.asarray(self.traces["t"])
+        coords = {
+            "t": (
+                "t",
+                t,
+                {"units": cf_unit(plant.unit("t")), "long_name": trace_long_name("t", plant)},
+            )
+        }
+        data = {}
+        for name, value in self.traces.items():
+            if name == "t":
+                continue
+            value = np.asarray(value)
+            attrs = {
+                "units": cf_unit(trace_unit(name, plant)),
+                "long_name": trace_long_name(name, plant),
+            }
+            if value.ndim == 1:
+                data[name] = (("t",), value, attrs)
+            elif value.ndim == 2:
+                if "component" not in coords:
+                    labels = (
+                        list(plant.outputs)
+                        if len(plant.outputs) == value.shape[1]
+                        else (list(range(value.shape[1])))
+                    )
+                    coords["component"] = (
+                        "component",
+                        labels,
+                        {"long_name": "output component (input i drives output i)"},
+                    )
+                data[name] = (("t", "component"), value, attrs)
+            else:
+                data[name] = (
+                    ("t", *(f"{name}_dim{i}" for i in range(1, value.ndim))),
+                    value,
+                    attrs,
+                )
+        for name, value in self.summary.items():
+            v = np.nan if value is None else value
+            data[name] = (
+                (),
+                np.asarray(v),
+                {"units": cf_unit(summary_unit(name, plant)), "long_name": long_name(name)},
+            )
+        attrs = {
+            "title": f"fpijax run '{self.config.name}'",
+            "plant_type": plant.name,
+            "config": json.dumps(json_ready(self.config.to_dict()), sort_keys=True),
+            "Conventions": "CF-1.8",
+        }
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write summary.json, traces.npz, config.yaml and the PNG figures to ``out``."""
         return save_run(self, Path(out), force=force)
+
+
+def _xarray():
+    try:
+        import xarray as xr
+    except ImportError:
+        raise ImportError('to_xarray needs xarray: pip install "fpijax[xarray]"') from None
+    return xr
 
 
 def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
@@ -132,26 +178,56 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def format_value(value: Any) -> str:
+    if isinstance(value, bool) or value is None:
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.6e}"
+    return str(value)
+
+
+def summary_table(summary: Mapping[str, Any], plant, indent: str = "  ") -> str:
+    """``name  value  unit`` lines, aligned (the unit column is empty where dimensionless)."""
+    rows = [(k, format_value(v), summary_unit(k, plant)) for k, v in summary.items()]
+    if not rows:
+        return ""
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    return "\n".join(f"{indent}{k:<{w0}}  {v:>{w1}}  {u}".rstrip() for k, v, u in rows)
+
+
+def summary_document(summary: Mapping[str, Any], plant) -> dict[str, Any]:
+    """summary.json: the values at the top level, then ``units`` and ``long_names``."""
+    names = list(summary)
+    return {
+        **json_ready(dict(summary)),
+        "units": summary_units(names, plant),
+        "long_names": {n: long_name(n) for n in names},
+    }
+
+
+METADATA_KEYS = ("units", "long_names")
+
 
 def save_run(result, out: Path, force: bool = False) -> Path:
-    """Write a :class:`~fpijax._run.RunResult` to ``out``.
+    """Write a :class:`RunResult` to ``out``: summary.json (values, units, long names),
+    traces.npz, config.yaml, then the figures (a figure that fails is only a warning).
 
-    Refuses a directory that holds a sweep result (``manifest.json``) unless ``force``.
-    """
+    ``out`` must be empty or missing, unless ``force``; see :func:`prepare_directory`."""
     out = Path(out)
-    if (out / "manifest.json").exists() and not force:
-        raise ResultsError(
-            f"{out} holds a sweep result; choose another --out or pass --force to overwrite"
-        )
+    with result_directory(out, force, command="run", produces=RUN_FILES):
+        plant = result.config.plant_type
+        write_json(out / "summary.json", summary_document(result.summary, plant))
+        write_npz(out / "traces.npz", result.traces)
+        write_yaml(out / "config.yaml", result.config.to_dict())
+        write_figures(out, partial(_run_figures, result))
+    return out
+
+
+def _run_figures(result):
     from fpijax import plots
 
-    write_json(out / "summary.json", json_ready(result.summary))
-    write_npz(out / "traces.npz", result.traces)
-    write_yaml(out / "config.yaml", result.config.to_dict())
-    for name, fig in plots.run_figures(result).items():
-        write_figure(out / f"{name}.png", fig)
-        plots.close(fig)
-    return out
+    return plots.run_figures(result)
 
 
 def load(path: str | Path):
@@ -163,9 +239,16 @@ def load(path: str | Path):
         return SweepResult.load(path)
     if not (path / "summary.json").exists():
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
-    summary = json.loads((path / "summary.json").read_text())
-    with np.load(path / "traces.npz") as data:
-        traces = {k: data[k] for k in data.files}
+    try:
+        summary = json.loads((path / "summary.json").read_text())
+        if not isinstance(summary, dict):
+            raise ValueError("not a mapping")
+        for key in METADATA_KEYS:
+            summary.pop(key, None)
+        with np.load(path / "traces.npz") as data:
+            traces = {k: data[k] for k in data.files}
+    except Exception as exc:  # noqa: BLE001 - a damaged file of any kind
+        raise ResultsError(f"{path}: unreadable run result ({short_message(exc)})") from None
     config = load_config(path / "config.yaml")
     return RunResult(config, summary, traces)
 
@@ -174,40 +257,13 @@ def load(path: str | Path):
 # Sweeps
 # ---------------------------------------------------------------------------------------
 
-SWEEP_FILES = ("summary.npz", "summary.csv", "manifest.json")
-
-
-def prepare_directory(out: Path, force: bool, keep: tuple[str, ...] = ()) -> None:
-    """Refuse a non-empty result directory unless ``force``; with it, remove the files a
-    previous sweep or run wrote there (and nothing else), except the names in ``keep``.
-
-    A sweep's ``chunks/`` folder (:mod:`fpijax.batch._resume`) counts as such a file.
-    """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ResultsError(f"{out} exists and is not a directory")
-    if out.exists() and any(out.iterdir()):
-        if not force:
-            raise ResultsError(
-                f"{out} already holds results; pass --force to overwrite, or choose --out"
-            )
-        import shutil
-
-        for p in out.iterdir():
-            if p.name in keep:
-                continue
-            if p.name in (*SWEEP_FILES, "summary.json", "traces.npz", "config.yaml") or (
-                p.suffix == ".png"
-            ):
-                p.unlink()
-            elif p.name in ("points", "chunks") and p.is_dir():
-                shutil.rmtree(p)
-
 
 def _csv(result) -> str:
     axes = result.axes
+    plant = result.config.plant_type
     mesh = np.meshgrid(*[a.values for a in axes], indexing="ij")
-    cols = [a.name for a in axes] + list(result.summary)
+    cols = [with_unit(a.name, key_unit(result.config, a.keys[0])) for a in axes]
+    cols += [with_unit(k, summary_unit(k, plant)) for k in result.summary]
     lines = [",".join(cols)]
     flat_axes = [m.ravel() for m in mesh]
     flat = [np.asarray(result.summary[k]).ravel() for k in result.summary]
@@ -225,16 +281,33 @@ def _csv(result) -> str:
     return "\n".join(lines) + "\n"
 
 
+class SelectedPoint(dict):
+    """The summaries of one grid point (a dict name → value), as :meth:`SweepResult.sel`
+    returns them; ``selected`` maps each axis to the grid value that was chosen."""
+
+    selected: dict[str, float]
+
+    def __init__(self, values: Mapping[str, Any], selected: Mapping[str, float]):
+        super().__init__(values)
+        self.selected = dict(selected)
+
+    def __repr__(self) -> str:
+        where = ", ".join(f"{k}={v:g}" for k, v in self.selected.items())
+        return f"SelectedPoint({where}: {dict.__repr__(self)})"
+
+
 @dataclass
 class SweepResult:
     """A finished sweep. ``summary[name]`` is an array shaped like the grid (``shape``), with
-    axes in ``axes`` order; ``floor`` holds the exact-model (plant = model) summaries."""
+    axes in ``axes`` order; ``floor`` holds the exact-model (plant = model) summaries.
+    ``selected`` maps the axes a :meth:`sel` fixed to the grid values it chose."""
 
     config: Config
     axes: tuple  # of fpijax.batch._grid.Axis, in grid order
     summary: dict[str, np.ndarray] = field(repr=False)
     floor: dict[str, Any] = field(default_factory=dict)
     manifest: dict[str, Any] = field(default_factory=dict, repr=False)
+    selected: dict[str, float] = field(default_factory=dict)
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -244,6 +317,13 @@ class SweepResult:
     def coords(self) -> dict[str, np.ndarray]:
         return {a.name: a.values for a in self.axes}
 
+    def units(self) -> dict[str, str]:
+        """Summary name and axis name → unit ('' where dimensionless)."""
+        plant = self.config.plant_type
+        out = {a.name: key_unit(self.config, a.keys[0]) for a in self.axes}
+        out.update({k: summary_unit(k, plant) for k in self.summary})
+        return out
+
     def _axis_index(self, name: str) -> int:
         name = name.replace("__", ".")
         names = [a.name for a in self.axes]
@@ -252,24 +332,53 @@ class SweepResult:
         short = [i for i, a in enumerate(self.axes) if a.name.split(".")[-1] == name]
         if len(short) == 1:
             return short[0]
+        if len(short) > 1:
+            raise KeyError(
+                f"axis {name!r} is ambiguous: {', '.join(names[i] for i in short)}; give the "
+                "dotted name (sel({'plant.m2': 1.0}) or sel(plant__m2=1.0))"
+            )
         raise KeyError(f"no axis {name!r}; axes are {', '.join(names)}")
 
     def sel(self, selection: Mapping[str, float] | None = None, **coords):
-        """Pick the grid points nearest to the given coordinates.
+        """Pick the grid point nearest to each given coordinate.
 
         ``result.sel(m2=1.2)``, ``result.sel(plant__m2=1.2)`` or ``result.sel({"plant.m2": 1.2})``.
-        Returns a SweepResult over the remaining axes, or a dict of scalars when none remain.
+        Returns a SweepResult over the remaining axes, or a :class:`SelectedPoint` (a dict of
+        scalars) when none remain. Either says which grid values were chosen in its
+        ``selected`` attribute (axis name → value). A coordinate outside the axis's range
+        (beyond half a grid step of its ends), or that is not a finite number, is refused
+        with ValueError; an unknown axis with KeyError.
         """
         wanted = {**(selection or {}), **coords}
         index: list[Any] = [slice(None)] * len(self.axes)
+        chosen = dict(self.selected)
         for name, value in wanted.items():
             i = self._axis_index(name)
-            index[i] = int(np.argmin(np.abs(self.axes[i].values - value)))
+            axis = self.axes[i]
+            values = np.asarray(axis.values, dtype=float)
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"sel: {axis.name}: got {value!r}; allowed: a number") from None
+            if not math.isfinite(v):
+                raise ValueError(f"sel: {axis.name}: got {value!r}; allowed: a finite number")
+            lo, hi = float(np.min(values)), float(np.max(values))
+            step = float(np.min(np.diff(np.sort(values)))) if values.size > 1 else 0.0
+            slack = 0.5 * step + 1e-9 * max(abs(lo), abs(hi), 1e-300)
+            if v < lo - slack or v > hi + slack:
+                raise ValueError(
+                    f"sel: {axis.name} = {v:g} is outside the grid's range {lo:g} … {hi:g}"
+                    + (f" ({values.size} values)" if values.size > 1 else " (a single value)")
+                )
+            if isinstance(index[i], int):
+                raise ValueError(f"sel: {axis.name} given twice")
+            index[i] = int(np.argmin(np.abs(values - v)))
+            chosen[axis.name] = float(values[index[i]])
         keep = [a for a, ix in zip(self.axes, index) if isinstance(ix, slice)]
         picked = {k: v[tuple(index)] for k, v in self.summary.items()}
         if not keep:
-            return {k: v.item() for k, v in picked.items()}
-        return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest)
+            return SelectedPoint({k: v.item() for k, v in picked.items()}, chosen)
+        return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest, chosen)
 
     def plot(self, name: str | None = None, ax=None):
         """The map of one summary (1-D curve or 2-D heatmap), or the default maps' figure."""
@@ -278,19 +387,46 @@ class SweepResult:
         return plots.plot_sweep(self, name=name, ax=ax)
 
     def to_xarray(self):
-        """An ``xarray.Dataset`` (needs the ``xarray`` extra); ``.to_netcdf()`` exports it."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError('to_xarray needs xarray: pip install "fpijax[xarray]"') from None
+        """An ``xarray.Dataset`` (needs the ``xarray`` extra); ``.to_netcdf()`` exports it.
+
+        One data variable per summary over the grid's axes (dimension names are the axis
+        names), each coordinate and variable with CF ``units`` and ``long_name``
+        attributes ('1' where dimensionless); the floor's summaries and ``selected`` are
+        Dataset attributes."""
+        xr = _xarray()
+        plant = self.config.plant_type
         dims = [a.name for a in self.axes]
-        data = {k: (dims, v) for k, v in self.summary.items()}
-        coords = {a.name: a.values for a in self.axes}
-        attrs = {
-            "config": repr(self.config.to_dict()),
-            "floor_sigma_d_max": self.floor.get("sigma_d_max", np.nan),
-            "tied_keys": repr({a.name: list(a.keys) for a in self.axes}),
+        data = {
+            k: (
+                dims,
+                v,
+                {"units": cf_unit(summary_unit(k, plant)), "long_name": long_name(k)},
+            )
+            for k, v in self.summary.items()
         }
+        coords = {}
+        for a in self.axes:
+            attrs = {
+                "units": cf_unit(key_unit(self.config, a.keys[0])),
+                "long_name": key_long_name(self.config, a.keys[0]),
+            }
+            if len(a.keys) > 1:
+                attrs["tied_keys"] = ", ".join(a.keys)
+            coords[a.name] = (a.name, a.values, attrs)
+        attrs = {
+            "title": f"fpijax sweep '{self.config.name}'",
+            "plant_type": plant.name,
+            "config": json.dumps(json_ready(self.config.to_dict()), sort_keys=True),
+            "tied_keys": json.dumps({a.name: list(a.keys) for a in self.axes}),
+            "Conventions": "CF-1.8",
+        }
+        for k, v in self.floor.items():
+            if isinstance(v, (bool, int, float)) and not isinstance(v, bool):
+                attrs[f"floor_{k}"] = v
+            elif isinstance(v, (bool, np.bool_)):
+                attrs[f"floor_{k}"] = int(v)
+        if self.selected:
+            attrs["selected"] = json.dumps(self.selected)
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
@@ -302,47 +438,65 @@ class SweepResult:
 
 
 def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = ()) -> Path:
-    """Write summary.npz, summary.csv, manifest.json and the map PNGs, each atomically.
+    """Write summary.csv, summary.npz, the map PNGs and manifest.json, each atomically.
 
-    manifest.json is written last: a directory without it is not a finished sweep. ``keep``
-    names entries that ``force`` leaves in place (the resumable sweep keeps ``chunks/`` until
-    the merged result is written, then removes it).
+    manifest.json is written last: a directory without it is not a finished sweep. A figure
+    that fails is only a warning. ``keep`` names entries that ``force`` leaves in place
+    (the resumable sweep keeps ``chunks/`` until the merged result is written, then removes
+    it). ``out`` must be empty or missing, unless ``force``; see :func:`prepare_directory`.
     """
+    out = Path(out)
+    with result_directory(out, force, command="sweep", keep=keep, produces=SWEEP_FILES):
+        arrays = dict(result.summary)
+        for axis in result.axes:
+            arrays[axis.name] = axis.values
+        write_text(out / "summary.csv", _csv(result))
+        write_npz(out / "summary.npz", arrays)
+        write_figures(out, partial(_sweep_figures, result))
+        manifest = dict(result.manifest)
+        manifest["floor"] = result.floor
+        plant = result.config.plant_type
+        names = list(result.summary)
+        manifest["units"] = {
+            **{a.name: cf_unit(key_unit(result.config, a.keys[0])) for a in result.axes},
+            **summary_units(names, plant),
+        }
+        manifest["long_names"] = {
+            **{a.name: key_long_name(result.config, a.keys[0]) for a in result.axes},
+            **{n: long_name(n) for n in names},
+        }
+        write_json(out / "manifest.json", json_ready(manifest))
+    return out
+
+
+def _sweep_figures(result):
     from fpijax import plots
 
-    prepare_directory(out, force, keep)
-    arrays = dict(result.summary)
-    for axis in result.axes:
-        arrays[axis.name] = axis.values
-    write_text(out / "summary.csv", _csv(result))
-    for name, fig in plots.sweep_figures(result).items():
-        write_figure(out / f"{name}.png", fig)
-        plots.close(fig)
-    write_npz(out / "summary.npz", arrays)
-    manifest = dict(result.manifest)
-    manifest["floor"] = result.floor
-    write_json(out / "manifest.json", json_ready(manifest))
-    return out
+    return plots.sweep_figures(result)
 
 
 def load_sweep(path: Path):
     from fpijax.batch._grid import Axis
     from fpijax.io._config import load_config
 
-    manifest = json.loads((path / "manifest.json").read_text())
-    with np.load(path / "summary.npz") as data:
-        arrays = {k: data[k] for k in data.files}
-    axes = tuple(
-        Axis(
-            a["name"],
-            tuple(a["keys"]),
-            np.asarray(a["values"], dtype=float),
-            {k: np.asarray(v, dtype=float) for k, v in a["key_values"].items()},
+    try:
+        manifest = json.loads((path / "manifest.json").read_text())
+        with np.load(path / "summary.npz") as data:
+            arrays = {k: data[k] for k in data.files}
+        axes = tuple(
+            Axis(
+                a["name"],
+                tuple(a["keys"]),
+                np.asarray(a["values"], dtype=float),
+                {k: np.asarray(v, dtype=float) for k, v in a["key_values"].items()},
+            )
+            for a in manifest["axes"]
         )
-        for a in manifest["axes"]
-    )
-    summary = {k: arrays[k] for k in manifest["summary_names"]}
-    floor = {
-        k: (np.nan if v is None and k != "t_diverged" else v) for k, v in manifest["floor"].items()
-    }
+        summary = {k: arrays[k] for k in manifest["summary_names"]}
+        floor = {
+            k: (np.nan if v is None and k != "t_diverged" else v)
+            for k, v in manifest["floor"].items()
+        }
+    except Exception as exc:  # noqa: BLE001 - a damaged file of any kind
+        raise ResultsError(f"{path}: unreadable sweep result ({short_message(exc)})") from None
     return SweepResult(load_config(manifest["config"]), axes, summary, floor, manifest)
