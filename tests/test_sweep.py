@@ -82,7 +82,12 @@ def test_axis_forms_and_product_order():
     "axis, words",
     [
         ({"plant.m2": {"values": []}}, ["plant.m2", "non-empty"]),
-        ({"plant.m2": {"start": 0.5, "stop": 2.0, "num": 0}}, ["num", "0", ">= 1"]),
+        ({"plant.m2": {"start": 0.5, "stop": 2.0, "num": 0}}, ["num", "0", "[1, 1000000]"]),
+        ({"plant.m2": {"start": 0.5, "stop": 2.0, "num": 10**12}}, ["num", "[1, 1000000]"]),
+        ({"controller.start": {"values": [0, 1e30]}}, ["controller.start", "1e+30", "integer in"]),
+        ({"simulation.t_skip": {"values": [1.0, 20.0]}}, ["t_skip=20", "last cycle"]),
+        ({"a": {"keys": ["plant.m1"], "start": 1, "stop": 2, "num": 10**5},
+          "b": {"keys": ["plant.m2"], "start": 1, "stop": 2, "num": 10**5}}, ["1e+10 grid points"]),
         ({"plant.mass": {"values": [1.0]}}, ["plant.mass", "unknown key"]),
         ({"simulation.dt": {"values": [1e-3]}}, ["simulation.dt", "shape"]),
         ({"simulation.t_end": {"values": [1.0]}}, ["simulation.t_end", "shape"]),

@@ -21,13 +21,22 @@ from typing import Any
 
 import numpy as np
 
-from fpijax.io._config import Config, ConfigError, check_value, field_of
+from fpijax.io._config import (
+    Config,
+    ConfigError,
+    check_points,
+    check_value,
+    describe,
+    field_of,
+)
 
 SWEEPABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # These set the number of cycles or the unrolled substeps: they shape the compiled program.
 SHAPE_KEYS = ("simulation.dt", "simulation.t_end", "simulation.substeps")
 # A boolean key (KeySpec kind "bool", e.g. controller.adaptive) is an axis of explicit
 # values, {values: [false, true]}; its coordinates are 0.0 and 1.0.
+MAX_AXIS = 10**6  # values on one axis
+MAX_POINTS = 10**8  # points of one grid (their summaries alone take ~50 GB)
 SPEC_KEYS = {"start", "stop", "num", "scale", "values", "relative", "keys"}
 
 
@@ -112,8 +121,10 @@ def _number(name, field, value, what="a finite number"):
 
 def _num(name, spec) -> int:
     num = spec.get("num")
-    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-        raise ConfigError(f"sweep.{name}.num: got {num!r}; allowed: an integer >= 1")
+    if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_AXIS:
+        raise ConfigError(
+            f"sweep.{name}.num: got {describe(num)}; allowed: an integer in [1, {MAX_AXIS}]"
+        )
     return num
 
 
@@ -219,6 +230,14 @@ def parse_grid(config: Config) -> Grid:
             "a mapping of axes, e.g. plant.m2: {start: 0.5, stop: 2.0, num: 41}"
         )
     axes = tuple(parse_axis(name, value, config) for name, value in spec.items())
+    size = math.prod(a.values.size for a in axes)
+    if size > MAX_POINTS:
+        raise ConfigError(
+            f"sweep: {size:.3g} grid points; allowed: at most {MAX_POINTS:.0e} in one sweep "
+            "(split the grid into several sweeps, or coarsen its axes)"
+        )
+    for axis in axes:  # each value in its key's range; t_skip within the horizon, ...
+        check_points(config, axis.key_values)
     seen: dict[str, str] = {}
     for axis in axes:
         for key in axis.keys:

@@ -19,7 +19,13 @@ from fpijax._precision import enable_x64
 from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
 from fpijax.batch._grid import Grid, parse_grid
 from fpijax.batch._progress import Progress
-from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
+from fpijax.io._config import (
+    Config,
+    ConfigError,
+    check_resources,
+    load_config,
+    normalize_overrides,
+)
 from fpijax.io._results import SweepResult, summary_to_python
 
 DEFAULT_BATCH = 4096
@@ -251,6 +257,7 @@ def sweep(
     grid = parse_grid(cfg)
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ConfigError(f"--batch-size: got {batch_size!r}; allowed: an integer >= 1")
+    check_resources(cfg, points=grid.size, traces=False)
     flat = grid.flat_values()
     values = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
     # The base config's own floor (model = plant at every unswept key) rides along too.
