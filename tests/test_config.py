@@ -524,3 +524,13 @@ def test_check_resources_refuses_before_computing():
         check_resources(small, out="/tmp/fpijax-nowhere/x", disk=1000)
     with pytest.raises(ConfigError, match="--no-traces"):
         check_resources(huge, memory=2**30, hint="--no-traces")
+
+
+def test_any_config_error_is_capped_whoever_raises_it():
+    from fpijax.io._config import MESSAGE_LIMIT
+
+    error = ConfigError("gsa.x: got [" + "1, " * 10**6 + "]; allowed: two numbers")
+    text = str(error)
+    assert len(text) < MESSAGE_LIMIT + 100
+    assert text.startswith("gsa.x: got [1, 1") and text.endswith("allowed: two numbers")
+    assert "characters cut" in text

@@ -6,7 +6,20 @@ nominal kind's keys, and the common controller and simulation keys below. Every 
 spelled as in SPEC.md (``plant.m2``, ``controller.D_q``, ...). A key left out takes its
 default, so a config holding only ``name: x`` is the paper preset. Anything unknown,
 mistyped or non-physical raises :class:`ConfigError`, whose message names the key, the value
-and what is allowed.
+(capped by :func:`describe`) and what is allowed.
+
+Validation is complete and early:
+- every numeric key has a finite range: plant and model parameters from their declaration,
+  the nominal kinds' keys from ``_NOMINAL_RANGES`` (by kind and key), the controller,
+  simulation and initial keys from the tables below; ``fpijax keys`` lists them all. Integer
+  keys take whole numbers in range; subnormal magnitudes are refused everywhere;
+- cross-key rules: dt <= t_end, at most :data:`MAX_CYCLES` cycles, and t_skip at most the
+  last cycle's time (so the summaries cover a cycle). :func:`check_point` and the vectorized
+  :func:`check_points` apply the same rules to grid points, naming the point;
+- :func:`estimate_memory`, :func:`estimate_disk` and :func:`check_resources` size a run or
+  sweep before it computes.
+Files are read by the hardened loader of :mod:`fpijax.io._yaml` (strict UTF-8, 1 MiB, depth
+and alias limits, duplicate keys refused, YAML 1.2 scalars).
 
 This module imports no JAX, so ``fpijax check``, ``fpijax keys`` and ``--help`` stay fast.
 
@@ -38,7 +51,22 @@ from fpijax.laws import LAW_NAMES
 
 
 class ConfigError(ValueError):
-    """A configuration that fpijax refuses. The CLI prints it and exits with code 2."""
+    """A configuration that fpijax refuses. The CLI prints it and exits with code 2.
+
+    The message is at most about :data:`MESSAGE_LIMIT` characters whoever raises it: a longer
+    one (a value echoed without :func:`describe`) keeps its head and its tail ("allowed:
+    ...") and says how much of the middle was cut."""
+
+    def __init__(self, *args):
+        if len(args) == 1 and isinstance(args[0], str) and len(args[0]) > MESSAGE_LIMIT:
+            text = args[0]
+            head, tail = MESSAGE_LIMIT * 2 // 3, MESSAGE_LIMIT // 3
+            args = (f"{text[:head]} ... ({len(text) - head - tail} characters cut) ... "
+                    f"{text[-tail:]}",)
+        super().__init__(*args)
+
+
+MESSAGE_LIMIT = 1200
 
 
 # --------------------------------------------------------------------------------------
