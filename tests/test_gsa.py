@@ -128,6 +128,33 @@ def test_sobol_ranking_agrees_with_the_one_at_a_time_sweep(sobol):
         assert ranking[-1] == "plant.b1"
 
 
+def test_ratios_are_outputs_and_every_panel_keeps_one_order():
+    pytest.importorskip("SALib")
+    raw = _config(samples=16, t_end=0.3)
+    del raw["gsa"]["outputs"]
+    defaults = gsa(raw)
+    assert list(defaults.indices)[0] == "sigma_d_ratio"
+    assert set(defaults.indices) <= {"sigma_d_ratio", "sigma_q_ratio", "error_max"}
+    # Over plant keys every sample shares one floor: the ratio is σ_d over a constant.
+    ratio = defaults.Y["sigma_d_ratio"]
+    assert np.ptp(ratio) > 0
+    fig = defaults.plot()
+    panels = [ax for ax in fig.axes if ax.get_xticklabels()]
+    orders = [[t.get_text() for t in ax.get_xticklabels()] for ax in panels]
+    assert all(order == orders[0] for order in orders)
+    assert orders[0][0].split("\n")[0] == defaults.ranking("sigma_d_ratio")[0].split(".")[1]
+    units = ("N/m", "kg", "N s/m")
+    assert all("[" in t and t.endswith(units) for t in orders[0]), orders[0]
+    for ax in panels:
+        assert ax.get_ylabel().startswith("Sobol index (-)")
+        assert ax.get_title().endswith(")")  # the output with its unit
+    # σ_q's ratio repeats σ_d's here: the table lists it, the chart leaves it out and says so.
+    if "sigma_q_ratio" in defaults.repeats():
+        assert "sigma_q_ratio" not in defaults.panels()
+        assert "sigma_q_ratio: as sigma_d_ratio (left out)" in fig._suptitle.get_text()
+    assert "sigma_q_ratio" in defaults.table()
+
+
 def test_oat_spread_equals_a_one_axis_sweep():
     """The built-in one-at-a-time lines are the sweep engine's own 1-D sweeps."""
     pytest.importorskip("SALib")

@@ -66,6 +66,14 @@ def test_history_and_json(tmp_path, fit):
     assert (out / "identify.png").stat().st_size > 10_000
 
 
+def test_timings_account_for_the_wall_time(fit):
+    t = fit.timings
+    stages = ("compile_seconds", "first_gradient_seconds", "fit_seconds", "curvature_seconds")
+    accounted = sum(t[k] for k in stages) + t["sensitivity_seconds"]
+    assert accounted <= t["wall_seconds"] and accounted > 0.9 * t["wall_seconds"]
+    assert t["sensitivity_compile_seconds"] <= t["sensitivity_seconds"]
+
+
 def test_loss_is_the_mean_square_of_sigma_d(fit):
     """mean σ_d² over the run = sigma_d_rms² (t_skip = 0)."""
     import fpijax
@@ -165,8 +173,20 @@ def test_cli_identify(tmp_path, capsys):
         str(out),
     ]
     assert main(argv) == 0
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     assert text.startswith("identify 'identify' (two_mass): fitting model.m2, model.kc")
+    # Each stage says what it does and how long it took, without a terminal too.
+    err = captured.err
+    for stage in (
+        "identify: compiling the gradient",
+        "identify: 3/3 steps",
+        "identify: curvature along each key",
+        "sensitivity: compiling forward mode",
+        "identify: done in",
+    ):
+        assert stage in err, err
+    assert "sensitivity ranking" in err and "other" in err
     assert "model.m2" in text and "sensitivity ranking" in text
     assert (out / "identify.json").exists() and (out / "identify.png").exists()
     # A bad section is refused before anything runs, with exit code 2.

@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 
+import fpijax
 import fpijax.cli
 from fpijax.batch._sweep import evaluate_points
 from fpijax.io._config import ConfigError, load_config
@@ -100,6 +101,80 @@ def test_zero_valued_keys_have_zero_log_derivative_and_a_finite_absolute_one(poi
     assert "plant.b1 is 0 here" in result.table()
 
 
+def test_zero_valued_keys_take_an_absolute_step_in_the_chart_and_the_ranking(point):
+    """b1 = b2 = 0: not "no effect by definition" but ∂/∂p × 1 N s/m, named so."""
+    _, result, _ = point
+    assert result.absolute == ("plant.b1", "plant.b2")
+    for name in S.SMOOTH_SUMMARIES:
+        assert result.effect[name]["plant.b1"] == result.d_abs[name]["plant.b1"] * S.ZERO_SCALE
+        assert result.effect[name]["plant.m2"] == result.d_log[name]["plant.m2"]
+        assert result.reading(name)["plant.b1"] != 0.0
+    ax = result.plot("sigma_d_rms")
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    assert "plant.b1: ∂/∂p × 1 N s/m (value 0)" in labels
+    assert "plant.m2" in labels
+    i = labels.index("plant.b1: ∂/∂p × 1 N s/m (value 0)")
+    bar = ax.patches[i]
+    assert bar.get_hatch() == "///"
+    assert bar.get_width() == pytest.approx(result.reading("sigma_d_rms")["plant.b1"])
+    assert "per 1 N s/m (value 0)" in result.table()
+    data = result.to_dict()
+    assert data["absolute_step"] == {"keys": ["plant.b1", "plant.b2"], "scale": 1.0}
+
+
+def test_sigma_reads_in_floors_of_a_separate_floor_run(point):
+    """d_ratio = ∂(rms σ / rms σ of the floor)/∂ln p; for plant keys the floor does not
+    move, so it is the raw derivative over the floor run's value (that of a separate run
+    with plant = model)."""
+    config, result, _ = point
+    floor_run = fpijax.run(config.replace({"plant.m2": config.model.m2}))
+    for name in ("sigma_d_rms", "sigma_q_rms"):
+        assert result.floor[name] == pytest.approx(floor_run.summary[name], rel=1e-9)
+        for key in result.keys:
+            assert result.d_ratio[name][key] == pytest.approx(
+                result.effect[name][key] / result.floor[name], rel=1e-12
+            )
+    assert "error_rms" not in result.d_ratio
+    ax = result.plot("sigma_d_rms")
+    assert ax.get_xlabel().endswith("(-)") and "floor" in ax.get_xlabel()
+    assert "× its floor" in ax.get_title()
+    assert "d(sigma_d_rms/floor)" in result.table()
+
+
+def test_model_and_controller_keys_move_the_floor_too():
+    """For model.* and other sections the floor run moves with the key: d_ratio subtracts
+    its tangent, and equals central differences of the ratio itself."""
+    base = {**SHORT, "plant.m2": 1.2}
+    keys = ["model.m2", "controller.lam"]
+    result = S.sensitivity(None, keys=keys, summaries=["sigma_d_rms"], **base)
+    for key in keys:
+        value, h = result.base[key], 1e-5
+        ratios = []
+        for sign in (1.0, -1.0):
+            shifted = S.sensitivity(
+                None,
+                keys=["plant.m1"],
+                summaries=["sigma_d_rms"],
+                **{**base, key: value * np.exp(sign * h)},
+            )
+            ratios.append(shifted.values["sigma_d_rms"] / shifted.floor["sigma_d_rms"])
+        fd = (ratios[0] - ratios[1]) / (2 * h)
+        assert result.d_ratio["sigma_d_rms"][key] == pytest.approx(fd, rel=1e-4)
+    # Without the floor's own tangent the model key would read differently.
+    raw = result.effect["sigma_d_rms"]["model.m2"] / result.floor["sigma_d_rms"]
+    assert abs(raw - result.d_ratio["sigma_d_rms"]["model.m2"]) > 0.01 * abs(raw)
+
+
+def test_progress_says_what_is_done(capsys):
+    result = S.sensitivity(None, progress=True, **{"simulation.t_end": 0.2})
+    err = capsys.readouterr().err
+    assert "sensitivity: compiling forward mode for 11 keys of two_mass" in err
+    assert "sensitivity: running 11 tangents" in err
+    assert {"compile_seconds", "run_seconds", "wall_seconds"} <= set(result.timings)
+    S.sensitivity(None, **{"simulation.t_end": 0.2})
+    assert capsys.readouterr().err == ""  # silent by default
+
+
 DEGENERATE = [
     # The augmentation clip: |r| >= D on most cycles (overflow counted).
     ({"controller.D": 10.0}, "overflow"),
@@ -142,7 +217,8 @@ def test_ranking_at_m2_error_puts_m2_first_and_the_spring_details_last():
     result = S.sensitivity(None, **{"plant.m2": 1.2})
     ranking = [k for k, _ in result.ranking("sigma_d_rms")]
     assert ranking[0] == "plant.m2"
-    assert set(ranking[6:9]) == {"plant.kc", "plant.k6", "plant.eps"}
+    # b1 and b2 (value 0) rank by their absolute step, above the spring details.
+    assert set(ranking[-3:]) == {"plant.kc", "plant.k6", "plant.eps"}
     assert abs(result.d_log["sigma_d_rms"]["plant.kc"]) < 1e-5 * abs(
         result.d_log["sigma_d_rms"]["plant.m2"]
     )
@@ -195,7 +271,7 @@ def test_duffing_matches_central_differences_at_the_exact_model():
     assert result.finite and not result.summary["diverged"]
     assert agreeing(result, central_differences(config)) == 12  # 4 keys x 3 summaries
     table = result.table()
-    assert "error_rms in m" in table and "N/m^3" in table
+    assert "d error_rms (m)" in table and "N/m^3" in table
 
 
 BERGMAN_P3 = {"plant": {"type": "bergman", "p3": 2.5175e-5}, "simulation": {"t_end": 300.0}}
@@ -223,7 +299,7 @@ def test_bergman_at_a_p3_error():
         assert result.d_abs[name]["plant.meal_tau"] == 0.0
     assert result.unit("error_rms") == "mg/dL"
     table = result.table("error_rms")
-    assert "error_rms in mg/dL" in table and "1/min^2 per uU/mL" in table
+    assert "d error_rms (mg/dL)" in table and "1/min^2 per uU/mL" in table
     ax = result.plot("error_rms")
     assert "(mg/dL)" in ax.get_xlabel() and ax.get_title().endswith("mg/dL")
 

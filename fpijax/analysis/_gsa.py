@@ -9,7 +9,7 @@ The ``gsa:`` section names the parameter ranges, the method and the sample count
       params:
         plant.m1: {relative: [0.7, 1.3]}   # factors × the config's value
         plant.b1: {range: [0.0, 0.3]}      # absolute bounds (for keys whose value is 0)
-      outputs: [sigma_d_max, sigma_d_rms, sigma_q_max, error_max]
+      outputs: [sigma_d_ratio, sigma_q_ratio, error_max]   # the default
       seed: 0
       confidence: 0.95         # level of the bootstrap confidence intervals
       resamples: 100           # bootstrap resamples
@@ -21,9 +21,17 @@ The ``gsa:`` section names the parameter ranges, the method and the sample count
 The keys are any continuous numeric keys of the config's plant type (``plant.k3`` for
 duffing, ``plant.p3`` or ``model.p3`` for bergman; see ``fpijax keys --plant TYPE``); the
 outputs are in their units for that plant (the errors in its output unit, the force in its
-input unit, the angles in rad). Each parameter is sampled uniformly over its range. All
-samples run through :func:`fpijax.batch._sweep.evaluate_points`, the sweep's vmapped-chunk
-engine (one compile).
+input unit, the angles in rad, the ratios dimensionless). Each parameter is sampled
+uniformly over its range. All samples run through
+:func:`fpijax.batch._sweep.evaluate_with_floors`, the sweep's vmapped-chunk engine (one
+compile), with each sample's exact-model floor run in the same call, so the outputs include
+the significance ratios of SPEC §8 (``sigma_d_ratio``, ``sigma_q_ratio``), which the
+defaults read first. Over ``plant.*`` keys alone every sample shares one floor, and a
+ratio's indices equal its raw angle's; over ``model.*`` keys the floor moves with the
+sample and they differ.
+
+The chart keeps one parameter order in every panel (the ranking of the first output), and
+each bar's label carries the parameter's sampled range in its unit.
 
 Besides the indices, the result holds a one-at-a-time (OAT) check: for each parameter, the
 spread (max − min) of each output along a line through the config's point over the same
@@ -45,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from fpijax._jsonio import close_figure, json_ready
-from fpijax._names import REAL_SUMMARIES
+from fpijax._names import RATIO_NAMES, REAL_SUMMARIES
 from fpijax.analysis._sensitivity import summary_unit
 from fpijax.batch._grid import varied_key
 from fpijax.io._config import (
@@ -58,9 +66,9 @@ from fpijax.io._config import (
 )
 
 METHODS = ("sobol", "morris")
-# The flags and counts are no output for variance analysis.
-OUTPUTS = REAL_SUMMARIES
-DEFAULT_OUTPUTS = ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max")
+# The flags and counts are no output for variance analysis; the ratios are (SPEC §8).
+OUTPUTS = (*RATIO_NAMES, *REAL_SUMMARIES)
+DEFAULT_OUTPUTS = ("sigma_d_ratio", "sigma_q_ratio", "error_max")
 FIELDS = (
     "method",
     "samples",
@@ -393,7 +401,11 @@ class GSAResult:
         for out in outputs:
             idx = self.indices[out]
             unit = summary_unit(out, self.config.plant_type) or "-"
-            lines.append(f"{out} ({unit}), ranked by {self.score_name}:")
+            lines.append(
+                f"{out} ({unit}), ranked by {self.score_name}"
+                + (" (OAT spread in its unit)" if unit != "-" else "")
+                + ":"
+            )
             if self.spec.method == "sobol":
                 lines.append(
                     f"  {'parameter':<{width}}  {'S1':>9} {'± conf':>8}  "
@@ -407,18 +419,19 @@ class GSAResult:
             for k in self.ranking(out):
                 v = idx[k]
                 lo, hi = self.spec.bounds[k]
+                unit = self.config.unit(k)
                 spread = self.oat.get(out, {}).get(k, float("nan"))
                 if self.spec.method == "sobol":
                     lines.append(
                         f"  {k:<{width}}  {v['S1']:>9.4f} {v['S1_conf']:>8.4f}  "
                         f"{v['ST']:>9.4f} {v['ST_conf']:>8.4f}  {spread:>11.3e}  "
-                        f"[{lo:g}, {hi:g}]"
+                        f"[{lo:g}, {hi:g}] {unit}".rstrip()
                     )
                 else:
                     lines.append(
                         f"  {k:<{width}}  {v['mu_star']:>10.3e} "
                         f"{v['mu_star_conf']:>9.2e}  {v['sigma']:>10.3e}  "
-                        f"{spread:>11.3e}  [{lo:g}, {hi:g}]"
+                        f"{spread:>11.3e}  [{lo:g}, {hi:g}] {unit}".rstrip()
                     )
             agrees = self.ranking_agrees(out)
             if agrees is not None:
@@ -452,17 +465,45 @@ class GSAResult:
 
         if output is not None or ax is not None:
             return plot_indices(self, output or next(iter(self.indices)), ax=ax)
-        outs = list(self.indices)
+        outs = self.panels()
+        order = parameter_order(self)
         fig, axes = plt.subplots(
-            1, len(outs), figsize=(4.6 * len(outs), 3.8), layout="constrained", squeeze=False
+            1,
+            len(outs),
+            figsize=(max(9.0, (0.9 * len(order) + 1.5) * len(outs)), 4.4),
+            layout="constrained",
+            squeeze=False,
         )
         for a, out in zip(axes.ravel(), outs, strict=True):
-            plot_indices(self, out, ax=a)
+            plot_indices(self, out, ax=a, order=order)
         fig.suptitle(
-            f"{self.config.name}: {self.spec.method} indices, "
-            f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)"
+            f"{self.config.name} ({self.config.plant_type.name}): {self.spec.method} indices, "
+            f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)\nparameters "
+            f"ordered by {self.score_name} of {outs[0]} in every panel"
+            + "".join(
+                f"; {q}: as {d} (left out)" for q, d in self.repeats().items() if q not in outs
+            )
         )
         return fig
+
+    def repeats(self) -> dict[str, str]:
+        """{σ_q output: σ_d output} where σ_q's indices repeat σ_d's: every key's score
+        within the two confidence half-widths of the other's (the maps' rule: σ_q is shown
+        only where it adds information)."""
+        pairs = (("sigma_q_ratio", "sigma_d_ratio"), ("sigma_q_max", "sigma_d_max"))
+        pairs += (("sigma_q_rms", "sigma_d_rms"),)
+        score, conf = self.score_name, self.score_name + "_conf"
+        out = {}
+        for q, d in pairs:
+            if q in self.indices and d in self.indices:
+                a, b = self.indices[q], self.indices[d]
+                if all(abs(a[k][score] - b[k][score]) <= a[k][conf] + b[k][conf] for k in a):
+                    out[q] = d
+        return out
+
+    def panels(self) -> list[str]:
+        """The outputs the chart shows: all analysed ones but a σ_q that repeats σ_d."""
+        return [o for o in self.indices if o not in self.repeats()]
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``gsa.json``, ``gsa.png`` and ``samples.npz`` (X and the outputs)."""
@@ -478,16 +519,33 @@ class GSAResult:
         return out
 
 
-def plot_indices(result: GSAResult, output: str, ax=None):
-    """Grouped bars (Sobol: S1 and ST; Morris: μ*) with confidence-interval error bars."""
+def parameter_order(result: GSAResult) -> list[str]:
+    """The one order every panel uses: the ranking of the first analysed output."""
+    return result.ranking(next(iter(result.indices)))
+
+
+def _tick(result: GSAResult, key: str) -> str:
+    """'m1\n[0.7, 1.3] kg': the parameter and its sampled range in its unit."""
+    from fpijax.plots import pretty_unit
+
+    name = key.split(".", 1)[1] if key.startswith("plant.") else key
+    lo, hi = result.spec.bounds[key]
+    unit = pretty_unit(result.config.unit(key))
+    return f"{name}\n[{lo:.3g}, {hi:.3g}] {unit}".rstrip()
+
+
+def plot_indices(result: GSAResult, output: str, ax=None, order: list[str] | None = None):
+    """Grouped bars (Sobol: S1 and ST; Morris: μ*) with confidence-interval error bars, the
+    parameters in ``order`` (default :func:`parameter_order`, the same in every panel)."""
     import matplotlib.pyplot as plt
 
     if ax is None:
-        _, ax = plt.subplots(figsize=(5.0, 3.8), layout="constrained")
-    keys = result.ranking(output)
+        _, ax = plt.subplots(figsize=(5.6, 4.0), layout="constrained")
+    keys = order or parameter_order(result)
     idx = result.indices[output]
     x = np.arange(len(keys))
-    labels = [k.split(".", 1)[1] if k.startswith("plant.") else k for k in keys]
+    labels = [_tick(result, k) for k in keys]
+    unit = summary_unit(output, result.config.plant_type) or "-"
     if result.spec.method == "sobol":
         for shift, name, color in ((-0.2, "S1", "C0"), (0.2, "ST", "C3")):
             ax.bar(
@@ -500,7 +558,7 @@ def plot_indices(result: GSAResult, output: str, ax=None):
                 label="first order $S_1$" if name == "S1" else "total $S_T$",
             )
         ax.set_ylim(min(0.0, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
-        ax.set(ylabel="Sobol index (-)")
+        ax.set(ylabel="Sobol index (-): share of the variance")
         ax.legend(fontsize="small", frameon=False)
     else:
         ax.bar(
@@ -511,13 +569,14 @@ def plot_indices(result: GSAResult, output: str, ax=None):
             yerr=[idx[k]["mu_star_conf"] for k in keys],
             capsize=3,
         )
-        unit = summary_unit(output, result.config.plant_type) or "-"
         ax.set(ylabel=f"Morris $\\mu^*$ ({unit})")
     ax.axhline(0.0, color="0.3", lw=0.8)
-    ax.set_xticks(x, labels)
+    ax.set_xticks(x, labels, fontsize="small")
+    from fpijax.plots import summary_label
+
     ax.set(
-        title=output,
-        xlabel="parameter (plant.*)" if all(k.startswith("plant.") for k in keys) else "parameter",
+        title=summary_label(output, result.config),
+        xlabel="parameter and its sampled range",
     )
     ax.grid(axis="y", color="0.9", lw=0.6)
     ax.set_axisbelow(True)
@@ -532,7 +591,7 @@ def gsa(
     cfg = load_config(config, normalize_overrides(overrides))
     spec = parse_gsa(cfg)
     require_salib()
-    from fpijax.batch._sweep import evaluate_points
+    from fpijax.batch._sweep import evaluate_with_floors
 
     t0 = time.perf_counter()
     X = sample(spec)
@@ -541,7 +600,7 @@ def gsa(
     if spec.oat_points:
         oat = oat_lines(cfg, spec)
         values = {k: np.concatenate([values[k], oat[k]]) for k in spec.keys}
-    summaries, timings = evaluate_points(
+    summaries, timings, _ = evaluate_with_floors(
         cfg, values, spec.batch_size, progress=progress, label="gsa"
     )
     Y = {o: np.asarray(summaries[o][:n_gsa], dtype=float) for o in spec.outputs}

@@ -225,7 +225,8 @@ def make_optimizer(spec: IdentifySpec):
 
 @functools.cache
 def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
-    """Jitted ``(values (K,), params, static) → (loss, ∂loss/∂values (K,), diverged)``.
+    """Jitted ``(values (K,), params, static) → (loss, ∂loss/∂values (K,), diverged)``
+    (:func:`identify` compiles it ahead, to time the compile apart).
 
     loss = summary² (the mean square over the counted cycles), ``values`` absolute. Where
     the rms is exactly 0 its tangent is 0 (finalize's double ``where``), so is the gradient.
@@ -309,14 +310,16 @@ class IdentifyResult:
         if self.sensitivity is not None:
             name = self.spec.summary
             fitted = {k.replace("model.", "plant.") for k in self.final}
-            lines.append(
-                f"sensitivity ranking at the config's point (d {name}/d ln p, fpijax sensitivity):"
-            )
-            ranking = self.sensitivity.ranking(name)
+            sens = self.sensitivity
+            ratio = name in sens.d_ratio
+            what = f"d({name}/floor)/d ln p, in exact-model floors" if ratio else f"d {name}/d ln p"
+            lines.append(f"sensitivity ranking at the config's point ({what}; fpijax sensitivity):")
+            ranking = sens.ranking(name)
             kw = max(12, *(len(k) for k, _ in ranking))
             for i, (key, value) in enumerate(ranking):
                 mark = "  <- fitted" if key in fitted else ""
-                lines.append(f"  {i + 1:>2}  {key:<{kw}} {value:>+12.4e}{mark}")
+                step = f"  ({sens.step_text(key)})" if key in sens.absolute else ""
+                lines.append(f"  {i + 1:>2}  {key:<{kw}} {value:>+12.4e}{step}{mark}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -345,6 +348,7 @@ class IdentifyResult:
             out["sensitivity"] = {
                 "summary": name,
                 "ranking": [k for k, _ in self.sensitivity.ranking(name)],
+                "reading": self.sensitivity.reading(name),
                 "d_log": self.sensitivity.d_log[name],
             }
         return out
@@ -450,49 +454,63 @@ def identify(
     import optax
 
     from fpijax._params import from_config
+    from fpijax.analysis._sensitivity import StepProgress, compiled, say
 
     t0 = time.perf_counter()
     params, static = from_config(cfg)
     keys = spec.params
-    vg = loss_and_grad_fn(keys, spec.summary)
     opt = make_optimizer(spec)
+    start = np.array([float(cfg.get(k)) for k in keys])
+    say(
+        progress,
+        f"identify: compiling the gradient of {spec.summary}² along {len(keys)} keys "
+        f"({cfg.n_cycles} cycles, forward mode)...",
+        end=" ",
+    )
+    vg, compile_seconds = compiled(
+        loss_and_grad_fn(keys, spec.summary),
+        (keys, spec.summary),
+        jnp.asarray(start),
+        params,
+        static=static,
+    )
+    say(progress, f"{compile_seconds:.1f} s" if compile_seconds else "compiled already")
 
     def to_values(x):
         return np.exp(x) if spec.log else x
 
     def evaluate(p):
         """(loss, ∂loss/∂p, diverged) at absolute values p."""
-        loss, g, diverged = jax.block_until_ready(vg(jnp.asarray(p, dtype=float), params, static))
+        loss, g, diverged = jax.block_until_ready(vg(jnp.asarray(p, dtype=float), params))
         return float(loss), np.asarray(g), bool(diverged)
 
     def gradient(g_abs, p):  # in the optimiser's coordinates
         return g_abs * p if spec.log else g_abs
 
-    start = np.array([float(cfg.get(k)) for k in keys])
+    t1 = time.perf_counter()
     x = np.log(start) if spec.log else start.copy()
     loss, g, diverged = evaluate(start)
     g = gradient(g, start)
-    compile_seconds = time.perf_counter() - t0
+    first_seconds = time.perf_counter() - t1
     if diverged or not math.isfinite(loss):
         raise ConfigError(
             "identify: the closed loop diverges at the start point "
             f"({_pairs(keys, start)}); "
             "allowed: a start from which the controller tracks"
         )
+    say(
+        progress,
+        f"identify: loss {loss:.4e} at the start ({first_seconds:.2f} s a gradient); "
+        f"{spec.steps} {spec.optimizer} steps...",
+    )
+    t1 = time.perf_counter()
     scale = 1.0 / loss if loss > 0 else 1.0
     update = jax.jit(lambda g, s, x: opt.update(g, s, x))
     state = opt.init(jnp.asarray(x))
     history = [_entry(0, loss, keys, to_values(x))]
     stopped = None
-    from tqdm.auto import tqdm
-
-    for step in tqdm(
-        range(1, spec.steps + 1),
-        desc="identify",
-        unit="step",
-        disable=None if progress else True,
-        dynamic_ncols=True,
-    ):
+    bar = StepProgress(spec.steps, "identify", progress)
+    for step in range(1, spec.steps + 1):
         if not np.all(np.isfinite(g)):
             stopped = f"non-finite gradient at step {step - 1}"
             break
@@ -513,21 +531,46 @@ def identify(
             break
         x, loss, g = x_new, loss_new, g_new
         history.append(_entry(step, loss, keys, to_values(x)))
-    fit_seconds = time.perf_counter() - t0 - compile_seconds
+        bar.update(step, f"loss {loss:.3e}")
+    bar.close()
+    fit_seconds = time.perf_counter() - t1
+    say(progress, f"identify: fit {fit_seconds:.1f} s, loss {loss:.4e}")
 
+    say(
+        progress,
+        f"identify: curvature along each key ({2 * len(keys)} gradients)...",
+        end=" ",
+    )
+    t1 = time.perf_counter()
     slope, detectable, identifiable = _identifiability(evaluate, to_values(x), loss, spec)
+    curvature_seconds = time.perf_counter() - t1
+    say(progress, f"{curvature_seconds:.1f} s")
     final = dict(zip(keys, map(float, to_values(x)), strict=True))
     sens = None
+    sensitivity_seconds = 0.0
     if with_sensitivity:
         from fpijax.analysis._sensitivity import sensitivity
 
-        sens = sensitivity(cfg, summaries=(spec.summary,))
+        say(
+            progress,
+            "identify: the sensitivity ranking of every plant parameter at the config's "
+            "point (fpijax sensitivity; its own compile)",
+        )
+        t1 = time.perf_counter()
+        sens = sensitivity(cfg, summaries=(spec.summary,), progress=progress)
+        sensitivity_seconds = time.perf_counter() - t1
+    wall = time.perf_counter() - t0
     timings = {
         "compile_seconds": compile_seconds,
+        "first_gradient_seconds": first_seconds,
         "fit_seconds": fit_seconds,
-        "wall_seconds": time.perf_counter() - t0,
+        "curvature_seconds": curvature_seconds,
+        "sensitivity_seconds": sensitivity_seconds,
+        "sensitivity_compile_seconds": sens.timings["compile_seconds"] if sens else 0.0,
+        "wall_seconds": wall,
         "cycles": cfg.n_cycles,
     }
+    say(progress, "identify: " + timing_line(timings))
 
     def by_key(values):
         return dict(zip(keys, values, strict=True))
@@ -546,6 +589,24 @@ def identify(
         stopped=stopped,
         timings=timings,
     )
+
+
+def timing_line(t: Mapping[str, float]) -> str:
+    """Where an identification's time went: 'done in 21.0 s: compile 5.3 s, ...'."""
+    parts = [
+        ("compile", t.get("compile_seconds", 0.0)),
+        ("first gradient", t.get("first_gradient_seconds", 0.0)),
+        ("fit", t.get("fit_seconds", 0.0)),
+        ("curvature", t.get("curvature_seconds", 0.0)),
+    ]
+    text = ", ".join(f"{name} {seconds:.1f} s" for name, seconds in parts)
+    if t.get("sensitivity_seconds"):
+        text += (
+            f", sensitivity ranking {t['sensitivity_seconds']:.1f} s (of which compile "
+            f"{t.get('sensitivity_compile_seconds', 0.0):.1f} s)"
+        )
+    rest = t.get("wall_seconds", 0.0) - sum(s for _, s in parts) - t.get("sensitivity_seconds", 0)
+    return f"done in {t.get('wall_seconds', 0.0):.1f} s: {text}; other {max(rest, 0.0):.1f} s"
 
 
 def _pairs(keys, values) -> str:

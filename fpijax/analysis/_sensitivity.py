@@ -26,12 +26,34 @@ How it is computed, and what was chosen:
   like a rounded cusp, √(floor² + (δ·slope)²): the derivative there is well defined and
   finite, but it holds only for relative changes below about floor/slope (often 1e-4); the
   tests compare it with central differences of matching step.
+
+What the table and the tornado chart read (SPEC §8: σ means nothing without its floor):
+
+- **Relative to the floor.** The exact-model floor run (every plant parameter at the
+  model's value, plant-only ones at 0; the rest of the config as it is) is a second call of
+  the same compiled program (no second compile; its run is a fraction of a second beside a
+  compile of tens of seconds). For σ_d and σ_q,
+  ``d_ratio[name][key]`` = ∂(rms σ / rms σ of the floor run)/∂ln p: "a 10 % error in p
+  moves σ_d by 0.1 × d_ratio floors". For a ``plant.*`` key the floor does not move, so it
+  is the raw derivative over the floor value; for ``model.*`` and the other sections the
+  floor moves too and its own tangent is subtracted
+  (d ln ratio = d ln σ − d ln σ_floor). The ratio uses the rms (smooth), where
+  ``sigma_d_ratio`` of a run uses the max (not differentiable). ``error_rms`` has no floor
+  in this sense and stays in its unit.
+- **Keys whose value is 0** (two_mass's b1 and b2, arm2's friction) have ∂/∂ln p = 0 by
+  definition, which would read "no effect". Their bars and ranks use an absolute step
+  instead: ``effect`` = ∂summary/∂p × ZERO_SCALE, with ZERO_SCALE = 1 in the key's own unit
+  ("b1: ∂/∂p × 1 N s/m (value 0)"), the bar a key of value 1 would have. It matches
+  ``fpijax rank``, which steps such a key by ±0.1 and ±0.5 of its unit where the others take
+  ±10 % and ±50 %.
+- The ranking is by |d_ratio| for σ_d and σ_q and by |effect| for the error.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -51,6 +73,11 @@ def plant_keys(config: Config) -> tuple[str, ...]:
 
 
 SMOOTH_SUMMARIES = ("sigma_d_rms", "sigma_q_rms", "error_rms")
+# The summaries read relative to the exact-model floor (module docstring).
+FLOOR_RELATIVE = ("sigma_d_rms", "sigma_q_rms")
+# The absolute step, in the key's own unit, that stands in for ∂/∂ln p at a key whose value
+# is 0 (module docstring).
+ZERO_SCALE = 1.0
 DIFFERENTIABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # Shape-setting or non-numeric keys have no derivative.
 NOT_DIFFERENTIABLE = (
@@ -151,6 +178,46 @@ def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str
     return jnp.stack([summary[n] for n in names]), summary
 
 
+def floor_config(config: Config) -> Config:
+    """The exact-model floor run of SPEC §8: every plant parameter at the model's value
+    (a plant-only one, which the model form lacks, at 0); the rest as the config has it."""
+    model = config.model
+    return config.replace(
+        {
+            f"plant.{name}": float(model[name]) if name in model else 0.0
+            for name in config.plant_type.params
+        }
+    )
+
+
+def internal_keys(keys: Sequence[str], config: Config) -> tuple[str, ...]:
+    """``keys``, and ``plant.X`` for every ``model.X`` among them that lacks it: the floor
+    run's tangent along model.X is that along model.X plus that along plant.X (plant =
+    model there), so both ride in the one compiled program."""
+    out = list(keys)
+    for key in keys:
+        section, name = key.split(".", 1)
+        if section == "model" and name in config.plant_type.params and f"plant.{name}" not in out:
+            out.append(f"plant.{name}")
+    return tuple(out)
+
+
+def floor_tangents(keys: Sequence[str], inner: Sequence[str], J_floor: np.ndarray) -> np.ndarray:
+    """(S, K) tangents of the floor run's summaries along ``keys`` from the program's
+    tangents at the floor point along ``inner`` (:func:`internal_keys`): 0 along plant.X
+    (the floor sets the plant to the model), model.X's plus plant.X's along model.X, the
+    key's own along any other."""
+    out = np.zeros((J_floor.shape[0], len(keys)))
+    for j, key in enumerate(keys):
+        section, name = key.split(".", 1)
+        if section == "plant":
+            continue
+        out[:, j] = J_floor[:, inner.index(key)]
+        if section == "model" and f"plant.{name}" in inner:
+            out[:, j] += J_floor[:, inner.index(f"plant.{name}")]
+    return out
+
+
 @functools.cache
 def jacobian_fn(keys: tuple[str, ...], names: tuple[str, ...]):
     """Jitted ``(values (K,), params, static) → (J (S, K), summary)``: J[s, k] = ∂name_s/∂key_k
@@ -168,19 +235,121 @@ def base_values(config: Config, keys: Sequence[str]) -> np.ndarray:
     return np.array([float(config.get(k)) for k in keys])
 
 
-def jacobian(config: Config, keys: Sequence[str], names: Sequence[str] = SMOOTH_SUMMARIES):
-    """(J (S, K) absolute derivatives, summary dict of NumPy scalars) at the config's point."""
+_COMPILED: dict = {}
+
+
+def compiled(jitted, cache_key, *args, static):
+    """(``jitted`` lowered and compiled for ``args``, compile seconds); 0 s when this
+    process compiled it already. Compiling ahead of the call separates the compile time
+    from the run time in the timings and the progress lines."""
+    import jax
+
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    shapes = tuple((np.shape(leaf), str(np.asarray(leaf).dtype)) for leaf in leaves)
+    key = (id(jitted), cache_key, static, tree, shapes)
+    if key in _COMPILED:
+        return _COMPILED[key], 0.0
+    start = time.perf_counter()
+    fn = jitted.lower(*args, static=static).compile()
+    _COMPILED[key] = fn
+    return fn, time.perf_counter() - start
+
+
+def say(progress: bool, text: str, end: str = "\n") -> None:
+    """A progress line on stderr (one line per stage: readable without a terminal too)."""
+    if progress:
+        print(text, end=end, file=sys.stderr, flush=True)
+
+
+class StepProgress:
+    """Progress over ``total`` steps on stderr: a tqdm bar on a terminal; without one (a
+    pipe, a log file, CI) a line every ``every`` seconds and at the end, with the steps
+    done, the rate and the time left. Disabled, it prints nothing."""
+
+    def __init__(self, total: int, label: str, enabled: bool, every: float = 5.0):
+        self.total, self.label, self.every = total, label, every
+        self.enabled = enabled
+        self.start = self.last = time.perf_counter()
+        self.bar = None
+        if enabled and sys.stderr.isatty():
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc=label, unit="step", dynamic_ncols=True)
+
+    def update(self, done: int, note: str = "") -> None:
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.n = done
+            self.bar.set_postfix_str(note, refresh=True)
+            return
+        now = time.perf_counter()
+        if now - self.last < self.every and done < self.total:
+            return
+        self.last = now
+        elapsed = now - self.start
+        rate = done / elapsed if elapsed > 0 else float("inf")
+        left = (self.total - done) / rate if rate > 0 else float("inf")
+        line = f"{self.label}: {done}/{self.total} steps, {rate:.3g} steps/s, {left:.0f} s left"
+        say(True, line + (f", {note}" if note else ""))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def jacobian(
+    config: Config,
+    keys: Sequence[str],
+    names: Sequence[str] = SMOOTH_SUMMARIES,
+    progress: bool = False,
+):
+    """(J (S, K) absolute derivatives, summary dict of NumPy scalars, J_floor (S, K) of the
+    exact-model floor run along the same keys, its summary dict, timings) at the config's
+    point. One compiled program runs twice: at the point, and at its floor."""
     enable_x64()
     import jax
     import jax.numpy as jnp
 
     from fpijax._params import from_config
 
-    params, static = from_config(config)
     keys, names = tuple(keys), tuple(names)
-    J, summary = jacobian_fn(keys, names)(jnp.asarray(base_values(config, keys)), params, static)
-    J, summary = jax.block_until_ready((J, summary))
-    return np.asarray(J), {k: np.asarray(v) for k, v in summary.items()}
+    inner = internal_keys(keys, config)
+    floor_cfg = floor_config(config)
+    params, static = from_config(config)
+    floor_params, _ = from_config(floor_cfg)
+    values = jnp.asarray(base_values(config, inner))
+    floor_values = jnp.asarray(base_values(floor_cfg, inner))
+    say(
+        progress,
+        f"sensitivity: compiling forward mode for {len(keys)} keys of "
+        f"{config.plant_type.name} ({len(names)} summar{'y' if len(names) == 1 else 'ies'}, "
+        f"{config.n_cycles} cycles)...",
+        end=" ",
+    )
+    program, compile_seconds = compiled(
+        jacobian_fn(inner, names), (inner, names), values, params, static=static
+    )
+    say(progress, f"{compile_seconds:.1f} s" if compile_seconds else "compiled already")
+    say(
+        progress,
+        f"sensitivity: running {len(inner)} tangents through the scan, at the point and at "
+        "its exact-model floor...",
+        end=" ",
+    )
+    start = time.perf_counter()
+    J, summary = jax.block_until_ready(program(values, params))
+    J_floor, floor = jax.block_until_ready(program(floor_values, floor_params))
+    run_seconds = time.perf_counter() - start
+    say(progress, f"{run_seconds:.1f} s")
+
+    def numpy(d):
+        return {k: np.asarray(v) for k, v in d.items()}
+
+    J = np.asarray(J)[:, : len(keys)]
+    J_floor = floor_tangents(keys, inner, np.asarray(J_floor))
+    timings = {"compile_seconds": compile_seconds, "run_seconds": run_seconds}
+    return J, numpy(summary), J_floor, numpy(floor), timings
 
 
 # ---------------------------------------------------------------------------------------
@@ -194,7 +363,10 @@ class SensitivityResult:
 
     ``d_log[name][key]`` = ∂name/∂ln key (in the summary's unit, :meth:`unit`);
     ``d_abs[name][key]`` = ∂name/∂key (per unit of the key, ``config.unit(key)``);
-    ``values[name]`` the summaries themselves; ``base[key]`` the key's value at the point.
+    ``effect[name][key]`` = d_log, or for a key whose value is 0 ∂name/∂key × ZERO_SCALE;
+    ``d_ratio[name][key]`` = ``effect`` of name over its exact-model floor (σ_d and σ_q
+    only; dimensionless); ``values[name]`` the summaries themselves, ``floor[name]`` those
+    of the floor run; ``base[key]`` the key's value at the point.
     """
 
     config: Config
@@ -205,6 +377,9 @@ class SensitivityResult:
     base: dict[str, float]
     summary: dict[str, Any] = field(default_factory=dict, repr=False)
     timings: dict[str, float] = field(default_factory=dict, repr=False)
+    floor: dict[str, float] = field(default_factory=dict)
+    effect: dict[str, dict[str, float]] = field(default_factory=dict, repr=False)
+    d_ratio: dict[str, dict[str, float]] = field(default_factory=dict, repr=False)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -215,6 +390,11 @@ class SensitivityResult:
         return summary_unit(name, self.config.plant_type)
 
     @property
+    def absolute(self) -> tuple[str, ...]:
+        """The keys whose value is 0: their effect is per ZERO_SCALE of their unit."""
+        return tuple(k for k in self.keys if self.base[k] == 0.0)
+
+    @property
     def finite(self) -> bool:
         return all(
             math.isfinite(v)
@@ -222,13 +402,28 @@ class SensitivityResult:
             for v in row.values()
         )
 
+    def reading(self, name: str) -> dict[str, float]:
+        """What the chart and the ranking read for ``name``: d_ratio where the summary has
+        a floor (σ_d, σ_q), else the effect (d_log, or the absolute step at a zero key)."""
+        if name in self.d_ratio:
+            return self.d_ratio[name]
+        return self.effect.get(name) or self.d_log[name]
+
     def ranking(self, name: str = "sigma_d_rms") -> list[tuple[str, float]]:
-        """(key, d_log) pairs, largest |∂name/∂ln p| first (ties keep the key order)."""
-        row = self.d_log[name]
+        """(key, reading) pairs, largest |reading| first (ties keep the key order)."""
+        row = self.reading(name)
         return sorted(row.items(), key=lambda kv: -abs(kv[1]))
 
+    def step_text(self, key: str) -> str:
+        """How a key's bar is taken: '∂/∂ln p', or '∂/∂p × 1 N s/m (value 0)'."""
+        if key not in self.absolute:
+            return "∂/∂ln p"
+        unit = self.config.unit(key)
+        return f"∂/∂p × {ZERO_SCALE:g} {unit} (value 0)".replace("  ", " ")
+
     def table(self, name: str | None = None) -> str:
-        """The ranked table (by ``name``, default the first summary), one key a line."""
+        """The ranked table (by ``name``, default the first summary), one key a line: for
+        σ_d and σ_q the change in floors and the raw change, for the error the raw change."""
         name = name or self.names[0]
         ranks = {n: {k: i + 1 for i, (k, _) in enumerate(self.ranking(n))} for n in self.names}
         width = max(len(k) for k in self.keys)
@@ -236,26 +431,42 @@ class SensitivityResult:
         uwidth = max(4, *(len(u) for u in key_units.values()))
         head = f"{'rank':>4}  {'parameter':<{width}}  {'value':>10} {'unit':<{uwidth}}"
         for n in self.names:
-            head += f"  {'d ' + n + '/d ln p':>24}"
+            if n in self.d_ratio:
+                head += f"  {'d(' + n + '/floor)':>27}"
+            head += f"  {'d ' + n + ' (' + (self.unit(n) or '-') + ')':>22}"
         lines = [head]
-        zero_based = []
         for i, (key, _) in enumerate(self.ranking(name)):
             line = f"{i + 1:>4}  {key:<{width}}  {self.base[key]:>10.4g} {key_units[key]:<{uwidth}}"
             for n in self.names:
-                line += f"  {self.d_log[n][key]:>+17.4e} ({ranks[n][key]:>2})"
+                if n in self.d_ratio:
+                    line += f"  {self.d_ratio[n][key]:>+20.4e} ({ranks[n][key]:>2})"
+                line += f"  {self.effect[n][key]:>+22.4e}"
+            if key in self.absolute:
+                line += f"  per {ZERO_SCALE:g} {key_units[key]}".rstrip() + " (value 0)"
             lines.append(line)
-            if self.base[key] == 0.0:
-                zero_based.append(key)
-        units = ", ".join(f"{n} in {self.unit(n) or '-'}" for n in self.names)
-        lines.append(
-            f"(per unit ln p: {units}; ranked by |d {name}/d ln p|; the rank in each "
-            "column in parentheses)"
+        notes = [
+            "(d = ∂/∂ln p: the change for a relative change of p, so a 10 % error in p moves "
+            "the summary by about 0.1 × d"
+        ]
+        if self.d_ratio:
+            floors = ", ".join(
+                f"{n} {self.floor[n]:.4g} {self.unit(n)}".rstrip() for n in self.d_ratio
+            )
+            notes.append(
+                f"; d(x/floor) is d x in units of the exact-model floor run's x ({floors}): "
+                "how many floors a 100 % relative change would add"
+            )
+        notes.append(
+            f"; ranked by |{'d(' + name + '/floor)' if name in self.d_ratio else 'd ' + name}|"
+            ", the rank in each column in parentheses)"
         )
-        for key in zero_based:
-            per = f"per {key_units[key]}" if key_units[key] else f"per unit of {key}"
+        lines.append("".join(notes))
+        for key in self.absolute:
             lines.append(
-                f"{key} is 0 here, so its d/d ln p is 0 by definition; {per}: "
-                + ", ".join(f"d {n}/dp = {self.d_abs[n][key]:+.4e}" for n in self.names)
+                f"{key} is 0 here, so its d/d ln p is 0 by definition; its row is "
+                f"{self.step_text(key)}: the change for a step of {ZERO_SCALE:g} "
+                f"{key_units[key]}".rstrip()
+                + " (as fpijax rank steps it)"
             )
         return "\n".join(lines)
 
@@ -264,10 +475,15 @@ class SensitivityResult:
             "point": self.config.to_dict(),
             "d_log": self.d_log,
             "d_abs": self.d_abs,
+            "effect": self.effect,
+            "d_ratio": self.d_ratio,
             "values": self.values,
+            "floor": self.floor,
+            "absolute_step": {"keys": list(self.absolute), "scale": ZERO_SCALE},
             "units": {
                 "summaries": {n: self.unit(n) for n in self.names},
                 "keys": {k: self.config.unit(k) for k in self.keys},
+                "d_ratio": "1 (floors per unit ln p)",
             },
             "ranking": {n: [k for k, _ in self.ranking(n)] for n in self.names},
             "diverged": bool(self.summary.get("diverged", False)),
@@ -275,7 +491,8 @@ class SensitivityResult:
         }
 
     def plot(self, name: str | None = None, ax=None):
-        """Tornado chart of d_log (one panel per summary, or the one named on ``ax``)."""
+        """Tornado chart of the readings (one panel per summary, or the one named on
+        ``ax``)."""
         if name is not None or ax is not None:
             return plot_tornado(self, name or self.names[0], ax=ax)
         return tornado_figure(self)
@@ -300,31 +517,52 @@ class SensitivityResult:
 _SYMBOLS = {"sigma_d_rms": "$\\sigma_d$", "sigma_q_rms": "$\\sigma_q$", "error_rms": "$e_0$"}
 
 
-def _axis_label(name: str, unit: str) -> str:
+def _axis_label(name: str, unit: str, ratio: bool = False) -> str:
     symbol = _SYMBOLS.get(name)
+    if ratio:
+        what = (
+            f"$\\partial\\,$(rms {symbol} / its exact-model floor) / $\\partial \\ln p$"
+            if symbol
+            else f"d ({name} / floor) / d ln p"
+        )
+        return f"{what} (-)"
     what = f"$\\partial\\,$rms {symbol} / $\\partial \\ln p$" if symbol else f"d {name} / d ln p"
     return f"{what} ({unit or '-'})"
 
 
+def _key_label(result: SensitivityResult, key: str) -> str:
+    if key not in result.absolute:
+        return key
+    unit = result.config.unit(key)
+    return f"{key}: ∂/∂p × {ZERO_SCALE:g} {unit} (value 0)".replace("  ", " ")
+
+
 def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
-    """Tornado chart: signed ∂name/∂ln p per key, the largest |value| on top. Returns ax."""
+    """Tornado chart: the signed reading of ``name`` per key (∂/∂ln p, in floors for σ_d
+    and σ_q), the largest |value| on top; a key whose value is 0 has a hatched bar of its
+    absolute step, named in its label. Returns ax."""
     import matplotlib.pyplot as plt
 
     if ax is None:
-        _, ax = plt.subplots(figsize=(6.5, 0.35 * len(result.keys) + 1.4), layout="constrained")
-    ranked = result.ranking(name)
-    labels = [k for k, _ in ranked][::-1]
-    vals = np.array([v for _, v in ranked][::-1])
+        _, ax = plt.subplots(figsize=(7.5, 0.35 * len(result.keys) + 1.4), layout="constrained")
+    ranked = result.ranking(name)[::-1]
+    labels = [_key_label(result, k) for k, _ in ranked]
+    vals = np.array([v for _, v in ranked])
     colors = ["C3" if v > 0 else "C0" for v in vals]
-    ax.barh(np.arange(vals.size), vals, color=colors, height=0.7)
+    bars = ax.barh(np.arange(vals.size), vals, color=colors, height=0.7)
+    for bar, (key, _) in zip(bars, ranked, strict=True):
+        if key in result.absolute:
+            bar.set_hatch("///")
+            bar.set_edgecolor("0.2")
     ax.set_yticks(np.arange(vals.size), labels)
     ax.axvline(0.0, color="0.3", lw=0.8)
     ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 2))
     unit = result.unit(name)
-    ax.set(
-        xlabel=_axis_label(name, unit),
-        title=f"{name} = {result.values[name]:.3e} {unit}".rstrip(),
-    )
+    ratio = name in result.d_ratio
+    title = f"{name} = {result.values[name]:.3e} {unit}".rstrip()
+    if ratio and result.floor.get(name):
+        title += f" = {result.values[name] / result.floor[name]:.3g} × its floor"
+    ax.set(xlabel=_axis_label(name, unit, ratio), title=title)
     ax.grid(axis="x", color="0.9", lw=0.6)
     ax.set_axisbelow(True)
     return ax
@@ -335,14 +573,20 @@ def tornado_figure(result: SensitivityResult):
     import matplotlib.pyplot as plt
 
     n = len(result.names)
+    longest = max(len(_key_label(result, k)) for k in result.keys)
     fig, axes = plt.subplots(
-        1, n, figsize=(5.2 * n, 0.35 * len(result.keys) + 1.8), layout="constrained", squeeze=False
+        1,
+        n,
+        figsize=(4.2 * n + 0.07 * longest * n, 0.35 * len(result.keys) + 1.8),
+        layout="constrained",
+        squeeze=False,
     )
     for ax, name in zip(axes.ravel(), result.names, strict=True):
         plot_tornado(result, name, ax=ax)
     fig.suptitle(
         f"{result.config.name} ({result.config.plant_type.name}): local sensitivities at the "
-        "config's point (red: the summary grows with p)"
+        "config's point (red: the summary grows with p; hatched: absolute step at a key of "
+        "value 0)"
     )
     return fig
 
@@ -352,26 +596,44 @@ def sensitivity(
     *,
     keys: Sequence[str] | None = None,
     summaries: Sequence[str] = SMOOTH_SUMMARIES,
+    progress: bool = False,
     **overrides,
 ) -> SensitivityResult:
-    """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff.
+    """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff,
+    read against the exact-model floor for σ_d and σ_q (see the module docstring).
 
     ``keys`` defaults to every ``plant.*`` parameter of the config's plant type; keyword
     overrides use ``section__key`` as in :func:`fpijax.run`
-    (``fpijax.sensitivity(None, plant__m2=1.2)``).
+    (``fpijax.sensitivity(None, plant__m2=1.2)``). ``progress`` prints what is being done
+    (compile, run) with its time, on stderr.
     """
     cfg = load_config(config, normalize_overrides(overrides))
     keys = check_keys(list(keys) if keys is not None else list(plant_keys(cfg)), cfg)
     names = check_summaries(summaries)
     start = time.perf_counter()
-    J, summary = jacobian(cfg, keys, names)
+    J, summary, J_floor, floor_summary, stages = jacobian(cfg, keys, names, progress=progress)
     wall = time.perf_counter() - start
     base = base_values(cfg, keys)
+    # Per key: ∂/∂ln p = p ∂/∂p, or ZERO_SCALE ∂/∂p where p = 0.
+    scale = np.where(base == 0.0, ZERO_SCALE, base)
     d_abs = {n: {k: float(J[i, j]) for j, k in enumerate(keys)} for i, n in enumerate(names)}
     d_log = {
         n: {k: float(J[i, j] * base[j]) for j, k in enumerate(keys)} for i, n in enumerate(names)
     }
+    effect = {
+        n: {k: float(J[i, j] * scale[j]) for j, k in enumerate(keys)} for i, n in enumerate(names)
+    }
     values = {n: float(summary[n]) for n in names}
+    floor = {n: float(floor_summary[n]) for n in names}
+    d_ratio = {}
+    for i, n in enumerate(names):
+        if n not in FLOOR_RELATIVE or not floor[n] > 0 or bool(floor_summary["diverged"]):
+            continue
+        ratio = values[n] / floor[n]
+        d_ratio[n] = {
+            k: float((J[i, j] - ratio * J_floor[i, j]) * scale[j] / floor[n])
+            for j, k in enumerate(keys)
+        }
     from fpijax.io._results import summary_to_python
 
     return SensitivityResult(
@@ -382,5 +644,8 @@ def sensitivity(
         d_abs,
         {k: float(b) for k, b in zip(keys, base, strict=True)},
         summary_to_python(summary),
-        {"wall_seconds": wall, "cycles": cfg.n_cycles},
+        {"wall_seconds": wall, "cycles": cfg.n_cycles, **stages},
+        floor,
+        effect,
+        d_ratio,
     )

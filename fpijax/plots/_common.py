@@ -136,8 +136,13 @@ def log_ticks(axis, values=None) -> None:
     class DistinctFormatter(Formatter):
         """:func:`number` with as many digits as keep the labels apart (1, 1.0005, ...)."""
 
+        ticks: tuple = ()
+
+        def set_locs(self, locs):
+            self.ticks = tuple(float(v) for v in locs)
+
         def __call__(self, x, pos=None):
-            locs = [v for v in getattr(self, "locs", []) if v > 0]
+            locs = [v for v in self.ticks if v > 0]
             for digits in range(4, 10):
                 if len({number(v, digits) for v in locs}) == len(set(locs)):
                     break
