@@ -1,16 +1,27 @@
-"""Two processes on 127.0.0.1 (jax.distributed, a global mesh) give one process's result."""
+"""Two processes on 127.0.0.1 (jax.distributed, a global mesh) give one process's result;
+a process that dies, is stopped or is interrupted stops the others with a message, within
+the peer timeout, and the directory resumes to the uninterrupted result."""
 
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 
+from fpijax.batch._distributed import (
+    DEFAULT_PEER_TIMEOUT,
+    PEER_TIMEOUT_ENV,
+    check_flags,
+    cluster_environment,
+    jax_timeouts,
+    resolve_peer_timeout,
+)
 from fpijax.io._config import ConfigError
-from fpijax.batch._distributed import check_flags, cluster_environment
 
 SWEEP = [
     "sweep",
@@ -147,3 +158,147 @@ def test_cluster_environment_detection(monkeypatch):
     assert cluster_environment() is None
     monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "2")
     assert cluster_environment() == "Open MPI"
+
+
+def test_peer_timeout_from_the_argument_the_environment_or_the_default(monkeypatch):
+    monkeypatch.delenv(PEER_TIMEOUT_ENV, raising=False)
+    assert resolve_peer_timeout() == DEFAULT_PEER_TIMEOUT == 60
+    monkeypatch.setenv(PEER_TIMEOUT_ENV, "7.5")
+    assert resolve_peer_timeout() == 7.5 and resolve_peer_timeout(3) == 3.0
+    for bad in ("0", "-1", "nan", "inf", "soon", "1e9"):
+        monkeypatch.setenv(PEER_TIMEOUT_ENV, bad)
+        with pytest.raises(ConfigError, match=PEER_TIMEOUT_ENV):
+            resolve_peer_timeout()
+    for bad in (0, -2.0, float("nan"), True, "5"):
+        with pytest.raises(ConfigError, match="--peer-timeout"):
+            resolve_peer_timeout(bad)
+    # JAX's own detection (which aborts) waits longer than the peer watch.
+    limits = jax_timeouts(60)
+    assert limits["heartbeat_timeout_seconds"] > 60 and limits["shutdown_timeout_seconds"] > 60
+
+
+# 41 points + the floor point in chunks of 2, in lockstep over two processes: 21 chunks.
+LONG = [
+    "sweep",
+    "sweeps/m2.yaml",
+    "--set",
+    "simulation.t_end=1",
+    "--set",
+    "sweep.plant.m2={start: 0.5, stop: 2.0, num: 41}",
+    "--batch-size",
+    "2",
+]
+
+
+def two_processes(out, env, args=LONG):
+    cmd = [
+        sys.executable,
+        "-m",
+        "fpijax.cli",
+        *args,
+        "--devices",
+        "1",
+        "--out",
+        str(out),
+        "--coordinator",
+        f"127.0.0.1:{free_port()}",
+        "--num-processes",
+        "2",
+    ]
+    return [
+        subprocess.Popen(
+            [*cmd, "--process-id", str(i)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for i in (0, 1)
+    ]
+
+
+def hit_after_first_chunk(procs, out, victim, signum):
+    """Send ``signum`` to process ``victim`` once a chunk is finished; return (survivor's
+    exit code, its stderr, seconds from the signal to its exit)."""
+    survivor = procs[1 - victim]
+    try:
+        deadline = time.monotonic() + 120
+        while (
+            not list((out / "chunks").glob("*.npz"))
+            and all(p.poll() is None for p in procs)
+            and time.monotonic() < deadline
+        ):
+            time.sleep(0.005)
+        assert all(p.poll() is None for p in procs), [p.communicate() for p in procs]
+        procs[victim].send_signal(signum)
+        hit = time.monotonic()
+        _, err = survivor.communicate(timeout=120)
+        return survivor.returncode, err, time.monotonic() - hit
+    finally:
+        for p in procs:  # bounded: nothing outlives the test
+            if p.poll() is None:
+                p.kill()
+            p.communicate(timeout=30)
+
+
+def assert_clean_stop(code, err):
+    assert code == 1, err
+    assert "fpijax: error: process" in err and "--resume" in err, err
+    for noise in ("Traceback", "Check failure", "Terminating process", "SIGABRT"):
+        assert noise not in err, err
+
+
+@pytest.mark.parametrize("victim", [1, 0], ids=["worker-killed", "coordinator-killed"])
+def test_a_killed_process_stops_the_other_with_a_message(tmp_path, victim):
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache"), PEER_TIMEOUT_ENV: "20"}
+    out = tmp_path / "two"
+    procs = two_processes(out, env)
+    code, err, seconds = hit_after_first_chunk(procs, out, victim, signal.SIGKILL)
+    assert_clean_stop(code, err)
+    assert "a computation shared with the other processes failed" in err
+    assert seconds < 20  # the shared computation fails at once: no waiting for the timeout
+    assert (out / "chunks" / "plan.json").exists() and not (out / "manifest.json").exists()
+    if victim == 0:
+        return
+    # The directory resumes (here on one process) to the uninterrupted result.
+    one = tmp_path / "one"
+    for args in (["--out", str(one)], ["--out", str(out), "--resume"]):
+        proc = subprocess.run(
+            [sys.executable, "-m", "fpijax.cli", *LONG, "--devices", "2", *args],
+            capture_output=True,
+            text=True,
+            timeout=180,
+            env=env,
+        )
+        assert proc.returncode == 0, proc.stderr
+    assert json.loads((out / "manifest.json").read_text())["resumed_chunks"] >= 1
+    want, got = summary(one), summary(out)
+    for name, value in want.items():
+        np.testing.assert_allclose(got[name], value, rtol=1e-12, atol=0, err_msg=name)
+
+
+@pytest.mark.slow  # about 25 s on two loaded cores
+@pytest.mark.parametrize(
+    "signum, words",
+    [
+        (signal.SIGSTOP, ["process 1 has not answered for 4 s", PEER_TIMEOUT_ENV]),
+        (signal.SIGINT, ["process 1 stopped (interrupted (Ctrl-C))"]),
+    ],
+    ids=["stopped", "interrupted"],
+)
+def test_a_silent_or_interrupted_process_stops_the_other_within_the_peer_timeout(
+    tmp_path, signum, words
+):
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache"), PEER_TIMEOUT_ENV: "4"}
+    out = tmp_path / "two"
+    procs = two_processes(out, env)
+    code, err, seconds = hit_after_first_chunk(procs, out, 1, signum)
+    assert_clean_stop(code, err)
+    if signum == signal.SIGSTOP:
+        assert any(w in err for w in words), err  # the watch, not a failed computation
+        assert 3.5 < seconds < 4 + 10, seconds
+    else:
+        # The interrupted process says why (or its end breaks the shared computation).
+        assert words[0] in err or "a computation shared" in err, err
+        assert seconds < 4 + 10, seconds
+    assert (out / "chunks" / "plan.json").exists()

@@ -13,12 +13,53 @@ sequence of these calls: keys are numbered by call order.
 
 Nothing here starts JAX's backends: :func:`initialize` must run before any JAX computation,
 and :func:`process_id` / :func:`process_count` read the runtime's state, not ``jax.devices()``.
+
+When a process dies
+-------------------
+Every process stops with a message and a non-zero exit code, within the *peer timeout*
+(``peer_timeout=`` of :func:`initialize`, else ``$FPIJAX_PEER_TIMEOUT``, else
+:data:`DEFAULT_PEER_TIMEOUT` seconds; the CLI's ``--peer-timeout``), never with a C++ abort:
+
+- a process whose peer dies during a chunk sees the shared computation fail (gloo: connection
+  closed) and stops at once: "a computation shared with the other processes failed";
+- every process beats in the coordination service's key-value store (about ten times per
+  peer timeout) and watches the others' beats: a peer silent for the peer timeout (killed
+  between chunks, stopped, cut off, or a lost coordinator) stops the watcher with "process
+  P has not answered for T s";
+- a process that fails (an uncaught error, Ctrl-C, a :class:`DistributedError`) says so
+  in the store before it exits, and the others stop at once with "process P stopped: …".
+
+Such an exit is immediate (``os._exit``): nothing is waited for. The result directory stays
+resumable: a chunk file is written atomically and only after it is finished
+(:mod:`fpijax.batch._resume`), so the same command with ``--resume`` continues from the
+finished chunks. Exit codes: 1 (a peer was lost, or this process's own error), 130 (Ctrl-C,
+SIGINT) and 143 (SIGTERM: JAX's preemption service, which would take it for a preemption
+notice and carry on, is switched off).
+
+JAX's own failure detection aborts a process (SIGABRT and a C++ stack trace) when the
+coordination service reports a dead task, or when the service itself disappears. fpijax
+keeps ahead of it: JAX's heartbeat timeout is set to twice the peer timeout plus 10 s, so the
+watch above fires first, and process 0 runs the coordination service in a small helper
+process (:data:`SERVE_COORDINATOR`), so that process 0's death does not take the service down
+with it before the others have stopped cleanly. The helper stops with process 0's clean
+shutdown, or, if process 0 dies, a peer timeout plus 10 s later (it holds the coordinator's
+port until then). A clean end waits: every process announces that it is leaving and waits,
+still watched, until all have, before JAX's shutdown barrier, so process 0 may take as long
+as it needs to write the results. (A process that dies inside that barrier, a moment at the
+very end, still meets JAX's abort.)
 """
 
 from __future__ import annotations
 
+import atexit
 import json
+import math
 import os
+import signal
+import subprocess
+import sys
+import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -27,6 +68,14 @@ from fpijax.io._config import ConfigError
 # How long one process waits for another at a share/gather point (s). Processes reach these
 # points together (the chunks run in lockstep), so a long wait means a peer has died.
 WAIT_SECONDS = 300
+PEER_TIMEOUT_ENV = "FPIJAX_PEER_TIMEOUT"
+DEFAULT_PEER_TIMEOUT = 60.0
+MAX_PEER_TIMEOUT = 86400.0
+PEER_EXIT = 1  # exit code of a process that stops because a peer was lost
+_RESUME_HINT = (
+    "Finished chunks are kept in the result directory: start every process again with the "
+    "same command and --resume to continue"
+)
 
 
 class DistributedError(RuntimeError):
@@ -81,20 +130,58 @@ def check_flags(coordinator: str | None, num_processes: int | None, process_id: 
     return True
 
 
+def resolve_peer_timeout(value: float | None = None) -> float:
+    """The peer timeout in seconds: ``value`` if given, else ``$FPIJAX_PEER_TIMEOUT``, else
+    :data:`DEFAULT_PEER_TIMEOUT`. ConfigError unless a number in (0, 86400]."""
+    source = "--peer-timeout"
+    if value is None:
+        text = os.environ.get(PEER_TIMEOUT_ENV)
+        if text is None or not text.strip():
+            return DEFAULT_PEER_TIMEOUT
+        source = f"${PEER_TIMEOUT_ENV}"
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        shown = text[:40]
+    else:
+        shown = repr(value)[:40]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        value, shown = math.nan, repr(value)[:40]
+    if not (0 < value <= MAX_PEER_TIMEOUT):  # also refuses NaN
+        raise ConfigError(
+            f"{source}: got {shown}; allowed: a number of seconds > 0 and <= "
+            f"{MAX_PEER_TIMEOUT:g} (how long a silent peer process is waited for)"
+        )
+    return float(value)
+
+
+def jax_timeouts(peer_timeout: float) -> dict[str, int]:
+    """The heartbeat and shutdown timeouts (s) passed to ``jax.distributed.initialize``:
+    long enough that fpijax's own watch (:func:`initialize`) acts first."""
+    slack = 2 * math.ceil(peer_timeout) + 10
+    return {"heartbeat_timeout_seconds": slack, "shutdown_timeout_seconds": slack}
+
+
 def initialize(
     coordinator: str | None = None,
     num_processes: int | None = None,
     process_id: int | None = None,
     timeout_s: int = WAIT_SECONDS,
+    peer_timeout: float | None = None,
 ) -> bool:
     """Join the multi-process runtime, if asked to or if a cluster job step is detected.
 
     With the three arguments, calls ``jax.distributed.initialize`` with them; without, calls
     it with none (JAX reads SLURM or Open MPI) only when :func:`cluster_environment` finds a
     multi-task job step, and otherwise does nothing (one process). Must run before any JAX
-    computation; ``jax_num_cpu_devices`` may be set before or after. Returns True when this
-    process is one of several.
+    computation; ``jax_num_cpu_devices`` may be set before or after. ``timeout_s`` bounds the
+    wait for all processes to connect; ``peer_timeout`` (:func:`resolve_peer_timeout`) how
+    long a silent peer is waited for afterwards (see the module docstring). Returns True when
+    this process is one of several; then the peer watch, the exit hooks and a Ctrl-C handler
+    are in place.
     """
+    limit = resolve_peer_timeout(peer_timeout)
     import jax
 
     if jax.distributed.is_initialized():
@@ -106,20 +193,358 @@ def initialize(
     # versions defaulted to none, which cannot run a program spanning processes).
     if jax.config.jax_cpu_collectives_implementation is None:
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
-    kwargs: dict[str, Any] = {"initialization_timeout": timeout_s}
+    # JAX's preemption service would take SIGTERM for a preemption notice and carry on;
+    # fpijax syncs at no preemption point, so a SIGTERM stops the process (with a message).
+    jax.config.update("jax_enable_preemption_service", False)
+    kwargs: dict[str, Any] = {"initialization_timeout": timeout_s, **jax_timeouts(limit)}
     if explicit:
         kwargs.update(
             coordinator_address=coordinator, num_processes=num_processes, process_id=process_id
         )
     try:
-        jax.distributed.initialize(**kwargs)
+        with _service_in_helper(timeout_s, grace=math.ceil(limit) + 10):
+            jax.distributed.initialize(**kwargs)
     except Exception as exc:  # JAX raises RuntimeError/XlaRuntimeError/ValueError here
         where = coordinator or f"the {cluster_environment()} environment"
         raise DistributedError(
-            f"could not join the multi-process runtime via {where} within {timeout_s} s: "
-            f"{str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__}"
+            f"could not join the multi-process runtime via {where} (all processes must "
+            f"connect within {timeout_s} s): {_first_line(exc)}"
         ) from exc
+    if process_count() > 1:
+        _start_watch(limit)
     return process_count() > 1
+
+
+def _first_line(exc: BaseException, limit: int = 300) -> str:
+    text = str(exc).strip()
+    line = text.splitlines()[0] if text else type(exc).__name__
+    return line if len(line) <= limit else line[:limit] + "…"
+
+
+# ---------------------------------------------------------------------------------------
+# The coordination service in a helper process
+# ---------------------------------------------------------------------------------------
+
+
+class _HelperService:
+    """Stands in for JAX's in-process coordination service: the real one runs in a child
+    process (:data:`SERVE_COORDINATOR`), which outlives a process 0 that dies."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc = proc
+
+    @classmethod
+    def start(cls, address: str, num_nodes: int, kwargs: dict, timeout_s: float, grace: float):
+        spec = {"address": address, "num_nodes": num_nodes, "kwargs": kwargs, "grace": grace}
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                SERVE_COORDINATOR,
+                json.dumps(spec),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,  # Ctrl-C in the terminal is not meant for it
+        )
+        answer: list[str] = []
+        reader = threading.Thread(target=lambda: answer.append(proc.stdout.readline()), daemon=True)
+        reader.start()
+        reader.join(timeout_s)
+        line = answer[0].strip() if answer else ""
+        if line != "ready":
+            proc.kill()
+            proc.wait()
+            raise RuntimeError(
+                f"the coordination service did not start on {address}: "
+                + (line.removeprefix("error: ") or "no answer")
+            )
+        return cls(proc)
+
+    def shutdown(self) -> None:
+        try:
+            self.proc.stdin.write("stop\n")
+            self.proc.stdin.flush()
+            self.proc.wait(timeout=30)
+        except (OSError, ValueError, subprocess.TimeoutExpired):
+            self.proc.kill()
+            self.proc.wait()
+
+
+class _ServiceModule:
+    """JAX's ``_jax`` module, except that the coordination service starts in a helper."""
+
+    def __init__(self, real, timeout_s: float, grace: float):
+        self._real, self._timeout_s, self._grace = real, timeout_s, grace
+
+    def __getattr__(self, name):
+        return getattr(self._real, name)
+
+    def get_distributed_runtime_service(self, address, num_nodes, **kwargs):
+        return _HelperService.start(address, num_nodes, kwargs, self._timeout_s, self._grace)
+
+
+class _service_in_helper:
+    """During ``jax.distributed.initialize``: process 0's service starts in a helper. If
+    JAX's internals are not as expected, the service stays in-process (then the death of
+    process 0 aborts the others, as JAX does)."""
+
+    def __init__(self, timeout_s: float, grace: float):
+        self.timeout_s, self.grace = timeout_s, grace
+        self.module = None
+
+    def __enter__(self):
+        try:
+            from jax._src import distributed
+
+            real = distributed._jax
+            real.get_distributed_runtime_service  # noqa: B018  (present?)
+        except (ImportError, AttributeError):
+            return self
+        self.module = distributed
+        distributed._jax = _ServiceModule(real, self.timeout_s, self.grace)
+        return self
+
+    def __exit__(self, *exc):
+        if self.module is not None:
+            self.module._jax = self.module._jax._real
+        return False
+
+
+# The helper's program (``python -c``): no fpijax import, so it starts in about a second.
+# It runs JAX's coordination service until process 0 says "stop" (its clean shutdown) or its
+# pipe closes (it died); then it waits ``grace`` seconds, so that the other processes stop
+# cleanly (their peer watch) before the service, and with it their connection, disappears.
+SERVE_COORDINATOR = """
+import json, os, signal, sys, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+spec = json.loads(sys.argv[1])
+try:
+    try:
+        import jaxlib._jax as _jax
+    except ImportError:
+        from jax._src.lib import _jax
+    service = _jax.get_distributed_runtime_service(
+        spec["address"], spec["num_nodes"], **spec["kwargs"]
+    )
+except Exception as exc:
+    text = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:300]
+    print("error: " + text, flush=True)
+    sys.exit(1)
+print("ready", flush=True)
+if sys.stdin.readline().strip() == "stop":
+    service.shutdown()
+    sys.exit(0)
+time.sleep(float(spec["grace"]))
+os._exit(0)
+"""
+
+
+# ---------------------------------------------------------------------------------------
+# The peer watch
+# ---------------------------------------------------------------------------------------
+
+_BEAT = "fpijax/beat/"
+_LEFT = "fpijax/left/"
+_FAILED = "fpijax/failed/"
+_STOPPING = threading.Lock()  # held by the one thread that ends the process
+
+
+class _Watch:
+    """Beats for this process and watches the others' beats (two daemon threads: one talks
+    to the service, one only reads the clock, so a hanging call cannot stop the verdict)."""
+
+    def __init__(self, client, me: int, count: int, timeout: float):
+        self.client, self.me, self.timeout = client, me, timeout
+        self.peers = [p for p in range(count) if p != me]
+        self.count = count
+        self.interval = min(1.0, max(0.05, timeout / 10))
+        now = time.monotonic()
+        self.heard = {p: now for p in self.peers}  # last time a peer's beat changed
+        self.beats: dict[int, str | None] = {p: None for p in self.peers}
+        self.contact = now  # last time the service answered
+        self.failed: dict[int, str] = {}
+        self.left: set[int] = set()
+        self.stopped = threading.Event()
+        self.lock = threading.Lock()
+
+    def start(self) -> None:
+        for target in (self._talk, self._judge):
+            threading.Thread(target=target, daemon=True, name=f"fpijax-{target.__name__}").start()
+
+    def stop(self) -> None:
+        self.stopped.set()
+
+    def _talk(self) -> None:
+        n = 0
+        while not self.stopped.is_set():
+            n += 1
+            try:
+                self.client.key_value_set(f"{_BEAT}{self.me}", str(n), allow_overwrite=True)
+                beats = dict(self.client.key_value_dir_get(_BEAT))
+                failed = dict(self.client.key_value_dir_get(_FAILED))
+                left = dict(self.client.key_value_dir_get(_LEFT))
+            except Exception:  # the service did not answer: the judge counts the silence
+                self.stopped.wait(self.interval)
+                continue
+            now = time.monotonic()
+            with self.lock:
+                self.contact = now
+                for p in self.peers:
+                    beat = beats.get(f"{_BEAT}{p}")
+                    if beat != self.beats[p]:
+                        self.beats[p], self.heard[p] = beat, now
+                    if f"{_FAILED}{p}" in failed:
+                        self.failed[p] = failed[f"{_FAILED}{p}"]
+                    if f"{_LEFT}{p}" in left:
+                        self.left.add(p)
+            self.stopped.wait(self.interval)
+
+    def _judge(self) -> None:
+        while not self.stopped.wait(self.interval):
+            now = time.monotonic()
+            with self.lock:
+                failed = dict(self.failed)
+                silent = [p for p in self.peers if now - self.heard[p] > self.timeout]
+                lost = now - self.contact > self.timeout
+            who = f"process {self.me} of {self.count}"
+            if failed:
+                p, why = min(failed.items())
+                exit_now(
+                    f"{who}: process {p} stopped ({why}); this process stops too. {_RESUME_HINT}."
+                )
+            if lost:
+                exit_now(
+                    f"{who}: the coordination service (process 0) has not answered for "
+                    f"{self.timeout:g} s (--peer-timeout, ${PEER_TIMEOUT_ENV}): process 0 "
+                    f"has died, been stopped, or the network is cut. {_RESUME_HINT}."
+                )
+            if silent:
+                exit_now(
+                    f"{who}: process {silent[0]} has not answered for {self.timeout:g} s "
+                    f"(--peer-timeout, ${PEER_TIMEOUT_ENV}): it has died, been stopped, or "
+                    f"lost its connection; this process stops too. {_RESUME_HINT}."
+                )
+
+    def all_left(self) -> bool:
+        with self.lock:
+            return self.left.issuperset(self.peers)
+
+
+_WATCH: list[_Watch] = []  # the running watch, if any
+_FAILED_HERE: list[str] = []  # why this process failed (a DistributedError), if it did
+
+
+def _start_watch(timeout: float) -> None:
+    watch = _Watch(_state().client, process_id(), process_count(), timeout)
+    _WATCH[:] = [watch]
+    watch.start()
+    previous = sys.excepthook
+
+    def excepthook(kind, exc, tb):
+        if not _peer_failure(exc):
+            previous(kind, exc, tb)
+        exit_now(_failure_message(exc), reason=_first_line(exc, 200))
+
+    sys.excepthook = excepthook
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, _interrupted)
+    atexit.register(_leave)  # after JAX's own exit hook, so it runs before it
+
+
+def _peer_failure(exc: BaseException) -> bool:
+    """Whether an error is the runtime's report of a lost peer (no traceback needed)."""
+    if isinstance(exc, DistributedError):
+        return True
+    text = f"{type(exc).__module__}.{type(exc).__name__}: {exc}"
+    markers = (
+        "gloo",
+        "connection closed",
+        "connection reset",
+        "socket closed",
+        "broken pipe",
+        "unavailable",
+        "deadline_exceeded",
+        "heartbeat",
+        "coordination service",
+    )
+    return "RuntimeError" in type(exc).__name__ and any(m in text.lower() for m in markers)
+
+
+def _failure_message(exc: BaseException) -> str:
+    who = f"process {process_id()} of {process_count()}"
+    if _peer_failure(exc):
+        return (
+            f"{who}: a computation shared with the other processes failed "
+            f"({_first_line(exc)}): another process has stopped. {_RESUME_HINT}."
+        )
+    return (
+        f"{who} failed with the error above ({_first_line(exc, 200)}); the other processes "
+        f"stop too. {_RESUME_HINT}."
+    )
+
+
+def _interrupted(signum, frame) -> None:
+    what = "interrupted (Ctrl-C)" if signum == signal.SIGINT else "terminated (SIGTERM)"
+    exit_now(
+        f"process {process_id()} of {process_count()}: {what}; the other processes stop "
+        f"too. {_RESUME_HINT}.",
+        code=128 + int(signum),
+        reason=what,
+    )
+
+
+def exit_now(message: str | None, code: int = PEER_EXIT, reason: str | None = None) -> None:
+    """End this process of a multi-process run now: print ``message`` (if any) as an error,
+    tell the others why (``reason``, default the message) and ``os._exit(code)``, without
+    JAX's shutdown barrier, which would wait for a peer that is gone."""
+    if not _STOPPING.acquire(blocking=False):
+        time.sleep(3600)  # another thread is ending the process
+    try:
+        if message:
+            sys.stderr.write(f"fpijax: error: {message}\n")
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+    except (OSError, ValueError):
+        pass
+    _publish(_FAILED, (reason or message or "stopped")[:300])
+    os._exit(code)
+
+
+def _publish(prefix: str, value: str, wait: float = 1.0) -> None:
+    """Best effort: set ``prefix + process id`` in the store, waiting at most ``wait`` s."""
+    state = _state()
+    if state.client is None:
+        return
+    key = f"{prefix}{state.process_id}"
+
+    def put():
+        try:
+            state.client.key_value_set(key, value, allow_overwrite=True)
+        except Exception:
+            pass
+
+    thread = threading.Thread(target=put, daemon=True)
+    thread.start()
+    thread.join(wait)
+
+
+def _leave() -> None:
+    """At exit: announce it and wait, watched, until every process has; or, after a
+    DistributedError here, stop at once (the message was printed)."""
+    if not _WATCH:
+        return
+    watch = _WATCH[0]
+    if _FAILED_HERE:
+        exit_now(None, reason=_FAILED_HERE[0])
+    _publish(_LEFT, "1", wait=watch.timeout)
+    while not watch.all_left():
+        time.sleep(0.02)
+    watch.stop()
+    _WATCH.clear()
 
 
 def _state():
@@ -152,6 +577,7 @@ def _get(client, key: str, what: str, timeout_s: float) -> str:
     try:
         return client.blocking_key_value_get(key, int(timeout_s * 1000))
     except Exception as exc:
+        _FAILED_HERE.append(f"waited {timeout_s:g} s for {what}")
         raise DistributedError(
             f"process {process_id()} waited {timeout_s:g} s for {what} and got none "
             f"({type(exc).__name__}); has a process stopped?"
