@@ -1,0 +1,271 @@
+"""The CLI as an attacker and a new user meet it: output directories that cannot hurt,
+refusals before computing with hints that work, one writer per directory, figures that
+never take results down, tables with units, estimates before running, warnings for input
+that would be ignored, and correct help texts."""
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import fpijax
+from fpijax.cli import main
+from fpijax.io._results import LISTING, LOCK, claim, release, write_json
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = "simulation: {t_end: 0.05}\n"
+SWEEP = "sweep:\n  plant.m2: {values: [0.8, 1.2]}\n"
+
+
+def snapshot(d: Path) -> dict:
+    out = {}
+    for p in sorted(Path(d).rglob("*")):
+        rel = str(p.relative_to(d))
+        out[rel] = "/" if p.is_dir() else hashlib.md5(p.read_bytes()).hexdigest()
+    return out
+
+
+def users_folder(d: Path) -> dict:
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "config.yaml").write_text("name: mine\n")
+    (d / "photo.png").write_bytes(b"\x89PNG mine")
+    (d / "summary.csv").write_text("mine\n")
+    (d / "points").mkdir()
+    (d / "points" / "keep.txt").write_text("mine")
+    return snapshot(d)
+
+
+@pytest.fixture
+def cfg(tmp_path, monkeypatch):
+    """A tiny config ``m.yaml`` (two grid points) in a scratch working directory."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "m.yaml").write_text("name: m\n" + TINY + SWEEP)
+    return "m.yaml"
+
+
+def cli(*args, timeout=300, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=kw.pop("cwd", REPO),
+        **kw,
+    )
+
+
+def test_run_and_sweep_have_their_own_default_directories_and_hints(cfg, capsys):
+    assert main(["sweep", cfg, "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "--resume" in err and "nothing to resume" in err  # a hint that cannot work: said
+    assert main(["run", cfg]) == 0
+    captured = capsys.readouterr()
+    assert "sweep: section (plant.m2) is not used" in captured.err
+    assert Path("results/m/manifest.json").exists() and Path("results/m-run/summary.json").exists()
+    # the refusal of a second run suggests what works for a run: --force, not --resume
+    assert main(["run", cfg]) == 2
+    err = capsys.readouterr().err
+    assert "already holds a run" in err and "--force" in err and "--resume" not in err
+    # run --force over the sweep leaves nothing of the sweep
+    assert main(["run", cfg, "--out", "results/m", "--force"]) == 0
+    left = set(os.listdir("results/m"))
+    assert not left & {"manifest.json", "summary.npz", "summary.csv", "map.png", LOCK}
+    assert isinstance(fpijax.load("results/m"), fpijax.RunResult)
+
+
+def test_an_interrupted_sweep_is_offered_resume_and_a_run_is_not(cfg, capsys):
+    out = Path("results/m")
+    claim(out, "sweep")  # as an interrupted sweep leaves it: a plan and a listing
+    write_json(out / "chunks" / "plan.json", {"format": 2})
+    release(out, complete=False)
+    assert main(["sweep", cfg]) == 2
+    err = capsys.readouterr().err
+    assert "interrupted sweep" in err and "--resume" in err and "Traceback" not in err
+    assert main(["run", cfg, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" not in err and "--force" in err
+
+
+def test_a_config_named_dotdot_writes_nothing(tmp_path, monkeypatch, capsys):
+    work = tmp_path / "w" / "sub"
+    before = users_folder(work)
+    monkeypatch.chdir(work)
+    (tmp_path / "dots.yaml").write_text("name: '..'\n" + TINY)
+    for command in ("run", "sweep"):
+        assert main([command, str(tmp_path / "dots.yaml"), "--force"]) == 2
+        assert "name" in capsys.readouterr().err
+    assert snapshot(work) == before and sorted(os.listdir(tmp_path / "w")) == ["sub"]
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_force_into_the_users_folder_is_refused_before_computing(cfg, capsys, command):
+    before = users_folder(Path("mine"))
+    assert main([command, cfg, "--out", "mine", "--force"]) == 2
+    out, err = capsys.readouterr()
+    assert "fpijax did not write" in err and "not even with --force" in err
+    assert "compiling" not in out and snapshot(Path("mine")) == before
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+@pytest.mark.parametrize("where", ["file", "under-file"])
+def test_an_out_that_is_a_file_or_under_one_is_refused_before_computing(
+    cfg, capsys, command, where
+):
+    Path("f").write_text("mine")
+    out = "f" if where == "file" else "f/sub"
+    assert main([command, cfg, "--out", out]) == 2
+    stdout, err = capsys.readouterr()
+    assert "is a file" in err and "compiling" not in stdout
+    assert Path("f").read_text() == "mine"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a chmod 555 folder")
+def test_an_unwritable_out_is_refused_before_computing(cfg, capsys):
+    Path("ro").mkdir()
+    os.chmod("ro", 0o555)
+    try:
+        assert main(["run", cfg, "--out", "ro/x"]) == 2
+        assert "permission denied" in capsys.readouterr().err
+    finally:
+        os.chmod("ro", 0o755)
+
+
+def test_two_sweeps_started_into_one_directory_exactly_one_proceeds(tmp_path):
+    config = tmp_path / "m.yaml"
+    config.write_text("name: m\n" + TINY + SWEEP)
+    out = tmp_path / "race"
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "fpijax.cli", "sweep", str(config), "--out", str(out)]
+            + ["--set", f"simulation.t_end={t}"],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for t in (0.05, 0.06)
+    ]
+    results = [(p.wait(300), p.stderr.read()) for p in procs]
+    assert sorted(rc for rc, _ in results) == [0, 2], results
+    winner = next(i for i, (rc, _) in enumerate(results) if rc == 0)
+    loser = results[1 - winner][1]
+    assert "is being written by pid" in loser and "Traceback" not in loser
+    manifest = json.loads((out / "manifest.json").read_text())
+    t_end = manifest["config"]["simulation"]["t_end"]
+    assert t_end == (0.05, 0.06)[winner]
+    row = (out / "summary.csv").read_text().splitlines()[1]  # one writer wrote both files
+    assert row.split(",")[1] == repr(float(fpijax.load(out).summary["sigma_d_max"][0]))
+
+
+def test_a_killed_run_is_taken_over_with_a_warning(tmp_path):
+    out = tmp_path / "killed"
+    slow = cli_popen("run", "sweeps/exact.yaml", "--out", str(out), "--set", "simulation.t_end=60")
+    for _ in range(600):
+        if (out / LOCK).exists():
+            break
+        time.sleep(0.05)
+    slow.send_signal(signal.SIGKILL)
+    slow.wait()
+    assert (out / LOCK).exists()
+    proc = cli("run", "sweeps/exact.yaml", "--out", str(out), "--set", "simulation.t_end=0.05")
+    assert proc.returncode == 0, proc.stderr
+    assert f"pid {slow.pid}" in proc.stderr and "taking it over" in proc.stderr
+    assert not (out / LOCK).exists() and (out / LISTING).exists()
+
+
+def cli_popen(*args):
+    return subprocess.Popen(
+        [sys.executable, "-m", "fpijax.cli", *args],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_a_plotting_failure_is_a_warning_and_the_results_stay(cfg, capsys, monkeypatch, command):
+    from fpijax import plots
+
+    def broken(*a, **k):
+        raise OverflowError("values of 1e308 on an axis")
+
+    monkeypatch.setattr(plots, "run_figures" if command == "run" else "sweep_figures", broken)
+    assert main([command, cfg, "--out", "o"]) == 0
+    err = capsys.readouterr().err
+    assert "fpijax: warning: figures not drawn (OverflowError" in err and "complete" in err
+    loaded = fpijax.load("o")
+    assert isinstance(loaded, fpijax.RunResult if command == "run" else fpijax.SweepResult)
+
+
+def test_printed_tables_carry_units(cfg, capsys):
+    assert main(["run", cfg, "--out", "r"]) == 0
+    out = capsys.readouterr().out
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  ")}
+    assert rows["sigma_d_max"][-1] == "rad" and rows["error_max"][-1] == "m"
+    assert rows["force_max"][-1] == "N" and rows["phi_max"][-1] == "rad"
+    assert rows["sigma_d_ratio"][-1] != "rad"  # dimensionless: no unit column
+    assert rows["wall_seconds"][-1] == "s"
+    assert main(["sweep", cfg, "--out", "s"]) == 0
+    out = capsys.readouterr().out
+    assert "floor" in out and "grid min" in out and "unit" in out
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  ")}
+    assert rows["sigma_d_max"][-1] == "rad" and rows["error_max"][-1] == "m"
+
+
+def test_a_bergman_run_prints_the_patients_units(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cmd = ["run", str(REPO / "sweeps/bergman.yaml"), "--out", "b", "--set", "simulation.t_end=20"]
+    assert main(cmd) == 0
+    rows = {
+        line.split()[0]: line.split()
+        for line in capsys.readouterr().out.splitlines()
+        if line.startswith("  ")
+    }
+    assert rows["error_max"][-1] == "mg/dL" and rows["force_max"][-1] == "uU/min"
+
+
+def test_check_estimates_run_time_and_memory(capsys):
+    assert main(["check", str(REPO / "sweeps/m2_kc.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "272 points" in out and "estimates" in out
+    assert "fpijax run:" in out and "fpijax sweep:" in out and "memory" in out
+    assert "plant.kc: 17 values from 2000 to 50000 N/m" in out
+
+
+def test_set_on_a_swept_key_is_warned(capsys):
+    args = [str(REPO / "sweeps/m2_kc.yaml"), "--set", "plant.m2=3"]
+    assert main(["check", *args]) == 0
+    err = capsys.readouterr().err
+    assert "--set plant.m2=3 is not used" in err and "sweep axis plant.m2" in err
+
+
+def test_sweep_without_a_sweep_section_is_refused(tmp_path, capsys):
+    (tmp_path / "one.yaml").write_text("name: one\n" + TINY)
+    assert main(["sweep", str(tmp_path / "one.yaml"), "--out", str(tmp_path / "o")]) == 2
+    assert "no sweep: section" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "command, words",
+    [
+        ("run", ["sweeps/exact.yaml", "results/<name>-run/", "only the files fpijax wrote"]),
+        ("sweep", ["sweeps/m2.yaml", "results/<name>/", "--resume", "--rebuild-plan"]),
+        ("check", ["estimate"]),
+        ("sensitivity", ["sweeps/exact.yaml"]),
+        ("gsa", ["sweeps/gsa.yaml"]),
+        ("identify", ["sweeps/identify.yaml"]),
+    ],
+)
+def test_help_texts(capsys, command, words):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for word in words:
+        assert word in text, (command, word)
