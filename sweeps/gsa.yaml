@@ -14,5 +14,5 @@ gsa:
     plant.k1: {relative: [0.7, 1.3]}
     plant.kc: {relative: [0.7, 1.3]}
     plant.b1: {range: [0.0, 0.3]}     # b1 is 0 in the preset: an absolute range
-  outputs: [sigma_d_max, sigma_d_rms, sigma_q_max, error_max]
+  outputs: [sigma_d_ratio, sigma_d_max, sigma_d_rms, sigma_q_max, error_max]
   seed: 0

@@ -126,10 +126,11 @@ def cmd_sensitivity(args) -> int:
         "(forward mode; compiling can take tens of seconds)...",
         flush=True,
     )
-    result = sensitivity(config)
+    result = sensitivity(config, progress=True)
     result.save(out, force=True)
     print(
-        f"done in {result.timings['wall_seconds']:.1f} s (compile included); summaries: "
+        f"done in {result.timings['wall_seconds']:.1f} s (compile "
+        f"{result.timings.get('compile_seconds', float('nan')):.1f} s); summaries: "
         + ", ".join(f"{k} {v:.4e}" for k, v in result.values.items())
     )
     if result.summary.get("diverged"):
@@ -162,11 +163,6 @@ def cmd_identify(args) -> int:
     )
     result = identify(config, progress=True)
     result.save(out, force=True)
-    t = result.timings
-    print(
-        f"done in {t['wall_seconds']:.1f} s (first gradient incl. compile "
-        f"{t['compile_seconds']:.1f} s, fit {t['fit_seconds']:.1f} s)"
-    )
     print(result.report())
     print(f"results written to {out}/ (identify.json, identify.png)")
     return 0
