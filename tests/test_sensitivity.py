@@ -253,7 +253,7 @@ def test_bad_keys_are_refused():
 
 
 def test_vector_and_foreign_keys_are_refused():
-    with pytest.raises(ConfigError, match="nominal.amplitude holds one value per output"):
+    with pytest.raises(ConfigError, match="nominal.amplitude is a vector key"):
         S.sensitivity({"plant": {"type": "arm2"}}, keys=["nominal.amplitude"])
     with pytest.raises(ConfigError, match="plant.m2.*'duffing'"):
         S.sensitivity({"plant": {"type": "duffing"}}, keys=["plant.m2"])

@@ -64,7 +64,8 @@ import numpy as np
 
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
-from fpijax.io._config import Config, ConfigError, field_of, load_config, normalize_overrides
+from fpijax.batch._grid import varied_key
+from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
 
 
 def plant_keys(config: Config) -> tuple[str, ...]:
@@ -78,19 +79,6 @@ FLOOR_RELATIVE = ("sigma_d_rms", "sigma_q_rms")
 # The absolute step, in the key's own unit, that stands in for ∂/∂ln p at a key whose value
 # is 0 (module docstring).
 ZERO_SCALE = 1.0
-DIFFERENTIABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
-# Shape-setting or non-numeric keys have no derivative.
-NOT_DIFFERENTIABLE = (
-    "simulation.dt",
-    "simulation.t_end",
-    "simulation.substeps",
-    "controller.adaptive",
-    "controller.response",
-    "controller.start",
-    "controller.Lambda",
-)
-
-
 def summary_unit(name: str, plant) -> str:
     """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
     σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
@@ -107,7 +95,8 @@ def summary_unit(name: str, plant) -> str:
 
 
 def check_keys(keys: Sequence[str], config: Config, what: str = "keys") -> tuple[str, ...]:
-    """Validate dotted keys that can be differentiated (raises ConfigError)."""
+    """Validate dotted keys that can be differentiated: continuous keys that do not shape
+    the simulation (:func:`fpijax.batch._grid.varied_key`), each once."""
     if isinstance(keys, str) or not isinstance(keys, Sequence) or not keys:
         raise ConfigError(
             f"{what}: got {keys!r}; allowed: a non-empty list of dotted keys "
@@ -115,26 +104,7 @@ def check_keys(keys: Sequence[str], config: Config, what: str = "keys") -> tuple
         )
     out = []
     for key in keys:
-        if not isinstance(key, str) or "." not in key:
-            raise ConfigError(f"{what}: got {key!r}; allowed: a dotted key like plant.m2")
-        section = key.split(".")[0]
-        spec = field_of(key, config)
-        if section not in DIFFERENTIABLE_SECTIONS or spec is None or not spec.numeric:
-            raise ConfigError(
-                f"{what}: unknown key {key!r} for plant.type {config.plant_type.name!r}; "
-                "allowed: numeric keys of "
-                + ", ".join(DIFFERENTIABLE_SECTIONS)
-                + f" (see `fpijax keys --plant {config.plant_type.name}`)"
-            )
-        if key in NOT_DIFFERENTIABLE or spec.kind == "int":
-            raise ConfigError(
-                f"{what}: {key} has no derivative (it is discrete or sets the "
-                "shape of the simulation); allowed: any other numeric key"
-            )
-        if spec.kind != "float":
-            raise ConfigError(
-                f"{what}: {key} holds one value per output component; allowed: scalar numeric keys"
-            )
+        varied_key(key, config, what, kinds=("float",))
         if key in out:
             raise ConfigError(f"{what}: {key} is listed twice")
         out.append(key)
