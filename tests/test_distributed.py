@@ -302,3 +302,59 @@ def test_a_silent_or_interrupted_process_stops_the_other_within_the_peer_timeout
         assert words[0] in err or "a computation shared" in err, err
         assert seconds < 4 + 10, seconds
     assert (out / "chunks" / "plan.json").exists()
+
+
+JOIN = """
+import sys, time
+from fpijax.batch import _distributed as d
+me, port, work = int(sys.argv[1]), sys.argv[2], float(sys.argv[3])
+d.initialize(f"127.0.0.1:{port}", 2, me, timeout_s=float(sys.argv[4]))
+print("joined", flush=True)
+time.sleep(work)  # process 0: writing the results, long after process 1 is done
+print("done", flush=True)
+"""
+
+
+def join(me, port, work, timeout_s=60, env=None):
+    return subprocess.Popen(
+        [sys.executable, "-c", JOIN, str(me), str(port), str(work), str(timeout_s)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+
+
+@pytest.mark.parametrize("kill_the_finished_one", [False, True], ids=["clean", "killed"])
+def test_process_0_may_work_long_after_the_others_are_done(tmp_path, kill_the_finished_one):
+    """The others wait, still beating, for process 0's end: a peer timeout of 2 s does not
+    cut a 6 s write short; nor does the death of a process that had finished its part."""
+    env = {**os.environ, PEER_TIMEOUT_ENV: "2"}
+    port = free_port()
+    procs = [join(0, port, 6, env=env), join(1, port, 0, env=env)]
+    try:
+        if kill_the_finished_one:
+            assert procs[1].stdout.readline().strip() == "joined"
+            assert procs[1].stdout.readline().strip() == "done"
+            time.sleep(0.5)  # now waiting for process 0, in its exit
+            procs[1].kill()
+        out, err = procs[0].communicate(timeout=120)
+        assert procs[0].returncode == 0, err
+        assert out.split() == ["joined", "done"]
+        if kill_the_finished_one:
+            assert "process 1 stopped after it had finished its part" in err, err
+        else:
+            assert procs[1].wait(timeout=60) == 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.communicate(timeout=30)
+
+
+def test_a_process_left_alone_at_the_start_stops_with_a_message():
+    proc = join(0, free_port(), 0, timeout_s=3)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and not out
+    assert "not every process joined the multi-process runtime" in err and "3 s" in err, err
+    assert "Check failure" not in err and "Traceback" not in err

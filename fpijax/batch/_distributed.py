@@ -26,8 +26,10 @@ Every process stops with a message and a non-zero exit code, within the *peer ti
   peer timeout) and watches the others' beats: a peer silent for the peer timeout (killed
   between chunks, stopped, cut off, or a lost coordinator) stops the watcher with "process
   P has not answered for T s";
-- a process that fails (an uncaught error, Ctrl-C, a :class:`DistributedError`) says so
-  in the store before it exits, and the others stop at once with "process P stopped: …".
+- a process that fails says so in the store before it exits, and the others stop at once
+  with "process P stopped (why)": an uncaught error (its traceback is printed first, unless
+  it is the runtime's report of a lost peer), Ctrl-C or SIGTERM ("interrupted", "terminated"),
+  or a :class:`DistributedError` of :func:`share` / :func:`gather`.
 
 Such an exit is immediate (``os._exit``): nothing is waited for. The result directory stays
 resumable: a chunk file is written atomically and only after it is finished
@@ -45,8 +47,9 @@ with it before the others have stopped cleanly. The helper stops with process 0'
 shutdown, or, if process 0 dies, a peer timeout plus 10 s later (it holds the coordinator's
 port until then). A clean end waits: every process announces that it is leaving and waits,
 still watched, until all have, before JAX's shutdown barrier, so process 0 may take as long
-as it needs to write the results. (A process that dies inside that barrier, a moment at the
-very end, still meets JAX's abort.)
+as it needs to write the results; a peer that dies after it has announced its exit stops no
+one (the others finish, and end without the barrier, which would wait for it). (A process
+that dies inside that barrier, a moment at the very end, still meets JAX's abort.)
 """
 
 from __future__ import annotations
@@ -196,20 +199,39 @@ def initialize(
     # JAX's preemption service would take SIGTERM for a preemption notice and carry on;
     # fpijax syncs at no preemption point, so a SIGTERM stops the process (with a message).
     jax.config.update("jax_enable_preemption_service", False)
-    kwargs: dict[str, Any] = {"initialization_timeout": timeout_s, **jax_timeouts(limit)}
+    # JAX aborts a process whose peers do not all connect in time (SIGABRT): a timer of
+    # ours, due 10 s earlier, ends it with a message instead.
+    kwargs: dict[str, Any] = {
+        "initialization_timeout": math.ceil(timeout_s) + 10,
+        **jax_timeouts(limit),
+    }
     if explicit:
         kwargs.update(
             coordinator_address=coordinator, num_processes=num_processes, process_id=process_id
         )
+    where = coordinator or f"the {cluster_environment()} environment"
+    joined = threading.Event()
+    who = f"process {process_id} of {num_processes}" if explicit else "this process"
+
+    def deadline():
+        if not joined.wait(timeout_s):
+            exit_now(
+                f"{who}: not every process joined the multi-process runtime via {where} "
+                f"within {timeout_s:g} s: is each one started, with the same --coordinator "
+                "and --num-processes, and can it reach the coordinator?",
+                tell=False,
+            )
+
+    threading.Thread(target=deadline, daemon=True, name="fpijax-join").start()
     try:
         with _service_in_helper(timeout_s, grace=math.ceil(limit) + 10):
             jax.distributed.initialize(**kwargs)
     except Exception as exc:  # JAX raises RuntimeError/XlaRuntimeError/ValueError here
-        where = coordinator or f"the {cluster_environment()} environment"
         raise DistributedError(
-            f"could not join the multi-process runtime via {where} (all processes must "
-            f"connect within {timeout_s} s): {_first_line(exc)}"
+            f"could not join the multi-process runtime via {where}: {_first_line(exc)}"
         ) from exc
+    finally:
+        joined.set()
     if process_count() > 1:
         _start_watch(limit)
     return process_count() > 1
@@ -407,7 +429,13 @@ class _Watch:
             now = time.monotonic()
             with self.lock:
                 failed = dict(self.failed)
-                silent = [p for p in self.peers if now - self.heard[p] > self.timeout]
+                # A peer that announced its clean exit and then went silent died after its
+                # part was done: that stops no one (see _leave).
+                silent = [
+                    p
+                    for p in self.peers
+                    if now - self.heard[p] > self.timeout and p not in self.left
+                ]
                 lost = now - self.contact > self.timeout
             who = f"process {self.me} of {self.count}"
             if failed:
@@ -431,6 +459,12 @@ class _Watch:
     def all_left(self) -> bool:
         with self.lock:
             return self.left.issuperset(self.peers)
+
+    def gone(self) -> list[int]:
+        """Peers that announced their exit and have been silent for the peer timeout."""
+        now = time.monotonic()
+        with self.lock:
+            return [p for p in self.left if now - self.heard[p] > self.timeout]
 
 
 _WATCH: list[_Watch] = []  # the running watch, if any
@@ -497,10 +531,13 @@ def _interrupted(signum, frame) -> None:
     )
 
 
-def exit_now(message: str | None, code: int = PEER_EXIT, reason: str | None = None) -> None:
+def exit_now(
+    message: str | None, code: int = PEER_EXIT, reason: str | None = None, tell: bool = True
+) -> None:
     """End this process of a multi-process run now: print ``message`` (if any) as an error,
-    tell the others why (``reason``, default the message) and ``os._exit(code)``, without
-    JAX's shutdown barrier, which would wait for a peer that is gone."""
+    tell the others why (``reason``, default the message; unless not ``tell``), and
+    ``os._exit(code)``, without JAX's shutdown barrier, which would wait for a peer that is
+    gone."""
     if not _STOPPING.acquire(blocking=False):
         time.sleep(3600)  # another thread is ending the process
     try:
@@ -510,7 +547,8 @@ def exit_now(message: str | None, code: int = PEER_EXIT, reason: str | None = No
             stream.flush()
     except (OSError, ValueError):
         pass
-    _publish(_FAILED, (reason or message or "stopped")[:300])
+    if tell:
+        _publish(_FAILED, (reason or message or "stopped")[:300])
     os._exit(code)
 
 
@@ -543,6 +581,15 @@ def _leave() -> None:
     _publish(_LEFT, "1", wait=watch.timeout)
     while not watch.all_left():
         time.sleep(0.02)
+    gone = watch.gone()
+    if gone:
+        # JAX's shutdown barrier would wait for them, then abort: end here instead. (The exit
+        # code is 0: this process's own error, if it had one, was reported already.)
+        sys.stderr.write(
+            f"fpijax: note: process {gone[0]} stopped after it had finished its part (while "
+            "it waited for the others to end); this process's own work is complete\n"
+        )
+        exit_now(None, code=0, tell=False)
     watch.stop()
     _WATCH.clear()
 
