@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from fpijax._precision import enable_x64
-from fpijax.io._config import Config, load_config, normalize_overrides
+from fpijax.io._config import Config, check_resources, load_config, normalize_overrides
 from fpijax.io._results import RunResult, summary_to_python
 
 
@@ -25,6 +25,12 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     ``sigma_q_ratio``.
     """
     cfg = load_config(config, normalize_overrides(overrides))
+    check_resources(
+        cfg,
+        points=1,
+        traces=True,
+        hint="a shorter simulation.t_end, `fpijax sweep` of the point (summaries only)",
+    )
     enable_x64()
     import jax
 

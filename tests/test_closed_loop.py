@@ -76,12 +76,15 @@ def test_exact_model_tracks_and_sits_at_the_floor(exact):
 
 
 def test_summaries_equal_reductions_of_the_traces(exact):
+    # The summary comes from the sweep's batched program (so that run and sweep agree bitwise
+    # at a point) and the traces from the traced program: fused differently, they agree to
+    # rounding (4.6e-14 relative measured on sigma_d_max), not bit for bit.
     tr, s = exact.traces, exact.summary
-    np.testing.assert_allclose(s["sigma_d_max"], np.max(tr["sigma_d"]), rtol=1e-15)
+    np.testing.assert_allclose(s["sigma_d_max"], np.max(tr["sigma_d"]), rtol=1e-12)
     np.testing.assert_allclose(s["sigma_d_rms"], np.sqrt(np.mean(tr["sigma_d"] ** 2)), rtol=1e-12)
     np.testing.assert_allclose(s["error_rms"], np.sqrt(np.mean(tr["error"] ** 2)), rtol=1e-12)
-    np.testing.assert_allclose(s["force_max"], np.max(np.abs(tr["force"])), rtol=1e-15)
-    np.testing.assert_allclose(s["phi_max"], np.max(np.abs(tr["phi"])), rtol=1e-15)
+    np.testing.assert_allclose(s["force_max"], np.max(np.abs(tr["force"])), rtol=1e-12)
+    np.testing.assert_allclose(s["phi_max"], np.max(np.abs(tr["phi"])), rtol=1e-12)
     # Traces follow SPEC: t_n = n τ, the plant starts on the nominal trajectory, e0 = q2N − q2.
     np.testing.assert_allclose(tr["t"], np.arange(tr["t"].size) * 1e-3, atol=1e-15)
     assert tr["q2"][0] == tr["q2_nominal"][0]
@@ -97,7 +100,7 @@ def test_t_skip_restricts_the_summaries(exact):
     np.testing.assert_allclose(
         s["sigma_d_rms"], np.sqrt(np.mean(tr["sigma_d"][late] ** 2)), rtol=1e-12
     )
-    np.testing.assert_allclose(s["error_max"], np.max(np.abs(tr["error"][late])), rtol=1e-15)
+    np.testing.assert_allclose(s["error_max"], np.max(np.abs(tr["error"][late])), rtol=1e-12)
 
 
 def test_free_motion_leaves_the_nominal_trajectory(exact):

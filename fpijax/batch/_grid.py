@@ -77,7 +77,7 @@ class Grid:
 
 
 def _refuse(name, spec, allowed):
-    raise ConfigError(f"sweep.{name}: got {spec!r}; allowed: {allowed}")
+    raise ConfigError(f"sweep.{name}: got {describe(spec)}; allowed: {allowed}")
 
 
 def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool", "vector")):
@@ -85,7 +85,7 @@ def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool
     schema, in a section that may vary, not shaping the compiled program, of one of ``kinds``
     (KeySpec kinds). Returns its KeySpec; raises ConfigError naming ``what``."""
     if not isinstance(key, str) or "." not in key:
-        raise ConfigError(f"{what}: got key {key!r}; allowed: a dotted key like plant.m2")
+        raise ConfigError(f"{what}: got key {describe(key)}; allowed: a dotted key like plant.m2")
     if key in SHAPE_KEYS:
         raise ConfigError(
             f"{what}: {key} cannot vary; it sets the shape of the compiled simulation. "
@@ -95,15 +95,20 @@ def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool
     spec = field_of(key, config)
     if key.split(".")[0] not in SWEEPABLE_SECTIONS or spec is None:
         raise ConfigError(
-            f"{what}: unknown key {key!r} for plant.type {config.plant['type']!r}; allowed: "
+            f"{what}: unknown key {describe(key)} for plant.type {config.plant['type']!r}; allowed: "
             f"numeric keys of {', '.join(SWEEPABLE_SECTIONS)} (see `fpijax keys`)"
         )
     if spec.kind not in kinds:
-        allowed = {"float": "continuous numeric", "int": "integer", "bool": "boolean",
-                   "vector": "vector"}
+        allowed = {
+            "float": "continuous numeric",
+            "int": "integer",
+            "bool": "boolean",
+            "vector": "vector",
+        }
         raise ConfigError(
             f"{what}: {key} is a {spec.kind} key and cannot vary here; allowed: "
-            + ", ".join(allowed[k] for k in kinds) + " keys"
+            + ", ".join(allowed[k] for k in kinds)
+            + " keys"
         )
     return spec
 
@@ -115,7 +120,7 @@ def _check_key(name: str, key: Any, config: Config) -> str:
 
 def _number(name, field, value, what="a finite number"):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"sweep.{name}.{field}: got {value!r}; allowed: {what}")
+        raise ConfigError(f"sweep.{name}.{field}: got {describe(value)}; allowed: {what}")
     return float(value)
 
 
@@ -215,7 +220,9 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
             try:
                 check_value(k, int(v) if field_of(k, config).kind == "int" else float(v), config)
             except ConfigError as exc:
-                raise ConfigError(f"sweep.{name}: value {v!r} out of range for {exc}") from None
+                raise ConfigError(
+                    f"sweep.{name}: value {describe(v)} out of range for {exc}"
+                ) from None
         if field_of(k, config).kind == "int" and not np.all(vals == np.round(vals)):
             raise ConfigError(f"sweep.{name}: {k} takes integers; got {vals.tolist()}")
     return Axis(str(name), keys, key_values[keys[0]], key_values)
