@@ -95,8 +95,8 @@ def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool
     spec = field_of(key, config)
     if key.split(".")[0] not in SWEEPABLE_SECTIONS or spec is None:
         raise ConfigError(
-            f"{what}: unknown key {describe(key)} for plant.type {config.plant['type']!r}; allowed: "
-            f"numeric keys of {', '.join(SWEEPABLE_SECTIONS)} (see `fpijax keys`)"
+            f"{what}: unknown key {describe(key)} for plant.type {config.plant['type']!r}; "
+            f"allowed: numeric keys of {', '.join(SWEEPABLE_SECTIONS)} (see `fpijax keys`)"
         )
     if spec.kind not in kinds:
         allowed = {
