@@ -269,3 +269,41 @@ def test_help_texts(capsys, command, words):
     text = " ".join(capsys.readouterr().out.split())
     for word in words:
         assert word in text, (command, word)
+
+
+def test_work_beyond_the_resources_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "big"
+    args = ["run", str(REPO / "sweeps/exact.yaml"), "--out", str(out)]
+    assert main([*args, "--set", "simulation.t_end=1e5"]) == 2  # 1e8 cycles of traces
+    assert "resources:" in capsys.readouterr().err and not out.exists()
+    assert main([*args, "--set", "simulation.t_end=100", "--max-hours", "1e-5"]) == 2
+    err = capsys.readouterr().err
+    assert "--max-hours 1e-05" in err and "cycles/s" in err and not out.exists()
+    sweep = ["sweep", str(REPO / "sweeps/m2_kc.yaml"), "--out", str(out), "--max-hours"]
+    assert main([*sweep, "1e-6"]) == 2
+    assert "272 points" not in capsys.readouterr().out and not out.exists()
+    for bad in ("0", "nan", "-1"):
+        assert main([*sweep, bad]) == 2
+        assert "--max-hours" in capsys.readouterr().err
+    assert main([*sweep[:-1], "--peer-timeout", "-1"]) == 2
+    assert "--peer-timeout" in capsys.readouterr().err and not out.exists()
+
+
+def test_sigterm_releases_the_directory_cleanly(tmp_path):
+    out = tmp_path / "term"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "fpijax.cli", "run", "sweeps/exact.yaml", "--out", str(out)]
+        + ["--set", "simulation.t_end=60"],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert "compiling and simulating" in p.stdout.readline()  # the lock is held by now
+    assert (out / LOCK).exists()
+    time.sleep(0.5)
+    p.send_signal(signal.SIGTERM)
+    rc = p.wait(120)
+    err = p.stderr.read()
+    assert rc == 143 and "terminated (SIGTERM)" in err and "Traceback" not in err
+    assert not (out / LOCK).exists() and "--resume" not in err

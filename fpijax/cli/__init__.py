@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import warnings
 from pathlib import Path
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_config_arguments(p, example="sweeps/exact.yaml")
     add_output_arguments(p, "results/<name>-run/")
+    _max_hours(p)
 
     p = sub.add_parser(
         "sweep",
@@ -61,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_config_arguments(p, example="sweeps/m2.yaml")
     add_output_arguments(p, "results/<name>/")
+    _max_hours(p)
     p.add_argument(
         "--batch-size", type=int, default=None, help="grid points per vmapped chunk (default 4096)"
     )
@@ -106,6 +109,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         metavar="I",
         help="this process's index, 0 to P-1 (process 0 writes the results)",
+    )
+    group.add_argument(
+        "--peer-timeout",
+        type=float,
+        metavar="SECONDS",
+        default=None,
+        help="how long a silent peer process is waited for before every process stops with "
+        "an error, the directory left resumable (default: $FPIJAX_PEER_TIMEOUT, else 60)",
     )
     p.add_argument(
         "--trace-points",
@@ -214,6 +225,7 @@ def cmd_run(args) -> int:
             "used (fpijax sweep runs the grid)"
         )
     out = args.out or Path("results") / f"{config.name}-run"
+    _guard(config, out, args.max_hours, sweep=False)
     prepare_directory(out, args.force, command="run", produces=RUN_FILES)  # before computing
     use_agg()
     print(
@@ -294,7 +306,19 @@ def cmd_sweep(args) -> int:
     trace_points = _parse_trace_points(args.trace_points, grid)
     flags = (args.coordinator, args.num_processes, args.process_id)
     explicit = check_flags(*flags)
+    from fpijax.batch._distributed import resolve_peer_timeout
+
+    resolve_peer_timeout(args.peer_timeout)  # refuse a bad value before anything starts
     out = args.out or Path("results") / config.name
+    _guard(
+        config,
+        out,
+        args.max_hours,
+        sweep=True,
+        trace_points=len(trace_points),
+        devices=args.devices,
+        processes=args.num_processes or 1,
+    )
     from fpijax.batch._distributed import DistributedError, cluster_environment
 
     produces = ("summary.npz", "summary.csv", "manifest.json", "chunks")
@@ -344,7 +368,9 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
     from fpijax.batch import _distributed as distributed
 
     if store is None:
-        distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+        distributed.initialize(
+            args.coordinator, args.num_processes, args.process_id, peer_timeout=args.peer_timeout
+        )
         me = distributed.process_id()
         # Process 0 checks and prepares the result directory; the others learn its verdict.
         opened = {}
@@ -450,12 +476,13 @@ def _print_sweep_table(result, summary_unit) -> None:
         rows.append((k, floor, lo, hi, summary_unit(k, plant)))
     head = ("summary", "floor", "grid min", "grid max", "unit")
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
-    line = lambda r: (
-        "  "
-        + "  ".join(  # noqa: E731
+
+    def line(r):
+        cells = (
             f"{c:<{w}}" if i in (0, 4) else f"{c:>{w}}" for i, (c, w) in enumerate(zip(r, widths))
         )
-    )
+        return "  " + "  ".join(cells)
+
     print(line(head).rstrip())
     for r in rows:
         print(line(r).rstrip())
@@ -499,23 +526,49 @@ def _write_trace_point(result, point, out: Path) -> None:
 # ---------------------------------------------------------------------------------------
 
 
-def estimate(config) -> dict:
-    """What ``run`` and ``sweep`` of ``config`` will take, estimated without computing:
-    points, cycles, seconds (compilation not included) and bytes of memory and disk."""
-    from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
+def _max_hours(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--max-hours",
+        type=float,
+        default=DEFAULT_MAX_HOURS,
+        metavar="H",
+        help="refuse, before computing, work estimated to take longer than H hours "
+        f"(default {DEFAULT_MAX_HOURS:g}; the estimate is fpijax check's)",
+    )
 
-    plant = config.plant_type
+
+DEFAULT_MAX_HOURS = 24.0
+
+
+def _rates(config, devices: int | None = None, processes: int = 1) -> tuple[float, float, bool]:
+    """(sweep, run) cycles per second for ``config``'s plant, and whether measured. The
+    sweep's scales with the devices (measured with 2) and processes."""
+    import os
+
+    name = config.plant_type.name
+    measured = name in SWEEP_CYCLES_PER_SECOND
+    sweep = SWEEP_CYCLES_PER_SECOND.get(name, min(SWEEP_CYCLES_PER_SECOND.values()))
+    run = RUN_CYCLES_PER_SECOND.get(name, min(RUN_CYCLES_PER_SECOND.values()))
+    devices = devices or os.cpu_count() or 2
+    return sweep * max(devices, 1) / 2 * max(processes, 1), run, measured
+
+
+def estimate(config, devices: int | None = None, processes: int = 1) -> dict:
+    """What ``run`` and ``sweep`` of ``config`` will take, estimated without computing:
+    points, cycles, seconds (compilation not included), bytes of memory and of disk
+    (:func:`fpijax.io._config.estimate_memory` and ``estimate_disk``)."""
+    from fpijax.io._config import estimate_disk, estimate_memory
+
+    sweep_rate, run_rate, measured = _rates(config, devices, processes)
     cycles = config.n_cycles
-    m = plant.inputs
-    traces = len(trace_names(plant)) + (m - 1) * len(SIGNAL_TRACES)
-    run_bytes = 3 * traces * cycles * 8  # device, host and the .npz buffer
-    slow = min(SWEEP_CYCLES_PER_SECOND.values()), min(RUN_CYCLES_PER_SECOND.values())
     out = {
         "cycles": cycles,
-        "run_seconds": cycles / RUN_CYCLES_PER_SECOND.get(plant.name, slow[1]),
-        "run_memory_bytes": run_bytes,
-        "run_disk_bytes": traces * cycles * 8,
-        "measured": plant.name in SWEEP_CYCLES_PER_SECOND,
+        "measured": measured,
+        "sweep_rate": sweep_rate,
+        "run_rate": run_rate,
+        "run_seconds": 2 * cycles / run_rate,  # the run and its floor run
+        "run_memory_bytes": estimate_memory(config, 2, traces=True),
+        "run_disk_bytes": estimate_disk(config, 1, traces=True),
     }
     if config.sweep is not None:
         from fpijax.batch._grid import parse_grid
@@ -524,18 +577,61 @@ def estimate(config) -> dict:
         plant_only = all(k.startswith("plant.") for a in grid.axes for k in a.keys)
         floors = 1 if plant_only else grid.size  # at most one floor run per grid point
         points = grid.size + floors
-        per_point = len(RESULT_NAMES) * 8
         out.update(
             {
                 "points": points,
                 "grid_points": grid.size,
-                "sweep_seconds": points * cycles / SWEEP_CYCLES_PER_SECOND.get(plant.name, slow[0]),
-                # the merged summaries, their chunks and the files written from them
-                "sweep_memory_bytes": 4 * points * per_point + 4096 * 2048,
-                "sweep_disk_bytes": 3 * points * per_point,
+                "sweep_seconds": points * cycles / sweep_rate,
+                "sweep_memory_bytes": estimate_memory(config, points, traces=False),
+                "sweep_disk_bytes": estimate_disk(config, points, traces=False),
             }
         )
     return out
+
+
+def _guard(
+    config, out, max_hours, sweep: bool, trace_points: int = 0, devices=None, processes: int = 1
+) -> None:
+    """The resource guard, before computing: memory and disk
+    (:func:`fpijax.io._config.check_resources`) and the estimated time against --max-hours."""
+    from fpijax.io._config import check_resources
+
+    if not (max_hours > 0):  # also NaN
+        raise ConfigError(f"--max-hours: got {max_hours!r}; allowed: a number of hours > 0")
+    e = estimate(config, devices, processes)
+    if sweep:
+        check_resources(
+            config,
+            e["points"],
+            traces=False,
+            out=out,
+            hint="fewer grid points, a shorter simulation.t_end or a larger simulation.dt",
+        )
+        if trace_points:
+            check_resources(
+                config,
+                2,
+                traces=True,
+                out=out,
+                hint="fewer --trace-points, or a shorter simulation.t_end",
+            )
+        seconds, what = e["sweep_seconds"], f"{e['points']} points x {e['cycles']} cycles"
+        rate = e["sweep_rate"]
+        fix = (
+            "fewer grid points, a shorter simulation.t_end, more --devices, or a cluster "
+            "(--num-processes)"
+        )
+    else:
+        check_resources(config, 2, traces=True, out=out)
+        seconds, what = e["run_seconds"], f"2 x {e['cycles']} cycles (the run and its floor)"
+        rate = e["run_rate"]
+        fix = "a shorter simulation.t_end or a larger simulation.dt"
+    if seconds > max_hours * 3600:
+        raise ConfigError(
+            f"resources: {what} take about {_duration(seconds)} at the {rate:.2g} cycles/s "
+            f"measured on a 2-core machine, more than --max-hours {max_hours:g}; use {fix}, "
+            "or pass a larger --max-hours if this machine is faster"
+        )
 
 
 def cmd_check(args) -> int:
@@ -560,6 +656,8 @@ def cmd_check(args) -> int:
             )
         _warn_swept_overrides(config, overrides)
     e = estimate(config)
+    from fpijax.io._config import available_memory
+
     basis = (
         f"from throughput measured for {config.plant_type.name} on a 2-core machine"
         if e["measured"]
@@ -568,16 +666,21 @@ def cmd_check(args) -> int:
     )
     print(f"estimates ({basis}; compiling adds {COMPILE_SECONDS[0]}-{COMPILE_SECONDS[1]} s):")
     print(
-        f"  fpijax run:   about {_duration(e['run_seconds'])}, memory about "
-        f"{_size(e['run_memory_bytes'])} (traces), {_size(e['run_disk_bytes'])} on disk"
+        f"  fpijax run:   about {_duration(e['run_seconds'])} ({e['run_rate']:.2g} cycles/s), "
+        f"memory about {_size(e['run_memory_bytes'])} (traces), "
+        f"{_size(e['run_disk_bytes'])} on disk"
     )
     if "points" in e:
         print(
             f"  fpijax sweep: {e['grid_points']} points + up to {e['points'] - e['grid_points']} "
-            f"floor run(s) x {e['cycles']} cycles: about {_duration(e['sweep_seconds'])}, "
-            f"memory about {_size(e['sweep_memory_bytes'])}, {_size(e['sweep_disk_bytes'])} "
-            "on disk (summaries only: memory does not grow with the cycles)"
+            f"floor run(s) x {e['cycles']} cycles: about {_duration(e['sweep_seconds'])} "
+            f"({e['sweep_rate']:.2g} cycles/s), memory about "
+            f"{_size(e['sweep_memory_bytes'])}, {_size(e['sweep_disk_bytes'])} on disk "
+            "(summaries only: memory does not grow with the cycles)"
         )
+    free = available_memory()
+    if free is not None:
+        print(f"  memory available now: {_size(free)}")
     return 0
 
 
@@ -596,12 +699,42 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"fpijax: warning: {text}", file=sys.stderr, flush=True)
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where Python next runs, so that the directory is released cleanly."""
+
+
+def _terminate(signum, frame):
+    import gc
+
+    # An exception raised inside a gc callback or a __del__ (JAX runs one at every
+    # collection) is printed and dropped: deliver the signal again a moment later instead.
+    callbacks = {getattr(cb, "__code__", None) for cb in gc.callbacks}
+    if frame is not None and (frame.f_code in callbacks or frame.f_code.co_name == "__del__"):
+        import os
+        import threading
+
+        threading.Timer(0.05, os.kill, (os.getpid(), signum)).start()
+        return
+    raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from fpijax.io._results import ResultsError, release_all, set_default_command
 
     set_default_command(args.command)
     code = 1
+    resume_hint = " (continue it with --resume)" if args.command == "sweep" else ""
+    previous = {}
+    for signum, default in (
+        (signal.SIGTERM, signal.SIG_DFL),
+        (signal.SIGINT, signal.default_int_handler),
+    ):
+        if signal.getsignal(signum) is default:
+            try:
+                previous[signum] = signal.signal(signum, _terminate)
+            except ValueError:  # not the main thread: leave signals alone
+                pass
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         try:
@@ -610,13 +743,13 @@ def main(argv: list[str] | None = None) -> int:
         except (ConfigError, ResultsError) as exc:
             print(f"fpijax: error: {exc}", file=sys.stderr)
             code = 2
-        except KeyboardInterrupt:
-            hint = " (continue it with --resume)" if args.command == "sweep" else ""
+        except (KeyboardInterrupt, _Terminated) as exc:
+            what = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
             print(
-                "fpijax: interrupted; the files written are complete, none half-written" + hint,
+                f"fpijax: {what}; the files written are complete, none half-written" + resume_hint,
                 file=sys.stderr,
             )
-            code = 130
+            code = 130 if isinstance(exc, KeyboardInterrupt) else 143
         except OSError as exc:  # a disk that fills up or goes away while writing
             print(
                 f"fpijax: error: {exc.filename or 'writing'}: {exc.strerror or exc}",
@@ -625,6 +758,8 @@ def main(argv: list[str] | None = None) -> int:
             code = 2
         finally:
             release_all(complete=code == 0)
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
     return code
 
 

@@ -449,9 +449,9 @@ def is_empty(out: str | Path) -> bool:
 
 
 def _inside(root: Path, path: Path) -> bool:
-    return os.path.realpath(path.parent).startswith(os.path.realpath(root)) and (
-        os.path.realpath(path.parent) + os.sep
-    ).startswith(os.path.realpath(root) + os.sep)
+    """Whether ``path``'s folder is ``root`` or inside it, links resolved."""
+    parent, top = os.path.realpath(path.parent), os.path.realpath(root)
+    return parent == top or parent.startswith(top + os.sep)
 
 
 def _remove_listed(root: Path, listing: _Listing, keep: tuple[str, ...] = ()) -> None:
