@@ -80,3 +80,13 @@ def test_cli_rank_prints_the_table_and_writes_its_files(tmp_path):
     assert {r["parameter"] for r in data["rows"]} >= {"plant.p3", "plant.Gb"}
     assert (out / "rank.csv").read_text().startswith("parameter,unit,model_value")
     assert (out / "rank.png").stat().st_size > 0
+
+
+def test_saturated_points_are_marked_not_read_as_measurements():
+    """arm2 with a2 at half the model's: the deformation overflows on most cycles, so that
+    ratio is a bound; it is marked in the table and the JSON."""
+    result = fpijax.rank({"plant": {"type": "arm2"}, "simulation": {"t_end": 2.0}})
+    a2 = row(result, "plant.a2")
+    assert a2.saturated[-0.5] == "overflow" and a2.saturated[0.1] == ""
+    assert "*" in result.table() and "bound, not a measurement" in result.table()
+    assert result.to_dict()["rows"][0]["saturated"]

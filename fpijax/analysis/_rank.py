@@ -36,6 +36,13 @@ STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where 
 PRECISE = 10.0  # ratio at ±10 % from which a parameter must be identified precisely
 ROUGH = 3.0  # ratio at ±50 % below which a parameter can stay rough
 BANDS = ("identify precisely", "moderate", "can stay rough")
+# A ratio whose run saturated or diverged is a bound, not a measurement: it is marked.
+MARKS = {"overflow": "*", "diverged": "!"}
+MARK_TEXT = {
+    "overflow": "the deformation overflowed (|r| reached D and was clipped): the ratio is a "
+    "bound, not a measurement; raise controller.D",
+    "diverged": "the adaptive run diverged: the ratio covers the cycles before it",
+}
 
 
 def _band(ratios: Mapping[float, float]) -> str:
@@ -56,6 +63,7 @@ class RankRow:
     absolute: bool  # steps are absolute (the model value is 0)
     values: dict[float, float]  # step → plant value (NaN where outside the declared range)
     ratio: dict[float, float]  # step → sigma_d_ratio (adaptive)
+    saturated: dict[float, str]  # step → "" or why the ratio is a bound: overflow, diverged
     error_adaptive: float  # error_max at the worst step, adaptive
     error_fixed: float  # the same point without adaptation
     fixed_diverged: bool
@@ -88,7 +96,12 @@ class RankResult:
         ]
         lines = []
         for r in self.rows:
-            steps = [f"{r.ratio[s]:.3g}" if np.isfinite(r.ratio[s]) else "-" for s in STEPS]
+            steps = [
+                (f"{r.ratio[s]:.3g}" + MARKS.get(r.saturated[s], ""))
+                if np.isfinite(r.ratio[s])
+                else "-"
+                for s in STEPS
+            ]
             fixed = "diverged" if r.fixed_diverged else f"{r.error_fixed:.2e}"
             lines.append(
                 [
@@ -110,7 +123,9 @@ class RankResult:
             f"bands: identify precisely if a 10 % error gives ratio >= {PRECISE:g}; can "
             f"stay rough if a 50 % error stays below {ROUGH:g}; errors at the worst step"
         )
-        return "\n".join([title, fmt(head), *map(fmt, lines), legend])
+        marks = sorted({m for r in self.rows for m in r.saturated.values() if m})
+        notes = [f"{MARKS[m]} {MARK_TEXT[m]}" for m in marks]
+        return "\n".join([title, fmt(head), *map(fmt, lines), legend, *notes])
 
     def to_dict(self) -> dict:
         return json_ready(
@@ -127,6 +142,7 @@ class RankResult:
                         "absolute_steps": r.absolute,
                         "plant_values": {str(s): r.values[s] for s in STEPS},
                         "sigma_d_ratio": {str(s): r.ratio[s] for s in STEPS},
+                        "saturated": {str(s): r.saturated[s] for s in STEPS},
                         "error_max_adaptive": r.error_adaptive,
                         "error_max_fixed": r.error_fixed,
                         "fixed_diverged": r.fixed_diverged,
@@ -195,6 +211,15 @@ class RankResult:
             [r.key.removeprefix("plant.") + (f"\n({r.unit})" if r.unit else "") for r in self.rows],
         )
         ax.set_ylabel("σ_d ratio over the floor (1)")
+        if any(m for r in self.rows for m in r.saturated.values()):
+            ax.bar(
+                [],
+                [],
+                color="white",
+                edgecolor="0.2",
+                hatch="///",
+                label="saturated or diverged: a bound",
+            )
         ax.set_title(f"{self.config.plant_type.name}: one parameter off the model at a time")
         ax.legend(fontsize="small", ncols=2)
         return ax
@@ -260,6 +285,14 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
         ratio = {
             meta[j][1]: (float(summary["sigma_d_ratio"][j]) if j in valid else np.nan) for j in idx
         }
+        saturated = {
+            meta[j][1]: "diverged"
+            if summary["diverged"][j]
+            else "overflow"
+            if summary["overflow"][j] > 0
+            else ""
+            for j in idx
+        }
         worst = max(valid, key=lambda j: summary["sigma_d_ratio"][j]) if valid else idx[0]
         rows.append(
             RankRow(
@@ -269,6 +302,7 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
                 absolute=floor[f"plant.{name}"] == 0.0,
                 values={meta[j][1]: meta[j][2] for j in idx},
                 ratio=ratio,
+                saturated=saturated,
                 error_adaptive=float(summary["error_max"][worst]),
                 error_fixed=float(summary["error_max"][n + worst]),
                 fixed_diverged=bool(summary["diverged"][n + worst]),
