@@ -595,7 +595,10 @@ def _guard(
     """The resource guard, before computing: memory and disk
     (:func:`fpijax.io._config.check_resources`) and the estimated time against --max-hours."""
     from fpijax.io._config import check_resources
+    from fpijax.io._results import check_target
 
+    if out is not None:
+        check_target(out)  # a file in the way says so, not "no free space"
     if not (max_hours > 0):  # also NaN
         raise ConfigError(f"--max-hours: got {max_hours!r}; allowed: a number of hours > 0")
     e = estimate(config, devices, processes)
@@ -681,6 +684,11 @@ def cmd_check(args) -> int:
     free = available_memory()
     if free is not None:
         print(f"  memory available now: {_size(free)}")
+    for command, is_sweep in (("run", False), ("sweep", True))[: 2 if "points" in e else 1]:
+        try:
+            _guard(config, None, DEFAULT_MAX_HOURS, sweep=is_sweep)
+        except ConfigError as exc:
+            _warn(f"fpijax {command} would refuse this config: {exc}")
     return 0
 
 

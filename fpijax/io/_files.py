@@ -328,6 +328,12 @@ def _check_target(out: Path) -> list[Path]:
     return list(reversed(missing))
 
 
+def check_target(out: str | Path) -> None:
+    """Refuse (ResultsError) an ``out`` that is a file, lies under a file or cannot be
+    written; changes nothing. :func:`claim` checks the same, and then creates it."""
+    _check_target(Path(os.path.abspath(out)))
+
+
 def _find_claim(path: Path) -> tuple[_Claim, str] | None:
     """The innermost claim holding ``path``, and the path relative to its root."""
     real = os.path.realpath(path)

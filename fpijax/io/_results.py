@@ -31,6 +31,7 @@ from fpijax.io._files import FiguresWarning as FiguresWarning
 from fpijax.io._files import ResultsError as ResultsError
 from fpijax.io._files import adopt_sweep as adopt_sweep
 from fpijax.io._files import atomic_open as atomic_open
+from fpijax.io._files import check_target as check_target
 from fpijax.io._files import claim as claim
 from fpijax.io._files import is_empty as is_empty
 from fpijax.io._files import lock_holder as lock_holder
