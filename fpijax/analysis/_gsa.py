@@ -54,7 +54,6 @@ import numpy as np
 
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._names import RATIO_NAMES, REAL_SUMMARIES
-from fpijax.analysis._sensitivity import summary_unit
 from fpijax.batch._grid import varied_key
 from fpijax.io._config import (
     Config,
@@ -64,6 +63,7 @@ from fpijax.io._config import (
     normalize_overrides,
     refuse_unknown_keys,
 )
+from fpijax.io._units import summary_unit
 
 METHODS = ("sobol", "morris")
 # The flags and counts are no output for variance analysis; the ratios are (SPEC §8).

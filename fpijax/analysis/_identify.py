@@ -118,7 +118,7 @@ def squared_unit(unit: str, superscript: str = "²") -> str:
 
 def loss_doc(loss: str, plant) -> str:
     """What a loss is, in the units of ``plant``: 'mean σ_d² (rad²)', 'mean e0² (m²)'."""
-    from fpijax.analysis._sensitivity import summary_unit
+    from fpijax.io._units import summary_unit
 
     unit = squared_unit(summary_unit(LOSSES[loss], plant))
     return f"mean {_LOSS_SYMBOL[loss]}²" + (f" ({unit})" if unit else "")
@@ -397,7 +397,7 @@ def plot_loss(result: IdentifyResult, ax=None):
     steps = [h["step"] for h in result.history]
     loss = np.array([h["loss"] for h in result.history])
     ax.semilogy(steps, np.maximum(loss, np.finfo(float).tiny), color="C0", lw=1.2)
-    from fpijax.analysis._sensitivity import summary_unit
+    from fpijax.io._units import summary_unit
 
     unit = squared_unit(summary_unit(result.spec.summary, result.config.plant_type), "$^2$")
     ax.set(

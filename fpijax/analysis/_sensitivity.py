@@ -66,6 +66,7 @@ from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
 from fpijax.batch._grid import varied_key
 from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
+from fpijax.io._units import summary_unit
 
 
 def plant_keys(config: Config) -> tuple[str, ...]:
@@ -79,21 +80,6 @@ FLOOR_RELATIVE = ("sigma_d_rms", "sigma_q_rms")
 # The absolute step, in the key's own unit, that stands in for ∂/∂ln p at a key whose value
 # is 0 (module docstring).
 ZERO_SCALE = 1.0
-def summary_unit(name: str, plant) -> str:
-    """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
-    σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
-    a ratio none ('')."""
-    if name.endswith("_ratio"):
-        return ""
-    if name.startswith(("sigma_", "phi_")):
-        return "rad"
-    if name.startswith("error_"):
-        return plant.unit("y")
-    if name.startswith("force_"):
-        return plant.unit("u")
-    return ""
-
-
 def check_keys(keys: Sequence[str], config: Config, what: str = "keys") -> tuple[str, ...]:
     """Validate dotted keys that can be differentiated: continuous keys that do not shape
     the simulation (:func:`fpijax.batch._grid.varied_key`), each once."""
