@@ -65,12 +65,17 @@ def build_parser() -> argparse.ArgumentParser:
     add_output_arguments(p, "results/<name>/")
     _max_hours(p)
     p.add_argument(
-        "--batch-size", type=int, default=None, help="grid points per vmapped chunk (default 4096)"
+        "--batch-size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="grid points per vmapped chunk (default 4096)",
     )
     p.add_argument(
         "--devices",
         type=int,
         default=None,
+        metavar="D",
         help="devices to shard each chunk over (default: all; on CPU one per core); "
         "per process under --num-processes",
     )
@@ -95,8 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     group = p.add_argument_group(
         "several processes (jax.distributed)",
-        "give all three, or none: a SLURM srun or Open MPI mpirun job step with more "
-        "than one task is then detected; otherwise one process runs",
+        "give --coordinator, --num-processes and --process-id together, or none: a SLURM "
+        "srun or Open MPI mpirun job step with more than one task is then detected; "
+        "otherwise one process runs",
     )
     group.add_argument(
         "--coordinator",
