@@ -464,3 +464,4 @@ def test_sel_says_what_it_chose_and_refuses_outside_the_grid(sweep_result):
     with pytest.raises(KeyError, match="no axis"):
         sweep_result.sel(m3=1.0)
     assert sweep_result.sel(m2=1.62).selected == {"plant.m2": 1.6}  # within half a step
+    assert sweep_result.sel(m2=5.0, strict=False).selected == {"plant.m2": 1.6}

@@ -340,15 +340,17 @@ class SweepResult:
             )
         raise KeyError(f"no axis {name!r}; axes are {', '.join(names)}")
 
-    def sel(self, selection: Mapping[str, float] | None = None, **coords):
+    def sel(self, selection: Mapping[str, float] | None = None, strict: bool = True, **coords):
         """Pick the grid point nearest to each given coordinate.
 
         ``result.sel(m2=1.2)``, ``result.sel(plant__m2=1.2)`` or ``result.sel({"plant.m2": 1.2})``.
         Returns a SweepResult over the remaining axes, or a :class:`SelectedPoint` (a dict of
         scalars) when none remain. Either says which grid values were chosen in its
         ``selected`` attribute (axis name → value). A coordinate outside the axis's range
-        (beyond half a grid step of its ends), or that is not a finite number, is refused
-        with ValueError; an unknown axis with KeyError.
+        (beyond half a grid step of its ends) is refused with ValueError, unless
+        ``strict=False`` (then the nearest end is taken: what a slice "at the model's
+        value" wants); one that is not a finite number always is; an unknown axis is a
+        KeyError.
         """
         wanted = {**(selection or {}), **coords}
         index: list[Any] = [slice(None)] * len(self.axes)
@@ -366,7 +368,7 @@ class SweepResult:
             lo, hi = float(np.min(values)), float(np.max(values))
             step = float(np.min(np.diff(np.sort(values)))) if values.size > 1 else 0.0
             slack = 0.5 * step + 1e-9 * max(abs(lo), abs(hi), 1e-300)
-            if v < lo - slack or v > hi + slack:
+            if strict and (v < lo - slack or v > hi + slack):
                 raise ValueError(
                     f"sel: {axis.name} = {v:g} is outside the grid's range {lo:g} … {hi:g}"
                     + (f" ({values.size} values)" if values.size > 1 else " (a single value)")
