@@ -612,7 +612,7 @@ def sweep_figures(result) -> dict:
             others = {
                 a.name: model_value(result, a) for k, a in enumerate(result.axes) if k not in (i, j)
             }
-            sliced = result.sel(others)
+            sliced = result.sel(others, strict=False)
             names = "_".join(a.name.replace(".", "-") for a in sliced.axes)
             figures[f"map_{names}"] = plot_sweep(sliced)
     return figures
