@@ -98,8 +98,8 @@ def test_two_local_processes_equal_one(tmp_path):
 
     want, got = summary(one), summary(two)
     assert set(got) == set(want)
-    for name, value in want.items():
-        np.testing.assert_allclose(got[name], value, rtol=1e-12, atol=0, err_msg=name)
+    for name, value in want.items():  # bitwise: one code path serves every layout
+        np.testing.assert_array_equal(got[name], value, err_msg=name)
     manifest = json.loads((two / "manifest.json").read_text())
     assert manifest["process_count"] == 2 and manifest["device_count"] == 2
     assert [p["process_id"] for p in manifest["processes"]] == [0, 1]
