@@ -104,8 +104,15 @@ def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, 
     else:
         r_real = ops.output_top(s, force, plant)
 
-    # Metrics: they do not depend on the law.
-    sigma_d = significance(r_real, r_def, ctrl.D)
+    # Metrics: they do not depend on the law. For m = 1 the rotation law keeps exactly the
+    # metric's angle coordinates θ(r_real,n), θ(r_def,n) (the same clip, the same arcsin), so
+    # σ_d is their difference: one copy of each arcsin polynomial in the compiled cycle
+    # instead of two (XLA does not merge them; benchmarks/README.md, A/B "theta_once").
+    law_state = law.observe(memory.law, r_real, r_def, ctrl)
+    if law.name == "rotation" and jnp.ndim(r_real) == 0:
+        sigma_d = jnp.abs(law_state.real - law_state.deformed)
+    else:
+        sigma_d = significance(r_real, r_def, ctrl.D)
     sigma_q = significance(force, apply_need(need, r_real), ctrl.D_q)
 
     memory = ControllerMemory(
@@ -113,7 +120,7 @@ def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, 
         force=force,
         measured=tuple(measured_next),
         integrated_error=memory.integrated_error + dt * errors[0],
-        law=law.observe(memory.law, r_real, r_def, ctrl),
+        law=law_state,
     )
     record = CycleRecord(errors[0], force, r_des, r_def, r_real, sigma_d, sigma_q, phi, overflow)
     return memory, record

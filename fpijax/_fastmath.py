@@ -7,6 +7,13 @@ reduction, all multiply-adds that XLA vectorises, accurate to a few ulp (the tes
 it with NumPy's arcsin). Measured at batch 4096: 16.1M against 13.5-13.8M cycles/s on two
 CPU devices, 8.2M against 6.0-6.3M on one. The polynomial sine then gave 18.6-18.9M
 against 16.5M on two devices.
+
+Both polynomials are Chebyshev interpolants (13 and 9 coefficients, fitted in 60-digit
+arithmetic by benchmarks/fit_fastmath.py) in place of the Taylor series (26 and 12 terms),
+evaluated by Estrin's scheme: half the multiply-adds, and a dependency chain of depth 4
+instead of 25. In XLA's CPU kernels the Horner chain was latency-bound (about 19 clock
+cycles per point for a kernel holding two arcsin polynomials; benchmarks/README.md).
+Largest difference from NumPy: 4.2e-16 relative (arcsin), 2.2e-16 absolute (sine).
 """
 
 from __future__ import annotations
@@ -15,32 +22,67 @@ import math
 
 import jax.numpy as jnp
 
-# Taylor coefficients of arcsin(u)/u in z = u²: (2k)! / (4^k (k!)² (2k + 1)). On |u| ≤ 1/2
-# (z ≤ 1/4) the 26 terms k = 0..25 leave a truncation error below 1e-17 relative.
-_COEFFS = tuple(math.comb(2 * k, k) / (4.0**k * (2 * k + 1)) for k in range(26))
+# arcsin(u) = u + u·z·P(z), z = u² ≤ 1/4: P interpolates (arcsin(√z)/√z − 1)/z at 13
+# Chebyshev nodes of [0, 1/4] (degree 12; the interpolation error is below 1e-17 of the
+# result). Monomial coefficients, lowest power first.
+_ASIN = (
+    0.16666666666666669,
+    0.07499999999998433,
+    0.04464285714635543,
+    0.030381944138531247,
+    0.02237217294214989,
+    0.017352392720869973,
+    0.013971212973552933,
+    0.011479177415184906,
+    0.01032281435018578,
+    0.005457506718640358,
+    0.01740087944269402,
+    -0.014851887071247204,
+    0.028757851367421566,
+)
+# sin(y) = y + y·z·S(z), z = y² ≤ (π/2)²: S interpolates (sin(√z)/√z − 1)/z at 9 Chebyshev
+# nodes of [0, (π/2)²] (degree 8).
+_SIN = (
+    -0.16666666666666666,
+    0.008333333333333333,
+    -0.00019841269841269806,
+    2.7557319223971264e-06,
+    -2.5052108382391406e-08,
+    1.605904347941901e-10,
+    -7.647139121983424e-13,
+    2.8104687777073216e-15,
+    -8.006069886350886e-18,
+)
+
+
+def estrin(z, coeffs):
+    """Σ_k coeffs[k]·z^k by Estrin's scheme: pairs c_i + c_{i+1}·z, then pairs of those
+    with z², z⁴, …; a tree of depth ⌈log2 len⌉ instead of Horner's chain of len − 1."""
+    terms = list(coeffs)
+    power = z
+    while len(terms) > 1:
+        terms = [
+            terms[i] + power * terms[i + 1] if i + 1 < len(terms) else terms[i]
+            for i in range(0, len(terms), 2)
+        ]
+        if len(terms) > 1:
+            power = power * power
+    return terms[0]
 
 
 def asin(x):
     """arcsin(x) (rad) for x in [−1, 1].
 
-    |x| ≤ 1/2: the series in x². |x| > 1/2: arcsin|x| = π/2 − 2·arcsin(√((1 − |x|)/2)),
+    |x| ≤ 1/2: the polynomial in x². |x| > 1/2: arcsin|x| = π/2 − 2·arcsin(√((1 − |x|)/2)),
     whose argument is again ≤ 1/2 (and 1 − |x| is exact there).
     """
     a = jnp.abs(x)
     big = a > 0.5
     u = jnp.where(big, jnp.sqrt(jnp.where(big, (1.0 - a) * 0.5, 0.0)), a)
     z = u * u
-    poly = _COEFFS[-1]
-    for c in reversed(_COEFFS[:-1]):
-        poly = poly * z + c
-    r = u * poly
+    r = u + u * (z * estrin(z, _ASIN))
     r = jnp.where(big, (0.5 * math.pi) - 2.0 * r, r)
     return jnp.where(x < 0, -r, r)
-
-
-# Taylor coefficients of sin(y)/y in y²: (−1)^k / (2k + 1)!. On |y| ≤ π/2 the 12 terms
-# k = 0..11 leave a truncation error below 1e-18 relative.
-_SIN_COEFFS = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(12))
 
 
 def sin(x):
@@ -52,7 +94,6 @@ def sin(x):
     half_pi = 0.5 * math.pi
     y = jnp.where(x > half_pi, math.pi - x, jnp.where(x < -half_pi, -math.pi - x, x))
     z = y * y
-    poly = _SIN_COEFFS[-1]
-    for c in reversed(_SIN_COEFFS[:-1]):
-        poly = poly * z + c
-    return y * poly
+    # The first coefficient by one Horner step: with XLA's FMA contraction the plain Estrin
+    # tree is 1.5 ulp off near |y| = 1, this 1 ulp.
+    return y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:])))

@@ -6,6 +6,11 @@ stores nothing per cycle. With ``traces=True`` the per-cycle signals come out to
 Divergence (SPEC §4, §7.1): at the first cycle n whose end state, force or deformed response
 is not finite, or whose max_i |e0,i| exceeds ``simulation.error_limit``, the controller and
 plant carry freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on.
+For scalar signals (m = 1) the test checks the end state and Q only: Q = a + b·r_def is not
+finite whenever r_def is not (a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too
+changes no outcome; it only cost another copy of the deformation's polynomials in the
+compiled cycle (150 of 2,351 XLA flops per point-cycle, 4-5 % of the run time;
+benchmarks/README.md, A/B "finite_q").
 """
 
 from __future__ import annotations
@@ -186,9 +191,8 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         nominal = nominal_chain(carry.nominal_state, t)
         memory, rec = control_cycle(carry.memory, nominal, n, coeffs, params, static, ops, law)
         error = _largest(rec.error)
-        diverging = ~_all_finite(memory.state, rec.force, rec.r_def) | (
-            error > params.simulation.error_limit
-        )
+        checked = (memory.state, rec.force) if m == 1 else (memory.state, rec.force, rec.r_def)
+        diverging = ~_all_finite(*checked) | (error > params.simulation.error_limit)
         frozen = carry.acc.diverged | diverging
         counted = ~frozen & (t >= params.simulation.t_skip)
         acc = _accumulate(carry.acc, rec, error, counted, diverging, t)

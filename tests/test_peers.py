@@ -32,7 +32,7 @@ CASES = [
         BILINEAR,
         True,
     ),
-    ("overflow", {"m2": np.array([0.6, 1.4, 2.0])}, {"controller.D": 30.0}, True),
+    ("overflow", {"m2": np.array([0.6, 1.4, 2.0])}, {"controller.D": 40.0}, True),
     (
         "diverging",
         {"m2": np.array([0.4, 1.0, 2.5])},

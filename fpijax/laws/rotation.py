@@ -103,7 +103,8 @@ def update(state: RotationState, r_des, ctrl):
 
 def observe(state: RotationState, r_real, r_def, ctrl) -> RotationState:
     if jnp.ndim(r_real) == 0:
-        # The metrics compute the same two angles this cycle; XLA shares them (CSE).
+        # The cycle's σ_d is read from these two (fpijax._cycle): they must stay the metric's
+        # angle coordinates, angle_coordinate(·, D).
         theta_real, real_clipped = angle_coordinate(r_real, ctrl.D)
         theta_def, def_clipped = angle_coordinate(r_def, ctrl.D)
         return RotationState(theta_real, theta_def, real_clipped | def_clipped)
