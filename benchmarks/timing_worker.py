@@ -16,6 +16,7 @@ per line on stdin and answers one JSON line on stdout:
                                              -> compile_seconds, cycles, devices
     {"op": "time", "id": ..., "repeats": 3}  -> seconds, cpu_seconds: one per repeat
     {"op": "summary", "id": ..., "names": [...]} -> the summaries of the grid, as lists
+    {"op": "hlo", "id": ...}                 -> fusions per cycle and XLA's cost analysis
     {"op": "quit"}
 
 Timing is the same everywhere: AOT ``lower().compile()`` timed on its own, then each run
@@ -100,6 +101,58 @@ def start() -> SimpleNamespace:
     pkg.devices.request_cpu_devices(pkg.devices.available_cores())
     pkg.precision.enable_x64()
     return pkg
+
+
+def while_body_stats(hlo_text: str) -> dict:
+    """Kernels per cycle of the compiled loop, from its optimized HLO text.
+
+    The closed loop is the while loop with the most instructions in its body; its body's
+    fusions are the kernels one cycle runs (each one pass over the points), and the ops
+    inside them are counted by kind (``ops_in_fusions``)."""
+    import re
+
+    comps = {}
+    for block in re.split(r"\n(?=(?:ENTRY )?%[\w.\-]+ [^\n]*\{\n)", hlo_text):
+        m = re.match(r"\s*(?:ENTRY )?(%[\w.\-]+)", block)
+        if m:
+            comps[m.group(1)] = block
+
+    def ops(name):
+        out: dict[str, int] = {}
+        for line in comps.get(name, "").split("\n")[1:]:
+            m = re.search(r"= [^ ]+ ([\w\-]+)\(", line)
+            if m:
+                out[m.group(1)] = out.get(m.group(1), 0) + 1
+        return out
+
+    bodies = re.findall(r" while\(.*?body=(%[\w.\-]+)", hlo_text)
+    if not bodies:
+        return {}
+    body = max(bodies, key=lambda b: sum(ops(b).values()))
+    own = ops(body)
+    inner: dict[str, int] = {}
+    params = 0
+    for line in comps[body].split("\n")[1:]:
+        m = re.search(r" fusion\(.*?calls=(%[\w.\-]+)", line)
+        if m:
+            for k, v in ops(m.group(1)).items():
+                inner[k] = inner.get(k, 0) + v
+            params += ops(m.group(1)).get("parameter", 0)
+    return {
+        "fusions_per_cycle": own.get("fusion", 0),
+        "copies_per_cycle": own.get("copy", 0),
+        "custom_calls_per_cycle": own.get("custom-call", 0),
+        "fusion_parameters_per_cycle": params,
+        "ops_in_fusions": dict(sorted(inner.items(), key=lambda kv: -kv[1])),
+        "body_ops": own,
+    }
+
+
+def cost(compiled) -> dict:
+    c = compiled.cost_analysis()
+    c = c[0] if isinstance(c, (list, tuple)) else c
+    c = c or {}
+    return {k: float(c[k]) for k in ("flops", "bytes accessed", "transcendentals") if k in c}
 
 
 @dataclass
@@ -213,6 +266,14 @@ def serve() -> int:
             elif op == "time":
                 runs = timed_runs(held[req["id"]], req["repeats"])
                 reply = {"seconds": [w for w, _ in runs], "cpu_seconds": [c for _, c in runs]}
+            elif op == "hlo":
+                p = held[req["id"]]
+                reply = {
+                    **while_body_stats(p.compiled.as_text()),
+                    "cost": cost(p.compiled),
+                    "batch": p.batch,
+                    "devices": p.devices,
+                }
             elif op == "summary":
                 reply = summaries(held[req["id"]], req["names"])
             else:

@@ -1,0 +1,373 @@
+"""A/B pairs of fpijax variants in one run: XLA flags, engine edits, batch per device.
+
+Each variant is a worker process (``timing_worker.py --serve``) with its own copy of the
+package (the tree's ``fpijax``, with the variant's source edits applied) and its own
+environment (``XLA_FLAGS``). All compile the same two_mass grid (plant.m2 0.5–2 kg, closed
+forms) and horizon; their runs then alternate round by round (the order rotates and reverses
+every round), so that the load of a shared machine falls on all of them alike. Reported per
+variant: best wall and CPU-time cycles/s, the median of the per-round ratios to the first
+variant, kernels (fusions) per cycle and XLA's flops and bytes per point-cycle, compile
+seconds, and the largest relative difference of its summaries from the first variant's
+(performance changes must keep every number).
+
+    python benchmarks/ab.py                         # the default candidate list
+    python benchmarks/ab.py --variants base vw512 --devices 2 --rounds 8
+    python benchmarks/ab.py --list
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+#: name → {"doc", "env" (extra environment), "edits" [(file, old, new)], "batch" override}.
+VARIANTS: dict[str, dict] = {
+    "base": {"doc": "the tree as it is"},
+    "vw512": {
+        "doc": "XLA_FLAGS=--xla_cpu_prefer_vector_width=512 (XLA's default is 256 bits)",
+        "env": {"XLA_FLAGS": "--xla_cpu_prefer_vector_width=512"},
+    },
+    "thunks_off": {
+        "doc": "XLA_FLAGS=--xla_cpu_use_thunk_runtime=false (the flag is still parsed)",
+        "env": {"XLA_FLAGS": "--xla_cpu_use_thunk_runtime=false"},
+    },
+    "no_fusion_emitters": {
+        "doc": "XLA_FLAGS=--xla_cpu_use_fusion_emitters=false (the older loop emitter)",
+        "env": {"XLA_FLAGS": "--xla_cpu_use_fusion_emitters=false"},
+    },
+    "unroll2": {
+        "doc": "lax.scan over cycles with unroll=2",
+        "edits": [
+            (
+                "fpijax/_loop.py",
+                "jax.lax.scan(step, carry0, jnp.arange(static.n_cycles))",
+                "jax.lax.scan(step, carry0, jnp.arange(static.n_cycles), unroll=2)",
+            )
+        ],
+    },
+    "theta_once": {
+        "doc": "angle coordinates of r_real, r_def computed once (metrics reuse the law's); "
+        "merged in 6a79ceb (applies to its parent's tree)",
+        "edits": [
+            (
+                "fpijax/_cycle.py",
+                "    sigma_d = significance(r_real, r_def, ctrl.D)\n",
+                "    law_memory = law.observe(memory.law, r_real, r_def, ctrl)\n"
+                "    if jnp.ndim(r_real) == 0 and law.name == 'rotation':\n"
+                "        sigma_d = jnp.abs(law_memory.real - law_memory.deformed)\n"
+                "    else:\n"
+                "        sigma_d = significance(r_real, r_def, ctrl.D)\n",
+            ),
+            (
+                "fpijax/_cycle.py",
+                "        law=law.observe(memory.law, r_real, r_def, ctrl),\n",
+                "        law=law_memory,\n",
+            ),
+        ],
+    },
+    "barrier_asin": {
+        "doc": "each arcsin materialised once (lax.optimization_barrier on its result), "
+        "instead of its polynomial recomputed in every consumer fusion",
+        "edits": [
+            (
+                "fpijax/_fastmath.py",
+                "    return jnp.where(x < 0, -r, r)\n",
+                "    import jax\n\n"
+                "    return jax.lax.optimization_barrier(jnp.where(x < 0, -r, r))\n",
+            )
+        ],
+    },
+    "barrier_sin": {
+        "doc": "the deformation's sine materialised once (optimization_barrier)",
+        "edits": [
+            (
+                "fpijax/_fastmath.py",
+                "    return y * poly\n",
+                "    import jax\n\n    return jax.lax.optimization_barrier(y * poly)\n",
+            )
+        ],
+    },
+    "recip_mass": {
+        "doc": "two_mass vector field multiplies by 1/m1, 1/m2 (hoisted out of the loop) "
+        "instead of dividing (changes rounding by an ulp per operation)",
+        "edits": [
+            (
+                "fpijax/plants/two_mass.py",
+                "    return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)",
+                "    return (v1, v2, (force - f1) * (1.0 / p.m1), "
+                "(f1 - p.k2 * d2 - p.b2 * v2) * (1.0 / p.m2))",
+            )
+        ],
+    },
+    "ablate_metric_acc": {
+        "doc": "ABLATION (changes the summaries): no sigma_d, sigma_q, phi accumulators",
+        "ablation": True,
+        "edits": [
+            (
+                "fpijax/_loop.py",
+                "        sigma_d_sq=add(acc.sigma_d_sq, rec.sigma_d),\n"
+                "        sigma_d_max=top(acc.sigma_d_max, rec.sigma_d),\n"
+                "        sigma_q_sq=add(acc.sigma_q_sq, rec.sigma_q),\n"
+                "        sigma_q_max=top(acc.sigma_q_max, rec.sigma_q),\n",
+                "        sigma_d_sq=acc.sigma_d_sq,\n        sigma_d_max=acc.sigma_d_max,\n"
+                "        sigma_q_sq=acc.sigma_q_sq,\n        sigma_q_max=acc.sigma_q_max,\n",
+            ),
+            (
+                "fpijax/_loop.py",
+                "        phi_max=top(acc.phi_max, rec.phi),\n",
+                "        phi_max=acc.phi_max,\n",
+            ),
+        ],
+    },
+    "finite_q": {
+        "doc": "divergence test on the end state and Q only for m = 1: a non-finite r_def "
+        "makes Q = a + b r_def non-finite, so the r_def test is implied; merged in 6a79ceb",
+        "edits": [
+            (
+                "fpijax/_loop.py",
+                "        diverging = ~_all_finite(memory.state, rec.force, rec.r_def) | (",
+                "        checked = (memory.state, rec.force) if m == 1 else "
+                "(memory.state, rec.force, rec.r_def)\n"
+                "        diverging = ~_all_finite(*checked) | (",
+            )
+        ],
+    },
+}
+for _b in (1024, 2048, 8192):
+    VARIANTS[f"batch{_b}"] = {"doc": f"{_b} points per device instead of 4096", "batch": _b}
+DEFAULT = ["base", "vw512", "theta_once", "unroll2", "thunks_off", "batch2048", "batch8192"]
+
+
+def resolve(name: str) -> dict:
+    """A variant by name; ``a+b`` combines a and b (environments merged, XLA_FLAGS joined,
+    edits applied in order)."""
+
+    def part(p):
+        if p.startswith("tree="):
+            return {"doc": f"the package of {p[5:]}", "root": p[5:]}
+        if p.startswith("git="):
+            return {"doc": f"the package at commit {p[4:]}", "commit": p[4:]}
+        return VARIANTS[p]
+
+    parts = [part(p) for p in name.split("+")]
+    out: dict = {"doc": " + ".join(p["doc"] for p in parts), "env": {}, "edits": []}
+    for p in parts:
+        for k, v in p.get("env", {}).items():
+            out["env"][k] = f"{out['env'][k]} {v}" if k in out["env"] else v
+        out["edits"] += p.get("edits", [])
+        for key in ("batch", "root", "commit"):
+            if key in p:
+                out[key] = p[key]
+    return out
+
+
+class Worker:
+    def __init__(self, path: Path, env: dict):
+        self.proc = subprocess.Popen(
+            [sys.executable, str(HERE / "timing_worker.py"), "--serve", "--path", str(path)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            cwd=path,
+            env={**os.environ, **env},
+        )
+
+    def ask(self, **req):
+        self.proc.stdin.write(json.dumps(req) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"worker exited ({self.proc.wait()})")
+        reply = json.loads(line)
+        if "error" in reply:
+            raise RuntimeError(reply["error"])
+        return reply
+
+    def close(self):
+        if self.proc.poll() is None:
+            try:
+                self.ask(op="quit")
+            except (RuntimeError, BrokenPipeError, ValueError):
+                pass
+            self.proc.wait(timeout=60)
+
+
+def make_package(root: Path, edits, where: Path, commit: str | None = None) -> Path:
+    """A copy of ``root``'s fpijax package (or of commit ``commit``'s) under ``where``, with
+    ``edits`` applied."""
+    if commit is not None:
+        where.mkdir(parents=True)
+        archive = subprocess.run(
+            ["git", "-C", str(ROOT), "archive", commit, "fpijax"], check=True, capture_output=True
+        ).stdout
+        subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
+    else:
+        shutil.copytree(
+            root / "fpijax", where / "fpijax", ignore=shutil.ignore_patterns("__pycache__")
+        )
+    for rel, old, new in edits or ():
+        f = where / rel
+        text = f.read_text()
+        if text.count(old) != 1:
+            raise RuntimeError(f"edit of {rel}: expected one occurrence of {old!r}")
+        f.write_text(text.replace(old, new))
+    return where
+
+
+def run(names, root, batch, devices, t_end, rounds, repeats, log) -> dict:
+    tmp = Path(tempfile.mkdtemp(prefix="fpijax-ab-"))
+    workers: dict[str, Worker] = {}
+    out = {
+        "command": "python benchmarks/ab.py " + " ".join(sys.argv[1:]),
+        "root": str(root),
+        "devices": devices,
+        "t_end": t_end,
+        "grid": "plant.m2 in linspace(0.5, 2.0, batch), two_mass closed forms",
+        "rounds": rounds,
+        "repeats_per_round": repeats,
+        "variants": {},
+    }
+    try:
+        for name in names:
+            v = resolve(name)
+            pkg = make_package(
+                Path(v.get("root", root)), v.get("edits"), tmp / str(len(workers)), v.get("commit")
+            )
+            workers[name] = Worker(pkg, v.get("env", {}))
+            workers[name].ask(op="hello")
+        sums = {}
+        for name, w in workers.items():
+            v = resolve(name)
+            b = v.get("batch", batch) * devices
+            reply = w.ask(
+                op="prepare",
+                id="x",
+                config={"simulation": {"t_end": t_end}},
+                key="plant.m2",
+                grid=[0.5, 2.0],
+                batch=b,
+                devices=devices,
+                closed_form=True,
+            )
+            hlo = w.ask(op="hlo", id="x")
+            sums[name] = w.ask(op="summary", id="x", names=["sigma_d_max", "error_rms", "phi_max"])
+            out["variants"][name] = {
+                "doc": v["doc"],
+                "env": v.get("env", {}),
+                "edits": [e[0] for e in v.get("edits", [])],
+                "batch": b,
+                "cycles": reply["cycles"],
+                "compile_seconds": reply["compile_seconds"],
+                "fusions_per_cycle": hlo.get("fusions_per_cycle"),
+                "copies_per_cycle": hlo.get("copies_per_cycle"),
+                "xla_flops_per_point_cycle": hlo["cost"].get("flops", np.nan) * devices / b,
+                "xla_bytes_per_point_cycle": hlo["cost"].get("bytes accessed", np.nan)
+                * devices
+                / b,
+            }
+            log(
+                f"{name}: compiled in {reply['compile_seconds']:.2f} s, "
+                f"{hlo.get('fusions_per_cycle')} fusions per cycle"
+            )
+        base = names[0]
+        for name in names:  # same numbers (same batch only)
+            if out["variants"][name]["batch"] != out["variants"][base]["batch"]:
+                continue
+            diff = 0.0
+            for k in sums[base]:
+                a, b = np.asarray(sums[name][k], float), np.asarray(sums[base][k], float)
+                diff = max(diff, float(np.nanmax(np.abs(a - b) / np.maximum(np.abs(b), 1e-300))))
+            out["variants"][name]["summary_max_rel_diff_vs_first"] = diff
+        wall = {n: [] for n in names}
+        cpu = {n: [] for n in names}
+        for r in range(rounds):
+            order = names[r % len(names) :] + names[: r % len(names)]
+            if r % 2:
+                order = order[::-1]
+            for name in order:
+                reply = workers[name].ask(op="time", id="x", repeats=repeats)
+                wall[name].append(min(reply["seconds"]))
+                cpu[name].append(min(reply["cpu_seconds"]))
+            log(
+                f"round {r + 1}/{rounds}: "
+                + ", ".join(f"{n} {wall[base][-1] / wall[n][-1]:.3f}" for n in names[1:])
+            )
+        for name in names:
+            v = out["variants"][name]
+            pc = v["batch"] * v["cycles"]
+            ratios = [
+                (pc / w) / (out["variants"][base]["batch"] * out["variants"][base]["cycles"] / wb)
+                for w, wb in zip(wall[name], wall[base])
+            ]
+            cpu_ratios = [
+                (pc / c) / (out["variants"][base]["batch"] * out["variants"][base]["cycles"] / cb)
+                for c, cb in zip(cpu[name], cpu[base])
+            ]
+            v.update(
+                {
+                    "cycles_per_second": pc / min(wall[name]),
+                    "cycles_per_cpu_second": pc / min(cpu[name]),
+                    "ratio_vs_first_median_of_rounds": statistics.median(ratios),
+                    "ratio_vs_first_per_round": ratios,
+                    "cpu_ratio_vs_first_median_of_rounds": statistics.median(cpu_ratios),
+                    "run_seconds": wall[name],
+                    "cpu_seconds": cpu[name],
+                }
+            )
+        return out
+    finally:
+        for w in workers.values():
+            w.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--variants", nargs="*", default=DEFAULT)
+    parser.add_argument("--root", type=Path, default=ROOT, help="tree whose fpijax is copied")
+    parser.add_argument("--batch", type=int, default=4096, help="points per device")
+    parser.add_argument("--devices", type=int, default=1)
+    parser.add_argument("--t-end", type=float, default=0.5)
+    parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--list", action="store_true")
+    args = parser.parse_args(argv)
+    if args.list:
+        for name, v in VARIANTS.items():
+            print(f"{name:20s} {v['doc']}")
+        return 0
+
+    def log(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    out = run(
+        args.variants,
+        args.root.resolve(),
+        args.batch,
+        args.devices,
+        args.t_end,
+        args.rounds,
+        args.repeats,
+        log,
+    )
+    out["wall_seconds"] = time.perf_counter() - t0
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
