@@ -112,6 +112,16 @@ VARIANTS: dict[str, dict] = {
             )
         ],
     },
+    "rk4_rolled": {
+        "doc": "RK4 substeps as a rolled lax.scan (a while loop) instead of unrolled",
+        "edits": [
+            (
+                "fpijax/_rk4.py",
+                "unroll=substeps <= 8)",
+                "unroll=1)",
+            )
+        ],
+    },
     "ablate_metric_acc": {
         "doc": "ABLATION (changes the summaries): no sigma_d, sigma_q, phi accumulators",
         "ablation": True,

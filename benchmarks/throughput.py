@@ -28,6 +28,17 @@ points × cycles / run seconds.
    from the worker's CPU time per run.
 3. The NumPy and Numba references (two_mass only) on the same m2 grid: the NumPy loop on a
    short horizon and few points (it is slow), scaled to cycles per second.
+4. ``peers``: fpijax against the two performance peers, in the same run and on the same work
+   (two_mass closed forms, plant.m2 grid, batch 4096, 1000 cycles): the hand-vectorised C
+   loop (``c_reference.c``, compiled on the fly; skipped with a message where no C compiler
+   works) on 1 thread and on all, and the Numba peer (``numba_peer.py``) with ``prange``;
+   fpijax on 1 device and on all, and (in a worker process, since XLA reads its flags at
+   start) with ``--xla_cpu_prefer_vector_width=512``. Their runs alternate round by round;
+   reported are the best wall-clock cycles/s, the cycles per CPU-second, and the ratios
+   fpijax/C (1 device against 1 thread, all against all), best and median of the rounds.
+5. ``startup``: wall time of ``import fpijax``, of ``fpijax --help``, ``keys`` and
+   ``check`` (and whether they imported JAX), and the compile time of the m2 preset's sweep,
+   cold (an empty persistent cache) and cached (a second process on the same cache).
 """
 
 from __future__ import annotations
@@ -237,13 +248,14 @@ def flops_per_cycle(pkg, plant: str, closed_form: bool, batch: int = 64) -> dict
 class Worker:
     """A ``timing_worker.py --serve`` process whose ``fpijax`` comes from ``path``."""
 
-    def __init__(self, path: Path, cwd: Path):
+    def __init__(self, path: Path, cwd: Path, env: dict | None = None):
         self.proc = subprocess.Popen(
             [sys.executable, str(HERE / "timing_worker.py"), "--serve", "--path", str(path)],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
             cwd=cwd,
+            env={**os.environ, **(env or {})},
         )
 
     def ask(self, **req):
@@ -450,6 +462,262 @@ def references(t_end: float, repeats: int) -> dict:
     return out
 
 
+# --------------------------------------------------------------------------------------
+# 4. The performance peers, same run, same work
+# --------------------------------------------------------------------------------------
+
+PEER_BATCH = 4096
+PEER_CYCLES = 1000
+
+
+def _cpu_run(fn) -> tuple[float, float]:
+    c0, t0 = time.process_time(), time.perf_counter()
+    fn()
+    return time.perf_counter() - t0, time.process_time() - c0
+
+
+def compare_peers(pkg, device_counts, rounds, repeats, log) -> dict:
+    """fpijax, the C peer and the Numba peer on the same grid and horizon, interleaved."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before any OpenMP runtime starts
+    import c_reference
+
+    grid = {"m2": m2_values(PEER_BATCH)}
+    t_end = PEER_CYCLES * 1e-3
+    cores = len(os.sched_getaffinity(0))
+    out: dict = {
+        "batch": PEER_BATCH,
+        "cycles": PEER_CYCLES,
+        "t_end": t_end,
+        "grid": "plant.m2 = linspace(0.5, 2.0, 4096), two_mass, closed forms, frictionless",
+        "rounds": rounds,
+        "repeats_per_round": repeats,
+        "order": "rotated and reversed every round",
+        "load_average_at_start": os.getloadavg(),
+    }
+    runners: dict = {}
+    reason = c_reference.unavailable()
+    if reason:
+        out["c_simd"] = f"skipped: {reason}"
+        log(f"C peer skipped: {reason}")
+    else:
+        lib = c_reference.library()
+        out["c_compile_command"] = lib.command
+        for threads in sorted({1, cores}):
+            runners[f"c_simd_{threads}_threads"] = lambda th=threads: c_reference.simulate(
+                grid, t_end, threads=th
+            )
+    try:
+        import numba_peer
+
+        numba_peer.simulate({"m2": m2_values(8)}, 0.01)  # compile outside the timing
+        runners["numba_peer_parallel"] = lambda: numba_peer.simulate(grid, t_end)
+        out["numba_threads"] = int(numba_peer.numba.get_num_threads())
+    except ImportError:
+        out["numba_peer"] = 'skipped: numba not installed (pip install -e ".[bench]")'
+    import jax
+
+    preps = {}
+    for d in device_counts:
+        prep = timing_worker.prepare(
+            pkg, {"simulation": {"t_end": t_end}}, "plant.m2", (0.5, 2.0), PEER_BATCH, d, True
+        )
+        preps[d] = prep
+        runners[f"fpijax_{d}_devices"] = lambda p=prep: jax.block_until_ready(p.compiled(p.params))
+        out[f"fpijax_{d}_devices_compile_seconds"] = prep.compile_seconds
+    # fpijax with 512-bit vectors needs its own process (XLA reads XLA_FLAGS at start).
+    flags = "--xla_cpu_prefer_vector_width=512"
+    worker = Worker(ROOT, ROOT, env={"XLA_FLAGS": flags})
+    try:
+        worker.ask(op="hello")
+        for d in device_counts:
+            worker.ask(
+                op="prepare",
+                id=f"d{d}",
+                config={"simulation": {"t_end": t_end}},
+                key="plant.m2",
+                grid=[0.5, 2.0],
+                batch=PEER_BATCH,
+                devices=d,
+                closed_form=True,
+            )
+
+        def remote(d):
+            reply = worker.ask(op="time", id=f"d{d}", repeats=1)
+            return reply["seconds"][0], reply["cpu_seconds"][0]
+
+        remotes = {f"fpijax_{d}_devices_vector_width_512": d for d in device_counts}
+        # Agreement: the C peer and fpijax on the same 4096 points.
+        if not reason:
+            c = c_reference.simulate(grid, t_end)
+            f = preps[max(device_counts)].compiled(preps[max(device_counts)].params)
+            out["c_vs_fpijax_max_rel_diff"] = {
+                n: float(np.nanmax(np.abs(np.asarray(f[n]) - c[n]) / np.abs(c[n]).clip(1e-300)))
+                for n in ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max", "force_max")
+            }
+        names = list(runners) + list(remotes)
+        for name in names:  # warm
+            if name in runners:
+                runners[name]()
+            else:
+                remote(remotes[name])
+        wall = {n: [] for n in names}
+        cpu = {n: [] for n in names}
+        for r in range(rounds):
+            order = names[r % len(names) :] + names[: r % len(names)]
+            if r % 2:
+                order = order[::-1]
+            for name in order:
+                for _ in range(repeats):
+                    w, c_ = remote(remotes[name]) if name in remotes else _cpu_run(runners[name])
+                    wall[name].append(w)
+                    cpu[name].append(c_)
+            log(
+                f"peers round {r + 1}/{rounds}: "
+                + ", ".join(
+                    f"{n} {PEER_BATCH * PEER_CYCLES / min(wall[n][-repeats:]) / 1e6:.2f}M"
+                    for n in names
+                )
+            )
+    finally:
+        worker.close()
+    pc = PEER_BATCH * PEER_CYCLES
+    table = {}
+    for n in names:
+        table[n] = {
+            "cycles_per_second": pc / min(wall[n]),
+            "cycles_per_cpu_second": pc / min(cpu[n]),
+            "run_seconds": wall[n],
+            "cpu_seconds": cpu[n],
+        }
+    out["results"] = table
+    out["load_average_at_end"] = os.getloadavg()
+    for n in names:  # CPU seconds per wall second of the best run: the cores it really had
+        i = min(range(len(wall[n])), key=lambda j: wall[n][j])
+        table[n]["cores_used_in_best_run"] = cpu[n][i] / wall[n][i]
+    if not reason:
+        out["c_simd_cycles_per_second"] = {
+            str(t): table[f"c_simd_{t}_threads"]["cycles_per_second"] for t in sorted({1, cores})
+        }
+
+        def per_round(a, b):
+            ra = [min(wall[a][i : i + repeats]) for i in range(0, len(wall[a]), repeats)]
+            rb = [min(wall[b][i : i + repeats]) for i in range(0, len(wall[b]), repeats)]
+            return [y / x for x, y in zip(ra, rb)]
+
+        ratios = {}
+        for d in device_counts:
+            threads = 1 if d == 1 else cores
+            for label, name in (
+                ("", f"fpijax_{d}_devices"),
+                ("_vector_width_512", f"fpijax_{d}_devices_vector_width_512"),
+            ):
+                c_name = f"c_simd_{threads}_threads"
+                rounds_ratio = per_round(name, c_name)
+                ratios[f"fpijax_{d}_devices{label}_over_c_{threads}_threads"] = {
+                    "best": table[name]["cycles_per_second"] / table[c_name]["cycles_per_second"],
+                    "median_of_rounds": statistics.median(rounds_ratio),
+                    "per_round": rounds_ratio,
+                    "cpu_time": table[name]["cycles_per_cpu_second"]
+                    / table[c_name]["cycles_per_cpu_second"],
+                }
+        out["ratios"] = ratios
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# 5. Start-up
+# --------------------------------------------------------------------------------------
+
+_PROBE = """
+import sys, time, runpy
+t0 = time.perf_counter()
+sys.argv = ["fpijax"] + sys.argv[1:]
+try:
+    runpy.run_module("fpijax.cli", run_name="__main__")
+except SystemExit:
+    pass
+print("\\nPROBE", time.perf_counter() - t0, "jax" in sys.modules, file=sys.stderr)
+"""
+
+_COMPILE = """
+import json, sys, time
+t0 = time.perf_counter()
+import fpijax
+from fpijax.batch._cache import enable_compile_cache
+enable_compile_cache(sys.argv[1])
+r = fpijax.sweep("sweeps/m2.yaml")
+m = r.manifest
+print(json.dumps({"compile_seconds": m["compile_seconds"], "cache": m["compile_cache"],
+                  "wall_seconds": time.perf_counter() - t0}))
+"""
+
+
+def _wall(cmd, repeats=3, **kw) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, capture_output=True, check=False, **kw)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def startup(log) -> dict:
+    """Import and command start-up times (fresh processes), and the m2 preset's compile."""
+    py = sys.executable
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    out = {
+        "python_startup_seconds": _wall([py, "-c", "pass"]),
+        "import_fpijax_seconds": _wall([py, "-c", "import fpijax"], env=env, cwd=ROOT),
+        "import_jax_seconds": _wall([py, "-c", "import jax"], env=env, cwd=ROOT),
+    }
+    script = shutil.which("fpijax")
+    if script:
+        out["fpijax_help_console_script_seconds"] = _wall([script, "--help"], cwd=ROOT)
+    commands = {
+        "help": ["--help"],
+        "keys": ["keys"],
+        "check": ["check", "sweeps/m2.yaml"],
+    }
+    for name, args in commands.items():
+        best, jax_seen = math.inf, None
+        for _ in range(3):
+            t0 = time.perf_counter()
+            proc = subprocess.run(
+                [py, "-c", _PROBE, *args], capture_output=True, text=True, env=env, cwd=ROOT
+            )
+            wall = time.perf_counter() - t0
+            line = [x for x in proc.stderr.splitlines() if x.startswith("PROBE")]
+            if line:
+                jax_seen = line[-1].split()[2] == "True"
+            best = min(best, wall)
+        out[f"{name}_seconds"] = best
+        out[f"{name}_imports_jax"] = jax_seen
+    with tempfile.TemporaryDirectory() as cache:
+        for label in ("cold", "cached"):
+            proc = subprocess.run(
+                [py, "-c", _COMPILE, cache], capture_output=True, text=True, env=env, cwd=ROOT
+            )
+            try:
+                res = json.loads(proc.stdout.strip().splitlines()[-1])
+            except (IndexError, ValueError):
+                res = {"error": proc.stderr[-500:]}
+            out[f"m2_preset_compile_{label}"] = res
+    log(
+        "start-up: import {:.2f} s, help {:.2f} s (jax imported: {}), m2 compile cold {} s, "
+        "cached {} s".format(
+            out["import_fpijax_seconds"],
+            out["help_seconds"],
+            out["help_imports_jax"],
+            out["m2_preset_compile_cold"].get("compile_seconds"),
+            out["m2_preset_compile_cached"].get("compile_seconds"),
+        )
+    )
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
@@ -469,6 +737,9 @@ def main(argv=None) -> int:
     parser.add_argument("--pre-redesign-commit", default=PRE_REDESIGN)
     parser.add_argument("--skip-pre-redesign", action="store_true")
     parser.add_argument("--skip-references", action="store_true")
+    parser.add_argument("--skip-peers", action="store_true")
+    parser.add_argument("--skip-startup", action="store_true")
+    parser.add_argument("--peer-rounds", type=int, default=5, help="interleaved rounds, peers")
     parser.add_argument("--reference-t-end", type=float, default=1.0, help="Numba horizon (s)")
     args = parser.parse_args(argv)
 
@@ -529,6 +800,13 @@ def main(argv=None) -> int:
             ratios["vs_numba_serial"] = at4096 / out["numba_serial_cycles_per_second"]
             ratios["vs_numba_parallel"] = at4096 / out["numba_parallel_cycles_per_second"]
         out["ratios_at_batch_4096"] = ratios
+    if not args.skip_peers:
+        out["peers"] = compare_peers(pkg, device_counts, args.peer_rounds, 2, log)
+        if "c_simd_cycles_per_second" in out["peers"]:
+            out["c_simd_cycles_per_second"] = out["peers"]["c_simd_cycles_per_second"]
+            out["fpijax_over_c_simd"] = {k: v["best"] for k, v in out["peers"]["ratios"].items()}
+    if not args.skip_startup:
+        out["startup"] = startup(log)
     out["peak_rss_mb"] = peak_rss_mb()
     out["wall_seconds"] = time.perf_counter() - started
     print(json.dumps(out, indent=2))
