@@ -122,6 +122,55 @@ VARIANTS: dict[str, dict] = {
             )
         ],
     },
+    "rk4_states": {
+        "doc": "RK4 combination from the stage states, (x2 + 2 x3 + x4 - x)/3 + h/6 k4, so that "
+        "each stage's derivative has one consumer (changes rounding)",
+        "edits": [
+            (
+                "fpijax/_rk4.py",
+                """        k1 = f(x)
+        k2 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k1))
+        k3 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k2))
+        k4 = f(tmap(lambda a, b: a + h * b, x, k3))
+        new = tmap(
+            lambda a, b1, b2, b3, b4: a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            x,
+            k1,
+            k2,
+            k3,
+            k4,
+        )""",
+                """        x2 = tmap(lambda a, b: a + 0.5 * h * b, x, f(x))
+        x3 = tmap(lambda a, b: a + 0.5 * h * b, x, f(x2))
+        x4 = tmap(lambda a, b: a + h * b, x, f(x3))
+        k4 = f(x4)
+        new = tmap(
+            lambda a, s2, s3, s4, b4: (s2 + 2.0 * s3 + s4 - a) / 3.0 + (h / 6.0) * b4,
+            x,
+            x2,
+            x3,
+            x4,
+            k4,
+        )""",
+            )
+        ],
+    },
+    "inv2x2": {
+        "doc": "closed-form inverse of a 2 x 2 force-need matrix (arm2) instead of "
+        "jnp.linalg.inv (LAPACK getrf + 2 trsm per cycle); fpijax/_lie.py is the lead's",
+        "edits": [
+            (
+                "fpijax/_lie.py",
+                "    gain = jnp.linalg.inv(B)\n",
+                "    if m == 2:\n"
+                "        det = B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]\n"
+                "        gain = jnp.stack([jnp.stack([B[1, 1], -B[0, 1]]), "
+                "jnp.stack([-B[1, 0], B[0, 0]])]) / det\n"
+                "    else:\n"
+                "        gain = jnp.linalg.inv(B)\n",
+            )
+        ],
+    },
     "ablate_metric_acc": {
         "doc": "ABLATION (changes the summaries): no sigma_d, sigma_q, phi accumulators",
         "ablation": True,
@@ -158,6 +207,13 @@ VARIANTS: dict[str, dict] = {
 }
 for _b in (1024, 2048, 8192):
     VARIANTS[f"batch{_b}"] = {"doc": f"{_b} points per device instead of 4096", "batch": _b}
+#: plant → (swept key, grid); two_mass runs on its closed forms, the others on autodiff.
+PLANTS = {
+    "two_mass": ("plant.m2", (0.5, 2.0)),
+    "duffing": ("plant.k3", (5.0, 20.0)),
+    "arm2": ("plant.m2", (0.5, 2.0)),
+    "bergman": ("plant.p3", (2.5e-5, 1.0e-4)),
+}
 DEFAULT = ["base", "vw512", "theta_once", "unroll2", "thunks_off", "batch2048", "batch8192"]
 
 
@@ -237,7 +293,7 @@ def make_package(root: Path, edits, where: Path, commit: str | None = None) -> P
     return where
 
 
-def run(names, root, batch, devices, t_end, rounds, repeats, log) -> dict:
+def run(names, root, batch, devices, t_end, rounds, repeats, log, plant="two_mass") -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="fpijax-ab-"))
     workers: dict[str, Worker] = {}
     out = {
@@ -245,7 +301,9 @@ def run(names, root, batch, devices, t_end, rounds, repeats, log) -> dict:
         "root": str(root),
         "devices": devices,
         "t_end": t_end,
-        "grid": "plant.m2 in linspace(0.5, 2.0, batch), two_mass closed forms",
+        "plant": plant,
+        "grid": f"{PLANTS[plant][0]} in linspace({PLANTS[plant][1]}, batch)"
+        + (", closed forms" if plant == "two_mass" else ", autodiff"),
         "rounds": rounds,
         "repeats_per_round": repeats,
         "variants": {},
@@ -265,12 +323,12 @@ def run(names, root, batch, devices, t_end, rounds, repeats, log) -> dict:
             reply = w.ask(
                 op="prepare",
                 id="x",
-                config={"simulation": {"t_end": t_end}},
-                key="plant.m2",
-                grid=[0.5, 2.0],
+                config={"plant": {"type": plant}, "simulation": {"t_end": t_end}},
+                key=PLANTS[plant][0],
+                grid=list(PLANTS[plant][1]),
                 batch=b,
                 devices=devices,
-                closed_form=True,
+                closed_form=plant == "two_mass",
             )
             hlo = w.ask(op="hlo", id="x")
             sums[name] = w.ask(op="summary", id="x", names=["sigma_d_max", "error_rms", "phi_max"])
@@ -353,6 +411,7 @@ def main(argv=None) -> int:
     parser.add_argument("--t-end", type=float, default=0.5)
     parser.add_argument("--rounds", type=int, default=6)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--plant", default="two_mass", choices=sorted(PLANTS))
     parser.add_argument("--list", action="store_true")
     args = parser.parse_args(argv)
     if args.list:
@@ -373,6 +432,7 @@ def main(argv=None) -> int:
         args.rounds,
         args.repeats,
         log,
+        args.plant,
     )
     out["wall_seconds"] = time.perf_counter() - t0
     print(json.dumps(out, indent=2))
