@@ -41,9 +41,12 @@ FLAGS = (
     "-ffast-math",
     "-fno-finite-math-only",
     "-fopenmp",
-    "-shared",
     "-fPIC",
 )
+# Linked apart, without -ffast-math: linking with it adds crtfastmath.o, whose constructor
+# sets flush-to-zero for the whole process at load time (it broke hypothesis's subnormal
+# floats in the same test process).
+LINK = ("-shared", "-fopenmp")
 
 PLANT_KEYS = ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2", "b1", "b2")
 PAPER_PLANT = dict(
@@ -118,17 +121,21 @@ def library(friction: bool = False, substeps: int = 4, response_start: bool = Fa
     )
     src = SOURCE.read_bytes()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
-    digest = hashlib.sha256(src + repr((cc, version, FLAGS, defines)).encode()).hexdigest()[:16]
+    digest = hashlib.sha256(
+        src + repr((cc, version, FLAGS, LINK, defines)).encode()
+    ).hexdigest()[:16]
     out = _cache_dir() / f"c_reference-{digest}.so"
     if not out.exists():
         tmp = out.with_suffix(f".{os.getpid()}.tmp")
-        proc = subprocess.run(
-            [cc, *FLAGS, *defines, "-o", str(tmp), str(SOURCE), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if proc.returncode != 0:
-            raise CompilerUnavailable(f"{cc} failed: {proc.stderr.strip()[-2000:]}")
+        obj = out.with_suffix(f".{os.getpid()}.o")
+        for command in (
+            [cc, *FLAGS, *defines, "-c", "-o", str(obj), str(SOURCE)],
+            [cc, *LINK, "-o", str(tmp), str(obj), "-lm"],
+        ):
+            proc = subprocess.run(command, capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise CompilerUnavailable(f"{cc} failed: {proc.stderr.strip()[-2000:]}")
+        obj.unlink()
         os.replace(tmp, out)
     # Passive OpenMP threads: spinning workers would steal the cores of the JAX runs timed
     # after this peer in the same process (libgomp reads this when it starts).
