@@ -40,6 +40,14 @@ VARIANTS: dict[str, dict] = {
         "doc": "XLA_FLAGS=--xla_cpu_prefer_vector_width=512 (XLA's default is 256 bits)",
         "env": {"XLA_FLAGS": "--xla_cpu_prefer_vector_width=512"},
     },
+    "eigen_single": {
+        "doc": "XLA_FLAGS=--xla_cpu_multi_thread_eigen=false (no intra-op thread pool)",
+        "env": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"},
+    },
+    "concurrency_scheduler": {
+        "doc": "XLA_FLAGS=--xla_cpu_enable_concurrency_optimized_scheduler=true",
+        "env": {"XLA_FLAGS": "--xla_cpu_enable_concurrency_optimized_scheduler=true"},
+    },
     "thunks_off": {
         "doc": "XLA_FLAGS=--xla_cpu_use_thunk_runtime=false (the flag is still parsed)",
         "env": {"XLA_FLAGS": "--xla_cpu_use_thunk_runtime=false"},

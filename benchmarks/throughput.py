@@ -32,8 +32,9 @@ points × cycles / run seconds.
    (two_mass closed forms, plant.m2 grid, batch 4096, 1000 cycles): the hand-vectorised C
    loop (``c_reference.c``, compiled on the fly; skipped with a message where no C compiler
    works) on 1 thread and on all, and the Numba peer (``numba_peer.py``) with ``prange``;
-   fpijax on 1 device and on all, and (in a worker process, since XLA reads its flags at
-   start) with ``--xla_cpu_prefer_vector_width=512``. Their runs alternate round by round;
+   fpijax on 1 device and on all, pinned to one core (a worker process: a 1-device program
+   runs independent kernels on XLA's thread pool, so "1 device" may use two cores), and
+   with ``--xla_cpu_prefer_vector_width=512`` (a worker: XLA reads its flags at start). Their runs alternate round by round;
    reported are the best wall-clock cycles/s, the cycles per CPU-second, and the ratios
    fpijax/C (1 device against 1 thread, all against all), best and median of the rounds.
 5. ``startup``: wall time of ``import fpijax``, of ``fpijax --help``, ``keys`` and
@@ -248,9 +249,16 @@ def flops_per_cycle(pkg, plant: str, closed_form: bool, batch: int = 64) -> dict
 class Worker:
     """A ``timing_worker.py --serve`` process whose ``fpijax`` comes from ``path``."""
 
-    def __init__(self, path: Path, cwd: Path, env: dict | None = None):
+    def __init__(self, path: Path, cwd: Path, env: dict | None = None, args=()):
         self.proc = subprocess.Popen(
-            [sys.executable, str(HERE / "timing_worker.py"), "--serve", "--path", str(path)],
+            [
+                sys.executable,
+                str(HERE / "timing_worker.py"),
+                "--serve",
+                "--path",
+                str(path),
+                *args,
+            ],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -524,28 +532,39 @@ def compare_peers(pkg, device_counts, rounds, repeats, log) -> dict:
         preps[d] = prep
         runners[f"fpijax_{d}_devices"] = lambda p=prep: jax.block_until_ready(p.compiled(p.params))
         out[f"fpijax_{d}_devices_compile_seconds"] = prep.compile_seconds
-    # fpijax with 512-bit vectors needs its own process (XLA reads XLA_FLAGS at start).
+    # Two worker processes: fpijax with 512-bit vectors (XLA reads XLA_FLAGS at start), and
+    # fpijax pinned to one core (a 1-device program runs independent kernels on XLA's thread
+    # pool, so on an idle machine "1 device" uses more than one core).
     flags = "--xla_cpu_prefer_vector_width=512"
-    worker = Worker(ROOT, ROOT, env={"XLA_FLAGS": flags})
+    workers = {
+        "vw512": Worker(ROOT, ROOT, env={"XLA_FLAGS": flags}),
+        "one_core": Worker(ROOT, ROOT, args=("--cpus", str(min(os.sched_getaffinity(0))))),
+    }
     try:
-        worker.ask(op="hello")
-        for d in device_counts:
-            worker.ask(
-                op="prepare",
-                id=f"d{d}",
-                config={"simulation": {"t_end": t_end}},
-                key="plant.m2",
-                grid=[0.5, 2.0],
-                batch=PEER_BATCH,
-                devices=d,
-                closed_form=True,
-            )
+        remotes = {}
+        for wname, worker in workers.items():
+            worker.ask(op="hello")
+            for d in device_counts if wname == "vw512" else [1]:
+                worker.ask(
+                    op="prepare",
+                    id=f"d{d}",
+                    config={"simulation": {"t_end": t_end}},
+                    key="plant.m2",
+                    grid=[0.5, 2.0],
+                    batch=PEER_BATCH,
+                    devices=d,
+                    closed_form=True,
+                )
+                label = (
+                    f"fpijax_{d}_devices_vector_width_512" if wname == "vw512" else "fpijax_1_core"
+                )
+                remotes[label] = (worker, d)
 
-        def remote(d):
+        def remote(spec):
+            worker, d = spec
             reply = worker.ask(op="time", id=f"d{d}", repeats=1)
             return reply["seconds"][0], reply["cpu_seconds"][0]
 
-        remotes = {f"fpijax_{d}_devices_vector_width_512": d for d in device_counts}
         # Agreement: the C peer and fpijax on the same 4096 points.
         if not reason:
             c = c_reference.simulate(grid, t_end)
@@ -579,7 +598,8 @@ def compare_peers(pkg, device_counts, rounds, repeats, log) -> dict:
                 )
             )
     finally:
-        worker.close()
+        for worker in workers.values():
+            worker.close()
     pc = PEER_BATCH * PEER_CYCLES
     table = {}
     for n in names:
@@ -620,6 +640,16 @@ def compare_peers(pkg, device_counts, rounds, repeats, log) -> dict:
                     "cpu_time": table[name]["cycles_per_cpu_second"]
                     / table[c_name]["cycles_per_cpu_second"],
                 }
+        name = "fpijax_1_core"
+        rounds_ratio = per_round(name, "c_simd_1_threads")
+        ratios["fpijax_1_core_over_c_1_threads"] = {
+            "best": table[name]["cycles_per_second"]
+            / table["c_simd_1_threads"]["cycles_per_second"],
+            "median_of_rounds": statistics.median(rounds_ratio),
+            "per_round": rounds_ratio,
+            "cpu_time": table[name]["cycles_per_cpu_second"]
+            / table["c_simd_1_threads"]["cycles_per_cpu_second"],
+        }
         out["ratios"] = ratios
     return out
 

@@ -5,7 +5,7 @@ It works with the package as it is and with the pre-redesign layout (flat module
 ``fpijax.config``, ``fpijax.params``, ``fpijax.sweep``, ..., commit 763b24f), so that
 ``throughput.py`` can time both in one run. As a worker::
 
-    python benchmarks/timing_worker.py --serve [--path DIR]
+    python benchmarks/timing_worker.py --serve [--path DIR] [--cpus 0,1]
 
 imports ``fpijax`` from ``DIR`` alone (:func:`isolate`), then reads one JSON request
 per line on stdin and answers one JSON line on stdout:
@@ -288,6 +288,11 @@ def serve() -> int:
 if __name__ == "__main__":
     if "--serve" not in sys.argv:
         sys.exit(__doc__)
+    if "--cpus" in sys.argv:  # pin the process (all threads JAX starts) to these cores
+        import os
+
+        cpus = sys.argv[sys.argv.index("--cpus") + 1]
+        os.sched_setaffinity(0, {int(c) for c in cpus.split(",")})
     if "--path" in sys.argv:
         isolate(sys.argv[sys.argv.index("--path") + 1])
     sys.exit(serve())
