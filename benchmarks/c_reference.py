@@ -121,9 +121,9 @@ def library(friction: bool = False, substeps: int = 4, response_start: bool = Fa
     )
     src = SOURCE.read_bytes()
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
-    digest = hashlib.sha256(
-        src + repr((cc, version, FLAGS, LINK, defines)).encode()
-    ).hexdigest()[:16]
+    digest = hashlib.sha256(src + repr((cc, version, FLAGS, LINK, defines)).encode()).hexdigest()[
+        :16
+    ]
     out = _cache_dir() / f"c_reference-{digest}.so"
     if not out.exists():
         tmp = out.with_suffix(f".{os.getpid()}.tmp")
@@ -160,7 +160,9 @@ def library(friction: bool = False, substeps: int = 4, response_start: bool = Fa
     lib.fpi_max_threads.restype = ctypes.c_int
     _LIBS[key] = lib
     lib.path = str(out)
-    lib.command = " ".join([cc, *FLAGS, *defines, "-o", out.name, SOURCE.name, "-lm"])
+    lib.command = " ".join(
+        [cc, *FLAGS, *defines, "-c", SOURCE.name, "&&", cc, *LINK, "-o", out.name, "-lm"]
+    )
     return lib
 
 
