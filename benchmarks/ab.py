@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import statistics
 import subprocess
@@ -32,6 +31,8 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+import timing_worker  # noqa: E402
 
 #: name → {"doc", "env" (extra environment), "edits" [(file, old, new)], "batch" override}.
 VARIANTS: dict[str, dict] = {
@@ -248,37 +249,6 @@ def resolve(name: str) -> dict:
     return out
 
 
-class Worker:
-    def __init__(self, path: Path, env: dict):
-        self.proc = subprocess.Popen(
-            [sys.executable, str(HERE / "timing_worker.py"), "--serve", "--path", str(path)],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-            cwd=path,
-            env={**os.environ, **env},
-        )
-
-    def ask(self, **req):
-        self.proc.stdin.write(json.dumps(req) + "\n")
-        self.proc.stdin.flush()
-        line = self.proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"worker exited ({self.proc.wait()})")
-        reply = json.loads(line)
-        if "error" in reply:
-            raise RuntimeError(reply["error"])
-        return reply
-
-    def close(self):
-        if self.proc.poll() is None:
-            try:
-                self.ask(op="quit")
-            except (RuntimeError, BrokenPipeError, ValueError):
-                pass
-            self.proc.wait(timeout=60)
-
-
 def make_package(root: Path, edits, where: Path, commit: str | None = None) -> Path:
     """A copy of ``root``'s fpijax package (or of commit ``commit``'s) under ``where``, with
     ``edits`` applied."""
@@ -303,7 +273,7 @@ def make_package(root: Path, edits, where: Path, commit: str | None = None) -> P
 
 def run(names, root, batch, devices, t_end, rounds, repeats, log, plant="two_mass") -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="fpijax-ab-"))
-    workers: dict[str, Worker] = {}
+    workers: dict[str, timing_worker.Worker] = {}
     out = {
         "command": "python benchmarks/ab.py " + " ".join(sys.argv[1:]),
         "root": str(root),
@@ -322,7 +292,7 @@ def run(names, root, batch, devices, t_end, rounds, repeats, log, plant="two_mas
             pkg = make_package(
                 Path(v.get("root", root)), v.get("edits"), tmp / str(len(workers)), v.get("commit")
             )
-            workers[name] = Worker(pkg, v.get("env", {}))
+            workers[name] = timing_worker.Worker(pkg, pkg, env=v.get("env", {}))
             workers[name].ask(op="hello")
         sums = {}
         for name, w in workers.items():

@@ -246,46 +246,6 @@ def flops_per_cycle(pkg, plant: str, closed_form: bool, batch: int = 64) -> dict
 # --------------------------------------------------------------------------------------
 
 
-class Worker:
-    """A ``timing_worker.py --serve`` process whose ``fpijax`` comes from ``path``."""
-
-    def __init__(self, path: Path, cwd: Path, env: dict | None = None, args=()):
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                str(HERE / "timing_worker.py"),
-                "--serve",
-                "--path",
-                str(path),
-                *args,
-            ],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            text=True,
-            cwd=cwd,
-            env={**os.environ, **(env or {})},
-        )
-
-    def ask(self, **req):
-        self.proc.stdin.write(json.dumps(req) + "\n")
-        self.proc.stdin.flush()
-        line = self.proc.stdout.readline()
-        if not line:
-            raise RuntimeError(f"worker exited ({self.proc.wait()})")
-        reply = json.loads(line)
-        if "error" in reply:
-            raise RuntimeError(reply["error"])
-        return reply
-
-    def close(self):
-        if self.proc.poll() is None:
-            try:
-                self.ask(op="quit")
-            except (RuntimeError, BrokenPipeError, ValueError):
-                pass
-            self.proc.wait(timeout=30)
-
-
 def compare_pre_redesign(commit, device_counts, target, rounds, repeats, batch, log) -> dict:
     """two_mass at ``batch``: this package against ``commit``'s, interleaved in one run."""
     key, grid = PLANTS["two_mass"]
@@ -304,7 +264,7 @@ def compare_pre_redesign(commit, device_counts, target, rounds, repeats, batch, 
             capture_output=True,
             text=True,
         ).stdout.strip()
-        workers = {"new": Worker(ROOT, tmp), "old": Worker(tmp, tmp)}
+        workers = {"new": timing_worker.Worker(ROOT, tmp), "old": timing_worker.Worker(tmp, tmp)}
         hello = {name: w.ask(op="hello") for name, w in workers.items()}
         for name, where in (("new", ROOT), ("old", tmp)):
             expected = (where / "fpijax" / "__init__.py").resolve()
@@ -537,8 +497,10 @@ def compare_peers(pkg, device_counts, rounds, repeats, log) -> dict:
     # pool, so on an idle machine "1 device" uses more than one core).
     flags = "--xla_cpu_prefer_vector_width=512"
     workers = {
-        "vw512": Worker(ROOT, ROOT, env={"XLA_FLAGS": flags}),
-        "one_core": Worker(ROOT, ROOT, args=("--cpus", str(min(os.sched_getaffinity(0))))),
+        "vw512": timing_worker.Worker(ROOT, ROOT, env={"XLA_FLAGS": flags}),
+        "one_core": timing_worker.Worker(
+            ROOT, ROOT, args=("--cpus", str(min(os.sched_getaffinity(0))))
+        ),
     }
     try:
         remotes = {}

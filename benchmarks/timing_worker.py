@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -283,6 +285,47 @@ def serve() -> int:
         sys.stdout.write(json.dumps(reply) + "\n")
         sys.stdout.flush()
     return 0
+
+
+class Worker:
+    """The client of a ``timing_worker.py --serve`` process whose ``fpijax`` comes from
+    ``path`` (shared by throughput.py and ab.py)."""
+
+    def __init__(self, path: Path, cwd: Path, env: dict | None = None, args=()):
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                "--serve",
+                "--path",
+                str(path),
+                *args,
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            cwd=cwd,
+            env={**os.environ, **(env or {})},
+        )
+
+    def ask(self, **req):
+        self.proc.stdin.write(json.dumps(req) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"worker exited ({self.proc.wait()})")
+        reply = json.loads(line)
+        if "error" in reply:
+            raise RuntimeError(reply["error"])
+        return reply
+
+    def close(self):
+        if self.proc.poll() is None:
+            try:
+                self.ask(op="quit")
+            except (RuntimeError, BrokenPipeError, ValueError):
+                pass
+            self.proc.wait(timeout=30)
 
 
 if __name__ == "__main__":
