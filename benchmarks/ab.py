@@ -57,6 +57,21 @@ VARIANTS: dict[str, dict] = {
         "doc": "XLA_FLAGS=--xla_cpu_use_fusion_emitters=false (the older loop emitter)",
         "env": {"XLA_FLAGS": "--xla_cpu_use_fusion_emitters=false"},
     },
+    "fastdiv": {
+        "doc": "XLA_FLAGS=--xla_cpu_enable_fast_math=true with NaNs, infinities and functions "
+        "honoured, division not (x/m may become x*(1/m))",
+        "env": {"XLA_FLAGS": "--xla_cpu_enable_fast_math=true --xla_cpu_fast_math_honor_nans=true "
+                "--xla_cpu_fast_math_honor_infs=true --xla_cpu_fast_math_honor_functions=true "
+                "--xla_cpu_fast_math_honor_division=false"},
+    },
+    "noynn": {
+        "doc": "XLA_FLAGS=--xla_cpu_experimental_ynn_fusion_type= (no YNNPACK reduction fusions)",
+        "env": {"XLA_FLAGS": "--xla_cpu_experimental_ynn_fusion_type="},
+    },
+    "tiling": {
+        "doc": "XLA_FLAGS=--xla_cpu_experimental_enable_tiling_propagation=true",
+        "env": {"XLA_FLAGS": "--xla_cpu_experimental_enable_tiling_propagation=true"},
+    },
     "unroll2": {
         "doc": "lax.scan over cycles with unroll=2",
         "edits": [
@@ -118,6 +133,66 @@ VARIANTS: dict[str, dict] = {
                 "    return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)",
                 "    return (v1, v2, (force - f1) * (1.0 / p.m1), "
                 "(f1 - p.k2 * d2 - p.b2 * v2) * (1.0 / p.m2))",
+            )
+        ],
+    },
+    "recip_keep": {
+        "doc": "two_mass vector field multiplies by hoisted 1/m1, 1/m2 and marks each acceleration "
+        "as kept (a sum over a broadcast pair, which XLA materialises once)",
+        "edits": [
+            (
+                "fpijax/plants/two_mass.py",
+                "    return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)",
+                "    keep = lambda a: jnp.sum(jnp.broadcast_to(a, (2,) + jnp.shape(a)) * "
+                "jnp.array([1.0, 0.0]).reshape((2,) + (1,) * jnp.ndim(a)), axis=0)\n"
+                "    return (v1, v2, keep((force - f1) * (1.0 / p.m1)), "
+                "keep((f1 - p.k2 * d2 - p.b2 * v2) * (1.0 / p.m2)))",
+            )
+        ],
+    },
+    "keep_only": {
+        "doc": "control for recip_keep: the kept-pair marks on the divided accelerations",
+        "edits": [
+            (
+                "fpijax/plants/two_mass.py",
+                "    return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)",
+                "    keep = lambda a: jnp.sum(jnp.broadcast_to(a, (2,) + jnp.shape(a)) * "
+                "jnp.array([1.0, 0.0]).reshape((2,) + (1,) * jnp.ndim(a)), axis=0)\n"
+                "    return (v1, v2, keep((force - f1) / p.m1), "
+                "keep((f1 - p.k2 * d2 - p.b2 * v2) / p.m2))",
+            )
+        ],
+    },
+    "no_freeze": {
+        "doc": "the controller memory is not frozen at divergence (the accumulators are, and "
+        "the traces are masked): no select of every carry component per cycle",
+        "edits": [
+            (
+                "fpijax/_loop.py",
+                "        memory = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), "
+                "memory, carry.memory)\n",
+                "",
+            )
+        ],
+    },
+    "keep_asin": {
+        "doc": "each angle coordinate (arcsin polynomial) divided by a runtime 1 = D/D: XLA never "
+        "duplicates a division, so the polynomial is computed once instead of in every consumer",
+        "edits": [
+            (
+                "fpijax/_metrics.py",
+                "    return asin(x / D), overflowed\n",
+                "    return asin(x / D) / (D / D), overflowed\n",
+            )
+        ],
+    },
+    "keep_sin": {
+        "doc": "the deformation's sine divided by a runtime 1 = D/D (computed once)",
+        "edits": [
+            (
+                "fpijax/laws/rotation.py",
+                "    return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev))\n",
+                "    return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev)) / (D / D)\n",
             )
         ],
     },
@@ -319,6 +394,8 @@ def run(names, root, batch, devices, t_end, rounds, repeats, log, plant="two_mas
                 "compile_seconds": reply["compile_seconds"],
                 "fusions_per_cycle": hlo.get("fusions_per_cycle"),
                 "copies_per_cycle": hlo.get("copies_per_cycle"),
+                "divides_in_kernels_per_cycle": hlo.get("ops_in_fusions", {}).get("divide", 0),
+                "sqrts_in_kernels_per_cycle": hlo.get("ops_in_fusions", {}).get("sqrt", 0),
                 "xla_flops_per_point_cycle": hlo["cost"].get("flops", np.nan) * devices / b,
                 "xla_bytes_per_point_cycle": hlo["cost"].get("bytes accessed", np.nan)
                 * devices

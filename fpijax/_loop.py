@@ -4,8 +4,14 @@ Summaries are reduced inside the scan carry, so a summary-only run (what a sweep
 stores nothing per cycle. With ``traces=True`` the per-cycle signals come out too.
 
 Divergence (SPEC §4, §7.1): at the first cycle n whose end state, force or deformed response
-is not finite, or whose max_i |e0,i| exceeds ``simulation.error_limit``, the controller and
-plant carry freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on.
+is not finite, or whose max_i |e0,i| exceeds ``simulation.error_limit``, the point's carry
+freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on. What freezes
+is everything an output reads: the accumulators (``counted`` is False from cycle n on,
+``diverged`` latches, ``t_diverged`` is set once) and the traces (masked). The controller and
+plant memory of a diverged point is left to run on: nothing reads it any more, so a freezing
+select of each of its components would change no output, yet it cost 13 of the cycle's 127
+kernels and 7-12 % of a sweep's run time (benchmarks/README.md, A/B "no_freeze"). Forward-mode
+tangents (sensitivity, identify) stay clean: the accumulators' ``where`` selects tangents too.
 For scalar signals (m = 1) the test checks the end state and Q only: Q = a + b·r_def is not
 finite whenever r_def is not (a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too
 changes no outcome; it only cost another copy of the deformation's polynomials in the
@@ -196,7 +202,6 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         frozen = carry.acc.diverged | diverging
         counted = ~frozen & (t >= params.simulation.t_skip)
         acc = _accumulate(carry.acc, rec, error, counted, diverging, t)
-        memory = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), memory, carry.memory)
         out = None
         if traces:
             s = carry.memory.state

@@ -15,7 +15,7 @@ How it is computed, and what was chosen:
 - ``jax.jacfwd`` through the whole ``lax.scan`` of :func:`fpijax._loop.closed_loop`: one
   tangent per key, all in one compiled program. Forward mode suits the shape of the problem
   (about ten inputs, three outputs, ten thousand cycles) and keeps no per-cycle tape, and
-  its ``jnp.where`` tangents are selects, so the divergence freeze cannot poison them.
+  its ``jnp.where`` tangents are selects, so a diverged point's masked cycles cannot poison them.
 - The tangents are taken with respect to p itself (``d_abs``) and then scaled by p. That is
   the same number as differentiating in ln p, and it stays defined where p = 0 (two_mass's
   friction b1 = b2 = 0 in the paper preset): there d_log is exactly 0 by definition, and
