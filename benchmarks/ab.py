@@ -196,6 +196,74 @@ VARIANTS: dict[str, dict] = {
             )
         ],
     },
+    "stack_acc": {
+        "doc": "two_mass vector field divides both forces by both masses in one (2,) division, "
+        "so that one kernel per RK4 stage holds both accelerations",
+        "edits": [
+            (
+                "fpijax/plants/two_mass.py",
+                "    return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)",
+                "    acc = jnp.stack([force - f1, f1 - p.k2 * d2 - p.b2 * v2]) / jnp.stack([p.m1, p.m2])\n"
+                "    return (v1, v2, acc[0], acc[1])",
+            ),
+        ],
+    },
+    "once_poly": {
+        "doc": "each arcsin and sine polynomial ends in fpijax._once.computed_once (a division "
+        "by a runtime 1): XLA never copies a division into several consumer kernels, so each "
+        "polynomial is evaluated once",
+        "edits": [
+            (
+                "fpijax/_fastmath.py",
+                "    return jnp.where(x < 0, -r, r)\n",
+                "    from fpijax._once import computed_once\n\n"
+                "    return computed_once(jnp.where(x < 0, -r, r))\n",
+            ),
+            (
+                "fpijax/_fastmath.py",
+                "    return y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:])))",
+                "    from fpijax._once import computed_once\n\n"
+                "    return computed_once(y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:]))))",
+            ),
+        ],
+    },
+    "once_force": {
+        "doc": "the cycle's force Q = a + b r_def through computed_once (read by 16 RK4 stages)",
+        "edits": [
+            (
+                "fpijax/_cycle.py",
+                "    force = apply_need(need, r_def)\n",
+                "    from fpijax._once import computed_once\n\n"
+                "    force = computed_once(apply_need(need, r_def))\n",
+            ),
+        ],
+    },
+    "once_stages": {
+        "doc": "each RK4 stage state x + c h k through computed_once",
+        "edits": [
+            (
+                "fpijax/_rk4.py",
+                "        k2 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k1))\n"
+                "        k3 = f(tmap(lambda a, b: a + 0.5 * h * b, x, k2))\n"
+                "        k4 = f(tmap(lambda a, b: a + h * b, x, k3))\n",
+                "        from fpijax._once import computed_once as o\n\n"
+                "        k2 = f(tmap(lambda a, b: o(a + 0.5 * h * b), x, k1))\n"
+                "        k3 = f(tmap(lambda a, b: o(a + 0.5 * h * b), x, k2))\n"
+                "        k4 = f(tmap(lambda a, b: o(a + h * b), x, k3))\n",
+            ),
+        ],
+    },
+    "once_substeps": {
+        "doc": "each RK4 substep's end state through computed_once",
+        "edits": [
+            (
+                "fpijax/_rk4.py",
+                "            lambda a, b1, b2, b3, b4: a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4),",
+                "            lambda a, b1, b2, b3, b4: __import__('fpijax._once', fromlist=['_']).computed_once("
+                "a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)),",
+            ),
+        ],
+    },
     "rk4_rolled": {
         "doc": "RK4 substeps as a rolled lax.scan (a while loop) instead of unrolled",
         "edits": [

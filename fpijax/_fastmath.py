@@ -22,6 +22,8 @@ import math
 
 import jax.numpy as jnp
 
+from fpijax._once import computed_once
+
 # arcsin(u) = u + u·z·P(z), z = u² ≤ 1/4: P interpolates (arcsin(√z)/√z − 1)/z at 13
 # Chebyshev nodes of [0, 1/4] (degree 12; the interpolation error is below 1e-17 of the
 # result). Monomial coefficients, lowest power first.
@@ -82,7 +84,8 @@ def asin(x):
     z = u * u
     r = u + u * (z * estrin(z, _ASIN))
     r = jnp.where(big, (0.5 * math.pi) - 2.0 * r, r)
-    return jnp.where(x < 0, -r, r)
+    # Computed once: the law, σ_d's sum and σ_d's maximum all read it (fpijax/_once.py).
+    return computed_once(jnp.where(x < 0, -r, r))
 
 
 def sin(x):
@@ -96,4 +99,4 @@ def sin(x):
     z = y * y
     # The first coefficient by one Horner step: with XLA's FMA contraction the plain Estrin
     # tree is 1.5 ulp off near |y| = 1, this 1 ulp.
-    return y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:])))
+    return computed_once(y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:]))))
