@@ -264,6 +264,18 @@ VARIANTS: dict[str, dict] = {
             ),
         ],
     },
+    "once_f1": {
+        "doc": "two_mass vector field: spring 1's force through computed_once (read by both "
+        "accelerations of every RK4 stage, which each re-evaluated it from the square root)",
+        "edits": [
+            (
+                "fpijax/plants/two_mass.py",
+                "    f1 = spring1_force(d1, p) + p.b1 * (v1 - v2)\n",
+                "    from fpijax._once import computed_once\n\n"
+                "    f1 = computed_once(spring1_force(d1, p) + p.b1 * (v1 - v2))\n",
+            ),
+        ],
+    },
     "rk4_rolled": {
         "doc": "RK4 substeps as a rolled lax.scan (a while loop) instead of unrolled",
         "edits": [

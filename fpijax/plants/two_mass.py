@@ -14,6 +14,7 @@ force and its Δ-derivatives.
 from __future__ import annotations
 
 from fpijax._jnp import jnp
+from fpijax._once import computed_once
 from fpijax._plant import ClosedForm, Param, Plant
 
 
@@ -37,7 +38,8 @@ def vector_field(s, force, p):
     """ds/dt for s = (q1, q2, v1, v2) under the held control force ``force`` (N)."""
     v1, v2 = s[2], s[3]
     d1, d2 = elongations(s, p)
-    f1 = spring1_force(d1, p) + p.b1 * (v1 - v2)
+    # Computed once per RK4 stage: both accelerations read it (fpijax/_once.py).
+    f1 = computed_once(spring1_force(d1, p) + p.b1 * (v1 - v2))
     return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)
 
 
