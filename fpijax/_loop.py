@@ -79,6 +79,18 @@ def _zero_acc(dtype) -> Accumulators:
     )
 
 
+def _batched_like(params, tree):
+    """``tree``, unchanged in value, batched under vmap wherever any leaf of ``params`` is.
+
+    ``where(p == p, x, x)`` is x (NaN parameters included) but carries p's batch axis."""
+    leaves = [jnp.ravel(p) for p in jax.tree.leaves(params)]
+    if not leaves:
+        return tree
+    key = jnp.concatenate(leaves)
+    same = jnp.all(jnp.where(key == key, True, True))
+    return jax.tree.map(lambda x: jnp.where(same, x, x), tree)
+
+
 def _largest(x):
     """max_i |x_i| of an m-vector signal (|x| for a scalar)."""
     return jnp.max(jnp.abs(x)) if jnp.ndim(x) else jnp.abs(x)
@@ -218,7 +230,12 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         return LoopCarry(memory, next_nominal, acc), out
 
     memory0 = initial_memory(s0, zero_signal, params, ops, law)
-    carry0 = LoopCarry(memory0, nominal_carry0, _zero_acc(dtype))
+    # Under vmap the memory and the accumulators are batched after one cycle whenever any
+    # parameter is; starting them batched spares lax.scan's batching rule a second pass over
+    # the whole cycle (it retraces the body until the carry's batching is stable): the m2
+    # preset's trace took 0.87 s before, about half that after.
+    memory0, acc0 = _batched_like(params, (memory0, _zero_acc(dtype)))
+    carry0 = LoopCarry(memory0, nominal_carry0, acc0)
     carry, out = jax.lax.scan(step, carry0, jnp.arange(static.n_cycles))
     summary = finalize(carry.acc)
     if not traces:
