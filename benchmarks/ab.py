@@ -266,13 +266,24 @@ VARIANTS: dict[str, dict] = {
     },
     "once_f1": {
         "doc": "two_mass vector field: spring 1's force through computed_once (read by both "
-        "accelerations of every RK4 stage, which each re-evaluated it from the square root)",
+        "accelerations of every RK4 stage, which each re-evaluated it from the square root); "
+        "merged in the commit after 5b1b0a3 (applies to its parent's tree)",
         "edits": [
             (
                 "fpijax/plants/two_mass.py",
                 "    f1 = spring1_force(d1, p) + p.b1 * (v1 - v2)\n",
                 "    from fpijax._once import computed_once\n\n"
                 "    f1 = computed_once(spring1_force(d1, p) + p.b1 * (v1 - v2))\n",
+            ),
+        ],
+    },
+    "once_spring_derivatives": {
+        "doc": "two_mass closed forms: spring 1's F, F', F'' through computed_once",
+        "edits": [
+            (
+                "fpijax/plants/two_mass.py",
+                "    return f, df, ddf\n",
+                "    return computed_once(f), computed_once(df), computed_once(ddf)\n",
             ),
         ],
     },

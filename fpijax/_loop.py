@@ -83,11 +83,9 @@ def _batched_like(params, tree):
     """``tree``, unchanged in value, batched under vmap wherever any leaf of ``params`` is.
 
     ``where(p == p, x, x)`` is x (NaN parameters included) but carries p's batch axis."""
-    leaves = [jnp.ravel(p) for p in jax.tree.leaves(params)]
-    if not leaves:
-        return tree
-    key = jnp.concatenate(leaves)
-    same = jnp.all(jnp.where(key == key, True, True))
+    same = jnp.asarray(True)
+    for p in jax.tree.leaves(params):  # an unbatched leaf adds one scalar op
+        same = same & jnp.all(jnp.where(p == p, True, True))
     return jax.tree.map(lambda x: jnp.where(same, x, x), tree)
 
 
