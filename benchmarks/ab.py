@@ -60,9 +60,11 @@ VARIANTS: dict[str, dict] = {
     "fastdiv": {
         "doc": "XLA_FLAGS=--xla_cpu_enable_fast_math=true with NaNs, infinities and functions "
         "honoured, division not (x/m may become x*(1/m))",
-        "env": {"XLA_FLAGS": "--xla_cpu_enable_fast_math=true --xla_cpu_fast_math_honor_nans=true "
-                "--xla_cpu_fast_math_honor_infs=true --xla_cpu_fast_math_honor_functions=true "
-                "--xla_cpu_fast_math_honor_division=false"},
+        "env": {
+            "XLA_FLAGS": "--xla_cpu_enable_fast_math=true --xla_cpu_fast_math_honor_nans=true "
+            "--xla_cpu_fast_math_honor_infs=true --xla_cpu_fast_math_honor_functions=true "
+            "--xla_cpu_fast_math_honor_division=false"
+        },
     },
     "noynn": {
         "doc": "XLA_FLAGS=--xla_cpu_experimental_ynn_fusion_type= (no YNNPACK reduction fusions)",
@@ -165,7 +167,8 @@ VARIANTS: dict[str, dict] = {
     },
     "no_freeze": {
         "doc": "the controller memory is not frozen at divergence (the accumulators are, and "
-        "the traces are masked): no select of every carry component per cycle",
+        "the traces are masked): no select of every carry component per cycle — "
+        "merged in 84876eb (applies to its parent's tree)",
         "edits": [
             (
                 "fpijax/_loop.py",
@@ -192,7 +195,8 @@ VARIANTS: dict[str, dict] = {
             (
                 "fpijax/laws/rotation.py",
                 "    return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev))\n",
-                "    return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev)) / (D / D)\n",
+                "    return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev)) "
+                "/ (D / D)\n",
             )
         ],
     },
@@ -203,7 +207,8 @@ VARIANTS: dict[str, dict] = {
             (
                 "fpijax/plants/two_mass.py",
                 "    return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)",
-                "    acc = jnp.stack([force - f1, f1 - p.k2 * d2 - p.b2 * v2]) / jnp.stack([p.m1, p.m2])\n"
+                "    acc = jnp.stack([force - f1, f1 - p.k2 * d2 - p.b2 * v2]) "
+                "/ jnp.stack([p.m1, p.m2])\n"
                 "    return (v1, v2, acc[0], acc[1])",
             ),
         ],
@@ -211,7 +216,7 @@ VARIANTS: dict[str, dict] = {
     "once_poly": {
         "doc": "each arcsin and sine polynomial ends in fpijax._once.computed_once (a division "
         "by a runtime 1): XLA never copies a division into several consumer kernels, so each "
-        "polynomial is evaluated once",
+        "polynomial is evaluated once — merged in ab6f264 (applies to its parent's tree)",
         "edits": [
             (
                 "fpijax/_fastmath.py",
@@ -258,16 +263,18 @@ VARIANTS: dict[str, dict] = {
         "edits": [
             (
                 "fpijax/_rk4.py",
-                "            lambda a, b1, b2, b3, b4: a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4),",
-                "            lambda a, b1, b2, b3, b4: __import__('fpijax._once', fromlist=['_']).computed_once("
+                "            lambda a, b1, b2, b3, b4: a + (h / 6.0) * "
+                "(b1 + 2.0 * b2 + 2.0 * b3 + b4),",
+                "            lambda a, b1, b2, b3, b4: __import__('fpijax._once', fromlist=['_'])."
+                "computed_once("
                 "a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)),",
             ),
         ],
     },
     "once_f1": {
         "doc": "two_mass vector field: spring 1's force through computed_once (read by both "
-        "accelerations of every RK4 stage, which each re-evaluated it from the square root); "
-        "merged in the commit after 5b1b0a3 (applies to its parent's tree)",
+        "accelerations of every RK4 stage, which each re-evaluated it from the square root) — "
+        "merged in d61a95a (applies to its parent's tree)",
         "edits": [
             (
                 "fpijax/plants/two_mass.py",
@@ -332,7 +339,8 @@ VARIANTS: dict[str, dict] = {
     },
     "inv2x2": {
         "doc": "closed-form inverse of a 2 x 2 force-need matrix (arm2) instead of "
-        "jnp.linalg.inv (LAPACK getrf + 2 trsm per cycle); fpijax/_lie.py is the lead's",
+        "jnp.linalg.inv (LAPACK getrf + 2 trsm per cycle) — "
+        "merged in de92be9 (applies to its parent's tree)",
         "edits": [
             (
                 "fpijax/_lie.py",
