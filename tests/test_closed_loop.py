@@ -153,6 +153,25 @@ def test_divergence_is_flagged_not_raised():
     assert np.isfinite(s["sigma_d_max"])
 
 
+def test_a_diverged_run_summarises_exactly_the_cycles_before_divergence():
+    """SPEC §4: from the diverging cycle n on the point's carry is frozen. fpijax freezes
+    what the outputs read (accumulators, traces) and lets the dead memory run on; the
+    summaries must equal, bit for bit, those of the same run stopped before cycle n, and
+    the traces must be NaN from cycle n on."""
+    kw = dict(plant__m2=2.0, controller__adaptive=False, simulation__error_limit=2e-5)
+    full = fpijax.run(None, simulation__t_end=3.0, **kw)
+    assert full.summary["diverged"]
+    n = int(round(full.summary["t_diverged"] / 1e-3))
+    assert 10 < n < 3000
+    cut = fpijax.run(None, simulation__t_end=n * 1e-3, **kw)
+    assert not cut.summary["diverged"]
+    for name in ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "sigma_q_rms", "error_max",
+                 "error_rms", "force_max", "phi_max", "overflow"):
+        assert full.summary[name] == cut.summary[name], name
+    q2 = np.asarray(full.traces["q2"])
+    assert np.isfinite(q2[:n]).all() and np.isnan(q2[n:]).all()
+
+
 def test_initial_overrides_and_response_start():
     r = fpijax.run(None, initial__v2=0.01, simulation__t_end=0.5)
     assert r.traces["v2"][0] == 0.01
