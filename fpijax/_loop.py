@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 from fpijax._cycle import ControllerMemory, control_cycle, initial_memory
 from fpijax._kinematic import coefficients
@@ -82,11 +83,19 @@ def _zero_acc(dtype) -> Accumulators:
 def _batched_like(params, tree):
     """``tree``, unchanged in value, batched under vmap wherever any leaf of ``params`` is.
 
-    ``where(p == p, x, x)`` is x (NaN parameters included) but carries p's batch axis."""
-    same = jnp.asarray(True)
-    for p in jax.tree.leaves(params):  # an unbatched leaf adds one scalar op
-        same = same & jnp.all(jnp.where(p == p, True, True))
-    return jax.tree.map(lambda x: jnp.where(same, x, x), tree)
+    ``select(flag, x, x)`` is x whatever the flag, but carries the flag's batch axis; the
+    flag gathers every leaf's (p ≠ p). Written in lax: per leaf, jnp's ==, where and all
+    traced in 0.07 s more for the m2 preset (trace 0.28 s against 0.21 s)."""
+    flag = None
+    for p in jax.tree.leaves(params):  # an unbatched leaf adds scalar ops only
+        p = jnp.asarray(p)
+        f = lax.ne(p, p)
+        if f.ndim:
+            f = lax.reduce_or(f, tuple(range(f.ndim)))
+        flag = f if flag is None else lax.bitwise_or(flag, f)
+    if flag is None:
+        return tree
+    return jax.tree.map(lambda x: lax.select(lax.broadcast(flag, jnp.shape(x)), x, x), tree)
 
 
 def _largest(x):
