@@ -240,7 +240,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     # Under vmap the memory and the accumulators are batched after one cycle whenever any
     # parameter is; starting them batched spares lax.scan's batching rule a second pass over
     # the whole cycle (it retraces the body until the carry's batching is stable): the m2
-    # preset's trace took 0.87 s before, about half that after.
+    # preset's trace took 0.87 s before, 0.21 s now.
     memory0, acc0 = _batched_like(params, (memory0, _zero_acc(dtype)))
     carry0 = LoopCarry(memory0, nominal_carry0, acc0)
     carry, out = jax.lax.scan(step, carry0, jnp.arange(static.n_cycles))
