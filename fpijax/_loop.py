@@ -10,7 +10,7 @@ is everything an output reads: the accumulators (``counted`` is False from cycle
 ``diverged`` latches, ``t_diverged`` is set once) and the traces (masked). The controller and
 plant memory of a diverged point is left to run on: nothing reads it any more, so a freezing
 select of each of its components would change no output, yet it cost 13 of the cycle's 127
-kernels and 7-12 % of a sweep's run time (benchmarks/README.md, A/B "no_freeze"). Forward-mode
+kernels (dropping it: 1.03-1.12x in the A/B runs, benchmarks/README.md, "no_freeze"). Forward-mode
 tangents (sensitivity, identify) stay clean: the accumulators' ``where`` selects tangents too.
 For scalar signals (m = 1) the test checks the end state and Q only: Q = a + b·r_def is not
 finite whenever r_def is not (a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too
