@@ -34,46 +34,33 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 import timing_worker  # noqa: E402
 
+
+def xla_flags(flags: str, note: str = "") -> dict:
+    """A variant that only sets XLA_FLAGS; its doc is the flags and the note."""
+    return {
+        "doc": f"XLA_FLAGS={flags}" + (f" ({note})" if note else ""),
+        "env": {"XLA_FLAGS": flags},
+    }
+
+
 #: name → {"doc", "env" (extra environment), "edits" [(file, old, new)], "batch" override}.
 VARIANTS: dict[str, dict] = {
     "base": {"doc": "the tree as it is"},
-    "vw512": {
-        "doc": "XLA_FLAGS=--xla_cpu_prefer_vector_width=512 (XLA's default is 256 bits)",
-        "env": {"XLA_FLAGS": "--xla_cpu_prefer_vector_width=512"},
-    },
-    "eigen_single": {
-        "doc": "XLA_FLAGS=--xla_cpu_multi_thread_eigen=false (no intra-op thread pool)",
-        "env": {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false"},
-    },
-    "concurrency_scheduler": {
-        "doc": "XLA_FLAGS=--xla_cpu_enable_concurrency_optimized_scheduler=true",
-        "env": {"XLA_FLAGS": "--xla_cpu_enable_concurrency_optimized_scheduler=true"},
-    },
-    "thunks_off": {
-        "doc": "XLA_FLAGS=--xla_cpu_use_thunk_runtime=false (the flag is still parsed)",
-        "env": {"XLA_FLAGS": "--xla_cpu_use_thunk_runtime=false"},
-    },
-    "no_fusion_emitters": {
-        "doc": "XLA_FLAGS=--xla_cpu_use_fusion_emitters=false (the older loop emitter)",
-        "env": {"XLA_FLAGS": "--xla_cpu_use_fusion_emitters=false"},
-    },
-    "fastdiv": {
-        "doc": "XLA_FLAGS=--xla_cpu_enable_fast_math=true with NaNs, infinities and functions "
-        "honoured, division not (x/m may become x*(1/m))",
-        "env": {
-            "XLA_FLAGS": "--xla_cpu_enable_fast_math=true --xla_cpu_fast_math_honor_nans=true "
-            "--xla_cpu_fast_math_honor_infs=true --xla_cpu_fast_math_honor_functions=true "
-            "--xla_cpu_fast_math_honor_division=false"
-        },
-    },
-    "noynn": {
-        "doc": "XLA_FLAGS=--xla_cpu_experimental_ynn_fusion_type= (no YNNPACK reduction fusions)",
-        "env": {"XLA_FLAGS": "--xla_cpu_experimental_ynn_fusion_type="},
-    },
-    "tiling": {
-        "doc": "XLA_FLAGS=--xla_cpu_experimental_enable_tiling_propagation=true",
-        "env": {"XLA_FLAGS": "--xla_cpu_experimental_enable_tiling_propagation=true"},
-    },
+    "vw512": xla_flags("--xla_cpu_prefer_vector_width=512", "XLA's default is 256 bits"),
+    "eigen_single": xla_flags("--xla_cpu_multi_thread_eigen=false", "no intra-op thread pool"),
+    "concurrency_scheduler": xla_flags("--xla_cpu_enable_concurrency_optimized_scheduler=true"),
+    "thunks_off": xla_flags("--xla_cpu_use_thunk_runtime=false", "the flag is still parsed"),
+    "no_fusion_emitters": xla_flags(
+        "--xla_cpu_use_fusion_emitters=false", "the older loop emitter"
+    ),
+    "fastdiv": xla_flags(
+        "--xla_cpu_enable_fast_math=true --xla_cpu_fast_math_honor_nans=true "
+        "--xla_cpu_fast_math_honor_infs=true --xla_cpu_fast_math_honor_functions=true "
+        "--xla_cpu_fast_math_honor_division=false",
+        "NaNs, infinities and functions honoured, division not: x/m may become x*(1/m)",
+    ),
+    "noynn": xla_flags("--xla_cpu_experimental_ynn_fusion_type=", "no YNNPACK reduction fusions"),
+    "tiling": xla_flags("--xla_cpu_experimental_enable_tiling_propagation=true"),
     "unroll2": {
         "doc": "lax.scan over cycles with unroll=2",
         "edits": [
