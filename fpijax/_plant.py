@@ -201,6 +201,15 @@ def _load_shipped() -> None:
         _REGISTRY.setdefault(name, module.PLANT)
 
 
+def is_shipped(plant: Plant) -> bool:
+    """Whether ``plant`` is one of fpijax's own declarations (not a user's plant or a copy)."""
+    if plant.name not in _SHIPPED:
+        return False
+    import importlib
+
+    return plant is importlib.import_module(f"fpijax.plants.{plant.name}").PLANT
+
+
 def _entry_points():
     from importlib.metadata import entry_points
 

@@ -65,3 +65,56 @@ def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     assert cache_dir() == tmp_path / "home" / ".cache" / "fpijax" / "jax-cache"
     monkeypatch.setenv("FPIJAX_CACHE_DIR", str(tmp_path / "mine"))
     assert cache_dir() == tmp_path / "mine"
+
+
+def exe_entries(cache):
+    return sorted(p.name for p in cache.glob("fpijax-exe-*"))
+
+
+def test_executable_entries_follow_the_program_not_the_values(tmp_path):
+    """fpijax's own entry (the serialised executable, which skips tracing and lowering) is
+    keyed on what makes the program: another parameter value reuses it and computes with
+    that value; another horizon (a static setting) misses."""
+    cache = tmp_path / "cache"
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
+    first, a = sweep(tmp_path / "a", env)
+    entries = exe_entries(cache)
+    assert first["compile_cache"]["hit"] is False and len(entries) == 1
+
+    again, b = sweep(tmp_path / "b", env)
+    assert again["compile_cache"]["hit"] is True and exe_entries(cache) == entries
+    for name, value in a.items():
+        np.testing.assert_array_equal(b[name], value, err_msg=name)
+
+    other, c = sweep(tmp_path / "c", env, "--set", "model.m1=1.2")
+    assert other["compile_cache"]["hit"] is True and exe_entries(cache) == entries
+    _, fresh = sweep(tmp_path / "d", env, "--set", "model.m1=1.2", "--no-cache")
+    assert not np.array_equal(c["sigma_d_max"], a["sigma_d_max"])
+    for name, value in fresh.items():
+        np.testing.assert_array_equal(c[name], value, err_msg=name)
+
+    longer, _ = sweep(tmp_path / "e", env, "--set", "simulation.t_end=0.6")
+    assert len(exe_entries(cache)) == 2
+
+
+def test_a_damaged_executable_entry_is_compiled_around(tmp_path):
+    cache = tmp_path / "cache"
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
+    _, a = sweep(tmp_path / "a", env)
+    (entry,) = cache.glob("fpijax-exe-*")
+    for damage in (entry.read_bytes()[: len(entry.read_bytes()) // 2], b"not an executable"):
+        entry.write_bytes(damage)
+        _, b = sweep(tmp_path / f"b{len(damage)}", env)
+        for name, value in a.items():
+            np.testing.assert_array_equal(b[name], value, err_msg=name)
+        assert entry.read_bytes() != damage  # rewritten whole by the run that compiled
+
+
+def test_only_shipped_plants_use_executable_entries():
+    import dataclasses
+
+    from fpijax._plant import get_plant, is_shipped
+
+    two_mass = get_plant("two_mass")
+    assert is_shipped(two_mass)
+    assert not is_shipped(dataclasses.replace(two_mass, doc="a user's copy"))

@@ -133,6 +133,7 @@ def evaluate_points(
 
     from fpijax._params import from_config
     from fpijax.batch import _distributed as distributed
+    from fpijax.batch import _executables as executables
     from fpijax.batch._cache import cache_state, count_cache_hits
 
     base, static = from_config(config)
@@ -169,10 +170,17 @@ def evaluate_points(
     t0 = time.perf_counter()
     compiled, cache_hits = None, 0
     if pending:
-        with count_cache_hits() as hits:
-            first, axes = batch_params(base, chunk_values(*pending[0]), batch)
-            compiled = fn.lower(shard_points(first, mesh, axes), static, axes).compile()
-        cache_hits = len(hits)
+        first, axes = batch_params(base, chunk_values(*pending[0]), batch)
+        first = shard_points(first, mesh, axes)
+        key = executables.entry_key(first, static, axes, mesh)
+        compiled = executables.load(key, first)
+        if compiled is not None:
+            cache_hits = 1
+        else:
+            with count_cache_hits() as hits:
+                compiled = fn.lower(first, static, axes).compile()
+            cache_hits = len(hits)
+            executables.save(key, compiled, first)
     compile_seconds = time.perf_counter() - t0
 
     parts: dict[tuple[int, int], dict | None] = {}

@@ -1,0 +1,143 @@
+"""A cache of compiled sweep executables, beside JAX's persistent compilation cache.
+
+JAX's cache answers only after the program has been traced and lowered, because its key is
+the lowered module: for the m2 preset that is 0.3 s of the 0.5 s a cached compile took
+(benchmarks/README.md, start-up). This cache keys the serialised executable on what
+determines the program instead, and so skips tracing and lowering on a hit:
+
+- the bytes of every source file of the fpijax package (any edit misses);
+- the versions of JAX, jaxlib, NumPy and Python, ``XLA_FLAGS``, float64, the machine and its
+  CPU flags, the devices;
+- the static settings, the vmap axes and every argument's tree, shape, dtype and sharding.
+
+It is used only where all of that covers the program: a shipped plant (a plant passed as an
+object or found by entry point carries code of its own, so those compile as before), one
+process (under ``jax.distributed`` JAX's own cache is used), and a JAX cache directory
+switched on (the entries live beside JAX's, named ``fpijax-exe-<key>``). Any failure to
+read, write or load an entry falls back to compiling, with nothing lost.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import platform
+import sys
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+FORMAT = "fpijax-executable-1"
+
+
+@lru_cache(maxsize=1)
+def _sources_digest() -> str:
+    package = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        h.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+@lru_cache(maxsize=1)
+def _cpu_flags() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("flags", "Features")):
+                return line
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def entry_key(args, static, axes, mesh) -> str | None:
+    """The cache key of ``fn.lower(args, static, axes)`` on ``mesh``, or None where the
+    cache does not apply (see the module docstring)."""
+    import jax
+    import jaxlib
+    import numpy
+
+    from fpijax.batch._cache import cache_state
+
+    if not cache_state()["enabled"] or jax.process_count() != 1:
+        return None
+    from fpijax._plant import is_shipped
+
+    if not is_shipped(static.plant):
+        return None
+    leaves, tree = jax.tree.flatten(args)
+    parts = [
+        FORMAT,
+        _sources_digest(),
+        jax.__version__,
+        jaxlib.__version__,
+        numpy.__version__,
+        sys.version,
+        platform.machine(),
+        _cpu_flags(),
+        os.environ.get("XLA_FLAGS", ""),
+        str(jax.config.jax_enable_x64),
+        repr(static._replace(plant=static.plant.name)),
+        repr(axes),
+        repr([(d.platform, d.device_kind, d.id) for d in mesh.devices.flat]),
+        str(tree),
+        *(f"{x.shape} {x.dtype} {getattr(x, 'sharding', None)}" for x in leaves),
+    ]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+
+def _path(key: str) -> Path:
+    import jax
+
+    return Path(jax.config.jax_compilation_cache_dir) / f"fpijax-exe-{key}"
+
+
+def load(key: str | None, args):
+    """The cached executable for ``key``, called as ``compiled(args)``; None on a miss."""
+    if key is None:
+        return None
+    import jax
+    from jax.experimental.serialize_executable import deserialize_and_load
+
+    try:
+        blob = _path(key).read_bytes()
+        header, payload = blob.split(b"\n", 1)
+        meta = json.loads(header)
+        if meta.get("format") != FORMAT:
+            return None
+        in_tree = jax.tree.structure(((args,), {}))
+        out_tree = jax.tree.structure({name: 0 for name in meta["outputs"]})
+        return deserialize_and_load(payload, in_tree, out_tree)
+    except Exception:  # a missing, partial or foreign entry: compile instead
+        return None
+
+
+def save(key: str | None, compiled, args) -> bool:
+    """Store ``compiled`` under ``key`` (atomically); False where it cannot be stored."""
+    if key is None:
+        return False
+    import jax
+    from jax.experimental.serialize_executable import serialize
+
+    try:
+        payload, in_tree, out_tree = serialize(compiled)
+        outputs = list(jax.tree.unflatten(out_tree, [0] * out_tree.num_leaves))
+        # Only flat dicts of arrays are stored: their trees rebuild exactly from the names.
+        if in_tree != jax.tree.structure(((args,), {})) or out_tree != jax.tree.structure(
+            {name: 0 for name in outputs}
+        ):
+            return False
+        header = json.dumps({"format": FORMAT, "outputs": outputs}).encode()
+        path = _path(key)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".fpijax-exe-")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(header + b"\n" + payload)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return True
+    except Exception:  # a full disk, a read-only cache: the run goes on uncached
+        return False
