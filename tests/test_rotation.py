@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from fpijax._metrics import angle_metric, augment
@@ -54,16 +54,21 @@ def test_full_angle_maps_a_onto_b_and_zero_angle_is_identity(ab):
 
 
 @given(pairs)
+@example((np.array([1.0, 0.0]), np.array([1.0, 6.103515625e-05])))  # found by Hypothesis
 def test_rotation_preserves_the_orthogonal_complement(ab):
     """Directions orthogonal to the plane of u and w are left alone."""
     a, b = ab
     u, w = augment(a, D)[0] / D, augment(b, D)[0] / D
     n = u.shape[0]
-    # The plane of u and w is defined only to rounding/sin∠(u, w): test where it is defined.
-    assume(n >= 3 and float(angle_metric(a, b, D)[0]) > 1e-6)
+    # The plane of u and w is defined only to rounding/sin∠(u, w): test where it is defined,
+    # to that accuracy (z's own orthogonality, from QR, has the same bound). Hypothesis found
+    # 1.06e-12 at ∠ = 6.1e-5 rad, 0.3 ulp/∠; the bound allows 4 ulp/∠.
+    angle = float(angle_metric(a, b, D)[0])
+    assume(n >= 3 and angle > 1e-6)
     basis = np.linalg.qr(np.stack([u, w] + [np.eye(n)[i] for i in range(n)], axis=1))[0]
     z = basis[:, 2]  # orthogonal to u and w
-    np.testing.assert_allclose(rotate_in_plane(u, w, 0.7, z), z, atol=1e-12)
+    atol = 1e-12 + 4 * np.finfo(float).eps / angle
+    np.testing.assert_allclose(rotate_in_plane(u, w, 0.7, z), z, atol=atol)
 
 
 @given(triples)

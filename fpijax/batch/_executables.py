@@ -6,8 +6,9 @@ the lowered module: for the m2 preset that is 0.3 s of the 0.5 s a cached compil
 determines the program instead, and so skips tracing and lowering on a hit:
 
 - the bytes of every source file of the fpijax package (any edit misses);
-- the versions of JAX, jaxlib, NumPy and Python, ``XLA_FLAGS``, float64, the machine and its
-  CPU flags, the devices;
+- the versions of JAX, jaxlib, NumPy and Python, ``XLA_FLAGS``, the JAX settings that change
+  a traced program (float64, matmul precision, dtype promotion), the machine and its CPU
+  flags, the devices;
 - the static settings, the vmap axes and every argument's tree, shape, dtype and sharding.
 
 It is used only where all of that covers the program: a shipped plant (a plant passed as an
@@ -78,6 +79,8 @@ def entry_key(args, static, axes, mesh) -> str | None:
         _cpu_flags(),
         os.environ.get("XLA_FLAGS", ""),
         str(jax.config.jax_enable_x64),
+        str(jax.config.jax_default_matmul_precision),
+        str(jax.config.jax_numpy_dtype_promotion),
         repr(static._replace(plant=static.plant.name)),
         repr(axes),
         repr([(d.platform, d.device_kind, d.id) for d in mesh.devices.flat]),
