@@ -191,23 +191,23 @@ def register(plant: Plant, *, replace: bool = False) -> Plant:
     return plant
 
 
+def _shipped_plant(name: str) -> Plant:
+    """The declaration of shipped plant ``name`` (its module's ``PLANT``)."""
+    import importlib
+
+    return importlib.import_module(f"fpijax.plants.{name}").PLANT
+
+
 def _load_shipped() -> None:
     if all(name in _REGISTRY for name in _SHIPPED):
         return
-    import importlib
-
     for name in _SHIPPED:
-        module = importlib.import_module(f"fpijax.plants.{name}")
-        _REGISTRY.setdefault(name, module.PLANT)
+        _REGISTRY.setdefault(name, _shipped_plant(name))
 
 
 def is_shipped(plant: Plant) -> bool:
     """Whether ``plant`` is one of fpijax's own declarations (not a user's plant or a copy)."""
-    if plant.name not in _SHIPPED:
-        return False
-    import importlib
-
-    return plant is importlib.import_module(f"fpijax.plants.{plant.name}").PLANT
+    return plant.name in _SHIPPED and plant is _shipped_plant(plant.name)
 
 
 def _entry_points():

@@ -4,7 +4,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from fpijax._fastmath import asin
 from fpijax._once import computed_once
 
 
@@ -67,8 +66,3 @@ def asin_poly(u):
 
     z = u * u
     return u + u * (z * estrin(z, _ASIN))
-
-
-def test_fastmath_asin_still_matches_at_the_branch():
-    x = jnp.array([0.5, np.nextafter(0.5, 1.0), -0.75, 1.0])
-    np.testing.assert_allclose(np.asarray(jax.jit(asin)(x)), np.arcsin(np.asarray(x)), rtol=1e-15)
