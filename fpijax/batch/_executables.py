@@ -16,6 +16,9 @@ object or found by entry point carries code of its own, so those compile as befo
 process (under ``jax.distributed`` JAX's own cache is used), and a JAX cache directory
 switched on (the entries live beside JAX's, named ``fpijax-exe-<key>``). Any failure to
 read, write or load an entry falls back to compiling, with nothing lost.
+
+The program is a single-device one (one device's share of a chunk); :func:`on_devices` puts
+the one binary on every device of the sweep, so that every device runs the same code.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-FORMAT = "fpijax-executable-1"
+FORMAT = "fpijax-executable-2"
 
 
 @lru_cache(maxsize=1)
@@ -52,9 +55,9 @@ def _cpu_flags() -> str:
     return platform.processor()
 
 
-def entry_key(args, static, axes, mesh) -> str | None:
-    """The cache key of ``fn.lower(args, static, axes)`` on ``mesh``, or None where the
-    cache does not apply (see the module docstring)."""
+def entry_key(args, static, axes) -> str | None:
+    """The cache key of ``fn.lower(args, static, axes)`` (``args`` on one device), or None
+    where the cache does not apply (see the module docstring)."""
     import jax
     import jaxlib
     import numpy
@@ -83,9 +86,10 @@ def entry_key(args, static, axes, mesh) -> str | None:
         str(jax.config.jax_numpy_dtype_promotion),
         repr(static._replace(plant=static.plant.name)),
         repr(axes),
-        repr([(d.platform, d.device_kind, d.id) for d in mesh.devices.flat]),
+        # A single-device program: the binary loads on any device of this kind.
+        repr(sorted({(d.platform, d.device_kind) for x in leaves for d in x.devices()})),
         str(tree),
-        *(f"{x.shape} {x.dtype} {getattr(x, 'sharding', None)}" for x in leaves),
+        *(f"{x.shape} {x.dtype}" for x in leaves),
     ]
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()
 
@@ -97,11 +101,11 @@ def _path(key: str) -> Path:
 
 
 def load(key: str | None, args):
-    """The cached executable for ``key``, called as ``compiled(args)``; None on a miss."""
+    """The cached binary for ``key`` (see :func:`serialized`), for arguments like ``args``;
+    None on a miss."""
     if key is None:
         return None
     import jax
-    from jax.experimental.serialize_executable import deserialize_and_load
 
     try:
         blob = _path(key).read_bytes()
@@ -111,20 +115,86 @@ def load(key: str | None, args):
             return None
         in_tree = jax.tree.structure(((args,), {}))
         out_tree = jax.tree.structure({name: 0 for name in meta["outputs"]})
-        return deserialize_and_load(payload, in_tree, out_tree)
+        return payload, in_tree, out_tree
     except Exception:  # a missing, partial or foreign entry: compile instead
         return None
 
 
-def save(key: str | None, compiled, args) -> bool:
-    """Store ``compiled`` under ``key`` (atomically); False where it cannot be stored."""
-    if key is None:
-        return False
-    import jax
+def serialized(compiled):
+    """(payload, in_tree, out_tree): the binary of ``compiled``, as
+    :func:`jax.experimental.serialize_executable.serialize` gives it; None where it cannot."""
     from jax.experimental.serialize_executable import serialize
 
     try:
-        payload, in_tree, out_tree = serialize(compiled)
+        return serialize(compiled)
+    except Exception:  # a program that cannot be serialised: compiled per device instead
+        return None
+
+
+def load_on(binary, device):
+    """The single-device executable ``binary`` (:func:`serialized`) loaded onto ``device``,
+    whichever device it was compiled for.
+
+    ``deserialize_and_load`` keeps the device the program was compiled for (its binary would
+    refuse buffers on any other), so its unpickler is retargeted: every device the pickle
+    names becomes ``device``, and the binary is loaded with ``device`` as its assignment, as
+    JAX's own cache loads an executable compiled elsewhere. The code itself is unchanged.
+    """
+    import io
+
+    import jax
+    import numpy as np
+    from jax._src.lib import xla_client as xc
+    from jax.experimental.serialize_executable import _JaxPjrtUnpickler
+
+    class Retarget(_JaxPjrtUnpickler):
+        def persistent_load(self, pid):
+            if pid[0] == "device":
+                return device
+            if pid[0] == "exec":
+                options = xc.CompileOptions()
+                options.device_assignment = xc.DeviceAssignment.create(np.array([[device.id]]))
+                return self.backend.deserialize_executable(
+                    pid[1], xc.DeviceList((device,)), options
+                )
+            return super().persistent_load(pid)
+
+    payload, in_tree, out_tree = binary
+    unloaded, args_info, no_kwargs = Retarget(io.BytesIO(payload), device.client, [device]).load()
+    return jax.stages.Compiled(
+        unloaded.load(), [], in_tree.unflatten(args_info), out_tree, no_kwargs=no_kwargs
+    )
+
+
+def on_devices(devices, binary, compiled, compile_on) -> list:
+    """One single-device program on each of ``devices`` (a list, in order).
+
+    ``compiled`` (or None), compiled for ``devices[0]``, serves that device; every other one
+    loads ``binary``, the same code (:func:`load_on`). Where that fails (no binary, or a JAX
+    without the private pieces :func:`load_on` uses), ``compile_on(device)`` compiles the
+    same HLO for the device, through the same single-device pipeline.
+    """
+    out = []
+    for i, device in enumerate(devices):
+        program = compiled if i == 0 else None
+        if program is None and binary is not None:
+            try:
+                program = load_on(binary, device)
+            except Exception:  # see the docstring: compiled again, to the same code
+                program = None
+        out.append(program if program is not None else compile_on(device))
+    return out
+
+
+def save(key: str | None, binary, args) -> bool:
+    """Store ``binary`` (:func:`serialized`) under ``key`` (atomically); False where it
+    cannot be stored."""
+    if key is None or binary is None:
+        return False
+    import jax
+
+    try:
+        payload, in_tree, out_tree = binary
         outputs = list(jax.tree.unflatten(out_tree, [0] * out_tree.num_leaves))
         # Only flat dicts of arrays are stored: their trees rebuild exactly from the names.
         if in_tree != jax.tree.structure(((args,), {})) or out_tree != jax.tree.structure(

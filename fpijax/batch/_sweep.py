@@ -16,7 +16,7 @@ import numpy as np
 
 from fpijax._names import RATIO_NAMES, RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
-from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
+from fpijax.batch._devices import points_mesh, request_cpu_devices
 from fpijax.batch._grid import Grid, parse_grid
 from fpijax.batch._progress import Progress
 from fpijax.io._config import (
@@ -46,7 +46,7 @@ def model_value(config: Config, key: str):
     return float(value[0]) if isinstance(value, list) else float(value)
 
 
-def _batched_fn(out_shardings=None):
+def _batched_fn():
     import jax
 
     from fpijax._loop import closed_loop
@@ -55,32 +55,45 @@ def _batched_fn(out_shardings=None):
         run = lambda p: closed_loop(p, static, traces=False)[0]  # noqa: E731
         return jax.vmap(run, in_axes=(axes,))(params)
 
-    static_args = ("static", "axes")
-    if out_shardings is None:
-        return jax.jit(summaries, static_argnames=static_args)
-    return jax.jit(summaries, static_argnames=static_args, out_shardings=out_shardings)
+    return jax.jit(summaries, static_argnames=("static", "axes"))
 
 
 _BATCHED = None
-_GATHERED: dict = {}
 
 
-def batched_summaries(mesh=None):
+def batched_summaries():
     """The jitted ``vmap`` of the summary-only closed loop (created once per process).
 
-    On a ``mesh`` spanning several processes, its summaries come back replicated (the
-    program all-gathers them), so every process, and process 0 in particular, holds them all.
+    A sweep compiles it for one device's share of a chunk and runs that one binary on every
+    device (:func:`evaluate_points`).
     """
     global _BATCHED
-    if mesh is not None and mesh.is_multi_process:
-        if mesh not in _GATHERED:
-            from jax.sharding import NamedSharding, PartitionSpec
-
-            _GATHERED[mesh] = _batched_fn(NamedSharding(mesh, PartitionSpec()))
-        return _GATHERED[mesh]
     if _BATCHED is None:
         _BATCHED = _batched_fn()
     return _BATCHED
+
+
+_GATHER: dict = {}
+
+
+def _gather(mesh, outs: list, batch: int) -> dict:
+    """Summaries of a whole chunk (host arrays of shape (batch,)) on every process, from
+    each local device's share ``outs`` (in mesh order) under ``jax.distributed``.
+
+    One small program all-gathers them over ``mesh``: data movement only, no arithmetic.
+    """
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    if mesh not in _GATHER:
+        _GATHER[mesh] = jax.jit(lambda t: t, out_shardings=NamedSharding(mesh, PartitionSpec()))
+    split = NamedSharding(mesh, PartitionSpec("points"))
+    whole = {
+        n: jax.make_array_from_single_device_arrays((batch,), split, [o[n] for o in outs])
+        for n in SUMMARY_NAMES
+    }
+    full = _GATHER[mesh](whole)
+    return {n: np.asarray(full[n].addressable_data(0)) for n in SUMMARY_NAMES}
 
 
 def batch_params(base, values: Mapping[str, np.ndarray], size: int):
@@ -161,26 +174,49 @@ def evaluate_points(
     batch = mesh.size * LANES * math.ceil(chunk / (mesh.size * LANES))
     ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
     pending = [r for r in ranges if r not in done]
-    fn = batched_summaries(mesh)
+    fn = batched_summaries()
+    share = batch // mesh.size
+    # This process's devices, with their places in the mesh (the order of the shares).
+    here = jax.process_index()
+    local = [(k, d) for k, d in enumerate(mesh.devices.flat) if d.process_index == here]
 
     def chunk_values(lo, hi):
         idx = np.arange(lo, lo + batch).clip(max=hi - 1)  # pad by repeating the last point
         return {k: v[idx] for k, v in values.items()}
 
+    def device_params(lo, hi, k, device):
+        """(params, axes) of the k-th device's share of the chunk [lo, hi), on ``device``."""
+        part = {key: v[k * share : (k + 1) * share] for key, v in chunk_values(lo, hi).items()}
+        params, axes = batch_params(base, part, share)
+        return jax.device_put(params, device), axes
+
     t0 = time.perf_counter()
-    compiled, cache_hits = None, 0
+    programs, cache_hits = [], 0
     if pending:
-        first, axes = batch_params(base, chunk_values(*pending[0]), batch)
-        first = shard_points(first, mesh, axes)
-        key = executables.entry_key(first, static, axes, mesh)
-        compiled = executables.load(key, first)
-        if compiled is not None:
+        # One single-device program for a share, its binary on every device: a partitioned
+        # (SPMD) program is optimised in another pass order (CSE before the algebraic
+        # simplifier), so its arithmetic, and so its rounding, differs from one device's.
+        first, axes = device_params(*pending[0], *local[0])
+        key = executables.entry_key(first, static, axes)
+        binary, compiled = executables.load(key, first), None
+        if binary is not None:
             cache_hits = 1
         else:
             with count_cache_hits() as hits:
                 compiled = fn.lower(first, static, axes).compile()
             cache_hits = len(hits)
-            executables.save(key, compiled, first)
+            # Only a fresh binary is stored or copied: one that JAX's cache loaded serialises
+            # into a copy that fails to run ("Function wrapped_iota not found"); without it,
+            # the other devices compile (from JAX's cache, after the first time).
+            if not cache_hits and (key is not None or len(local) > 1):
+                binary = executables.serialized(compiled)
+            executables.save(key, binary, first)
+        programs = executables.on_devices(
+            [d for _, d in local],
+            binary,
+            compiled,
+            lambda d: fn.lower(jax.device_put(first, d), static, axes).compile(),
+        )
     compile_seconds = time.perf_counter() - t0
 
     parts: dict[tuple[int, int], dict | None] = {}
@@ -190,12 +226,17 @@ def evaluate_points(
             if (lo, hi) in done:
                 parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
             else:
-                params, axes = batch_params(base, chunk_values(lo, hi), batch)
-                params = shard_points(params, mesh, axes)
+                shares = [device_params(lo, hi, k, d)[0] for k, d in local]
                 t1 = time.perf_counter()
-                res = jax.block_until_ready(compiled(params))
+                # All shares are dispatched before any is awaited: the devices run side by side.
+                outs = jax.block_until_ready([f(x) for f, x in zip(programs, shares)])
+                if mesh.is_multi_process:
+                    res = _gather(mesh, outs, batch)
+                else:
+                    res = {n: np.concatenate([np.asarray(o[n]) for o in outs])
+                           for n in SUMMARY_NAMES}
                 run_seconds += time.perf_counter() - t1
-                parts[lo, hi] = {n: np.asarray(res[n])[: hi - lo] for n in SUMMARY_NAMES}
+                parts[lo, hi] = {n: res[n][: hi - lo] for n in SUMMARY_NAMES}
                 if store is not None and me == 0:
                     store.save(lo, hi, parts[lo, hi])
             bar.update(hi - lo)
