@@ -1,9 +1,13 @@
-"""Sharding a sweep's batch over several CPU devices changes no number."""
+"""Splitting a sweep's batch over several CPU devices changes no bit: every device runs the
+one binary of the single-device program (tests/test_layout.py covers every plant)."""
 
+import os
 import subprocess
 import sys
 
 import numpy as np
+from test_cache import exe_entries
+from test_cache import sweep as cli_sweep
 
 CODE = """
 import sys, numpy as np, fpijax
@@ -16,17 +20,77 @@ np.savez(sys.argv[2], **r.summary)
 """
 
 
+def run(code, *args):
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
 def test_two_cpu_devices_equal_one(tmp_path):
     out = {}
     for n in (1, 2):
         path = tmp_path / f"d{n}.npz"
-        proc = subprocess.run(
-            [sys.executable, "-c", CODE, str(n), str(path)],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-        assert proc.returncode == 0, proc.stderr
-        out[n] = dict(np.load(path))
+        run(CODE, n, path)
+        with np.load(path) as data:
+            out[n] = {k: data[k] for k in data.files}
     for name, one in out[1].items():
-        np.testing.assert_allclose(out[2][name], one, rtol=1e-12, atol=0, err_msg=name)
+        np.testing.assert_array_equal(out[2][name], one, err_msg=name)
+
+
+ON_DEVICES = """
+import numpy as np
+from fpijax.batch._devices import request_cpu_devices
+request_cpu_devices(2)
+from fpijax._precision import enable_x64
+enable_x64()
+import jax
+from fpijax._params import from_config
+from fpijax.batch import _executables as executables
+from fpijax.batch._sweep import LANES, batch_params, batched_summaries
+from fpijax.io._config import load_config
+
+base, static = from_config(load_config({"plant": {"type": "arm2"}, "simulation": {"t_end": 0.2}}))
+params, axes = batch_params(base, {"plant.m2": np.linspace(0.2, 5.0, LANES)}, LANES)
+d0, d1 = jax.devices()
+first = jax.device_put(params, d0)
+compiled = batched_summaries().lower(first, static, axes).compile()
+
+def refuse(device):
+    raise AssertionError(f"compiled again for {device}: the binary did not load")
+
+programs = executables.on_devices(
+    [d0, d1], executables.serialized(compiled), compiled, refuse
+)
+want = programs[0](first)
+got = programs[1](jax.device_put(params, d1))
+for name in want:
+    assert got[name].devices() == {d1}, (name, got[name].devices())
+    assert np.array_equal(np.asarray(got[name]), np.asarray(want[name]), equal_nan=True), name
+print("ok")
+"""
+
+
+def test_the_binary_loads_and_runs_on_another_device():
+    """The fast path of on_devices: one compile, the same binary on the second device (a
+    JAX without the private pieces it uses would fall back to compiling per device)."""
+    assert run(ON_DEVICES).strip().endswith("ok")
+
+
+def test_a_binary_that_jax_cache_loaded_is_not_stored(tmp_path):
+    """With fpijax's entry gone but JAX's left (a source edit that leaves the program as it
+    was), the compile comes from JAX's cache; re-serialised, such a binary fails to run
+    ("Function wrapped_iota not found"), so it is neither stored nor copied to the second
+    device, and the next runs still run, to the same bits."""
+    cache = tmp_path / "cache"
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
+    first, a = cli_sweep(tmp_path / "a", env, "--devices", "2")
+    assert first["compile_cache"]["hit"] is False and len(exe_entries(cache)) == 1
+    for entry in cache.glob("fpijax-exe-*"):
+        entry.unlink()
+    for run_name in ("b", "c"):
+        again, b = cli_sweep(tmp_path / run_name, env, "--devices", "2")
+        assert again["compile_cache"]["hit"] is True
+        for name, value in a.items():
+            np.testing.assert_array_equal(b[name], value, err_msg=name)

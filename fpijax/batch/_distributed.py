@@ -1,10 +1,11 @@
 """Several processes, one sweep, on JAX's own multi-process runtime (``jax.distributed``).
 
 Every process runs the same program. After :func:`initialize`, ``jax.devices()`` lists the
-devices of all processes; the sweep shards each chunk's batch over a global 1-D ``points``
+devices of all processes; the sweep splits each chunk's batch over a global 1-D ``points``
 mesh of them (:func:`fpijax.batch._devices.points_mesh`), so every process computes its share of
-every chunk, and the compiled program all-gathers the summaries (on CPU through JAX's gloo
-collectives over TCP). Only process 0 reads and writes the result directory.
+every chunk, each device with the same single-device program, and a small program that only
+moves data all-gathers the summaries (on CPU through JAX's gloo collectives over TCP). Only
+process 0 reads and writes the result directory.
 
 Small facts that are not arrays (process 0's verdict on the result directory, which chunks
 are finished, each process's timings) travel through the key-value store of JAX's

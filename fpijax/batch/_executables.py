@@ -8,17 +8,20 @@ determines the program instead, and so skips tracing and lowering on a hit:
 - the bytes of every source file of the fpijax package (any edit misses);
 - the versions of JAX, jaxlib, NumPy and Python, ``XLA_FLAGS``, the JAX settings that change
   a traced program (float64, matmul precision, dtype promotion), the machine and its CPU
-  flags, the devices;
-- the static settings, the vmap axes and every argument's tree, shape, dtype and sharding.
+  flags, the kind of device;
+- the static settings, the vmap axes and every argument's tree, shape and dtype.
+
+The program is a single-device one, one device's share of a chunk, and its binary runs on
+any device of the kind (:func:`load_on`): :func:`on_devices` puts the one binary on every
+device of a sweep, so that every device runs the same code, whatever the device count or
+the process.
 
 It is used only where all of that covers the program: a shipped plant (a plant passed as an
-object or found by entry point carries code of its own, so those compile as before), one
-process (under ``jax.distributed`` JAX's own cache is used), and a JAX cache directory
-switched on (the entries live beside JAX's, named ``fpijax-exe-<key>``). Any failure to
-read, write or load an entry falls back to compiling, with nothing lost.
-
-The program is a single-device one (one device's share of a chunk); :func:`on_devices` puts
-the one binary on every device of the sweep, so that every device runs the same code.
+object or found by entry point carries code of its own, so those compile as before) and a
+JAX cache directory switched on (the entries live beside JAX's, named
+``fpijax-exe-<key>``); under ``jax.distributed`` every process reads and writes it (writes
+are atomic). Any failure to read, write or load an entry falls back to compiling, with
+nothing lost.
 """
 
 from __future__ import annotations
@@ -64,7 +67,7 @@ def entry_key(args, static, axes) -> str | None:
 
     from fpijax.batch._cache import cache_state
 
-    if not cache_state()["enabled"] or jax.process_count() != 1:
+    if not cache_state()["enabled"]:
         return None
     from fpijax._plant import is_shipped
 
@@ -101,8 +104,8 @@ def _path(key: str) -> Path:
 
 
 def load(key: str | None, args):
-    """The cached binary for ``key`` (see :func:`serialized`), for arguments like ``args``;
-    None on a miss."""
+    """(binary, program): the cached binary for ``key`` (see :func:`serialized`) and it
+    loaded on the device of ``args``, called as ``program(args)``; None on a miss."""
     if key is None:
         return None
     import jax
@@ -115,7 +118,9 @@ def load(key: str | None, args):
             return None
         in_tree = jax.tree.structure(((args,), {}))
         out_tree = jax.tree.structure({name: 0 for name in meta["outputs"]})
-        return payload, in_tree, out_tree
+        binary = payload, in_tree, out_tree
+        (device,) = {d for x in jax.tree.leaves(args) for d in x.devices()}
+        return binary, load_on(binary, device)
     except Exception:  # a missing, partial or foreign entry: compile instead
         return None
 

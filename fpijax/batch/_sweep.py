@@ -198,10 +198,11 @@ def evaluate_points(
         # simplifier), so its arithmetic, and so its rounding, differs from one device's.
         first, axes = device_params(*pending[0], *local[0])
         key = executables.entry_key(first, static, axes)
-        binary, compiled = executables.load(key, first), None
-        if binary is not None:
-            cache_hits = 1
+        cached = executables.load(key, first)
+        if cached is not None:
+            (binary, compiled), cache_hits = cached, 1
         else:
+            binary = None
             with count_cache_hits() as hits:
                 compiled = fn.lower(first, static, axes).compile()
             cache_hits = len(hits)

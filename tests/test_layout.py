@@ -1,0 +1,179 @@
+"""A point's summaries do not depend on the layout that computed it: 1 or 2 devices, batch
+sizes 1, 31 and 4096, 1 or 2 processes, bitwise, for every shipped plant and the README's
+pendulum (issue 16: arm2 differed in 440 of 441 cells between 1 and 2 devices).
+
+The invariant is exact equality (NaN equal to NaN) of every summary, including overflowing
+and diverging arm2 cells, where a rounding difference grows to O(1).
+"""
+
+import ast
+import functools
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_contract import ERRORS, PLANTS
+from test_distributed import summary, two_processes
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+BATCHES = (1, 31, 4096)
+# Short horizons (the plant's time unit): enough cycles to adapt, overflow and diverge.
+T_END = {"two_mass": 0.3, "duffing": 0.3, "arm2": 0.5, "bergman": 40.0, "pendulum": 0.3}
+# arm2: corners of sweeps/arm2_m2_a2.yaml, whose short or light second links overflow the law
+# (there, 1 and 2 devices once differed by up to 30 % in sigma_d_max).
+ARM2_GRID = {
+    "plant.m2": {"start": 0.2, "stop": 5.0, "num": 7, "scale": "log"},
+    "plant.a2": {"start": 0.4, "stop": 2.5, "num": 6, "scale": "log"},
+}
+
+
+@functools.cache
+def pendulum():
+    """The README's example plant, defined by running its block only up to its definition
+    (once: a second definition of the name would be refused)."""
+    from readme_example import README, example_source
+
+    namespace: dict = {}
+    for node in ast.parse(example_source()).body:
+        exec(compile(ast.Module([node], []), str(README), "exec"), namespace)
+        if "pendulum" in namespace:
+            return namespace["pendulum"]
+    raise AssertionError("the README's example defines no `pendulum`")
+
+
+def case_config(name: str) -> dict:
+    """A small sweep of ``name``: about 40 points around its parameter error of test_contract."""
+    plant = pendulum() if name == "pendulum" else name
+    if name == "arm2":
+        grid = ARM2_GRID
+    else:
+        ((key, error),) = ERRORS[name].items()
+        grid = {key: {"start": 0.5 * error, "stop": 1.5 * error, "num": 40}}
+    return {"plant": {"type": plant}, "simulation": {"t_end": T_END[name]}, "sweep": grid}
+
+
+WORKER = """
+import sys
+sys.path.insert(0, sys.argv[3])
+import numpy as np
+import fpijax
+from test_layout import BATCHES, case_config
+devices, out = int(sys.argv[1]), sys.argv[2]
+for name in sys.argv[4:]:
+    for batch in BATCHES:
+        r = fpijax.sweep(case_config(name), batch_size=batch, devices=devices)
+        assert r.manifest["device_count"] == devices, r.manifest["device_count"]
+        np.savez(f"{out}/{name}-{batch}.npz", **r.summary)
+"""
+
+
+def run_worker(devices: int, out: Path, env: dict) -> None:
+    out.mkdir()
+    proc = subprocess.run(
+        [sys.executable, "-c", WORKER, str(devices), str(out), str(TESTS), *PLANTS],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=env,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+
+
+def load(path: Path) -> dict:
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}
+
+
+def differing(got: dict, want: dict) -> dict:
+    """name → number of points whose value differs (NaN equal to NaN), for the names that do."""
+    assert set(got) == set(want)
+    out = {}
+    for name, value in want.items():
+        if not np.array_equal(got[name], value, equal_nan=True):
+            same = got[name] == value
+            if value.dtype.kind == "f":
+                same |= np.isnan(got[name]) & np.isnan(value)
+            out[name] = int(np.sum(~same))
+    return out
+
+
+@pytest.fixture(scope="module")
+def layouts(tmp_path_factory):
+    """{devices: {(plant, batch): summaries}} from one fresh process per device count, each
+    with its own executable cache (so neither reuses the other's compile)."""
+    base = tmp_path_factory.mktemp("layouts")
+    out = {}
+    for devices in (1, 2):
+        env = {**os.environ, "FPIJAX_CACHE_DIR": str(base / f"cache{devices}")}
+        run_worker(devices, base / f"d{devices}", env)
+        out[devices] = {
+            (name, batch): load(base / f"d{devices}" / f"{name}-{batch}.npz")
+            for name in PLANTS
+            for batch in BATCHES
+        }
+    return out
+
+
+@pytest.mark.parametrize("name", PLANTS)
+def test_every_layout_gives_the_same_bits(layouts, name):
+    want = layouts[1][name, 4096]
+    for devices in (1, 2):
+        for batch in BATCHES:
+            got = layouts[devices][name, batch]
+            assert differing(got, want) == {}, (devices, batch)
+
+
+def test_the_arm2_cases_overflow_and_adapt(layouts):
+    """The arm2 grid reaches the regime where rounding differences grow: the law clips
+    (overflow) in some cells and not in others."""
+    s = layouts[1]["arm2", 4096]
+    assert np.any(s["overflow"] > 0) and np.any(s["overflow"] == 0)
+    for name in PLANTS:  # and no plant's comparison is vacuous (all NaN)
+        assert np.isfinite(layouts[1][name, 4096]["sigma_d_max"]).any(), name
+
+
+ARM2_ARGS = [
+    "sweep",
+    "sweeps/arm2_m2_a2.yaml",
+    "--set",
+    f"simulation.t_end={T_END['arm2']}",
+    *[x for key, spec in ARM2_GRID.items() for x in ("--set", f"sweep.{key}={json.dumps(spec)}")],
+    "--batch-size",
+    "31",
+]
+
+
+def test_two_processes_give_one_process_bits_for_arm2(tmp_path):
+    """One process on one device against two processes of one device each (gathered over
+    TCP), each run with its own executable cache, so each compiles for itself."""
+    one, two = tmp_path / "one", tmp_path / "two"
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", *ARM2_ARGS, "--devices", "1", "--out", str(one)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache1")},
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    procs = two_processes(two, {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache2")},
+                          ARM2_ARGS)
+    try:
+        outputs = [p.communicate(timeout=300) for p in procs]
+    finally:
+        for p in procs:  # bounded: nothing outlives the test
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=30)
+    for p, (_, stderr) in zip(procs, outputs):
+        assert p.returncode == 0, stderr
+    assert json.loads((two / "manifest.json").read_text())["process_count"] == 2
+    want, got = summary(one), summary(two)
+    assert np.any(want["overflow"] > 0)
+    assert differing(got, want) == {}
