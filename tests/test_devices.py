@@ -1,13 +1,11 @@
 """Splitting a sweep's batch over several CPU devices changes no bit: every device runs the
 one binary of the single-device program (tests/test_layout.py covers every plant)."""
 
-import os
 import subprocess
 import sys
 
 import numpy as np
 from test_cache import exe_entries
-from test_cache import sweep as cli_sweep
 
 CODE = """
 import sys, numpy as np, fpijax
@@ -78,19 +76,33 @@ def test_the_binary_loads_and_runs_on_another_device():
     assert run(ON_DEVICES).strip().endswith("ok")
 
 
+JAX_CACHE = """
+import contextlib, sys, numpy as np, fpijax
+from fpijax.batch import _executables
+from fpijax.batch._cache import enable_compile_cache
+if sys.argv[2] == "older":  # as fpijax once did: JAX's cache stores the program too
+    _executables.instead_of_jax_cache = lambda key: contextlib.nullcontext()
+enable_compile_cache(sys.argv[1])
+r = fpijax.sweep({"simulation": {"t_end": 0.3},
+                  "sweep": {"plant.m2": {"start": 0.5, "stop": 2.0, "num": 9}}}, devices=2)
+print(r.manifest["compile_cache"]["hit"])
+np.savez(sys.argv[3], **r.summary)
+"""
+
+
 def test_a_binary_that_jax_cache_loaded_is_not_stored(tmp_path):
-    """With fpijax's entry gone but JAX's left (a source edit that leaves the program as it
-    was), the compile comes from JAX's cache; re-serialised, such a binary fails to run
+    """With an entry of JAX's for the program (one an older fpijax wrote) and none of
+    fpijax's, the compile comes from JAX's cache; re-serialised, such a binary fails to run
     ("Function wrapped_iota not found"), so it is neither stored nor copied to the second
     device, and the next runs still run, to the same bits."""
     cache = tmp_path / "cache"
-    env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
-    first, a = cli_sweep(tmp_path / "a", env, "--devices", "2")
-    assert first["compile_cache"]["hit"] is False and len(exe_entries(cache)) == 1
+    assert run(JAX_CACHE, cache, "older", tmp_path / "a.npz").split() == ["False"]
+    assert len(list(cache.glob("jit_summaries-*"))) == 1
     for entry in cache.glob("fpijax-exe-*"):
         entry.unlink()
-    for run_name in ("b", "c"):
-        again, b = cli_sweep(tmp_path / run_name, env, "--devices", "2")
-        assert again["compile_cache"]["hit"] is True
-        for name, value in a.items():
-            np.testing.assert_array_equal(b[name], value, err_msg=name)
+    for name in ("b", "c"):
+        assert run(JAX_CACHE, cache, "now", tmp_path / f"{name}.npz").split() == ["True"]
+        assert exe_entries(cache) == []
+        with np.load(tmp_path / "a.npz") as want, np.load(tmp_path / f"{name}.npz") as got:
+            for key in want.files:
+                np.testing.assert_array_equal(got[key], want[key], err_msg=key)

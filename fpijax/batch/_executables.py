@@ -28,10 +28,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import platform
 import sys
 import tempfile
+from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
@@ -95,6 +97,25 @@ def entry_key(args, static, axes) -> str | None:
         *(f"{x.shape} {x.dtype}" for x in leaves),
     ]
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+
+
+@contextmanager
+def instead_of_jax_cache(key: str | None):
+    """Compiles in this block are not written to JAX's cache where ``key`` is not None:
+    this cache stores them. A binary JAX's cache loads re-serialises into a copy that fails
+    to run (NOT_FOUND: Function wrapped_iota not found), so an entry of JAX's beside a lost
+    or damaged one of ours would keep ours from being written again."""
+    import jax
+
+    if key is None:
+        yield
+        return
+    before = jax.config.jax_persistent_cache_min_compile_time_secs
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", math.inf)
+    try:
+        yield
+    finally:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", before)
 
 
 def _path(key: str) -> Path:

@@ -203,7 +203,7 @@ def evaluate_points(
             (binary, compiled), cache_hits = cached, 1
         else:
             binary = None
-            with count_cache_hits() as hits:
+            with count_cache_hits() as hits, executables.instead_of_jax_cache(key):
                 compiled = fn.lower(first, static, axes).compile()
             cache_hits = len(hits)
             # Only a fresh binary is stored or copied: one that JAX's cache loaded serialises
