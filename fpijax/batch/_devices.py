@@ -1,6 +1,8 @@
-"""Which devices a sweep shards its batch over.
+"""Which devices a sweep splits its batch over.
 
-On CPU, XLA runs one device's program on one thread, so a sweep on several cores needs as
+Each device runs the same single-device program on its share (:mod:`fpijax.batch._sweep`),
+never a partitioned one, so that a point's bits do not depend on the device count. On CPU,
+XLA runs one device's program on one thread, so a sweep on several cores needs as
 many CPU devices. Their count (``jax_num_cpu_devices``) must be set before JAX starts its
 backends; the entry points call :func:`request_cpu_devices` first thing.
 
@@ -73,7 +75,8 @@ def points_mesh(count: int | None = None):
 
 def shard_points(tree, mesh, axes=None):
     """Place the leaves of ``tree`` on ``mesh``: those with batch axis 0 in ``axes`` (all,
-    when ``axes`` is None) split along it, the others replicated.
+    when ``axes`` is None) split along it, the others replicated. (For benchmarks of a
+    partitioned program; a sweep places each device's share itself.)
 
     Every process passes the same full values; on a mesh spanning processes each one places
     only the shards of its own devices.

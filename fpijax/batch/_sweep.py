@@ -1,8 +1,10 @@
 """``fpijax.batch._sweep``: summaries over a grid of perturbed parameters, vmapped in chunks.
 
-One jit-compiled ``vmap`` of the summary-only closed loop serves every chunk: the last chunk
-is padded to the same batch size, so nothing recompiles. Summaries are reduced in the scan
-carry, so memory grows with the number of points, never with points × cycles.
+One jit-compiled ``vmap`` of the summary-only closed loop, for one device's share of a chunk,
+serves every chunk and every device: the last chunk is padded to the same batch size, so
+nothing recompiles, and every device runs the one binary, so no point depends on the layout.
+Summaries are reduced in the scan carry, so memory grows with the number of points, never
+with points × cycles.
 """
 
 from __future__ import annotations
