@@ -506,7 +506,12 @@ def _peer_failure(exc: BaseException) -> bool:
         "heartbeat",
         "coordination service",
     )
-    return "RuntimeError" in type(exc).__name__ and any(m in text.lower() for m in markers)
+    # A jitted all-gather (the sweep's, fpijax.batch._sweep) reports gloo's failure as a
+    # ValueError carrying the runtime's status, not as JaxRuntimeError.
+    runtime = "RuntimeError" in type(exc).__name__ or (
+        isinstance(exc, ValueError) and "gloo" in text.lower()
+    )
+    return runtime and any(m in text.lower() for m in markers)
 
 
 def _failure_message(exc: BaseException) -> str:
