@@ -27,9 +27,11 @@ T_END = {"two_mass": 0.3, "duffing": 0.3, "arm2": 0.5, "bergman": 40.0, "pendulu
 # arm2: corners of sweeps/arm2_m2_a2.yaml, whose short or light second links overflow the law
 # (there, 1 and 2 devices once differed by up to 30 % in sigma_d_max).
 ARM2_GRID = {
-    "plant.m2": {"start": 0.2, "stop": 5.0, "num": 7, "scale": "log"},
-    "plant.a2": {"start": 0.4, "stop": 2.5, "num": 6, "scale": "log"},
+    "plant.m2": {"start": 0.2, "stop": 5.0, "num": 6, "scale": "log"},
+    "plant.a2": {"start": 0.4, "stop": 2.5, "num": 5, "scale": "log"},
 }
+# 30 points and their floor fill one 32-point share, so each process compiles once per plant.
+POINTS = 30
 
 
 @functools.cache
@@ -47,13 +49,13 @@ def pendulum():
 
 
 def case_config(name: str) -> dict:
-    """A small sweep of ``name``: about 40 points around its parameter error of test_contract."""
+    """A small sweep of ``name``: 30 points around its parameter error of test_contract."""
     plant = pendulum() if name == "pendulum" else name
     if name == "arm2":
         grid = ARM2_GRID
     else:
         ((key, error),) = ERRORS[name].items()
-        grid = {key: {"start": 0.5 * error, "stop": 1.5 * error, "num": 40}}
+        grid = {key: {"start": 0.5 * error, "stop": 1.5 * error, "num": POINTS}}
     return {"plant": {"type": plant}, "simulation": {"t_end": T_END[name]}, "sweep": grid}
 
 
@@ -145,7 +147,7 @@ ARM2_ARGS = [
     f"simulation.t_end={T_END['arm2']}",
     *[x for key, spec in ARM2_GRID.items() for x in ("--set", f"sweep.{key}={json.dumps(spec)}")],
     "--batch-size",
-    "31",
+    "8",
 ]
 
 
