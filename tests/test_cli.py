@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -165,13 +164,14 @@ def test_two_sweeps_started_into_one_directory_exactly_one_proceeds(tmp_path):
 
 def test_a_killed_run_is_taken_over_with_a_warning(tmp_path):
     out = tmp_path / "killed"
-    slow = cli_popen("run", "sweeps/exact.yaml", "--out", str(out), "--set", "simulation.t_end=60")
-    for _ in range(600):
-        if (out / LOCK).exists():
-            break
-        time.sleep(0.05)
-    slow.send_signal(signal.SIGKILL)
-    slow.wait()
+    slow = held("run", "run", "sweeps/exact.yaml", "--out", str(out))
+    try:
+        assert held_lines(slow)[-1] == "held"  # mid-computation, the lock held
+        assert (out / LOCK).exists()
+        slow.send_signal(signal.SIGKILL)
+        slow.wait(30)
+    finally:
+        slow.kill()
     assert (out / LOCK).exists()
     proc = cli("run", "sweeps/exact.yaml", "--out", str(out), "--set", "simulation.t_end=0.05")
     assert proc.returncode == 0, proc.stderr
@@ -179,13 +179,26 @@ def test_a_killed_run_is_taken_over_with_a_warning(tmp_path):
     assert not (out / LOCK).exists() and (out / LISTING).exists()
 
 
-def cli_popen(*args):
+def held(where, *args):
+    """The CLI held at ``where`` (tests/held_cli.py): it prints "held" there and waits for
+    the test's signal, so the signal never races the computation."""
     return subprocess.Popen(
-        [sys.executable, "-m", "fpijax.cli", *args],
+        [sys.executable, str(REPO / "tests" / "held_cli.py"), where, *args],
         cwd=REPO,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
+
+
+def held_lines(proc) -> list[str]:
+    """The stdout lines of a :func:`held` process up to its "held" (or its end)."""
+    lines = []
+    for line in proc.stdout:
+        lines.append(line.strip())
+        if lines[-1] == "held":
+            break
+    return lines
 
 
 @pytest.mark.parametrize("command", ["run", "sweep"])
@@ -291,19 +304,15 @@ def test_work_beyond_the_resources_is_refused_before_anything_is_written(tmp_pat
 
 def test_sigterm_releases_the_directory_cleanly(tmp_path):
     out = tmp_path / "term"
-    p = subprocess.Popen(
-        [sys.executable, "-m", "fpijax.cli", "run", "sweeps/exact.yaml", "--out", str(out)]
-        + ["--set", "simulation.t_end=60"],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert "compiling and simulating" in p.stdout.readline()  # the lock is held by now
-    assert (out / LOCK).exists()
-    time.sleep(0.5)
-    p.send_signal(signal.SIGTERM)
-    rc = p.wait(120)
+    p = held("run", "run", "sweeps/exact.yaml", "--out", str(out))
+    try:
+        lines = held_lines(p)
+        assert "compiling and simulating" in lines[0] and lines[-1] == "held"
+        assert (out / LOCK).exists()
+        p.send_signal(signal.SIGTERM)
+        rc = p.wait(120)  # bounds a hang only
+    finally:
+        p.kill()
     err = p.stderr.read()
     assert rc == 143 and "terminated (SIGTERM)" in err and "Traceback" not in err
     assert not (out / LOCK).exists() and "--resume" not in err

@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +24,7 @@ from fpijax.batch._distributed import (
 )
 from fpijax.io._config import ConfigError
 
+REPO = Path(__file__).resolve().parents[1]
 SWEEP = [
     "sweep",
     "sweeps/m2.yaml",
@@ -190,11 +192,10 @@ LONG = [
 ]
 
 
-def two_processes(out, env, args=LONG):
+def two_processes(out, env, args=LONG, hold=None):
+    """Two CLI processes of one sweep; with ``hold`` = (i, where), process i runs held at
+    ``where`` (tests/held_cli.py: it prints "held" there and waits for a signal)."""
     cmd = [
-        sys.executable,
-        "-m",
-        "fpijax.cli",
         *args,
         "--devices",
         "1",
@@ -205,31 +206,32 @@ def two_processes(out, env, args=LONG):
         "--num-processes",
         "2",
     ]
-    return [
-        subprocess.Popen(
-            [*cmd, "--process-id", str(i)],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=env,
+    procs = []
+    for i in (0, 1):
+        held = hold is not None and hold[0] == i
+        launcher = ["tests/held_cli.py", hold[1]] if held else ["-m", "fpijax.cli"]
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, *launcher, *cmd, "--process-id", str(i)],
+                cwd=REPO,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                env=env,
+            )
         )
-        for i in (0, 1)
-    ]
+    return procs
 
 
-def hit_after_first_chunk(procs, out, victim, signum):
-    """Send ``signum`` to process ``victim`` once a chunk is finished; return (survivor's
-    exit code, its stderr, seconds from the signal to its exit)."""
+def hit_after_first_chunk(out, env, victim, signum):
+    """Start two processes, process ``victim`` held once its first chunk is done; send it
+    ``signum`` there. Return (survivor's exit code, its stderr, seconds from the signal to
+    its exit)."""
+    procs = two_processes(out, env, hold=(victim, "chunks=1"))
     survivor = procs[1 - victim]
     try:
-        deadline = time.monotonic() + 120
-        while (
-            not list((out / "chunks").glob("*.npz"))
-            and all(p.poll() is None for p in procs)
-            and time.monotonic() < deadline
-        ):
-            time.sleep(0.005)
-        assert all(p.poll() is None for p in procs), [p.communicate() for p in procs]
+        held = any(line.strip() == "held" for line in procs[victim].stdout)
+        assert held and survivor.poll() is None, [p.communicate() for p in procs]
         procs[victim].send_signal(signum)
         hit = time.monotonic()
         _, err = survivor.communicate(timeout=120)
@@ -252,8 +254,7 @@ def assert_clean_stop(code, err):
 def test_a_killed_process_stops_the_other_with_a_message(tmp_path, victim):
     env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache"), PEER_TIMEOUT_ENV: "20"}
     out = tmp_path / "two"
-    procs = two_processes(out, env)
-    code, err, seconds = hit_after_first_chunk(procs, out, victim, signal.SIGKILL)
+    code, err, seconds = hit_after_first_chunk(out, env, victim, signal.SIGKILL)
     assert_clean_stop(code, err)
     assert "a computation shared with the other processes failed" in err
     assert seconds < 20  # the shared computation fails at once: no waiting for the timeout
@@ -291,8 +292,7 @@ def test_a_silent_or_interrupted_process_stops_the_other_within_the_peer_timeout
 ):
     env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache"), PEER_TIMEOUT_ENV: "4"}
     out = tmp_path / "two"
-    procs = two_processes(out, env)
-    code, err, seconds = hit_after_first_chunk(procs, out, 1, signum)
+    code, err, seconds = hit_after_first_chunk(out, env, 1, signum)
     assert_clean_stop(code, err)
     if signum == signal.SIGSTOP:
         assert any(w in err for w in words), err  # the watch, not a failed computation

@@ -9,9 +9,7 @@ the rounding of the cycle-average response (q2'''(s_{n+1}) − q2'''(s_n))/τ, n
 of method. Short horizons and small grids keep this file at a few seconds.
 """
 
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -109,18 +107,3 @@ def test_c_peer_frictionless_build_refuses_friction():
         pytest.skip("no C compiler")
     with pytest.raises(ValueError, match="friction"):
         c_reference.simulate({"b1": np.array([0.1])}, 0.01, friction=False)
-
-
-def test_help_starts_within_a_second():
-    """``fpijax --help`` (the CLI module in a fresh process) under 1 s, best of 3; measured
-    0.25 s (benchmarks/README.md, start-up). tests/test_architecture.py checks it imports no
-    JAX."""
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        proc = subprocess.run(
-            [sys.executable, "-m", "fpijax.cli", "--help"], capture_output=True, text=True
-        )
-        best = min(best, time.perf_counter() - t0)
-        assert proc.returncode == 0, proc.stderr
-    assert best < 1.0

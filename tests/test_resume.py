@@ -8,7 +8,7 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -37,6 +37,7 @@ KILLABLE = [
     "2",
 ]
 CHUNKS = 21
+REPO = Path(__file__).resolve().parents[1]
 
 
 def cli(*args, env=None, timeout=120):
@@ -100,22 +101,23 @@ def _kill_a_sweep(root):
     proc = cli(*KILLABLE, "--out", str(ref), env=env)
     assert proc.returncode == 0, proc.stderr
     assert not (ref / CHUNKS_DIR).exists()  # merged, then removed
+    # Held after 3 chunks (tests/held_cli.py), so the kill lands mid-sweep however fast it runs.
     victim = subprocess.Popen(
-        [sys.executable, "-m", "fpijax.cli", "sweep", *KILLABLE, "--out", str(out)],
+        [sys.executable, "tests/held_cli.py", "chunks=3", "sweep", *KILLABLE, "--out", str(out)],
+        cwd=REPO,
         env=env,
-        stdout=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
+        text=True,
     )
     try:
-        deadline = time.monotonic() + 90
-        while len(chunk_files(out)) < 3 and victim.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.005)
+        assert any(line.strip() == "held" for line in victim.stdout), "the sweep never held"
         victim.send_signal(signal.SIGKILL)
     finally:
         victim.kill()
         victim.wait(timeout=30)
     finished = len(chunk_files(out))
-    assert 3 <= finished < CHUNKS, finished
+    assert finished == 3, finished
     return finished
 
 
