@@ -798,7 +798,8 @@ def _cycles(cfg, nominal, s) -> dict:
     r_def_prev = np.zeros(m)  # r_def,−1
     E = np.zeros(m)  # E_0
     acc = dict.fromkeys(
-        ("sd_max", "sd_sq", "sq_max", "sq_sq", "e_max", "e_sq", "f_max", "phi_max"), 0.0
+        ("sd_max", "sd_sq", "sq_max", "sq_sq", "e_max", "e_sq", "f_max", "phi_max", "mm_max",
+         "demand_max"), 0.0
     )
     count = overflow = 0
     diverged, t_div = False, None
@@ -866,6 +867,9 @@ def _cycles(cfg, nominal, s) -> dict:
             acc["e_sq"] += e0 * e0
             acc["f_max"] = max(acc["f_max"], float(np.max(np.abs(Q))))
             acc["phi_max"] = max(acc["phi_max"], abs(phi))
+            # SPEC §8.1: the mispredicted response and what the task demands (Euclidean norms).
+            acc["mm_max"] = max(acc["mm_max"], float(np.linalg.norm(np.atleast_1d(r_real - r_def))))
+            acc["demand_max"] = max(acc["demand_max"], float(np.linalg.norm(np.atleast_1d(yN[r]))))
             overflow += int(over)
         # Carry to cycle n + 1.
         E = E + tau * e[0]
@@ -882,6 +886,8 @@ def _cycles(cfg, nominal, s) -> dict:
             "error_rms": math.sqrt(acc["e_sq"] / count),
             "force_max": acc["f_max"],
             "phi_max": acc["phi_max"],
+            "mismatch_max": acc["mm_max"],
+            "mismatch_rel": acc["mm_max"] / acc["demand_max"] if acc["demand_max"] > 0 else nan,
         }
     else:
         out = dict.fromkeys(
@@ -894,6 +900,8 @@ def _cycles(cfg, nominal, s) -> dict:
                 "error_rms",
                 "force_max",
                 "phi_max",
+                "mismatch_max",
+                "mismatch_rel",
             ),
             nan,
         )

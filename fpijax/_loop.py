@@ -50,6 +50,8 @@ class Accumulators(NamedTuple):
     error_max: jnp.ndarray
     force_max: jnp.ndarray
     phi_max: jnp.ndarray
+    mismatch_max: jnp.ndarray  # max |r_real − r_def| (unit of y^(r))
+    demand_max: jnp.ndarray  # max |y_N^(r)|, what the task demands (unit of y^(r))
     overflow: jnp.ndarray
     diverged: jnp.ndarray
     t_diverged: jnp.ndarray
@@ -74,6 +76,8 @@ def _zero_acc(dtype) -> Accumulators:
         error_max=neg,
         force_max=neg,
         phi_max=neg,
+        mismatch_max=neg,
+        demand_max=neg,
         overflow=jnp.zeros((), jnp.int32),
         diverged=jnp.zeros((), bool),
         t_diverged=jnp.full((), jnp.nan, dtype),
@@ -103,7 +107,17 @@ def _largest(x):
     return jnp.max(jnp.abs(x)) if jnp.ndim(x) else jnp.abs(x)
 
 
-def _accumulate(acc: Accumulators, rec, error, counted, diverging, t) -> Accumulators:
+def _norm(x):
+    """Euclidean norm of an m-vector signal (|x| for a scalar), with a finite derivative at 0
+    (√'s is infinite there, and a forward-mode tangent would turn NaN)."""
+    if not jnp.ndim(x):
+        return jnp.abs(x)
+    sq = jnp.sum(x * x)
+    positive = sq > 0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
+
+
+def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) -> Accumulators:
     def add(total, x):
         return jnp.where(counted, total + x * x, total)
 
@@ -121,6 +135,8 @@ def _accumulate(acc: Accumulators, rec, error, counted, diverging, t) -> Accumul
         error_max=top(acc.error_max, error),
         force_max=top(acc.force_max, _largest(rec.force)),
         phi_max=top(acc.phi_max, rec.phi),
+        mismatch_max=top(acc.mismatch_max, _norm(rec.r_real - rec.r_def)),
+        demand_max=top(acc.demand_max, demand),
         overflow=acc.overflow + (counted & rec.overflow).astype(jnp.int32),
         diverged=acc.diverged | diverging,
         t_diverged=jnp.where(newly, t, acc.t_diverged),
@@ -142,6 +158,13 @@ def finalize(acc: Accumulators) -> dict:
     def mx(m):
         return jnp.where(some, m, jnp.nan)
 
+    # A nominal whose r-th derivative is 0 on every counted cycle (a constant setpoint)
+    # demands nothing to compare with: mismatch_rel is NaN there (docs/method.md).
+    demanding = some & (acc.demand_max > 0)
+    mismatch_rel = jnp.where(
+        demanding, acc.mismatch_max / jnp.where(demanding, acc.demand_max, 1.0), jnp.nan
+    )
+
     return {
         "sigma_d_max": mx(acc.sigma_d_max),
         "sigma_d_rms": rms(acc.sigma_d_sq),
@@ -151,6 +174,8 @@ def finalize(acc: Accumulators) -> dict:
         "error_rms": rms(acc.error_sq),
         "force_max": mx(acc.force_max),
         "phi_max": mx(acc.phi_max),
+        "mismatch_max": mx(acc.mismatch_max),
+        "mismatch_rel": mismatch_rel,
         "overflow": acc.overflow,
         "diverged": acc.diverged,
         "t_diverged": acc.t_diverged,
@@ -220,7 +245,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         diverging = ~_all_finite(*checked) | (error > params.simulation.error_limit)
         frozen = carry.acc.diverged | diverging
         counted = ~frozen & (t >= params.simulation.t_skip)
-        acc = _accumulate(carry.acc, rec, error, counted, diverging, t)
+        acc = _accumulate(carry.acc, rec, error, _norm(nominal[r]), counted, diverging, t)
         out = None
         if traces:
             s = carry.memory.state

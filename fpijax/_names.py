@@ -10,6 +10,8 @@ SUMMARY_NAMES = (
     "error_rms",
     "force_max",
     "phi_max",
+    "mismatch_max",
+    "mismatch_rel",
     "overflow",
     "diverged",
     "t_diverged",

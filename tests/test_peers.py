@@ -41,6 +41,8 @@ CASES = [
     ),
 ]
 IDS = [c[0] for c in CASES]
+# The peers compute SPEC §4's summaries, not §8.1's mismatch (spec_reference.py holds that).
+PEER_NAMES = [n for n in REAL_SUMMARIES if not n.startswith("mismatch_")]
 
 
 def fpijax_points(plant, settings, adaptive):
@@ -57,7 +59,7 @@ def fpijax_points(plant, settings, adaptive):
 
 
 def assert_same(got, ref, rtol):
-    for name in REAL_SUMMARIES:
+    for name in PEER_NAMES:
         b = np.asarray(ref[name], float)
         scale = np.nanmax(np.abs(b)) if np.isfinite(b).any() else 0.0
         np.testing.assert_allclose(

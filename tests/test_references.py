@@ -22,6 +22,9 @@ import numpy_reference  # noqa: E402
 import spec_reference  # noqa: E402
 
 NAMES = list(REAL_SUMMARIES)
+# The NumPy and Numba references predate SPEC §8.1 and compute §4's summaries only; the
+# mismatch is held to spec_reference.py, which computes it too.
+FOUR_NAMES = [n for n in NAMES if not n.startswith("mismatch_")]
 BILINEAR = {"k6": 0.0, "kc": 1.0e4, "eps": 1.0e-3}
 
 CASES = [
@@ -55,7 +58,7 @@ def test_fpijax_equals_numpy_reference(label, plant, settings, adaptive):
     t_end = 1.0
     ref = numpy_reference.simulate_vectorized(plant, t_end, adaptive, settings=settings)
     got = fpijax_points(plant, settings, adaptive, t_end)
-    for name in NAMES:
+    for name in FOUR_NAMES:
         np.testing.assert_allclose(got[name], ref[name], rtol=1e-9, atol=0, err_msg=name)
     np.testing.assert_array_equal(got["diverged"], ref["diverged"])
     np.testing.assert_array_equal(got["overflow"], ref["overflow"])
@@ -68,7 +71,7 @@ def test_sweep_engine_equals_numba_reference():
     result = fpijax.sweep(
         {"simulation": {"t_end": 1.0}, "sweep": {"plant.m2": {"values": m2.tolist()}}}, batch_size=4
     )
-    for name in NAMES:
+    for name in FOUR_NAMES:
         np.testing.assert_allclose(result.summary[name], ref[name], rtol=1e-9, atol=0, err_msg=name)
 
 

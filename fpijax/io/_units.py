@@ -20,6 +20,8 @@ LONG_NAMES = {
     "error_rms": "RMS of the tracking error e0",
     "force_max": "maximum absolute control input (force) u",
     "phi_max": "maximum absolute adaptive rotation angle phi",
+    "mismatch_max": "maximum mispredicted response |r_real - r_def| (Euclidean for m > 1)",
+    "mismatch_rel": "mismatch_max over the largest |y_N^(r)| the nominal demands (dt-free)",
     "overflow": "number of cycles whose rotation input was clipped (saturated, not measured)",
     "diverged": "whether the run diverged (its summaries cover the cycles before)",
     "t_diverged": "time of the divergence (NaN or null if it did not diverge)",
@@ -47,8 +49,12 @@ def summary_unit(name: str, plant) -> str:
     """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
     σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
     t_diverged in the time unit; '' for dimensionless ones (ratios, counts, flags)."""
-    if name.endswith("_ratio") or name in ("overflow", "diverged", "floor_diverged", "cycles"):
+    if name.endswith(("_ratio", "_rel")) or name in (
+        "overflow", "diverged", "floor_diverged", "cycles"
+    ):
         return ""
+    if name == "mismatch_max":
+        return response_unit(plant)
     if name.startswith(("sigma_", "phi_")):
         return "rad"
     if name.startswith("error_"):
@@ -73,6 +79,11 @@ def _per_time(unit: str, time_unit: str, power: int = 1) -> str:
     return f"{unit or '1'}/{time_unit if power == 1 else f'{time_unit}^{power}'}"
 
 
+def response_unit(plant) -> str:
+    """Unit of the response y^(r) (and of r_des, r_def, r_real, mismatch_max): 'm/s^4'."""
+    return _per_time(plant.unit("y"), plant.unit("t"), plant.order)
+
+
 def trace_unit(name: str, plant) -> str:
     """Unit of a trace of a run of ``plant`` ('' where dimensionless or undeclared)."""
     y, t = plant.unit("y"), plant.unit("t")
@@ -91,7 +102,7 @@ def trace_unit(name: str, plant) -> str:
     if name == "force":
         return plant.unit("u")
     if name in ("r_des", "r_def", "r_real"):
-        return _per_time(y, t, plant.order)
+        return response_unit(plant)
     if name in ("sigma_d", "sigma_q", "phi"):
         return "rad"
     return plant.unit(name)

@@ -43,6 +43,7 @@ from fpijax.plots._common import (
     log_axis,
     log_ticks,
     number,
+    per_time,
     pretty_unit,
     pyplot,
     with_unit,
@@ -68,6 +69,8 @@ LABELS = {
     "error_rms": ("rms $e_0$", "y"),
     "force_max": ("max $|u|$", "u"),
     "phi_max": ("max $|\\varphi|$", "rad"),
+    "mismatch_max": ("max $|r_{real} - r_{def}|$", "r"),
+    "mismatch_rel": ("max $|r_{real} - r_{def}|$ / max $|y_N^{(r)}|$", "-"),
     "overflow": ("overflow", "cycles"),
     "t_diverged": ("divergence time", "t"),
 }
@@ -82,6 +85,9 @@ def summary_label(name: str, config=None) -> str:
     text, which = LABELS.get(name, (name, ""))
     if which in ("y", "u", "t"):
         unit = config.plant_type.unit(which) if config is not None else ""
+    elif which == "r":  # the unit of y^(r)
+        plant = config.plant_type if config is not None else None
+        unit = per_time(plant.unit("y"), plant.unit("t"), plant.order) if plant else ""
     else:
         unit = which
     return with_unit(text, unit)
