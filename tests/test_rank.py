@@ -1,4 +1,5 @@
-"""``fpijax rank``: the paper's finding (m2 above m1), agreement with separate runs, bands."""
+"""``fpijax rank``: bands on the mismatch elasticity, checked against separate runs; step
+statuses that never read as measurements; the paper's finding (m2 above m1)."""
 
 import json
 import subprocess
@@ -8,9 +9,9 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.analysis._rank import PRECISE, ROUGH, STEPS
+from fpijax.analysis._rank import BANDS, PRECISE, ROUGH, STEPS, _band
 
-SHORT = {}  # the paper preset, 10 s: at 3 s m1 and m2 tie at -50 % (210.31 vs 210.32)
+SHORT = {}  # the paper preset, 10 s
 
 
 @pytest.fixture(scope="module")
@@ -22,48 +23,126 @@ def row(result, key):
     return next(r for r in result.rows if r.key == key)
 
 
-def test_m2_ranks_above_m1_at_fifty_percent(paper):
+def test_m2_ranks_above_m1(paper):
     m1, m2 = row(paper, "plant.m1"), row(paper, "plant.m2")
+    assert m2.E10 > m1.E10 and m2.E50 > m1.E50
     for step in (-0.5, 0.5):
         assert m2.ratio[step] > m1.ratio[step]
     keys = [r.key for r in paper.rows]
     assert keys.index("plant.m2") < keys.index("plant.m1")
 
 
-@pytest.mark.parametrize("key, step", [("plant.m2", 0.5), ("plant.k1", -0.1), ("plant.m1", -0.5)])
-def test_ratios_equal_separate_runs_at_the_perturbed_points(paper, key, step):
+def test_the_independent_implementations_readings(paper):
+    """E10(m1) = 0.57 (moderate), E10(m2) ≈ 1.5 (identify precisely); kc cannot matter while
+    the biased spring never compresses (its excess is ≈ 0)."""
+    assert row(paper, "plant.m1").band == "moderate"
+    assert abs(row(paper, "plant.m1").E10 - 0.57) < 0.01
+    assert row(paper, "plant.m2").band == "identify precisely"
+    assert 1.4 < row(paper, "plant.m2").E10 < 1.7
+    assert row(paper, "plant.kc").band == "can stay rough"
+
+
+@pytest.mark.parametrize("key, step", [("plant.m2", 0.5), ("plant.k1", -0.1), ("plant.m1", 0.1)])
+def test_ratio_and_elasticity_equal_separate_runs(paper, key, step):
     value = fpijax.load_config(SHORT).model[key.split(".")[1]] * (1.0 + step)
     alone = fpijax.run(SHORT, **{key: value}).summary
-    np.testing.assert_allclose(row(paper, key).ratio[step], alone["sigma_d_ratio"], rtol=1e-12)
-    fixed = fpijax.run(SHORT, **{key: value, "controller.adaptive": False}).summary
+    floor = fpijax.run(SHORT).summary
     r = row(paper, key)
-    worst = max(STEPS, key=lambda s: r.ratio[s])
-    if worst == step:
+    np.testing.assert_allclose(r.ratio[step], alone["sigma_d_ratio"], rtol=1e-12)
+    e = (alone["mismatch_rel"] - floor["mismatch_rel"]) / abs(step)
+    np.testing.assert_allclose(r.elasticity[step], e, rtol=1e-9)
+    if r.worst == step:
+        fixed = fpijax.run(SHORT, **{key: value, "controller.adaptive": False}).summary
         np.testing.assert_allclose(r.error_fixed, fixed["error_max"], rtol=1e-12)
 
 
 def test_bands_follow_the_documented_thresholds(paper):
     for r in paper.rows:
-        small = max(r.ratio[-0.1], r.ratio[0.1])
-        large = max(r.ratio.values())
+        assert all(r.status[s] == "measured" for s in STEPS), r.key
+        e10 = max(r.elasticity[-0.1], r.elasticity[0.1])
+        e50 = max(r.elasticity[-0.5], r.elasticity[0.5])
         expected = (
-            "identify precisely"
-            if small >= PRECISE
-            else "can stay rough"
-            if large < ROUGH
+            "identify precisely" if e10 >= PRECISE else "can stay rough" if e50 < ROUGH
             else "moderate"
         )
-        assert r.band == expected, r.key
-    # spring 1 never compresses on the biased preset: kc cannot matter there (SPEC §5)
-    assert row(paper, "plant.kc").band == "can stay rough"
+        assert (r.E10, r.E50, r.band) == (e10, e50, expected), r.key
 
 
-def test_zero_valued_parameters_get_absolute_steps_inside_their_range():
+MEASURED = dict.fromkeys(STEPS, "measured")
+
+
+@pytest.mark.parametrize(
+    "status, e10, e50, band",
+    [
+        (MEASURED, 0.05, 0.02, "can stay rough"),
+        (MEASURED, 1.0, 0.02, "identify precisely"),
+        (MEASURED, 0.5, 0.2, "moderate"),
+        ({**MEASURED, -0.5: "diverged"}, 0.05, 0.02, "moderate"),  # a break is never rough
+        ({**MEASURED, 0.5: "overflowed"}, 0.05, 0.02, "moderate"),
+        ({**MEASURED, -0.5: "diverged"}, 2.0, 0.02, "identify precisely"),
+        ({**MEASURED, -0.5: "skipped", 0.5: "skipped"}, 0.05, np.nan, "moderate"),  # no evidence
+        ({**MEASURED, -0.1: "skipped", 0.1: "diverged"}, np.nan, 0.02, "not measured"),
+        ({**MEASURED, -0.1: "floor-diverged", 0.1: "floor-diverged"}, np.nan, np.nan,
+         "not measured"),
+    ],
+)
+def test_band_rules_for_every_status(status, e10, e50, band):
+    got, basis = _band(status, e10, e50, by_ratio=False)
+    assert got == band and got in BANDS
+    if band == "not measured":
+        assert "no measured ±10 % step" in basis and "-10%" in basis
+
+
+def test_diverged_steps_are_findings_not_measurements():
+    """On the bilinear preset, l1 10 % and 50 % short makes the closed loop diverge: the
+    steps say so everywhere and give no E; the band rests on the measured +10 % step."""
+    result = fpijax.rank("sweeps/compression.yaml", simulation__t_end=3.0)
+    l1 = row(result, "plant.l1")
+    assert l1.status[-0.5] == l1.status[-0.1] == "diverged"
+    assert np.isnan(l1.elasticity[-0.5]) and np.isnan(l1.elasticity[-0.1])
+    assert l1.status[0.1] == "measured" and l1.E10 == l1.elasticity[0.1]
+    assert "diverged" in l1.basis or l1.band == "identify precisely"
+    table = result.table()
+    assert "div" in table and "l1 -50%, l1 -10%" in table  # the footnote names row and step
+    rows = {r["parameter"]: r for r in result.to_dict()["rows"]}
+    assert rows["plant.l1"]["steps"]["-0.5"]["status"] == "diverged"
+    header, *lines = result.csv().splitlines()
+    assert "status at -50%" in header and any("diverged" in ln for ln in lines)
+
+
+def test_zero_valued_parameters_get_absolute_steps_and_skipped_ones_are_not_run():
     result = fpijax.rank({"plant": {"type": "arm2"}, "simulation": {"t_end": 0.5}})
     b1 = row(result, "plant.b1")
     assert b1.absolute and b1.model_value == 0.0
-    assert np.isnan(b1.values[-0.5]) and np.isnan(b1.ratio[-0.5])  # b ≥ 0: skipped
+    assert b1.status[-0.5] == b1.status[-0.1] == "skipped"  # b ≥ 0
+    assert np.isnan(b1.ratio[-0.5]) and np.isnan(b1.elasticity[-0.1])
     assert b1.values[0.5] == 0.5 and np.isfinite(b1.ratio[0.5])
+    # 7 parameters x 4 steps, less the 4 skipped, adaptive and not
+    assert result.info["points"] == 2 * (7 * 4 - 4)
+
+
+def test_saturated_steps_are_marked_not_read_as_measurements():
+    """arm2 with a1 at half the model's: the deformation overflows, so that ratio is a bound;
+    marked in the table (naming the row), the JSON and the CSV, and it gives no E."""
+    result = fpijax.rank({"plant": {"type": "arm2"}, "simulation": {"t_end": 2.0}})
+    a1 = row(result, "plant.a1")
+    assert a1.status[-0.5] == "overflowed" and a1.status[0.1] == "measured"
+    assert np.isnan(a1.elasticity[-0.5])
+    table = result.table()
+    assert "*" in table and "a1 -50%" in table and "a bound" in table
+    rows = {r["parameter"]: r for r in result.to_dict()["rows"]}
+    assert rows["plant.a1"]["steps"]["-0.5"]["status"] == "overflowed"
+
+
+def test_a_constant_setpoint_falls_back_on_the_ratio_and_says_so():
+    still = {
+        "plant": {"type": "duffing"},
+        "nominal": {"kind": "sine", "amplitude": 0.0, "omega": 1.0, "offset": 0.5},
+        "simulation": {"t_end": 1.0},
+    }
+    result = fpijax.rank(still)
+    assert result.info["read_on"] == "sigma_d_ratio"
+    assert all("demands no response" in r.basis for r in result.rows if r.band != "not measured")
 
 
 def test_cli_rank_prints_the_table_and_writes_its_files(tmp_path):
@@ -76,17 +155,8 @@ def test_cli_rank_prints_the_table_and_writes_its_files(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "identify precisely" in proc.stdout and "mg/dL" in proc.stdout
+    assert "E10" in proc.stdout and "why:" in proc.stdout
     data = json.loads((out / "rank.json").read_text())
     assert {r["parameter"] for r in data["rows"]} >= {"plant.p3", "plant.Gb"}
     assert (out / "rank.csv").read_text().startswith("parameter,unit,model_value")
     assert (out / "rank.png").stat().st_size > 0
-
-
-def test_saturated_points_are_marked_not_read_as_measurements():
-    """arm2 with a2 at half the model's: the deformation overflows on most cycles, so that
-    ratio is a bound; it is marked in the table and the JSON."""
-    result = fpijax.rank({"plant": {"type": "arm2"}, "simulation": {"t_end": 2.0}})
-    a2 = row(result, "plant.a2")
-    assert a2.saturated[-0.5] == "overflow" and a2.saturated[0.1] == ""
-    assert "*" in result.table() and "bound, not a measurement" in result.table()
-    assert result.to_dict()["rows"][0]["saturated"]

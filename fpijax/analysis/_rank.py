@@ -4,17 +4,32 @@ For every model parameter of the config's plant type, one at a time, the exact p
 given that parameter off the model's value by −50 %, −10 %, +10 % and +50 %, every other
 plant parameter at the model's value (plant-only ones, such as two_mass's friction, at 0):
 each row measures that one parameter's error alone. A parameter whose model value is 0 gets
-the absolute steps −0.5, −0.1, +0.1 and +0.5 in its own unit instead. Steps that leave the
-parameter's declared range are skipped (NaN). Every point runs adaptive and non-adaptive,
-all in one batched call with the exact-model floor, and the reading is the significance
-ratio σ_d,max / σ_d,max(floor) of SPEC §8.
+the absolute steps −0.5, −0.1, +0.1 and +0.5 in its own unit instead. Every step runs
+adaptive and non-adaptive, all in one batched call with the exact-model floor.
 
-Bands (thresholds chosen so that they read as a control researcher would put it):
+**What decides the band** (docs/method.md, "Reading the metric"): the elasticity of the
+response mismatch, which does not move with the control cycle τ or the augmentation D,
 
-- **identify precisely**: a 10 % error already lifts σ_d to at least ``PRECISE`` = 10× the
-  exact-model floor;
-- **can stay rough**: even a 50 % error stays below ``ROUGH`` = 3× the floor;
-- **moderate**: everything between.
+    E(step) = (mismatch_rel(step) − mismatch_rel(floor)) / |step|,
+    E10 = the larger E of the ±10 % steps,  E50 = the larger E of the ±50 % steps:
+
+- **identify precisely**: E10 ≥ 1 (a 10 % error makes the model mispredict the response by
+  more than 10 % of what the task demands);
+- **can stay rough**: E50 < 0.1 (even a 50 % error stays harmless);
+- **moderate**: everything between;
+- **not measured**: no ±10 % step could be measured.
+
+The significance ratio σ_d,max / σ_d,max(floor) (the paper's reading) is shown beside E; it
+scales with 1/τ, so it does not decide.
+
+**Step statuses.** ``measured``; ``skipped`` (outside the parameter's declared range: not
+run); ``diverged`` (the adaptive closed loop broke: itself a finding); ``overflowed`` (the
+deformation clipped at D: the values are bounds); ``floor-diverged`` (the exact-model floor
+run diverged). Only measured steps give E. A diverged or overflowed step caps the band at
+*moderate* or above (never *can stay rough*), and so does a missing ±50 % measurement: rough
+needs evidence. Where the nominal demands no response (y_N^(r) ≡ 0, a constant setpoint),
+mismatch_rel is NaN and the band falls back on the ratio (≥ 10 at ±10 %: precise; < 3 at
+±50 %: rough), with that caveat in the table.
 """
 
 from __future__ import annotations
@@ -22,7 +37,6 @@ from __future__ import annotations
 import csv
 import io
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,46 +47,90 @@ from fpijax._jsonio import close_figure, json_ready
 from fpijax.io._config import Config, load_config, normalize_overrides
 
 STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where it is 0)
-PRECISE = 10.0  # ratio at ±10 % from which a parameter must be identified precisely
-ROUGH = 3.0  # ratio at ±50 % below which a parameter can stay rough
-BANDS = ("identify precisely", "moderate", "can stay rough")
-# A ratio whose run saturated or diverged is a bound, not a measurement: it is marked.
-MARKS = {"overflow": "*", "diverged": "!"}
-MARK_TEXT = {
-    "overflow": "the deformation overflowed (|r| reached D and was clipped): the ratio is a "
-    "bound, not a measurement; raise controller.D",
-    "diverged": "the adaptive run diverged: the ratio covers the cycles before it",
+SMALL, LARGE = (-0.1, 0.1), (-0.5, 0.5)
+PRECISE = 1.0  # E10 from which a parameter must be identified precisely
+ROUGH = 0.1  # E50 below which a parameter can stay rough
+# The fallback where the nominal demands no response (mismatch_rel is NaN): the ratio.
+PRECISE_RATIO, ROUGH_RATIO = 10.0, 3.0
+BANDS = ("identify precisely", "moderate", "can stay rough", "not measured")
+STATUSES = ("measured", "skipped", "diverged", "overflowed", "floor-diverged")
+# How a step that is not a plain measurement shows in the table.
+MARKS = {"skipped": "skip", "diverged": "div", "overflowed": "*", "floor-diverged": "fdiv"}
+STATUS_TEXT = {
+    "skipped": "outside the parameter's declared range: not run",
+    "diverged": "the adaptive closed loop diverged: the error breaks the control",
+    "overflowed": "the deformation overflowed (|r| reached D and was clipped): the ratio is a "
+    "bound; raise controller.D",
+    "floor-diverged": "the exact-model floor run diverged: nothing to compare with",
 }
-
-
-def _band(ratios: Mapping[float, float]) -> str:
-    small = np.nanmax([ratios.get(-0.1, np.nan), ratios.get(0.1, np.nan), -np.inf])
-    large = np.nanmax([ratios.get(s, np.nan) for s in STEPS] + [-np.inf])
-    if small >= PRECISE:
-        return BANDS[0]
-    if large < ROUGH:
-        return BANDS[2]
-    return BANDS[1]
 
 
 @dataclass
 class RankRow:
+    """One parameter's steps and band. Dicts are keyed by the step (−0.5 … 0.5)."""
+
     key: str  # plant.<name>
     unit: str
     model_value: float
     absolute: bool  # steps are absolute (the model value is 0)
-    values: dict[float, float]  # step → plant value (NaN where outside the declared range)
-    ratio: dict[float, float]  # step → sigma_d_ratio (adaptive)
-    saturated: dict[float, str]  # step → "" or why the ratio is a bound: overflow, diverged
-    error_adaptive: float  # error_max at the worst step, adaptive
+    values: dict[float, float]  # plant value (NaN where skipped)
+    status: dict[float, str]  # one of STATUSES
+    ratio: dict[float, float]  # sigma_d_ratio, adaptive (NaN where skipped)
+    mismatch_rel: dict[float, float]  # adaptive (NaN where skipped)
+    elasticity: dict[float, float]  # E; NaN unless measured
+    E10: float  # larger E of the measured ±10 % steps (NaN: none measured)
+    E50: float  # larger E of the measured ±50 % steps (NaN: none measured)
+    worst: float | None  # the measured step with the largest E (or ratio), or None
+    error_adaptive: float  # error_max at the worst step, adaptive (NaN: no worst step)
     error_fixed: float  # the same point without adaptation
     fixed_diverged: bool
     band: str
+    basis: str  # what the band rests on, in words
 
     @property
     def score(self) -> float:
+        """The sort key: E10, else E50, else the largest finite ratio."""
+        for v in (self.E10, self.E50):
+            if np.isfinite(v):
+                return v
         finite = [v for v in self.ratio.values() if np.isfinite(v)]
         return max(finite) if finite else float("nan")
+
+
+def _band(row_status: dict, e10: float, e50: float, by_ratio: bool) -> tuple[str, str]:
+    """(band, what it rests on). ``e10``/``e50`` are E, or the ratios where ``by_ratio``."""
+    precise, rough = (PRECISE_RATIO, ROUGH_RATIO) if by_ratio else (PRECISE, ROUGH)
+    name = "ratio" if by_ratio else "E"
+    broken = sorted({f"{_step_label(s)} {st}" for s, st in row_status.items()
+                     if st in ("diverged", "overflowed")})
+    caveat = "; the nominal demands no response (y_N^(r) = 0): read on the ratio" if by_ratio else ""
+    if not np.isfinite(e10):
+        why = ", ".join(f"{_step_label(s)} {row_status[s]}" for s in SMALL)
+        return BANDS[3], f"no measured ±10 % step ({why}){caveat}"
+    if e10 >= precise:
+        return BANDS[0], f"{name}10 = {e10:.3g} >= {precise:g}{caveat}"
+    if broken:
+        return BANDS[1], f"{name}10 = {e10:.3g}; not rough: {', '.join(broken)}{caveat}"
+    if not np.isfinite(e50):
+        return BANDS[1], f"{name}10 = {e10:.3g}; not rough: no measured ±50 % step{caveat}"
+    if e50 < rough:
+        return BANDS[2], f"{name}50 = {e50:.3g} < {rough:g}{caveat}"
+    return BANDS[1], f"{name}10 = {e10:.3g} < {precise:g}, {name}50 = {e50:.3g} >= {rough:g}{caveat}"
+
+
+def _status(skipped: bool, floor_diverged: bool, diverged: bool, overflow: int) -> str:
+    if skipped:
+        return "skipped"
+    if floor_diverged:
+        return "floor-diverged"
+    if diverged:
+        return "diverged"
+    return "overflowed" if overflow > 0 else "measured"
+
+
+def _largest(values: dict, steps) -> float:
+    finite = [values[s] for s in steps if np.isfinite(values[s])]
+    return max(finite) if finite else float("nan")
 
 
 @dataclass
@@ -84,55 +142,66 @@ class RankResult:
     info: dict[str, Any] = field(default_factory=dict)
 
     def table(self) -> str:
-        """The ranked table as text (ratios: σ_d,max over the exact-model floor)."""
+        """The ranked table as text, with one line explaining each column and mark."""
         y = self.config.plant_type.unit("y")
         head = [
             "parameter",
             "unit",
             "model",
-            *[_step_label(s) for s in STEPS],
+            *[f"ratio {_step_label(s)}" for s in STEPS],
+            "E10",
+            "E50",
             f"error adaptive / fixed ({y})",
             "band",
         ]
         lines = []
         for r in self.rows:
-            steps = [
-                (f"{r.ratio[s]:.3g}" + MARKS.get(r.saturated[s], ""))
-                if np.isfinite(r.ratio[s])
-                else "-"
-                for s in STEPS
-            ]
-            fixed = "diverged" if r.fixed_diverged else f"{r.error_fixed:.2e}"
+            cells = [_cell(r.ratio[s], r.status[s]) for s in STEPS]
+            fixed = "diverged" if r.fixed_diverged else _num(r.error_fixed, ".2e")
             lines.append(
                 [
                     r.key.removeprefix("plant."),
                     r.unit or "-",
                     f"{r.model_value:g}" + (" (abs. steps)" if r.absolute else ""),
-                    *steps,
-                    f"{r.error_adaptive:.2e} / {fixed}",
+                    *cells,
+                    _num(r.E10, ".3g"),
+                    _num(r.E50, ".3g"),
+                    f"{_num(r.error_adaptive, '.2e')} / {fixed}",
                     r.band,
                 ]
             )
         widths = [max(len(row[i]) for row in [head, *lines]) for i in range(len(head))]
         fmt = lambda row: "  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip()  # noqa: E731
         title = (
-            f"rank '{self.config.name}' ({self.config.plant_type.name}): sigma_d ratio over "
-            f"the exact-model floor, one plant parameter off the model at a time"
+            f"rank '{self.config.name}' ({self.config.plant_type.name}): one plant parameter "
+            "off the model at a time"
         )
-        legend = (
-            f"bands: identify precisely if a 10 % error gives ratio >= {PRECISE:g}; can "
-            f"stay rough if a 50 % error stays below {ROUGH:g}; errors at the worst step"
-        )
-        marks = sorted({m for r in self.rows for m in r.saturated.values() if m})
-        notes = [f"{MARKS[m]} {MARK_TEXT[m]}" for m in marks]
-        return "\n".join([title, fmt(head), *map(fmt, lines), legend, *notes])
+        legend = [
+            "ratio: sigma_d max over the exact-model floor's (the paper's reading; it scales "
+            "with 1/dt, so it does not decide the band)",
+            "E10, E50: the mismatch_rel a ±10 % / ±50 % error adds over the floor's, per unit "
+            "of relative error (free of dt and D); errors at the step with the largest E",
+            f"bands: identify precisely if E10 >= {PRECISE:g}; can stay rough if E50 < "
+            f"{ROUGH:g} and no step diverged or overflowed; moderate between",
+        ]
+        notes = []
+        for status in STATUSES[1:]:
+            where = [f"{r.key.removeprefix('plant.')} {_step_label(s)}"
+                     for r in self.rows for s in STEPS if r.status[s] == status]
+            if where:
+                notes.append(f"{MARKS[status]} = {status}, {STATUS_TEXT[status]}: "
+                             + ", ".join(where))
+        basis = [f"{r.key.removeprefix('plant.')}: {r.band}, {r.basis}" for r in self.rows]
+        return "\n".join([title, fmt(head), *map(fmt, lines), *legend, *notes, "why:", *basis])
 
     def to_dict(self) -> dict:
         return json_ready(
             {
                 "config": self.config.to_dict(),
                 "steps": list(STEPS),
-                "thresholds": {"precise": PRECISE, "rough": ROUGH},
+                "thresholds": {"E10_precise": PRECISE, "E50_rough": ROUGH,
+                               "ratio_precise_fallback": PRECISE_RATIO,
+                               "ratio_rough_fallback": ROUGH_RATIO},
                 "floor": self.info.get("floor"),
                 "rows": [
                     {
@@ -140,13 +209,24 @@ class RankResult:
                         "unit": r.unit,
                         "model_value": r.model_value,
                         "absolute_steps": r.absolute,
-                        "plant_values": {str(s): r.values[s] for s in STEPS},
-                        "sigma_d_ratio": {str(s): r.ratio[s] for s in STEPS},
-                        "saturated": {str(s): r.saturated[s] for s in STEPS},
+                        "steps": {
+                            str(s): {
+                                "plant_value": r.values[s],
+                                "status": r.status[s],
+                                "sigma_d_ratio": r.ratio[s],
+                                "mismatch_rel": r.mismatch_rel[s],
+                                "elasticity": r.elasticity[s],
+                            }
+                            for s in STEPS
+                        },
+                        "E10": r.E10,
+                        "E50": r.E50,
+                        "worst_step": r.worst,
                         "error_max_adaptive": r.error_adaptive,
                         "error_max_fixed": r.error_fixed,
                         "fixed_diverged": r.fixed_diverged,
                         "band": r.band,
+                        "basis": r.basis,
                     }
                     for r in self.rows
                 ],
@@ -155,74 +235,114 @@ class RankResult:
         )
 
     def csv(self) -> str:
+        """One row per parameter: per step the ratio, mismatch_rel and status; E10, E50, the
+        errors, the band and what it rests on."""
         buffer = io.StringIO()
         writer = csv.writer(buffer)
         y = self.config.plant_type.unit("y")
+        per_step = [(f"{what} at {_step_label(s)}", s, what)
+                    for s in STEPS for what in ("sigma_d_ratio", "mismatch_rel", "status")]
         writer.writerow(
             [
                 "parameter",
                 "unit",
                 "model_value",
-                *[f"sigma_d_ratio at {_step_label(s)}" for s in STEPS],
+                *[name for name, _, _ in per_step],
+                "E10",
+                "E50",
                 f"error_max_adaptive [{y}]",
                 f"error_max_fixed [{y}]",
                 "band",
+                "basis",
             ]
         )
+        columns = {"sigma_d_ratio": "ratio", "mismatch_rel": "mismatch_rel", "status": "status"}
         for r in self.rows:
             writer.writerow(
                 [
                     r.key,
                     r.unit,
                     r.model_value,
-                    *[r.ratio[s] for s in STEPS],
+                    *[getattr(r, columns[what])[s] for _, s, what in per_step],
+                    r.E10,
+                    r.E50,
                     r.error_adaptive,
                     r.error_fixed,
                     r.band,
+                    r.basis,
                 ]
             )
         return buffer.getvalue()
 
     def plot(self, ax=None):
-        """Grouped bars of log10 ratio, one group per parameter (most significant first)."""
+        """Two panels, most significant parameter first: the ratio per step (log bars;
+        hatched where overflowed, ✕ where diverged, ○ where skipped) and E10, E50 against
+        their thresholds. ``ax``: a pair of axes (made if None). Returns the pair."""
         import matplotlib.pyplot as plt
 
         if ax is None:
-            _, ax = plt.subplots(
-                figsize=(max(6.0, 0.9 * len(self.rows) + 2), 4.0), layout="constrained"
-            )
-        width = 0.8 / len(STEPS)
+            width = max(7.0, 0.9 * len(self.rows) + 3.5)
+            _, ax = plt.subplots(2, 1, figsize=(width, 6.4), layout="constrained", sharex=True)
+        top, bottom = ax
         x = np.arange(len(self.rows))
+        width = 0.8 / len(STEPS)
         for i, step in enumerate(STEPS):
-            heights = [r.ratio[step] for r in self.rows]
-            ax.bar(
-                x + (i - (len(STEPS) - 1) / 2) * width,
-                heights,
-                width,
-                label=_step_label(step),
-                color=plt.cm.coolwarm(i / (len(STEPS) - 1)),
-            )
-        ax.set_yscale("log")
-        ax.axhline(1.0, color="k", lw=0.8, ls=":", label="1 = exact-model floor")
-        ax.axhline(PRECISE, color="C3", lw=0.8, ls="--", label=f"{PRECISE:g}: identify precisely")
-        ax.axhline(ROUGH, color="C2", lw=0.8, ls="--", label=f"{ROUGH:g}: can stay rough")
-        ax.set_xticks(
-            x,
-            [r.key.removeprefix("plant.") + (f"\n({r.unit})" if r.unit else "") for r in self.rows],
-        )
-        ax.set_ylabel("σ_d ratio over the floor (1)")
-        if any(m for r in self.rows for m in r.saturated.values()):
-            ax.bar(
-                [],
-                [],
-                color="white",
-                edgecolor="0.2",
-                hatch="///",
-                label="saturated or diverged: a bound",
-            )
-        ax.set_title(f"{self.config.plant_type.name}: one parameter off the model at a time")
-        ax.legend(fontsize="small", ncols=2)
-        return ax
+            at = x + (i - (len(STEPS) - 1) / 2) * width
+            colour = plt.cm.coolwarm(i / (len(STEPS) - 1))
+            shown = [r.ratio[step] if r.status[step] in ("measured", "overflowed") else np.nan
+                     for r in self.rows]
+            hatch = ["///" if r.status[step] == "overflowed" else "" for r in self.rows]
+            bars = top.bar(at, shown, width, color=colour, label=_step_label(step))
+            for bar, h in zip(bars, hatch):
+                bar.set_hatch(h)
+            for status, marker in (("diverged", "x"), ("skipped", "o"), ("floor-diverged", "s")):
+                hit = [k for k, r in enumerate(self.rows) if r.status[step] == status]
+                if hit:
+                    top.plot(at[hit], np.ones(len(hit)), ls="none", marker=marker, ms=7,
+                             mfc="none" if marker != "x" else None,
+                             color="C3" if status == "diverged" else "0.4")
+        top.set_yscale("log")
+        top.axhline(1.0, color="k", lw=0.8, ls=":")
+        top.set_ylabel("σ_d ratio over the floor")
+        handles, labels = top.get_legend_handles_labels()
+        extra = [
+            (plt.Line2D([], [], color="k", lw=0.8, ls=":"), "1 = exact-model floor"),
+            (plt.Rectangle((0, 0), 1, 1, fc="white", ec="0.2", hatch="///"),
+             "overflowed: a bound"),
+            (plt.Line2D([], [], ls="none", marker="x", color="C3"), "diverged (on the floor line)"),
+            (plt.Line2D([], [], ls="none", marker="o", mfc="none", color="0.4"),
+             "skipped: outside the range"),
+        ]
+        top.legend(handles + [h for h, _ in extra], labels + [t for _, t in extra],
+                   fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        top.set_title(f"{self.config.plant_type.name}: one parameter off the model at a time")
+        low = 1e-4  # E at or below it (none, or a negative excess) is drawn there, dotted
+        for k, (name, colour) in enumerate((("E10", "C0"), ("E50", "C1"))):
+            heights = np.array([getattr(r, name) for r in self.rows])
+            at = x + (k - 0.5) * 0.35
+            bars = bottom.bar(at, np.maximum(heights, low), 0.35, color=colour,
+                              label=f"{name} (±{10 if name == 'E10' else 50} %)")
+            for bar, h in zip(bars, heights):
+                if np.isfinite(h) and h <= low:
+                    bar.set_hatch("..")
+            missing = np.flatnonzero(~np.isfinite(heights))
+            if missing.size:
+                bottom.plot(at[missing], np.full(missing.size, low), "o", mfc="none",
+                            color="0.4")
+        bottom.set_yscale("log")
+        bottom.axhline(PRECISE, color="C3", lw=0.8, ls="--", label=f"E10 >= {PRECISE:g}: precise")
+        bottom.axhline(ROUGH, color="C2", lw=0.8, ls="--", label=f"E50 < {ROUGH:g}: rough")
+        handles, labels = bottom.get_legend_handles_labels()
+        handles += [plt.Rectangle((0, 0), 1, 1, fc="white", ec="0.2", hatch=".."),
+                    plt.Line2D([], [], ls="none", marker="o", mfc="none", color="0.4")]
+        labels += [f"E <= {low:g} (drawn at {low:g})", "not measured"]
+        bottom.set_ylabel("elasticity E of the mismatch")
+        short = dict(zip(BANDS, ("precise", "moderate", "rough", "not measured")))
+        bottom.set_xticks(x, [f"{r.key.removeprefix('plant.')}\n{short[r.band]}"
+                              for r in self.rows], fontsize="small")
+        bottom.legend(handles, labels, fontsize="small", loc="upper left",
+                      bbox_to_anchor=(1.01, 1.0))
+        return top, bottom
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write rank.json, rank.csv and rank.png to ``out``."""
@@ -232,7 +352,7 @@ class RankResult:
         prepare_directory(out, force)
         write_json(out / "rank.json", self.to_dict())
         write_text(out / "rank.csv", self.csv())
-        fig = self.plot().figure
+        fig = self.plot()[0].figure
         write_figure(out / "rank.png", fig)
         close_figure(fig)
         return out
@@ -242,11 +362,26 @@ def _step_label(step: float) -> str:
     return f"{step * 100:+.0f}%"
 
 
+def _num(x: float, spec: str) -> str:
+    return format(x, spec) if np.isfinite(x) else "-"
+
+
+def _cell(ratio: float, status: str) -> str:
+    if status == "measured":
+        return f"{ratio:.3g}"
+    if status == "overflowed":
+        return f"{ratio:.3g}*"
+    return MARKS[status]
+
+
 def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
-    See the module docstring for the steps and bands. Keyword overrides use ``section__key``
-    as in :func:`fpijax.run`.
+    **Arguments:** ``config``: a YAML path, a mapping or a Config; keyword overrides use
+    ``section__key`` as in :func:`fpijax.run`; ``batch_size``: points per compiled call.
+
+    **Returns:** a :class:`RankResult` (``table()``, ``to_dict()``, ``csv()``, ``plot()``,
+    ``save(out)``). The module docstring gives the steps, statuses and bands.
     """
     from fpijax.batch._sweep import evaluate_with_floors, model_value
 
@@ -255,63 +390,80 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
     plant = cfg.plant_type
     names = plant.model_params
     floor = {f"plant.{k}": model_value(cfg, f"plant.{k}") for k in plant.params}
-    points, meta = [], []
+    points, where = [], {}  # where: (name, step) → index into points; skipped steps absent
+    values = {}
     for name in names:
         key, param = f"plant.{name}", plant.params[name]
         base = floor[key]
-        absolute = base == 0.0
         for step in STEPS:
-            value = base + step if absolute else base * (1.0 + step)
-            valid = param.problem(value) is None
-            meta.append((name, step, value if valid else float("nan")))
-            point = dict(floor)
-            point[key] = value if valid else base
-            points.append(point)
+            value = base + step if base == 0.0 else base * (1.0 + step)
+            if param.problem(value) is not None:  # outside the declared range: not run
+                values[name, step] = float("nan")
+                continue
+            values[name, step] = value
+            where[name, step] = len(points)
+            points.append({**floor, key: value})
+    n = len(points)
     keys = sorted(floor)
-    values = {k: np.array([p[k] for p in points] * 2) for k in keys}
-    values["controller.adaptive"] = np.array([1.0] * len(points) + [0.0] * len(points))
+    grid = {k: np.array([p[k] for p in points] * 2, dtype=float) for k in keys}
+    grid["controller.adaptive"] = np.array([1.0] * n + [0.0] * n)
     summary, timings, base_floor = evaluate_with_floors(
         cfg,
-        values,
+        grid,
         batch_size,
         extra_floor={"controller.adaptive": np.array([1.0])},
         progress=False,
     )
-    n = len(points)
+    floor_rel = float(base_floor["mismatch_rel"])
+    by_ratio = not np.isfinite(floor_rel)  # the nominal demands no response: the ratio
     rows = []
-    for i, name in enumerate(names):
-        idx = range(i * len(STEPS), (i + 1) * len(STEPS))
-        valid = [j for j in idx if np.isfinite(meta[j][2])]
-        ratio = {
-            meta[j][1]: (float(summary["sigma_d_ratio"][j]) if j in valid else np.nan) for j in idx
-        }
-        saturated = {
-            meta[j][1]: "diverged"
-            if summary["diverged"][j]
-            else "overflow"
-            if summary["overflow"][j] > 0
-            else ""
-            for j in idx
-        }
-        worst = max(valid, key=lambda j: summary["sigma_d_ratio"][j]) if valid else idx[0]
+    for name in names:
+        status, ratio, rel, elasticity = {}, {}, {}, {}
+        for step in STEPS:
+            j = where.get((name, step))
+            if j is None:
+                status[step] = "skipped"
+                ratio[step] = rel[step] = elasticity[step] = float("nan")
+                continue
+            status[step] = _status(False, bool(summary["floor_diverged"][j]),
+                                   bool(summary["diverged"][j]), int(summary["overflow"][j]))
+            ratio[step] = float(summary["sigma_d_ratio"][j])
+            rel[step] = float(summary["mismatch_rel"][j])
+            measured = status[step] == "measured"
+            excess = ratio[step] if by_ratio else (rel[step] - floor_rel) / abs(step)
+            elasticity[step] = excess if measured else float("nan")
+        e10, e50 = _largest(elasticity, SMALL), _largest(elasticity, LARGE)
+        band, basis = _band(status, e10, e50, by_ratio)
+        measured = [s for s in STEPS if np.isfinite(elasticity[s])]
+        worst = max(measured, key=lambda s: elasticity[s]) if measured else None
+        j = where[name, worst] if worst is not None else None
+        nan = float("nan")
         rows.append(
             RankRow(
                 key=f"plant.{name}",
                 unit=plant.params[name].unit,
                 model_value=floor[f"plant.{name}"],
                 absolute=floor[f"plant.{name}"] == 0.0,
-                values={meta[j][1]: meta[j][2] for j in idx},
+                values={s: values[name, s] for s in STEPS},
+                status=status,
                 ratio=ratio,
-                saturated=saturated,
-                error_adaptive=float(summary["error_max"][worst]),
-                error_fixed=float(summary["error_max"][n + worst]),
-                fixed_diverged=bool(summary["diverged"][n + worst]),
-                band=_band(ratio),
+                mismatch_rel=rel,
+                elasticity=elasticity,
+                E10=e10,
+                E50=e50,
+                worst=worst,
+                error_adaptive=float(summary["error_max"][j]) if j is not None else nan,
+                error_fixed=float(summary["error_max"][n + j]) if j is not None else nan,
+                fixed_diverged=bool(summary["diverged"][n + j]) if j is not None else False,
+                band=band,
+                basis=basis,
             )
         )
-    rows.sort(key=lambda r: -r.score if np.isfinite(r.score) else np.inf)
+    order = {b: i for i, b in enumerate(BANDS)}
+    rows.sort(key=lambda r: (order[r.band], -r.score if np.isfinite(r.score) else np.inf))
     info = {
         "floor": {k: float(v) for k, v in base_floor.items()},
+        "read_on": "sigma_d_ratio" if by_ratio else "mismatch_rel",
         "wall_seconds": time.perf_counter() - start,
         "points": 2 * n,
         "compile_seconds": timings["compile_seconds"],

@@ -39,10 +39,13 @@ def register(subparsers) -> None:
         "rank",
         help="which parameters must I identify precisely? a ranked table for the config's plant",
         description="For every model parameter of the config's plant type, one at a time, "
-        "put the exact plant 10 %% and 50 %% off the model's value (each way) and run all "
-        "points, adaptive and not, in one batched call. Prints the parameters ranked by the "
-        "significance ratio (sigma_d over the exact-model floor) in three bands, and writes "
-        "rank.json, rank.csv and rank.png.",
+        "put the exact plant 10 % and 50 % off the model's value (each way) and run all "
+        "points, adaptive and not, in one batched call. Prints the parameters ranked in "
+        "bands decided by the elasticity of the response mismatch (E10 >= 1: identify "
+        "precisely; E50 < 0.1: can stay rough; free of dt and D), beside the significance "
+        "ratio (sigma_d over the exact-model floor), with each step's status (measured, "
+        "skipped, diverged, overflowed, floor-diverged), and writes rank.json, rank.csv and "
+        "rank.png.",
     )
     _common(p, "rank")
     p.set_defaults(handler=cmd_rank)
@@ -100,7 +103,7 @@ def cmd_rank(args) -> int:
     count = len(config.plant_type.model_params)
     print(
         f"rank '{config.name}' ({config.plant_type.name}): {count} parameters x "
-        f"{len(STEPS)} steps x adaptive on/off = {2 * count * len(STEPS)} runs of "
+        f"{len(STEPS)} steps x adaptive on/off = up to {2 * count * len(STEPS)} runs of "
         f"{config.n_cycles} cycles, in one batched call...",
         flush=True,
     )
