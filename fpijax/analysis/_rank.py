@@ -103,7 +103,8 @@ def _band(row_status: dict, e10: float, e50: float, by_ratio: bool) -> tuple[str
     name = "ratio" if by_ratio else "E"
     broken = sorted({f"{_step_label(s)} {st}" for s, st in row_status.items()
                      if st in ("diverged", "overflowed")})
-    caveat = "; the nominal demands no response (y_N^(r) = 0): read on the ratio" if by_ratio else ""
+    caveat = "; the nominal demands no response (y_N^(r) = 0): read on the ratio"
+    caveat = caveat if by_ratio else ""
     if not np.isfinite(e10):
         why = ", ".join(f"{_step_label(s)} {row_status[s]}" for s in SMALL)
         return BANDS[3], f"no measured ±10 % step ({why}){caveat}"
@@ -115,7 +116,8 @@ def _band(row_status: dict, e10: float, e50: float, by_ratio: bool) -> tuple[str
         return BANDS[1], f"{name}10 = {e10:.3g}; not rough: no measured ±50 % step{caveat}"
     if e50 < rough:
         return BANDS[2], f"{name}50 = {e50:.3g} < {rough:g}{caveat}"
-    return BANDS[1], f"{name}10 = {e10:.3g} < {precise:g}, {name}50 = {e50:.3g} >= {rough:g}{caveat}"
+    both = f"{name}10 = {e10:.3g} < {precise:g}, {name}50 = {e50:.3g} >= {rough:g}"
+    return BANDS[1], both + caveat
 
 
 def _status(skipped: bool, floor_diverged: bool, diverged: bool, overflow: int) -> str:
