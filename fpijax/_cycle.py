@@ -44,6 +44,12 @@ class CycleRecord(NamedTuple):
     sigma_q: jnp.ndarray  # ∠_Dq(Q_n, Q̂(s_n, r_real))
     phi: jnp.ndarray  # the law's adaptation angle, 0 when not adapting
     overflow: jnp.ndarray  # bool: an input of the law was clipped this cycle
+    overflow_q: jnp.ndarray  # bool: Q or Q̂(r_real) reached D_q and was clipped in σ_q
+
+
+def _size(x):
+    """|x| of a scalar, the Euclidean norm of an m-vector (what the augmentation clips)."""
+    return jnp.abs(x) if jnp.ndim(x) == 0 else jnp.sqrt(jnp.sum(x * x))
 
 
 def apply_need(need, r):
@@ -113,7 +119,10 @@ def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, 
         sigma_d = jnp.abs(law_state.real - law_state.deformed)
     else:
         sigma_d = significance(r_real, r_def, ctrl.D)
-    sigma_q = significance(force, apply_need(need, r_real), ctrl.D_q)
+    force_real = apply_need(need, r_real)
+    sigma_q = significance(force, force_real, ctrl.D_q)
+    # σ_q is exactly 0 where both forces clip at D_q: count such cycles, as for the rotation.
+    overflow_q = (_size(force) >= ctrl.D_q) | (_size(force_real) >= ctrl.D_q)
 
     memory = ControllerMemory(
         state=tuple(s_next),
@@ -122,5 +131,7 @@ def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, 
         integrated_error=memory.integrated_error + dt * errors[0],
         law=law_state,
     )
-    record = CycleRecord(errors[0], force, r_des, r_def, r_real, sigma_d, sigma_q, phi, overflow)
+    record = CycleRecord(
+        errors[0], force, r_des, r_def, r_real, sigma_d, sigma_q, phi, overflow, overflow_q
+    )
     return memory, record

@@ -53,6 +53,7 @@ class Accumulators(NamedTuple):
     mismatch_max: jnp.ndarray  # max |r_real − r_def| (unit of y^(r))
     demand_max: jnp.ndarray  # max |y_N^(r)|, what the task demands (unit of y^(r))
     overflow: jnp.ndarray
+    overflow_q: jnp.ndarray
     diverged: jnp.ndarray
     t_diverged: jnp.ndarray
 
@@ -79,6 +80,7 @@ def _zero_acc(dtype) -> Accumulators:
         mismatch_max=neg,
         demand_max=neg,
         overflow=jnp.zeros((), jnp.int32),
+        overflow_q=jnp.zeros((), jnp.int32),
         diverged=jnp.zeros((), bool),
         t_diverged=jnp.full((), jnp.nan, dtype),
     )
@@ -138,6 +140,7 @@ def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) ->
         mismatch_max=top(acc.mismatch_max, _norm(rec.r_real - rec.r_def)),
         demand_max=top(acc.demand_max, demand),
         overflow=acc.overflow + (counted & rec.overflow).astype(jnp.int32),
+        overflow_q=acc.overflow_q + (counted & rec.overflow_q).astype(jnp.int32),
         diverged=acc.diverged | diverging,
         t_diverged=jnp.where(newly, t, acc.t_diverged),
     )
@@ -177,6 +180,7 @@ def finalize(acc: Accumulators) -> dict:
         "mismatch_max": mx(acc.mismatch_max),
         "mismatch_rel": mismatch_rel,
         "overflow": acc.overflow,
+        "overflow_q": acc.overflow_q,
         "diverged": acc.diverged,
         "t_diverged": acc.t_diverged,
     }
@@ -251,7 +255,12 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
             s = carry.memory.state
             signals = dict(zip(plant.states, s))
             signals.update(rec._asdict())
-            del signals["overflow"]
+            signals["r_clipped"] = signals.pop("overflow")
+            signals["q_clipped"] = signals.pop("overflow_q")
+            if plant.output_traces:  # outputs that are no state (a BIS index, say)
+                y = plant.output(s, params.plant)
+                signals.update({o: y if m == 1 else y[i] for i, o in
+                                enumerate(plant.outputs) if o in plant.output_traces})
             signals.update({name: fn(s, params.plant) for name, fn in plant.traces.items()})
             out = {k: jnp.where(frozen, jnp.nan, v) for k, v in signals.items()}
             out["t"] = t

@@ -13,6 +13,7 @@ SUMMARY_NAMES = (
     "mismatch_max",
     "mismatch_rel",
     "overflow",
+    "overflow_q",
     "diverged",
     "t_diverged",
 )
@@ -26,13 +27,16 @@ RATIO_NAMES = ("sigma_d_ratio", "sigma_q_ratio")
 RESULT_NAMES = (*SUMMARY_NAMES, *RATIO_NAMES, "floor_diverged")
 
 # The real-valued summaries (without the overflow count and the divergence flag and time).
-REAL_SUMMARIES = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))
+COUNTS_AND_FLAGS = ("overflow", "overflow_q", "diverged", "t_diverged")
+REAL_SUMMARIES = tuple(n for n in SUMMARY_NAMES if n not in COUNTS_AND_FLAGS)
 
 # Traces of one run, one value per control cycle (shape (cycles,), or (cycles, m) for the
 # m-vector signals of a plant with m > 1): time, each state by name, the nominal output and
 # its rate per output component, the cycle's signals, the plant's own extra traces, and the
 # free motion (u ≡ 0) of each state.
 SIGNAL_TRACES = ("error", "force", "r_des", "r_def", "r_real", "sigma_d", "sigma_q", "phi")
+# Per cycle, 1 where the rotation's inputs (r) or σ_q's forces (Q, Q̂(r_real)) were clipped.
+CLIP_TRACES = ("r_clipped", "q_clipped")
 
 
 def trace_names(plant) -> tuple[str, ...]:
@@ -41,8 +45,10 @@ def trace_names(plant) -> tuple[str, ...]:
     return (
         "t",
         *plant.states,
+        *plant.output_traces,
         *nominal,
         *SIGNAL_TRACES,
+        *CLIP_TRACES,
         *plant.traces,
         *(f"{s}_free" for s in plant.states),
     )

@@ -145,6 +145,11 @@ class Plant:
         """The parameters the approximate model has (all but the plant-only ones)."""
         return tuple(k for k, v in self.params.items() if not v.plant_only)
 
+    @property
+    def output_traces(self) -> tuple[str, ...]:
+        """The output components that are not states (traced under their own names)."""
+        return tuple(o for o in self.outputs if o not in self.states and o not in self.traces)
+
     def unit(self, what: str) -> str:
         """Unit of a state name, ``"y"``, ``"u"`` or ``"t"`` ('' if undeclared)."""
         return self.units.get(what, "")

@@ -494,14 +494,14 @@ def _print_sweep_table(result, summary_unit) -> None:
         print(line(r).rstrip())
     counts = {
         k: int(np.sum(np.asarray(result.summary[k]) != 0))
-        for k in ("overflow", "diverged", "floor_diverged")
+        for k in ("overflow", "overflow_q", "diverged", "floor_diverged")
         if k in result.summary
     }
     if counts:
         print(
             "  points with "
             + ", ".join(
-                f"{'overflow (clipped cycles)' if k == 'overflow' else k}: {n}"
+                f"{CLIP_WORDS.get(k, k)}: {n}"
                 for k, n in counts.items()
             )
         )
@@ -706,6 +706,9 @@ def cmd_keys(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_keys}
+
+
+CLIP_WORDS = {"overflow": "overflow (clipped cycles)", "overflow_q": "sigma_q clipped at D_q"}
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -171,7 +171,7 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
         value = np.asarray(summary[key])
         if key in ("diverged", "floor_diverged"):
             out[key] = bool(value)
-        elif key == "overflow":
+        elif key in ("overflow", "overflow_q"):
             out[key] = int(value)
         else:
             v = float(value)

@@ -23,6 +23,8 @@ LONG_NAMES = {
     "mismatch_max": "maximum mispredicted response |r_real - r_def| (Euclidean for m > 1)",
     "mismatch_rel": "mismatch_max over the largest |y_N^(r)| the nominal demands (dt-free)",
     "overflow": "number of cycles whose rotation input was clipped (saturated, not measured)",
+    "overflow_q": "number of cycles whose force Q or Q_hat(r_real) reached D_q and was clipped "
+    "(sigma_q is then a bound; 0 where both clip)",
     "diverged": "whether the run diverged (its summaries cover the cycles before)",
     "t_diverged": "time of the divergence (NaN or null if it did not diverge)",
     "sigma_d_ratio": "sigma_d_max over that of the exact-model floor run (1: a perfect model)",
@@ -42,6 +44,8 @@ _TRACE_LONG_NAMES = {
     "sigma_d": "derivative-based significance metric sigma_d",
     "sigma_q": "force-based significance metric sigma_q",
     "phi": "adaptive rotation angle phi",
+    "r_clipped": "1 where an input of the rotation reached D and was clipped this cycle",
+    "q_clipped": "1 where Q or Q_hat(r_real) reached D_q and was clipped in sigma_q this cycle",
 }
 
 
@@ -50,7 +54,7 @@ def summary_unit(name: str, plant) -> str:
     σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
     t_diverged in the time unit; '' for dimensionless ones (ratios, counts, flags)."""
     if name.endswith(("_ratio", "_rel")) or name in (
-        "overflow", "diverged", "floor_diverged", "cycles"
+        "overflow", "overflow_q", "diverged", "floor_diverged", "cycles"
     ):
         return ""
     if name == "mismatch_max":
