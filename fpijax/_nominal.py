@@ -117,12 +117,22 @@ def _same(carry, p, dt, substeps):
     return carry
 
 
+def _vdp_coefficient_units(y: str, t: str) -> dict[str, str]:
+    """Units of the oscillator's m, k and mu. Only their ratios shape x(t): with x in metres
+    and t in seconds they read as a mass, a stiffness and a damping (kg, N/m, N s/m³); for
+    any other output, m is a pure number, k is 1/t² and mu 1/(y²·t)."""
+    if (y, t) == ("m", "s"):
+        return {"m": "kg", "k": "N/m", "mu": "N s/m^3"}
+    y2 = f"({y})^2" if "/" in y else f"{y}^2"
+    return {"m": "1", "k": f"1/{t}^2" if t else "1", "mu": f"1/({y2} {t})" if y and t else "1"}
+
+
 KINDS: dict[str, NominalKind] = {
     "vdp": NominalKind(
         "vdp",
         ("m", "k", "a", "mu", "x0", "v0", "shift"),
         {"m": 5.0, "k": 500.0, "a": 0.01, "mu": 1.0e5, "x0": 1.0e-4, "v0": 0.0, "shift": 0.05},
-        lambda y, t: {"m": "kg", "k": "N/m", "a": y, "mu": "N s/m^3", "x0": y, "v0": f"{y}/{t}",
+        lambda y, t: {**_vdp_coefficient_units(y, t), "a": y, "x0": y, "v0": f"{y}/{t}",
                       "shift": y},
         {"m": "positive", "k": "positive", "a": "positive", "mu": "nonnegative"},
         False,

@@ -88,8 +88,10 @@ class Plant:
         inputs: m, the number of inputs and of outputs (square systems).
         outputs: names of the output components (trace names ``<name>_nominal``).
         initial_state: ``(nominal, p) -> tuple`` of states, where ``nominal`` is
-            (y_N, y_N', …, y_N^(r)) at t = 0. Default: (y_N, …, y_N^(r−1)) component-wise,
-            for plants whose states are the output and its derivatives.
+            (y_N, y_N', …, y_N^(r)) at t = 0 and ``p`` holds the **exact plant's** parameters
+            (the plant starts where it really is; ``initial.*`` overrides components).
+            Default: (y_N, …, y_N^(r−1)) component-wise, for plants whose states are the
+            output and its derivatives.
         units: units of the states, output, input and time: keys ``state names``,
             ``"y"``, ``"u"``, ``"t"``.
         defaults: per-plant defaults of other sections: ``{"nominal": {"kind": ..., ...},

@@ -499,8 +499,9 @@ def test_check_points_finds_the_first_bad_point_of_a_million():
 def test_estimate_memory_counts_traces_and_points():
     c = load_config(SHORT)
     values = trace_values_per_cycle(c)
-    assert values == 20  # t, 4 states, 2 nominal, 8 signals, 1 extra, 4 free
-    assert trace_values_per_cycle(load_config({"plant": {"type": "arm2"}})) == 1 + 4 + 4 + 16 + 4
+    assert values == 22  # t, 4 states, 2 nominal, 8 signals, 2 clip flags, 1 extra, 4 free
+    arm2 = load_config({"plant": {"type": "arm2"}})
+    assert trace_values_per_cycle(arm2) == 1 + 4 + 4 + 16 + 2 + 4
     assert estimate_memory(c) >= 1000 * values * 8
     assert estimate_memory(c, traces=False) < 1000
     assert estimate_memory(c, points=10**6, traces=False) > 10**8
@@ -535,3 +536,32 @@ def test_any_config_error_is_capped_whoever_raises_it():
     assert len(text) < MESSAGE_LIMIT + 100
     assert text.startswith("gsa.x: got [1, 1") and text.endswith("allowed: two numbers")
     assert "characters cut" in text
+
+
+@pytest.mark.parametrize(
+    "raw, near",
+    [
+        ({"controller": {"adaptve": True}}, "'adaptive'"),
+        ({"plant": {"M2": 1.0}}, "'m2'"),
+        ({"simulaton": {"dt": 1e-3}}, "'simulation'"),
+    ],
+)
+def test_an_unknown_key_gets_a_did_you_mean(raw, near):
+    with pytest.raises(ConfigError, match=f"did you mean {near}"):
+        load_config(raw)
+
+
+def test_a_config_without_a_name_is_titled_by_its_plant_type():
+    assert load_config({}).name == "two_mass"
+    assert load_config({"plant": {"type": "bergman"}}).name == "bergman"
+    assert load_config({"name": "mine", "plant": {"type": "bergman"}}).name == "mine"
+
+
+def test_the_vdp_coefficients_take_the_plants_units():
+    """Only the oscillator's ratios matter: kg and N/m for a plant in metres and seconds,
+    a pure number and 1/min² for glucose in mg/dL over minutes."""
+    metres = load_config({}).keys
+    assert (metres["nominal.m"].unit, metres["nominal.k"].unit) == ("kg", "N/m")
+    glucose = load_config({"plant": {"type": "bergman"}, "nominal": {"kind": "vdp"}}).keys
+    assert (glucose["nominal.m"].unit, glucose["nominal.k"].unit) == ("1", "1/min^2")
+    assert glucose["nominal.mu"].unit == "1/((mg/dL)^2 min)"

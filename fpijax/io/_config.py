@@ -646,8 +646,8 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
                     f"(plant.{key})"
                 )
             raise ConfigError(
-                f"{_key(dotted)}: unknown key (value {describe(value)}); allowed keys in "
-                f"'{name}' for plant.type {plant.name!r}: {', '.join(allowed)}"
+                f"{_key(dotted)}: unknown key (value {describe(value)})"
+                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for plant.type {plant.name!r}: {', '.join(allowed)}"
             )
         values[key] = coerce(keys[dotted], value)
     out = {}
@@ -669,6 +669,17 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
 
 
+def _did_you_mean(key, allowed) -> str:
+    """' (did you mean 'Lambda'?)' for a near miss among ``allowed``, else ''."""
+    import difflib
+
+    if not isinstance(key, str):
+        return ""
+    lower = {str(a).lower(): a for a in allowed}
+    close = difflib.get_close_matches(key.lower(), list(lower), n=1, cutoff=0.6)
+    return f" (did you mean {lower[close[0]]!r}?)" if close else ""
+
+
 def from_dict(raw: Mapping | None) -> Config:
     """Validate a nested mapping (as parsed from YAML) into a :class:`Config`."""
     raw = {} if raw is None else raw
@@ -678,10 +689,10 @@ def from_dict(raw: Mapping | None) -> Config:
     for key in raw:
         if key not in allowed:
             raise ConfigError(
-                f"{_key(key)}: unknown key (value {describe(raw[key])}); allowed top-level "
-                "keys: " + ", ".join(allowed)
+                f"{_key(key)}: unknown key (value {describe(raw[key])})"
+                f"{_did_you_mean(key, allowed)}; allowed top-level keys: " + ", ".join(allowed)
             )
-    text: dict[str, str] = {"name": "paper", "description": ""}
+    text: dict[str, str] = {"name": "config", "description": ""}
     for key in ("name", "description"):
         if key in raw:
             value = raw[key]
@@ -700,6 +711,8 @@ def from_dict(raw: Mapping | None) -> Config:
         )
     sections = {name: _section_mapping(name, raw.get(name)) for name in SECTIONS}
     plant = _resolve_plant(sections["plant"])
+    if "name" not in raw and _NAME.fullmatch(plant.name) and len(plant.name) <= MAX_NAME:
+        text["name"] = plant.name  # a config without a name is titled by its plant type
     if not isinstance(sections["plant"].get("type", ""), str):
         sections["plant"] = {**sections["plant"], "type": plant.name}
     kind = _resolve_kind(plant, sections["nominal"])
@@ -1027,7 +1040,8 @@ def _set_dotted(raw: dict, key: str, value: Any) -> None:
         raise ConfigError(f"{_key(key)}: got {describe(value)}; allowed: a key like 'plant.m2'")
     if section not in SECTIONS and section not in RESERVED:
         raise ConfigError(
-            f"{_key(key)}: unknown section '{_key(section)}'; allowed sections: "
+            f"{_key(key)}: unknown section '{_key(section)}'"
+            f"{_did_you_mean(section, [*SECTIONS, *RESERVED])}; allowed sections: "
             + ", ".join([*SECTIONS, *RESERVED])
         )
     node = raw.setdefault(section, {})
@@ -1140,8 +1154,9 @@ def refuse_unknown_keys(section: str, raw: Mapping, allowed) -> None:
     for key in raw:
         if key not in allowed:
             raise ConfigError(
-                f"{section}.{_key(key)}: unknown key (value {describe(raw[key])}); allowed keys "
-                f"in '{section}': " + ", ".join(allowed)
+                f"{section}.{_key(key)}: unknown key (value {describe(raw[key])})"
+                f"{_did_you_mean(key, allowed)}; allowed keys in '{section}': "
+                + ", ".join(allowed)
             )
 
 
