@@ -647,7 +647,8 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
                 )
             raise ConfigError(
                 f"{_key(dotted)}: unknown key (value {describe(value)})"
-                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for plant.type {plant.name!r}: {', '.join(allowed)}"
+                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for plant.type "
+                f"{plant.name!r}: {', '.join(allowed)}"
             )
         values[key] = coerce(keys[dotted], value)
     out = {}
