@@ -31,6 +31,24 @@ def _legend_texts(ax) -> list[str]:
     return [t.get_text() for t in legend.get_texts()] if legend is not None else []
 
 
+_OVERFLOW_GIDS = ("value:overflow", "strip:overflow")
+
+
+def _gid(ax, gid: str):
+    """The one line of ``ax`` with this gid ('strip:diverged', 'value:overflow', ...), or
+    None."""
+    lines = [line for line in ax.get_lines() if line.get_gid() == gid]
+    assert len(lines) <= 1, [line.get_label() for line in lines]
+    return lines[0] if lines else None
+
+
+def _hatched(ax):
+    """The heatmap's hatched cells (a PatchCollection), or None."""
+    found = [c for c in ax.collections if c.get_gid() == "beyond"]
+    assert len(found) <= 1
+    return found[0] if found else None
+
+
 def _marker_line(ax, prefix: str):
     lines = [line for line in ax.get_lines() if line.get_label().startswith(prefix)]
     assert len(lines) == 1, _labels(ax)
@@ -277,18 +295,34 @@ def test_map_2d_heatmap_units_and_markers(sweep_2d):
     assert ax.get_xlabel() == "plant.k3 (N/m³)" and ax.get_ylabel() == "plant.m (kg)"
     assert ax.get_title() == "max $|e_0|$ (m)"
     colorbar = ax.figure.axes[-1]
-    assert colorbar.get_ylabel() == "max $|e_0|$ (m)"
+    assert colorbar.get_ylabel().splitlines()[0] == "max $|e_0|$ (m)"
     crosses = _marker_line(ax, "diverged")
     assert crosses.get_label() == "diverged (3)"
     np.testing.assert_array_equal(crosses.get_xdata(), [4000.0] * 3)
+    # Overflow is circled whether or not the point also diverged: each overflowed cell once.
+    every_overflow = result.summary["overflow"] > 0
     circles = _marker_line(ax, "overflow")
-    assert circles.get_label() == "overflow, input clipped at D (2)"
+    assert circles.get_label() == f"overflow, input clipped at D ({every_overflow.sum()})"
     assert circles.get_marker() == "o"
-    np.testing.assert_array_equal(circles.get_ydata(), [0.2, 0.2])
+    assert sorted(zip(circles.get_xdata(), circles.get_ydata())) == sorted(
+        (k3, m)
+        for m, k3 in zip(
+            *(np.asarray(a.values)[i] for a, i in zip(result.axes, np.nonzero(every_overflow)))
+        )
+    )
     star = _marker_line(ax, "model's values")
     assert star.get_label() == "model's values (m = 1 kg, k3 = 10 N/m³)"
     assert (star.get_xdata()[0], star.get_ydata()[0]) == (10.0, 1.0)
-    assert set(_legend_texts(ax)) == {crosses.get_label(), circles.get_label(), star.get_label()}
+    # The overflowed cells' errors lie above the regular cells' scale: hatched, and said so.
+    hatched = _hatched(ax)
+    assert hatched is not None and len(hatched.get_paths()) == 2
+    assert "hatched: above" in colorbar.get_ylabel()
+    assert set(_legend_texts(ax)) == {
+        crosses.get_label(),
+        circles.get_label(),
+        star.get_label(),
+        hatched.get_label(),
+    }
     # The default figure: the ratio first, then the error, each with its colour bar.
     fig = plots.plot_sweep(result)
     names = plots.map_summaries(result)
@@ -296,7 +330,7 @@ def test_map_2d_heatmap_units_and_markers(sweep_2d):
     assert len(fig.axes) == 2 * len(names)
     assert fig.axes[0].get_title() == "max $\\sigma_d$ / exact-model floor (-)"
     for panel in fig.axes:
-        assert _has_unit(panel.get_xlabel() or panel.get_ylabel())
+        assert _has_unit((panel.get_xlabel() or panel.get_ylabel()).splitlines()[0])
 
 
 def test_boolean_axis_beside_another_gives_one_curve_per_value(sweep_flag):
@@ -315,11 +349,14 @@ def test_boolean_axis_beside_another_gives_one_curve_per_value(sweep_flag):
         np.testing.assert_array_equal(true.get_xdata(), m)
         np.testing.assert_allclose(true.get_ydata(), result.summary[name][1])
         assert np.isnan(false.get_ydata()[-1])  # diverged
+        # The diverged point is on the strip, named by its controller's value.
         crosses = _marker_line(ax, "diverged")
-        assert crosses.get_label() == "diverged (1)" and crosses.get_xdata().tolist() == [8.0]
-        circles = _marker_line(ax, "overflow")
-        assert circles.get_label() == "overflow, input clipped at D (1)"
-        assert circles.get_xdata().tolist() == [0.2]
+        assert crosses.get_label() == "diverged, adaptive = false (1)"
+        assert crosses.get_xdata().tolist() == [8.0] and crosses.get_gid() == "strip:diverged"
+        overflowed = result.summary["overflow"] > 0
+        circles = [line for line in ax.get_lines() if line.get_gid() in _OVERFLOW_GIDS]
+        assert sum(len(c.get_xdata()) for c in circles) == overflowed.sum()
+        assert _legend_texts(ax).count(f"overflow, input clipped at D ({overflowed.sum()})") == 1
         assert _marker_line(ax, "model's value").get_label() == "model's value (m = 1 kg)"
     # Raw σ_d: each controller's own exact-model floor.
     ax = plots.plot_sweep_2d(result, "sigma_d_max")

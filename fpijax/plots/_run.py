@@ -35,6 +35,7 @@ class _Undeclared:
         self.states = tuple(n[: -len("_free")] for n in names if n.endswith("_free"))
         self.inputs = len(self.outputs)
         self.order = None
+        self.output_traces = tuple(o for o in self.outputs if o in traces and o not in self.states)
 
     def unit(self, what: str) -> str:
         return ""
@@ -60,6 +61,80 @@ def plant_of(result):
         if set(trace_names(plant)) == names:
             return plant
     return _Undeclared(traces)
+
+
+def _output_traces(plant, tr) -> tuple[str, ...]:
+    """The outputs traced under their own names because they are no state (a BIS index)."""
+    return tuple(o for o in getattr(plant, "output_traces", ()) if o in tr)
+
+
+def divergence_time(result) -> float | None:
+    """When the run diverged (the plant's time unit), or None: the summary's
+    ``t_diverged``; for a bare traces dict, the time from which every trace is NaN."""
+    summary = getattr(result, "summary", None) or {}
+    if "t_diverged" in summary:
+        t = summary["t_diverged"]
+        return float(t) if t is not None and np.isfinite(t) else None
+    tr = _traces(result)
+    if "sigma_d" not in tr or "t" not in tr:
+        return None
+    finite = np.isfinite(np.asarray(tr["sigma_d"], dtype=float))
+    if finite.all() or not finite.any():
+        return None
+    last = int(np.flatnonzero(finite)[-1])
+    if last + 1 >= finite.size:
+        return None
+    return float(np.asarray(tr["t"])[last + 1])
+
+
+def _mark_divergence(ax, result, plant, label: bool = True) -> None:
+    """A vertical line at the divergence time, labelled with it (the traces end there)."""
+    t = divergence_time(result)
+    if t is None:
+        return
+    unit = plant.unit("t")
+    text = f"diverged at t = {number(t)} {unit}".rstrip()
+    ax.axvline(t, color="k", ls="-.", lw=1.1, label=text if label else "_" + text, gid="diverged")
+
+
+# Per-cycle clipping traces: what was clipped, and the mark's colour and row at the bottom.
+CLIPS = {
+    "r_clipped": ("input clipped at D: $\\sigma_d$ a bound", "C0", 0),
+    "q_clipped": ("Q or $\\hat Q$ clipped at $D_q$: $\\sigma_q$ a bound", "C1", 1),
+}
+
+
+def clipped_cycles(result, name: str) -> np.ndarray:
+    """The times of the cycles whose ``name`` trace (``r_clipped``, ``q_clipped``) is 1."""
+    tr = _traces(result)
+    if name not in tr:
+        return np.array([])
+    flags = np.asarray(tr[name], dtype=float)
+    return np.asarray(tr["t"], dtype=float)[np.isfinite(flags) & (flags > 0)]
+
+
+def _mark_clipping(ax, result, name: str, extra: str = "") -> int:
+    """One tick per clipped cycle along the bottom of ``ax`` (a rug, whatever the y scale),
+    counted in its label; returns the count."""
+    times = clipped_cycles(result, name)
+    if not times.size:
+        return 0
+    from matplotlib.transforms import blended_transform_factory
+
+    text, colour, row = CLIPS[name]
+    ax.plot(
+        times,
+        np.full(times.size, 0.035 + 0.055 * row),
+        transform=blended_transform_factory(ax.transData, ax.transAxes),
+        ls="none",
+        marker="|",
+        ms=9,
+        mew=1.2,
+        color=colour,
+        label=f"{text} ({times.size} cycles{extra})",
+        gid=f"clip:{name}",
+    )
+    return int(times.size)
 
 
 def _components(values, plant) -> list[tuple[str, np.ndarray]]:
@@ -118,6 +193,7 @@ def plot_tracking(result, ax=None):
                 label=f"controlled {o}",
             )
     _focus_on_tracking(ax, tr, plant)
+    _mark_divergence(ax, result, plant)
     ax.set(
         xlabel=_time_label(plant),
         ylabel=with_unit(_output_label(plant, "output"), plant.unit("y")),
@@ -178,6 +254,7 @@ def plot_phase(result, ax=None):
                 ls="--",
                 label="controlled" + suffix,
             )
+    _mark_phase_end(ax, result, plant, t)
     y_unit = plant.unit("y")
     ax.set(
         xlabel=with_unit(_output_label(plant, "output"), y_unit),
@@ -188,7 +265,37 @@ def plot_phase(result, ax=None):
     return ax
 
 
-def _signal(result, name: str, ax, colour: str, ylabel: str, title: str, zero: bool = True):
+def _mark_phase_end(ax, result, plant, t) -> None:
+    """A diverged run's last controlled state before the divergence, crossed."""
+    t_div = divergence_time(result)
+    tr = _traces(result)
+    if t_div is None or t.size < 2:
+        return
+    text = f"diverged at t = {number(t_div)} {plant.unit('t')}".rstrip()
+    for i, o in enumerate(plant.outputs):
+        if o not in tr:
+            continue
+        y = np.asarray(tr[o], dtype=float)
+        rate = np.gradient(y, t)
+        ok = np.flatnonzero(np.isfinite(y) & np.isfinite(rate))
+        if ok.size:
+            k = ok[-1]
+            ax.plot(
+                [y[k]],
+                [rate[k]],
+                ls="none",
+                marker="x",
+                ms=9,
+                mew=2,
+                color="C3",
+                label=text if i == 0 else "_" + text,
+                gid="diverged",
+            )
+
+
+def _signal(
+    result, name: str, ax, colour: str, ylabel: str, title: str, zero: bool = True, clips=()
+):
     tr, plant = _traces(result), plant_of(result)
     parts = _components(tr[name], plant)
     for i, (component, values) in enumerate(parts):
@@ -201,9 +308,11 @@ def _signal(result, name: str, ax, colour: str, ylabel: str, title: str, zero: b
         )
     if zero:
         ax.axhline(0.0, color="0.7", lw=0.6)
+    marked = sum(_mark_clipping(ax, result, c) for c in clips)
+    _mark_divergence(ax, result, plant)
     ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
     ax.set(xlabel=_time_label(plant), ylabel=ylabel, title=title)
-    if len(parts) > 1:
+    if len(parts) > 1 or marked or divergence_time(result) is not None:
         legend(ax)
     return ax
 
@@ -221,31 +330,40 @@ def plot_phi(result, ax=None):
 
 
 def plot_force(result, ax=None):
-    """Control input u over time, per input component (the u unit)."""
+    """Control input u over time, per input component (the u unit); the cycles whose force
+    Q or Q̂(r_real) was clipped at D_q are ticked along the bottom, counted in the legend."""
     plant = plant_of(result)
     label = with_unit("control input u", plant.unit("u"))
-    return _signal(result, "force", axes(ax), "C4", label, "Control input", zero=False)
+    return _signal(
+        result, "force", axes(ax), "C4", label, "Control input", zero=False, clips=("q_clipped",)
+    )
 
 
 def plot_metrics(result, ax=None):
-    """Significance metrics σ_d and σ_q (rad), log scale: they span decades."""
+    """Significance metrics σ_d and σ_q (rad), log scale: they span decades.
+
+    Cycles whose rotation inputs were clipped at D (σ_d a bound) and whose forces Q or
+    Q̂(r_real) were clipped at D_q (σ_q a bound; exactly 0 where both clip) are ticked
+    along the bottom, each counted in the legend. A σ_q of exactly 0 has no place on a log
+    axis: the curve leaves those cycles out and the legend counts them."""
     tr, plant, ax = _traces(result), plant_of(result), axes(ax)
-    floor = np.finfo(float).tiny
+    sigma_d = np.asarray(tr["sigma_d"], dtype=float)
+    sigma_q = np.asarray(tr["sigma_q"], dtype=float)
     ax.semilogy(
         tr["t"],
-        np.maximum(tr["sigma_d"], floor),
+        np.where(sigma_d > 0, sigma_d, np.nan),
         color="C0",
         lw=0.9,
         label="derivative-based $\\sigma_d$",
     )
     ax.semilogy(
         tr["t"],
-        np.maximum(tr["sigma_q"], floor),
+        np.where(sigma_q > 0, sigma_q, np.nan),
         color="C1",
         lw=0.9,
-        label="force-based $\\sigma_q$",
+        label="force-based $\\sigma_q$" + _zeros_note(sigma_q, tr),
     )
-    shown = [np.ravel(tr["sigma_d"]), np.ravel(tr["sigma_q"])]
+    shown = [np.ravel(sigma_d), np.ravel(sigma_q)]
     for metric, colour in (("d", "C0"), ("q", "C1")):
         floor, ratio = _floor_of_run(result, metric)
         if floor is not None:
@@ -258,10 +376,23 @@ def plot_metrics(result, ax=None):
                 f"(this run's max: {number(ratio, 3)}×)",
             )
             shown.append(np.array([floor]))
+    _mark_clipping(ax, result, "r_clipped")
+    clipped = np.asarray(tr.get("q_clipped", np.zeros_like(sigma_q)), dtype=float) > 0
+    zeros = int(np.sum((sigma_q == 0.0) & clipped))
+    _mark_clipping(ax, result, "q_clipped", f", $\\sigma_q$ = 0 on {zeros}" if zeros else "")
+    _mark_divergence(ax, result, plant)
     ax.set(xlabel=_time_label(plant), ylabel="angle (rad)", title="Significance metrics")
     clip_log_axis(ax, np.concatenate(shown))
     legend(ax)
     return ax
+
+
+def _zeros_note(sigma_q, tr) -> str:
+    """', 0 on 3 unclipped cycles (not drawn)' where σ_q is exactly 0 outside the cycles
+    that clipped it (those are counted with the clipping)."""
+    clipped = np.asarray(tr.get("q_clipped", np.zeros_like(sigma_q)), dtype=float) > 0
+    n = int(np.sum((sigma_q == 0.0) & ~clipped))
+    return f" (0 on {n} unclipped cycles, not drawn)" if n else ""
 
 
 def _floor_of_run(result, metric: str):
@@ -295,6 +426,8 @@ def plot_responses(result, ax=None):
             if len(parts) == 1 and name == "r_des":
                 style = dict(lw=2.0)
             ax.plot(tr["t"], values, color=colour, label=_named(label, component), **style)
+    _mark_clipping(ax, result, "r_clipped")
+    _mark_divergence(ax, result, plant)
     r = plant.order
     derivative = f"$y^{{({r})}}$" if r else "$y^{(r)}$"
     unit = per_time(plant.unit("y"), plant.unit("t"), r) if r else ""
@@ -308,27 +441,40 @@ def plot_responses(result, ax=None):
 
 
 def plot_states(result, ax=None):
-    """Every state over time, controlled against free motion (u ≡ 0), one panel each.
+    """Every state over time, controlled against free motion (u ≡ 0), one panel each; an
+    output that is no state (a BIS index) first, on its own panel against its nominal.
 
-    ``ax`` is a sequence of axes, one per state (made if None); returns them as an array.
+    ``ax`` is a sequence of axes, one per panel (made if None); returns them as an array.
     """
     tr, plant = _traces(result), plant_of(result)
+    outputs = _output_traces(plant, tr)
     states = [s for s in plant.states if s in tr]
     if ax is None:
-        rows = max(1, len(states))
+        rows = max(1, len(outputs) + len(states))
         _, ax = pyplot().subplots(
             rows, 1, figsize=(9.0, 1.9 * rows + 0.6), sharex=True, layout="constrained"
         )
     panels = np.atleast_1d(ax)
-    for a, s in zip(panels, states):
+    for a, o in zip(panels, outputs):
+        if f"{o}_nominal" in tr:
+            a.plot(
+                tr["t"], tr[f"{o}_nominal"], color="k", lw=2.0, alpha=0.45, label=f"nominal {o}_N"
+            )
+        a.plot(tr["t"], tr[o], color="C3", lw=1.0, label=f"controlled {o} (output)")
+        a.set_ylabel(with_unit(f"output {o}", plant.unit("y")))
+        a.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))
+    for a, s in zip(panels[len(outputs) :], states):
         if f"{s}_free" in tr:
             a.plot(tr["t"], tr[f"{s}_free"], color="0.6", lw=1.0, label="free motion (u = 0)")
         a.plot(tr["t"], tr[s], color="C3", lw=1.0, label="controlled")
         a.set_ylabel(with_unit(s, plant.unit(s)))
         a.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))
-    panels[0].set_title("States")
+    for i, a in enumerate(panels[: len(outputs) + len(states)]):
+        _mark_divergence(a, result, plant, label=i in (0, len(outputs)))
+    panels[0].set_title("Output and states" if outputs else "States")
     panels[-1].set_xlabel(_time_label(plant))
-    legend(panels[0])
+    for i in sorted({0, min(len(outputs), len(panels) - 1)}):
+        legend(panels[i])
     return panels
 
 

@@ -195,24 +195,52 @@ def _flags(summary, name: str, shape) -> np.ndarray:
     return np.asarray(value) > 0
 
 
-def _marks(summary, shape):
-    """(diverged, overflowed and not diverged, floor run diverged and point not) masks."""
-    diverged = _flags(summary, "diverged", shape)
-    saturated = _flags(summary, "overflow", shape) & ~diverged
-    floor_diverged = _flags(summary, "floor_diverged", shape) & ~diverged
-    return diverged, saturated, floor_diverged
+def _states(summary, shape) -> dict[str, np.ndarray]:
+    """Each point's marks as boolean masks of ``shape``.
+
+    A point has at most one of the first three, the points without a value to draw:
+    ``start_failed`` (its run could not start; a flag only some results carry),
+    ``diverged``, and ``floor`` (its floor run diverged, so its ratio is NaN). ``overflow``
+    (the rotation's inputs clipped at D in some cycle) and ``overflow_q`` (Q or Q̂(r_real)
+    clipped at D_q: σ_q is a bound there) hold whether or not the point also diverged.
+    """
+    start_failed = _flags(summary, "start_failed", shape)
+    diverged = _flags(summary, "diverged", shape) & ~start_failed
+    floor = _flags(summary, "floor_diverged", shape) & ~diverged & ~start_failed
+    return {
+        "start_failed": start_failed,
+        "diverged": diverged,
+        "floor": floor,
+        "overflow": _flags(summary, "overflow", shape),
+        "overflow_q": _flags(summary, "overflow_q", shape),
+    }
 
 
 def _regular(summary, shape) -> np.ndarray:
-    diverged, saturated, _ = _marks(summary, shape)
-    return ~diverged & ~saturated
+    """The points that started, did not diverge and did not overflow: measured values."""
+    s = _states(summary, shape)
+    return ~(s["start_failed"] | s["diverged"] | s["overflow"])
+
+
+def every_point_is_a_floor(result) -> bool:
+    """Whether every point's ratio is exactly 1: each point is its own exact-model floor
+    (plant = model everywhere, as ``sweeps/exact.yaml``); its map then reads the raw angle."""
+    ratio = result.summary.get("sigma_d_ratio")
+    if ratio is None:
+        return False
+    r = np.asarray(ratio, dtype=float)
+    r = r[np.isfinite(r)]
+    return bool(r.size) and bool(np.all(np.abs(r - 1.0) <= 1e-9))
 
 
 def significance_name(result, metric: str = "d") -> str:
     """The summary a map reads first for σ_``metric``: its ratio where the result has it,
-    else the raw angle."""
+    else the raw angle. Where every point is a floor (every ratio is 1) the ratio says
+    nothing, and the map reads the floor itself in rad."""
     ratio = f"sigma_{metric}_ratio"
-    return ratio if ratio in result.summary else f"sigma_{metric}_max"
+    if ratio in result.summary and not every_point_is_a_floor(result):
+        return ratio
+    return f"sigma_{metric}_max"
 
 
 def adds_information(result, first: str, second: str) -> bool:
@@ -230,9 +258,9 @@ def adds_information(result, first: str, second: str) -> bool:
 
 
 def map_summaries(result) -> tuple[str, ...]:
-    """The panels of a sweep's default figure: σ_d's ratio (or raw σ_d without ratios),
-    σ_q's where it adds information and the map is 2-D (a 1-D map draws it on σ_d's panel),
-    and the tracking error."""
+    """The panels of a sweep's default figure: σ_d's ratio (or raw σ_d without ratios, or
+    where every point is a floor), σ_q's where it adds information and the map is 2-D (a
+    1-D map draws it on σ_d's panel), and the tracking error."""
     d, q = significance_name(result, "d"), significance_name(result, "q")
     names = [d]
     if len(result.axes) == 2 and adds_information(result, d, q):
@@ -242,47 +270,163 @@ def map_summaries(result) -> tuple[str, ...]:
 
 
 # ---------------------------------------------------------------------------------------
+# Marks
+# ---------------------------------------------------------------------------------------
+
+# Legend text and style of each mark, in legend order. "grow" enlarges a mark drawn around
+# another (an overflow circle around a diverged cross).
+MARK_STYLES = {
+    "start_failed": ("start failed ({n})", dict(marker="P", color="k", mew=0)),
+    "diverged": ("diverged ({n})", dict(marker="x", color="C3", mew=2)),
+    "floor": ("floor run diverged: no ratio ({n})", dict(marker="^", color="0.5")),
+    "overflow": (
+        "overflow, input clipped at D ({n})",
+        dict(marker="o", mfc="none", mec="C1", mew=1.5, grow=2.0),
+    ),
+    "overflow_q": (
+        "$\\sigma_q$ a bound: Q or $\\hat Q$ clipped at $D_q$ ({n})",
+        dict(marker="s", mfc="none", mec="C6", mew=1.3, grow=1.0),
+    ),
+}
+# The σ_q summaries, on whose curves and panels overflow_q is marked.
+SIGMA_Q = ("sigma_q_max", "sigma_q_rms", "sigma_q_ratio")
+# Height of one row of the strip (axes fraction) that holds the points without a value.
+STRIP_ROW = 0.085
+STRIP_LABEL = "no value"
+
+
+class _Marks:
+    """The marked points of one axes. Each point counts once per kind of mark, however
+    many series show it (σ_d's and σ_q's curves share their diverged points): the first
+    series to mark a point places it. Points without a value (``y`` None) go on the strip
+    above the data, one row per ``row``; the rest sit at their value."""
+
+    def __init__(self):
+        self.points: dict[tuple[str, str], dict] = {}
+
+    def add(self, kind, ids, x, y=None, *, row: int = 0, group: str = ""):
+        entry = self.points.setdefault((kind, group), {})
+        x = np.ravel(x)
+        y = None if y is None else np.ravel(y)
+        for i, pid in enumerate(np.ravel(ids)):
+            entry.setdefault(int(pid), (float(x[i]), None if y is None else float(y[i]), row))
+
+    def count(self, kind: str) -> int:
+        return sum(len(p) for (k, _), p in self.points.items() if k == kind)
+
+    def draw(self, ax, ms: float = 7.0):
+        """Draw every mark, labelled with its count; reserve and draw the strip first where
+        some point has no value (call this after the y limits are final)."""
+        from matplotlib.transforms import blended_transform_factory
+
+        rows = sorted({r for p in self.points.values() for _, y, r in p.values() if y is None})
+        centres = _strip(ax, rows)
+        on_strip = blended_transform_factory(ax.transData, ax.transAxes)
+        for kind, (text, style) in MARK_STYLES.items():
+            style = dict(style)
+            size = ms + style.pop("grow", 0.0)
+            for (k, group), points in self.points.items():
+                if k != kind or not points:
+                    continue
+                label = text.format(n=len(points))
+                if group:
+                    label = label.replace(" (", f", {group} (", 1)
+                at_value = [(x, y) for x, y, _ in points.values() if y is not None]
+                strip = [(x, centres[r]) for x, y, r in points.values() if y is None]
+                for where, pts, transform in (
+                    ("value", at_value, ax.transData),
+                    ("strip", strip, on_strip),
+                ):
+                    if not pts:
+                        continue
+                    xs, ys = zip(*pts)
+                    line = ax.plot(
+                        xs, ys, ls="none", ms=size, transform=transform, label=label, **style
+                    )[0]
+                    line.set_gid(f"{where}:{kind}")
+                    label = "_" + label  # one legend entry per kind and group
+
+
+def _strip(ax, rows) -> dict:
+    """Room above the data for the strip rows ``rows`` (a grey band, no ticks inside it,
+    labelled STRIP_LABEL at its left); returns each row's centre in axes fraction."""
+    if not rows:
+        return {}
+    from matplotlib.patches import Rectangle
+    from matplotlib.ticker import Locator
+
+    height = STRIP_ROW * len(rows)
+    lo, hi = ax.get_ylim()
+    scale = ax.yaxis.get_transform()
+    a, b = scale.transform(np.array([lo, hi], dtype=float))
+    top = scale.inverted().transform(np.array([b + (b - a) * height / (1.0 - height)]))[0]
+    ax.set_ylim(lo, top)
+
+    class Below(Locator):
+        """The ticks of ``base`` at or below the data's top: none inside the strip."""
+
+        def __init__(self, base):
+            self.base = base
+
+        def set_axis(self, axis):
+            super().set_axis(axis)
+            self.base.set_axis(axis)
+
+        def __call__(self):
+            return [t for t in self.base() if t <= hi + 1e-9 * abs(hi)]
+
+    axis = ax.yaxis
+    axis.set_major_locator(Below(axis.get_major_locator()))
+    axis.set_minor_locator(Below(axis.get_minor_locator()))
+    ax.add_patch(
+        Rectangle(
+            (0.0, 1.0 - height),
+            1.0,
+            height,
+            transform=ax.transAxes,
+            facecolor="0.92",
+            edgecolor="0.6",
+            lw=0.6,
+            zorder=0.5,
+            gid="strip",
+        )
+    )
+    ax.text(
+        -0.01,
+        1.0 - height / 2.0,
+        STRIP_LABEL,
+        transform=ax.transAxes,
+        ha="right",
+        va="center",
+        fontsize="x-small",
+        color="0.35",
+    )
+    return {r: 1.0 - STRIP_ROW * (i + 0.5) for i, r in enumerate(rows)}
+
+
+# ---------------------------------------------------------------------------------------
 # Curves (one axis, or a boolean axis beside another)
 # ---------------------------------------------------------------------------------------
 
 
-class _Marks:
-    """Collects the marked points of every series on an axes, drawn once with a count."""
-
-    def __init__(self):
-        self.points = {"diverged": ([], []), "overflow": ([], []), "floor": ([], [])}
-
-    def add(self, kind, x, y):
-        self.points[kind][0].extend(np.ravel(x))
-        self.points[kind][1].extend(np.ravel(y))
-
-    def draw(self, ax, ms: float = 7.0):
-        styles = {
-            "diverged": ("diverged ({n})", dict(marker="x", color="C3", ms=ms, mew=2)),
-            "overflow": (
-                "overflow, input clipped at D ({n})",
-                dict(marker="o", mfc="none", mec="C1", ms=ms + 2, mew=1.5),
-            ),
-            "floor": (
-                "floor run diverged: no ratio ({n})",
-                dict(marker="^", color="0.5", ms=ms),
-            ),
-        }
-        for kind, (x, y) in self.points.items():
-            if x:
-                label, style = styles[kind]
-                ax.plot(x, y, ls="none", label=label.format(n=len(x)), **style)
-
-
-def _series(ax, x, summary, name, marks, *, colour, marker, label, connect, ls="-"):
-    """One curve of ``summary[name]`` over ``x`` (1-D arrays): diverged points leave it,
-    overflowed and floor-diverged ones are marked. Returns the values drawn."""
+def _series(
+    ax, x, summary, name, marks, ids, *, colour, marker, label, connect, ls="-", row=0, group=""
+):
+    """One curve of ``summary[name]`` over ``x`` (1-D arrays). Points without a value
+    (start failed, diverged, or a NaN ratio from a diverged floor run) leave the curve and
+    go on the strip; overflowed points are circled where they are (at their value, or on
+    the strip around their cross); on σ_q's curves, points whose σ_q is a bound (overflow_q)
+    are boxed at their value. Returns the values drawn."""
     y = np.asarray(summary[name], dtype=float)
-    diverged, saturated, floor_diverged = _marks(summary, y.shape)
-    ok = ~diverged
+    st = _states(summary, y.shape)
+    # A divergence time is the diverged points' own value.
+    no_value = st["start_failed"] | (st["diverged"] if name != "t_diverged" else False)
+    floor_missing = st["floor"] & ~np.isfinite(y) if name in RAW or name in RATIO else False
+    off = no_value | floor_missing
+    ok = ~off & np.isfinite(y)
     ax.plot(
-        np.where(ok, x, np.nan),
-        np.where(ok, y, np.nan),
+        np.where(~off, x, np.nan),
+        np.where(~off, y, np.nan),
         marker=marker,
         ms=4,
         lw=1.2,
@@ -290,19 +434,20 @@ def _series(ax, x, summary, name, marks, *, colour, marker, label, connect, ls="
         color=colour,
         label=label,
     )
-    shown = y[ok & np.isfinite(y)]
-    top = float(shown.max()) if shown.size else 1.0
-    if diverged.any():
-        marks.add("diverged", x[diverged], np.where(np.isfinite(y[diverged]), y[diverged], top))
-    if saturated.any():
-        marks.add("overflow", x[saturated], y[saturated])
-    if name in RATIO or name in RAW:
-        missing = floor_diverged & ~np.isfinite(y)
-        if missing.any():
-            marks.add("floor", x[missing], np.full(missing.sum(), top))
-    drawn = list(shown)
-    drawn += [v for v in y[diverged] if np.isfinite(v)]
-    return drawn
+    for kind, mask in (
+        ("start_failed", st["start_failed"]),
+        ("diverged", st["diverged"] & off),
+        ("floor", floor_missing),
+    ):
+        if np.any(mask):
+            marks.add(kind, ids[mask], x[mask], row=row, group=group)
+    overflow = st["overflow"]
+    marks.add("overflow", ids[overflow & ok], x[overflow & ok], y[overflow & ok], row=row)
+    marks.add("overflow", ids[overflow & off], x[overflow & off], row=row)
+    if name in SIGMA_Q:
+        bound = st["overflow_q"] & ok
+        marks.add("overflow_q", ids[bound], x[bound], y[bound], row=row)
+    return list(y[ok])
 
 
 def _floor_of_points(summary, name: str):
@@ -319,12 +464,15 @@ def _floor_of_points(summary, name: str):
 
 def _references(ax, result, summary, x, name, *, colour="0.4", suffix="", first=True, connect=True):
     """The reference line a panel needs: 1 for a ratio; each point's exact-model floor for
-    a raw angle; the exact model's own error where every axis is a plant parameter."""
+    a raw angle (none where every point is its own floor: the curve is the floor); the
+    exact model's own error where every axis is a plant parameter."""
     drawn = []
     if name.endswith("_ratio"):
         if first:
             ax.axhline(1.0, color="0.3", ls="--", lw=1.0, label=PERFECT_MODEL)
             drawn.append(1.0)
+        return drawn
+    if name in RATIO and every_point_is_a_floor(result):
         return drawn
     floor = _floor_of_points(summary, name)
     if floor is not None and np.isfinite(floor).any():
@@ -372,17 +520,53 @@ def _log_y(ax, values) -> None:
         log_axis(ax, "y", v)
 
 
+def _curve_label(result, name: str) -> str:
+    """The legend name of a curve: the summary's name, said to be the floor where every
+    point is one."""
+    if name in RATIO and every_point_is_a_floor(result):
+        return f"{name}: each point is its own floor"
+    return name
+
+
+def _floor_values(ax, x, values) -> None:
+    """Where every point is a floor: each value written beside its point (in rad), on a log
+    view of at least a decade, so that a 0.5 % difference does not fill the panel."""
+    v = np.asarray(values, dtype=float)
+    for xi, vi in zip(x, v):
+        if np.isfinite(vi):
+            ax.annotate(
+                f"{number(vi, 3)} rad",
+                (xi, vi),
+                xytext=(7, 0),
+                textcoords="offset points",
+                va="center",
+                fontsize="small",
+            )
+    v = v[np.isfinite(v) & (v > 0)]
+    if ax.get_yscale() == "log" and v.size:
+        lo, hi = float(v.min()), float(v.max())
+        centre, half = math.sqrt(lo * hi), max(math.sqrt(10.0), 1.5 * math.sqrt(hi / lo))
+        ax.set_ylim(centre / half, centre * half)
+
+
 def plot_sweep_1d(result, name: str | None = None, ax=None):
     """One summary against the single axis, log y where it is positive, with its reference
     line and the model's value. ``name`` defaults to the significance ratio (raw σ_d for
-    results without it); on σ_d's panel σ_q's counterpart is a second curve where it adds
-    information. A boolean axis is drawn as markers at false and true."""
+    results without it, or where every point is a floor); on σ_d's panel σ_q's counterpart
+    is a second curve where it adds information. A boolean axis is drawn as markers at
+    false and true.
+
+    Points without a value (diverged, start failed, a NaN ratio) sit on a grey strip above
+    the data ("no value"), at their x; each point is counted once in the legend, however
+    many curves the panel has. An overflowed point is circled at its value, or on the strip
+    when it also diverged."""
     (axis,) = result.axes
     config = result.config
     name = name or significance_name(result)
     ax = axes(ax, figsize=(9.0, 3.6))
     categorical = _categorical(result, axis)
     x = np.asarray(axis.values, dtype=float)
+    ids = np.arange(x.size)
     marks = _Marks()
     drawn = _series(
         ax,
@@ -390,9 +574,10 @@ def plot_sweep_1d(result, name: str | None = None, ax=None):
         result.summary,
         name,
         marks,
+        ids,
         colour="C0",
         marker="o",
-        label=name,
+        label=_curve_label(result, name),
         connect=not categorical,
     )
     companion = {"sigma_d_ratio": "sigma_q_ratio", "sigma_d_max": "sigma_q_max"}.get(name)
@@ -404,14 +589,14 @@ def plot_sweep_1d(result, name: str | None = None, ax=None):
             result.summary,
             companion,
             marks,
+            ids,
             colour="C1",
             marker="s",
-            label=companion,
+            label=_curve_label(result, companion),
             connect=not categorical,
             ls="--",
         )
     drawn += _references(ax, result, result.summary, x, name, connect=not categorical)
-    marks.draw(ax)
     if not categorical:
         ax.axvline(
             model_value(result, axis),
@@ -420,11 +605,16 @@ def plot_sweep_1d(result, name: str | None = None, ax=None):
             lw=1.5,
             label=reference_label(result, axis),
         )
-    _log_y(ax, drawn)
     _value_axis(ax, "x", axis, result)
+    _log_y(ax, drawn)  # the view fits the values drawn; the marks come after
+    if name in RATIO and every_point_is_a_floor(result):
+        _floor_values(ax, x, result.summary[name])
+    marks.draw(ax)
     ylabel = summary_label(name, config)
     if companion and any(line.get_label() == companion for line in ax.get_lines()):
         ylabel = ylabel.replace("$\\sigma_d$", "$\\sigma_d$, $\\sigma_q$")
+    if name in RATIO and every_point_is_a_floor(result):
+        ylabel = "exact-model floor: " + ylabel
     ax.set(xlabel=axis_label(axis, config), ylabel=ylabel)
     legend(ax)
     return ax
@@ -432,7 +622,8 @@ def plot_sweep_1d(result, name: str | None = None, ax=None):
 
 def plot_sweep_curves(result, name: str | None = None, ax=None):
     """Two axes, one of them boolean: one curve of ``name`` per boolean value over the
-    other axis (markers only when both are boolean)."""
+    other axis (markers only when both are boolean). Points without a value sit on the
+    strip, one row per boolean value, counted per value in the legend."""
     config = result.config
     name = name or significance_name(result)
     flags = [i for i, a in enumerate(result.axes) if _categorical(result, a)]
@@ -457,11 +648,14 @@ def plot_sweep_curves(result, name: str | None = None, ax=None):
             part,
             name,
             marks,
+            np.arange(x.size) + j * x.size,
             colour=colour,
             marker="os"[j % 2],
             label=text,
             connect=not categorical,
             ls=("-", "--")[j % 2],
+            row=j,
+            group=text,
         )
         drawn += _references(
             ax,
@@ -474,7 +668,6 @@ def plot_sweep_curves(result, name: str | None = None, ax=None):
             first=j == 0,
             connect=not categorical,
         )
-    marks.draw(ax)
     if not categorical:
         ax.axvline(
             model_value(result, x_axis),
@@ -483,8 +676,9 @@ def plot_sweep_curves(result, name: str | None = None, ax=None):
             lw=1.5,
             label=reference_label(result, x_axis),
         )
-    _log_y(ax, drawn)
     _value_axis(ax, "x", x_axis, result)
+    _log_y(ax, drawn)  # the view fits the values drawn; the marks come after
+    marks.draw(ax)
     ax.set(xlabel=axis_label(x_axis, config), ylabel=summary_label(name, config))
     legend(ax)
     return ax
@@ -495,49 +689,129 @@ def plot_sweep_curves(result, name: str | None = None, ax=None):
 # ---------------------------------------------------------------------------------------
 
 
+def _cell_edges(centres) -> np.ndarray:
+    """Edges of the cells around ``centres`` as ``pcolormesh(shading="nearest")`` draws
+    them: midway between neighbours, the ends as far out as the nearest midpoint."""
+    c = np.asarray(centres, dtype=float)
+    if c.size == 1:
+        return np.array([c[0] - 0.5, c[0] + 0.5])
+    mid = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (mid[0] - c[0])], mid, [c[-1] + (c[-1] - mid[-1])]])
+
+
+def _hatch_cells(ax, xs, ys, mask, label: str):
+    """Hatch the cells of ``mask`` (rows along ``ys``); returns the PatchCollection."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    ex, ey = _cell_edges(xs), _cell_edges(ys)
+    iy, ix = np.nonzero(mask)
+    cells = [
+        Rectangle((ex[i], ey[j]), ex[i + 1] - ex[i], ey[j + 1] - ey[j]) for j, i in zip(iy, ix)
+    ]
+    hatched = PatchCollection(
+        cells, facecolor="none", edgecolor="0.2", hatch="//", lw=0.0, label=label, gid="beyond"
+    )
+    ax.add_collection(hatched, autolim=False)
+    return hatched
+
+
+def _colour_scale(shown, regular_mask):
+    """(norm, vmin, vmax, log) for a heatmap's colour scale over ``shown`` values: it spans
+    the regular (measured) cells; with none, every drawn cell."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    values = shown.compressed()
+    regular = np.ma.masked_array(shown, mask=np.ma.getmaskarray(shown) | ~regular_mask).compressed()
+    log = bool(values.size) and bool(np.all(values > 0))
+    scale = regular if regular.size else values
+    if not scale.size:
+        return None, np.nan, np.nan, False
+    vmin, vmax = float(scale.min()), float(scale.max())
+    if vmin == vmax:  # one value: a scale around it
+        pad = 0.5 * (abs(vmin) or 1.0)
+        vmin, vmax = (vmin / 1.5, vmax * 1.5) if log else (vmin - pad, vmax + pad)
+    norm = LogNorm(vmin, vmax) if log else Normalize(vmin, vmax)
+    return norm, vmin, vmax, log
+
+
 def plot_sweep_2d(result, name: str | None = None, ax=None):
     """A heatmap of one summary over two axes, log colour scale, marks for diverged,
     overflowed and floor-diverged points. A boolean axis gives curves instead
-    (:func:`plot_sweep_curves`)."""
+    (:func:`plot_sweep_curves`).
+
+    The colour scale spans the regular cells (neither diverged nor overflowed, and on σ_q's
+    panels σ_q not a bound): an overflowed cell's value is saturated, and it would squeeze
+    the measured ones into one colour. Cells beyond the scale are not left to pass for its
+    end colour: they are hatched, the colour bar's arrow and label say so ("hatched: above
+    <top>"), and the legend counts them; the colour bar's ends are labelled with their
+    values. Diverged cells are grey with a cross (a circle too where the point overflowed
+    before diverging)."""
     if any(_categorical(result, a) for a in result.axes):
         return plot_sweep_curves(result, name, ax=ax)
-    from matplotlib.colors import LogNorm
-
     name = name or significance_name(result)
     ax_x, ax_y = result.axes[1], result.axes[0]  # rows = first axis, columns = second
     config = result.config
     ax = axes(ax, figsize=(6.5, 4.8))
     z = np.asarray(result.summary[name], dtype=float)
-    diverged, saturated, floor_diverged = _marks(result.summary, z.shape)
-    shown = np.ma.masked_invalid(np.where(diverged, np.nan, z))
-    # The colour scale spans the points that neither diverged nor overflowed: an overflowed
-    # point's metric sits near its ceiling and would squeeze the rest into one colour. Values
-    # above the scale take its top colour (the colour bar's arrow), and the points are circled.
-    regular = np.ma.masked_array(shown, mask=np.ma.getmaskarray(shown) | saturated).compressed()
-    regular = regular[regular > 0]
-    positive = shown.compressed()
-    positive = positive[positive > 0]
-    scale = regular if regular.size else positive
-    logscale = bool(scale.size) and positive.size == shown.count()
-    norm = LogNorm(scale.min(), scale.max()) if logscale else None
+    st = _states(result.summary, z.shape)
+    no_value = st["start_failed"] | st["diverged"]
+    shown = np.ma.masked_invalid(np.where(no_value, np.nan, z))
+    regular = _regular(result.summary, z.shape)
+    if name in SIGMA_Q:
+        regular = regular & ~st["overflow_q"]
+    norm, vmin, vmax, log = _colour_scale(shown, regular)
     mesh = ax.pcolormesh(
         ax_x.values, ax_y.values, shown, shading="nearest", norm=norm, cmap="viridis"
     )
     ax.set_facecolor("0.85")  # masked (diverged or non-finite) cells
-    extend = "max" if positive.size and scale.size and positive.max() > scale.max() else "neither"
-    bar = ax.figure.colorbar(mesh, ax=ax, label=summary_label(name, config), extend=extend)
-    if logscale:
-        log_ticks(bar.ax.yaxis, scale)
-        if name.endswith("_ratio") and scale.min() <= 1.0 <= scale.max():
+    drawn = ~np.ma.getmaskarray(shown)
+    with np.errstate(invalid="ignore"):
+        above = drawn & (z > vmax * (1 + 1e-12) if vmax > 0 else z > vmax)
+        below = drawn & (z < vmin * (1 - 1e-12) if vmin > 0 else z < vmin)
+    extend = {(True, True): "both", (True, False): "max", (False, True): "min"}.get(
+        (bool(above.any()), bool(below.any())), "neither"
+    )
+    label = summary_label(name, config)
+    beyond = above | below
+    xs, ys = np.asarray(ax_x.values, dtype=float), np.asarray(ax_y.values, dtype=float)
+    if beyond.any():
+        parts = []
+        if above.any():
+            parts.append(f"above {number(vmax)}")
+        if below.any():
+            parts.append(f"below {number(vmin)}")
+        where = " or ".join(parts)
+        label += f"\nhatched: {where}"
+        _hatch_cells(
+            ax,
+            xs,
+            ys,
+            beyond,
+            f"hatched: beyond the colour scale, {where} ({int(beyond.sum())})",
+        )
+    bar = ax.figure.colorbar(mesh, ax=ax, label=label, extend=extend)
+    if log:
+        # Contours first: adding lines to a colour bar resets its ticks.
+        _contours(ax, bar, xs, ys, np.ma.masked_where(beyond, shown), vmin, vmax)
+        log_ticks(bar.ax.yaxis)
+        _label_ends(bar.ax.yaxis, vmin, vmax)
+        if name.endswith("_ratio") and vmin <= 1.0 <= vmax:
             bar.ax.axhline(1.0, color="w", lw=1.5)
-    xs, ys = np.asarray(ax_x.values), np.asarray(ax_y.values)
     marks = _Marks()
-    for kind, mask in (("diverged", diverged), ("overflow", saturated), ("floor", floor_diverged)):
-        if kind == "floor":
-            mask = mask & ~np.isfinite(z)
+    ids = np.arange(z.size).reshape(z.shape)
+    kinds = [
+        ("start_failed", st["start_failed"]),
+        ("diverged", st["diverged"]),
+        ("floor", st["floor"] & ~np.isfinite(z)),
+        ("overflow", st["overflow"]),
+    ]
+    if name in SIGMA_Q:
+        kinds.append(("overflow_q", st["overflow_q"] & ~no_value))
+    for kind, mask in kinds:
         iy, ix = np.nonzero(mask)
         if iy.size:
-            marks.add(kind, xs[ix], ys[iy])
+            marks.add(kind, ids[iy, ix], xs[ix], ys[iy])
     marks.draw(ax, ms=6.0)
     ax.plot(
         [model_value(result, ax_x)],
@@ -556,8 +830,55 @@ def plot_sweep_2d(result, name: str | None = None, ax=None):
         ylabel=axis_label(ax_y, config),
         title=summary_label(name, config),
     )
-    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.14), fontsize="small", frameon=False)
+    _legend_below(ax)
     return ax
+
+
+def _legend_below(ax) -> None:
+    """The heatmap's legend under the axes (hatched cells have their swatch)."""
+    ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(0.0, -0.14),
+        fontsize="small",
+        frameon=False,
+    )
+
+
+def _label_ends(axis, vmin: float, vmax: float) -> None:
+    """Label a log colour bar's own ends with their values, in place of a labelled tick too
+    near them: its top then reads as the largest regular value (3417), never as the last
+    round tick below it (2000)."""
+    from matplotlib.ticker import Locator
+
+    base = axis.get_major_locator()
+
+    class WithEnds(Locator):
+        def __call__(self):
+            ticks = [t for t in base() if t > 0]
+            span = math.log10(vmax / vmin) if vmax > vmin > 0 else 0.0
+            if not span:
+                return ticks
+            near = 0.08 * span
+            for end in (vmin, vmax):
+                ticks = [t for t in ticks if abs(math.log10(end / t)) > near]
+            return sorted([*ticks, vmin, vmax])
+
+    axis.set_major_locator(WithEnds())
+
+
+def _contours(ax, bar, xs, ys, values, vmin: float, vmax: float) -> None:
+    """Iso-lines of the in-scale ``values`` at the log colour bar's labelled values (not its
+    ends), on the map and on the bar: values stay readable where colours change slowly."""
+    if values.count() < 4 or min(values.shape) < 2:
+        return
+    from fpijax.plots._common import log_tick_values
+
+    ticks = log_tick_values(vmin, vmax)
+    levels = ticks[(ticks > vmin * 1.0001) & (ticks < vmax / 1.0001)]
+    if not levels.size:
+        return
+    lines = ax.contour(xs, ys, values, levels=levels, colors="w", linewidths=0.6, alpha=0.8)
+    bar.add_lines(lines)
 
 
 def _points(result) -> int:
@@ -565,16 +886,23 @@ def _points(result) -> int:
 
 
 def _counts(result) -> str:
+    """'272 points, 79 diverged, 81 overflowed (79 of them diverged)': each point once
+    per kind."""
     shape = tuple(np.asarray(a.values).size for a in result.axes)
-    diverged, saturated, floor_diverged = _marks(result.summary, shape)
+    st = _states(result.summary, shape)
     text = f"{_points(result)} points"
-    for n, what in (
-        (diverged.sum(), "diverged"),
-        (saturated.sum(), "overflowed"),
-        (floor_diverged.sum(), "with a diverged floor run"),
+    for mask, what in (
+        (st["start_failed"], "failed to start"),
+        (st["diverged"], "diverged"),
+        (st["overflow"], "overflowed"),
+        (st["floor"], "with a diverged floor run"),
     ):
+        n = int(mask.sum())
         if n:
-            text += f", {int(n)} {what}"
+            text += f", {n} {what}"
+            both = int((mask & st["diverged"]).sum()) if what == "overflowed" else 0
+            if both:
+                text += f" ({both} of them diverged)"
     return text
 
 
@@ -598,12 +926,13 @@ def plot_sweep(result, name: str | None = None, ax=None):
     for a, summary_name in zip(panels.ravel(), names):
         one(result, summary_name, ax=a)
     plant = getattr(result.config.plant_type, "name", "")
-    what = (
-        "significance over the exact-model floor"
-        if names[0].endswith("_ratio")
-        else "significance map"
-    )
-    fig.suptitle(f"{result.config.name} ({plant}): {what} ({_counts(result)})")
+    if every_point_is_a_floor(result):
+        what = "the exact-model floor, plant = model at every point"
+    elif names[0].endswith("_ratio"):
+        what = "significance over the exact-model floor"
+    else:
+        what = "significance map"
+    fig.suptitle(f"{result.config.name} ({plant}): {what}\n{_counts(result)}")
     return fig
 
 
