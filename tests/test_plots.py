@@ -534,3 +534,318 @@ def test_traces_of_an_unregistered_plant_still_plot_without_units():
     assert tracking.get_ylabel() == "output z" and tracking.get_xlabel() == "time t"
     assert {"nominal z_N", "controlled z"} <= set(_labels(tracking))
     assert figures["responses"].axes[0].get_ylabel() == "$y^{(r)}$"
+
+
+# ---------------------------------------------------------------------------------------
+# Honest marks: points without a value, clipping, the colour scale's limits, the floor
+# ---------------------------------------------------------------------------------------
+
+
+def _strip_top(ax) -> float:
+    """The bottom edge of the strip (axes fraction): data must stay below it."""
+    (band,) = [p for p in ax.patches if p.get_gid() == "strip"]
+    return band.get_y()
+
+
+def _axes_fraction(ax, y) -> np.ndarray:
+    """Data y values as fractions of the axes height (after a draw)."""
+    ax.figure.canvas.draw()
+    pts = ax.transData.transform(np.column_stack([np.ones_like(y), y]))
+    return ax.transAxes.inverted().transform(pts)[:, 1]
+
+
+def _m2_with_divergence():
+    """Eight m2 points, four diverged (with invented finite values the map must not draw),
+    one of them overflowed too, one regular point overflowed; σ_q/σ_d varies (two curves)."""
+    config = load_config(None)
+    m2 = _axis("plant.m2", [0.5, 0.7, 0.9, 1.0, 1.2, 1.5, 1.8, 2.0])
+    d = np.array([40.0, 20.0, 5.0, 1.0, 8.0, 30.0, 60.0, 90.0])
+    q = d * np.array([1.0, 1.0, 1.0, 1.0, 4.0, 9.0, 1.0, 1.0])
+    diverged = np.array([True, True, False, False, False, False, True, True])
+    d[diverged], q[diverged] = 1e6, 1e6  # what a diverged run's summaries may hold
+    overflow = np.array([7, 0, 0, 0, 0, 3, 0, 0])
+    return _synthetic(
+        config, [m2], sigma_d_ratio=d, sigma_q_ratio=q, diverged=diverged, overflow=overflow
+    )
+
+
+def test_diverged_points_sit_on_the_strip_each_counted_once():
+    result = _m2_with_divergence()
+    ax = plots.plot_sweep_1d(result)
+    assert {"sigma_d_ratio", "sigma_q_ratio"} <= set(_labels(ax))  # two curves
+    crosses = _gid(ax, "strip:diverged")
+    assert crosses.get_label() == "diverged (4)"  # 4 points, not 8 (σ_d's and σ_q's)
+    assert _legend_texts(ax).count("diverged (4)") == 1
+    assert crosses.get_xdata() == pytest.approx([0.5, 0.7, 1.8, 2.0])
+    assert _gid(ax, "value:diverged") is None  # never at a height of their own
+    # On the strip: in axes fraction, above the data; the data keep below it.
+    top = _strip_top(ax)
+    assert all(top < y < 1.0 for y in crosses.get_ydata())
+    for name in ("sigma_d_ratio", "sigma_q_ratio"):
+        y = _marker_line(ax, name).get_ydata()
+        assert np.isnan(y[result.summary["diverged"]]).all()
+        assert (_axes_fraction(ax, y[np.isfinite(y)]) < top).all()
+    # No data line reaches the invented values, and no tick is labelled inside the strip.
+    data = [line for line in ax.get_lines() if line.get_transform() == ax.transData]
+    assert max(np.nanmax(np.asarray(line.get_ydata(), float)) for line in data) < 1e6
+    ticks = [t for t in ax.yaxis.get_majorticklocs() if ax.get_ylim()[0] <= t]
+    assert (_axes_fraction(ax, np.array(ticks)) <= top + 1e-9).all()
+    assert "4 diverged" in plots.plot_sweep(result)._suptitle.get_text()
+
+
+def test_an_overflowed_and_diverged_point_shows_both():
+    result = _m2_with_divergence()
+    ax = plots.plot_sweep_1d(result)
+    on_strip, at_value = _gid(ax, "strip:overflow"), _gid(ax, "value:overflow")
+    assert on_strip.get_xdata() == pytest.approx([0.5])  # diverged after overflowing
+    assert _gid(ax, "strip:diverged").get_xdata()[0] == pytest.approx(0.5)
+    np.testing.assert_allclose(on_strip.get_ydata(), _gid(ax, "strip:diverged").get_ydata()[:1])
+    # The regular overflowed point is circled once, at its σ_d value, although two curves
+    # show it; one legend entry counts both overflowed points.
+    assert at_value.get_xdata() == pytest.approx([1.5])
+    assert at_value.get_ydata() == pytest.approx([result.summary["sigma_d_ratio"][5]])
+    assert _legend_texts(ax).count("overflow, input clipped at D (2)") == 1
+    title = plots.plot_sweep(result)._suptitle.get_text()
+    assert "2 overflowed (1 of them diverged)" in title
+    # The same on a heatmap: the diverged cell is crossed and circled.
+    config = load_config(None)
+    m2, kc = _axis("plant.m2", [0.5, 1.0, 2.0]), _axis("plant.kc", [50.0, 100.0, 200.0])
+    diverged = np.zeros((3, 3), bool)
+    overflow = np.zeros((3, 3), int)
+    diverged[2, 0] = overflow[2, 0] = overflow[0, 2] = True
+    heat = _synthetic(config, [m2, kc], diverged=diverged, overflow=overflow)
+    ax = plots.plot_sweep_2d(heat, "sigma_d_ratio")
+    crosses, circles = _marker_line(ax, "diverged"), _marker_line(ax, "overflow")
+    assert list(zip(crosses.get_xdata(), crosses.get_ydata())) == [(50.0, 2.0)]
+    assert sorted(zip(circles.get_xdata(), circles.get_ydata())) == [(50.0, 2.0), (200.0, 0.5)]
+    assert circles.get_label() == "overflow, input clipped at D (2)"
+
+
+def test_start_failed_points_have_their_own_mark():
+    config = load_config(None)
+    m2 = _axis("plant.m2", [0.5, 1.0, 1.5, 2.0])
+    result = _synthetic(
+        config,
+        [m2],
+        sigma_d_ratio=np.array([np.nan, 1.0, 5.0, 1e6]),
+        start_failed=np.array([True, False, False, False]),
+        diverged=np.array([True, False, False, True]),  # counted once, as failed to start
+    )
+    ax = plots.plot_sweep_1d(result)
+    failed = _gid(ax, "strip:start_failed")
+    assert failed.get_label() == "start failed (1)" and failed.get_xdata() == pytest.approx([0.5])
+    assert _gid(ax, "strip:diverged").get_label() == "diverged (1)"
+    assert _gid(ax, "strip:diverged").get_xdata() == pytest.approx([2.0])
+    assert "1 failed to start, 1 diverged" in plots.plot_sweep(result)._suptitle.get_text()
+
+
+def test_curves_put_each_values_diverged_points_on_its_own_strip_row():
+    config = load_config({"plant": {"type": "duffing"}})
+    flag, m = _axis("controller.adaptive", [0.0, 1.0]), _axis("plant.m", [0.5, 1.0, 2.0])
+    diverged = np.array([[True, False, True], [False, False, True]])
+    result = _synthetic(config, [flag, m], diverged=diverged)
+    ax = plots.plot_sweep_curves(result, "sigma_d_ratio")
+    false = _marker_line(ax, "diverged, adaptive = false")
+    true = _marker_line(ax, "diverged, adaptive = true")
+    assert false.get_label().endswith("(2)") and true.get_label().endswith("(1)")
+    assert false.get_xdata() == pytest.approx([0.5, 2.0]) and true.get_xdata() == pytest.approx(
+        [2.0]
+    )
+    assert false.get_ydata()[0] != true.get_ydata()[0]  # two rows of the strip
+
+
+def test_points_whose_sigma_q_is_a_bound_are_boxed_on_sigma_qs_curve():
+    result = _m2_with_divergence()
+    overflow_q = np.zeros(8, int)
+    overflow_q[[0, 4]] = 5  # point 0 also diverged: it has no σ_q value to box
+    summary = dict(result.summary, overflow_q=overflow_q)
+    result = SweepResult(result.config, result.axes, summary, result.floor, {})
+    ax = plots.plot_sweep_1d(result)
+    boxes = _gid(ax, "value:overflow_q")
+    assert boxes.get_xdata() == pytest.approx([1.2])
+    assert boxes.get_ydata() == pytest.approx([summary["sigma_q_ratio"][4]])
+    assert boxes.get_label().endswith("clipped at $D_q$ (1)")
+
+
+def test_cells_beyond_the_colour_scale_are_hatched_and_the_bar_says_so():
+    # As sweeps/duffing_m_k3.yaml: a band of overflowed cells far above the regular ones.
+    config = load_config({"plant": {"type": "duffing"}})
+    m, k3 = _axis("plant.m", [0.2, 0.25, 0.5, 1.0, 2.0]), _axis("plant.k3", [0.0, 10.0, 20.0, 30.0])
+    ratio = np.array(
+        [
+            [2.4e4] * 4,
+            [2.3e4] * 4,
+            [1500.0, 60.0, 1700.0, 3400.0],
+            [1600.0, 1.0, 1650.0, 3300.0],
+            [1800.0, 200.0, 1300.0, 2600.0],
+        ]
+    )
+    overflow = np.zeros((5, 4), int)
+    overflow[:2] = 19900
+    result = _synthetic(config, [m, k3], sigma_d_ratio=ratio, overflow=overflow)
+    ax = plots.plot_sweep_2d(result, "sigma_d_ratio")
+    hatched = _hatched(ax)
+    assert len(hatched.get_paths()) == 8  # exactly the cells above the scale
+    assert hatched.get_hatch() and hatched.get_label() in _legend_texts(ax)
+    assert hatched.get_label().endswith("above 3400 (8)")
+    bar = ax.figure.axes[-1]
+    assert bar.get_ylabel().endswith("hatched: above 3400")
+    ax.figure.canvas.draw()
+    ticks = bar.yaxis.get_majorticklocs()
+    assert max(ticks) == pytest.approx(3400.0)  # the top reads as the data's, not 2000
+    assert min(ticks) == pytest.approx(1.0)
+    # Every regular cell keeps a colour of its own: the scale spans them all.
+    mesh = next(c for c in ax.collections if isinstance(c, matplotlib.collections.QuadMesh))
+    assert (mesh.norm.vmin, mesh.norm.vmax) == (1.0, 3400.0)
+    # A map whose cells all lie on the scale has nothing hatched.
+    regular = _synthetic(config, [m, k3], sigma_d_ratio=ratio[2:].repeat(2, 0)[:5])
+    ax = plots.plot_sweep_2d(regular, "sigma_d_ratio")
+    assert _hatched(ax) is None and "hatched" not in ax.figure.axes[-1].get_ylabel()
+
+
+def test_the_exact_map_reads_the_floor_in_rad():
+    # sweeps/exact.yaml: plant = model at every point, so every ratio is exactly 1.
+    config = load_config(None)
+    result = _synthetic(
+        config,
+        [_axis("controller.adaptive", [0.0, 1.0])],
+        sigma_d_max=np.array([4.039e-4, 4.059e-4]),
+        sigma_d_ratio=np.ones(2),
+        sigma_q_ratio=np.ones(2),
+    )
+    assert plots.map_summaries(result) == ("sigma_d_max", "error_max")
+    fig = plots.plot_sweep(result)
+    ax = fig.axes[0]
+    assert ax.get_ylabel().endswith("max $\\sigma_d$ (rad)")
+    curve = _marker_line(ax, "sigma_d_max")
+    np.testing.assert_array_equal(curve.get_ydata(), [4.039e-4, 4.059e-4])
+    assert not any(line.get_ydata()[0] == 1.0 for line in _curves(ax))  # no flat ratio
+    assert not any("floor of each point" in label for label in _labels(ax))
+    assert sorted(t.get_text() for t in ax.texts if t.get_text().endswith("rad")) == [
+        "4.04e-4 rad",
+        "4.06e-4 rad",
+    ]
+    lo, hi = ax.get_ylim()
+    assert hi / lo >= 10.0  # a 0.5 % difference does not fill the panel
+    assert "exact-model floor" in fig._suptitle.get_text()
+
+
+def test_run_figures_mark_the_divergence_time():
+    run = fpijax.run(
+        None,
+        **{
+            "plant.type": "duffing",
+            "plant.k3": 4000.0,
+            "simulation.t_end": 0.5,
+            "simulation.error_limit": 1e-2,
+        },
+    )
+    t_div = run.summary["t_diverged"]
+    assert run.summary["diverged"] and 0.0 < t_div < 0.5
+    figures = plots.run_figures(run)
+    for name, fig in figures.items():
+        if name == "phase":
+            cross = _gid(fig.axes[0], "diverged")
+            assert cross.get_label() == f"diverged at t = {plots.number(t_div)} s"
+            continue
+        for ax in fig.axes:
+            lines = [line for line in ax.get_lines() if line.get_gid() == "diverged"]
+            assert len(lines) == 1, name
+            assert lines[0].get_xdata()[0] == pytest.approx(t_div)
+        label = f"diverged at t = {plots.number(t_div)} s"
+        assert label in _legend_texts(fig.axes[0]), name
+    # A bare traces dict knows it too: the traces are NaN from the diverging cycle on.
+    assert plots.divergence_time(run.traces) == pytest.approx(t_div)
+    assert (
+        plots.divergence_time(
+            fpijax.run(None, **{"plant.type": "duffing", "simulation.t_end": 0.1})
+        )
+        is None
+    )
+
+
+def test_cycles_clipped_at_d_q_are_counted_and_marked(duffing_run):
+    # As `fpijax run sweeps/m2_kc.yaml --set plant.m2=2 --set plant.kc=2000`: cycles whose
+    # force was clipped at D_q (σ_q exactly 0 where Q and Q̂ both clip), then divergence.
+    traces = {k: np.array(v, dtype=float) for k, v in duffing_run.traces.items()}
+    n = traces["t"].size
+    clipped = np.arange(n - 40, n - 10)
+    end = n - 10
+    traces["q_clipped"][:] = 0.0
+    traces["q_clipped"][clipped] = 1.0
+    traces["r_clipped"][:] = 0.0
+    traces["r_clipped"][clipped[-5:]] = 1.0
+    traces["sigma_q"][clipped[1:]] = 0.0
+    for name, values in traces.items():
+        if name != "t" and not name.endswith(("_nominal", "_nominal_rate")):
+            values[end:] = np.nan
+    summary = dict(duffing_run.summary, diverged=True, t_diverged=float(traces["t"][end]))
+    run = fpijax.RunResult(duffing_run.config, summary, traces)
+    ax = plots.plot_metrics(run)
+    q = _gid(ax, "clip:q_clipped")
+    assert len(q.get_xdata()) == 30
+    np.testing.assert_array_equal(q.get_xdata(), traces["t"][clipped])
+    assert "(30 cycles, $\\sigma_q$ = 0 on 29)" in q.get_label()
+    assert q.get_label() in _legend_texts(ax)
+    r = _gid(ax, "clip:r_clipped")
+    assert len(r.get_xdata()) == 5 and "(5 cycles)" in r.get_label()
+    sigma_q = _marker_line(ax, "force-based")
+    assert np.isnan(sigma_q.get_ydata()[clipped[1:]]).all()  # zeros are not drawn on a log axis
+    force = plots.plot_force(run)
+    assert len(_gid(force, "clip:q_clipped").get_xdata()) == 30
+    assert any("(30 cycles)" in text for text in _legend_texts(force))
+    assert _gid(force, "diverged").get_xdata()[0] == summary["t_diverged"]
+    # A run without clipping has no such marks.
+    assert _gid(plots.plot_metrics(duffing_run), "clip:q_clipped") is None
+
+
+def _bis_plant():
+    """A tiny anaesthesia-like plant whose output, BIS = 100 − emax·c, is no state."""
+
+    def field(s, u, p):
+        (c,) = s
+        return (-p.ke * c + u,)
+
+    return fpijax.Plant(
+        name="bis_test",
+        states=("c",),
+        outputs=("BIS",),
+        order=1,
+        params={
+            "ke": fpijax.Param(0.5, "1/min", 0.0, 10.0, "elimination", positive=True),
+            "emax": fpijax.Param(20.0, "mL/ug", 0.0, 100.0, "slope", positive=True),
+        },
+        vector_field=field,
+        output=lambda s, p: 100.0 - p.emax * s[0],
+        initial_state=lambda nominal, p: ((100.0 - nominal[0]) / p.emax,),
+        units={"c": "ug/mL", "y": "-", "u": "ug/mL/min", "t": "min"},
+        defaults={
+            "nominal": {"kind": "sine", "amplitude": 5.0, "omega": 0.5, "offset": 50.0},
+            "controller": {"Lambda": 2.0, "D": 100.0, "D_q": 100.0},
+            "simulation": {"t_end": 0.5, "error_limit": 50.0},
+        },
+    )
+
+
+def test_an_output_that_is_no_state_is_drawn():
+    plant = _bis_plant()
+    assert plant.output_traces == ("BIS",)
+    run = fpijax.run({"plant": {"type": plant, "ke": 0.6}})
+    figures = plots.run_figures(run)
+    tracking = figures["tracking"].axes[0]
+    assert tracking.get_ylabel() == "output BIS (-)"
+    np.testing.assert_array_equal(
+        _marker_line(tracking, "controlled BIS").get_ydata(), run.traces["BIS"]
+    )
+    output, state = figures["states"].axes
+    assert output.get_ylabel() == "output BIS (-)" and state.get_ylabel() == "c (ug/mL)"
+    np.testing.assert_array_equal(
+        _marker_line(output, "controlled BIS").get_ydata(), run.traces["BIS"]
+    )
+    assert "nominal BIS_N" in _labels(output)
+    # Traces that match no registered plant: the output is found by its name.
+    unmatched = dict(run.traces, spare=run.traces["c"])
+    assert plots.plant_of(unmatched).output_traces == ("BIS",)
+    bare = plots.run_figures(unmatched, only="states")
+    assert bare.axes[0].get_ylabel() == "output BIS"
+    assert len(bare.axes) == 2

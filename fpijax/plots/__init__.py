@@ -12,6 +12,8 @@ from fpijax.plots._common import log_ticks as log_ticks
 from fpijax.plots._common import number as number
 from fpijax.plots._common import pretty_unit as pretty_unit
 from fpijax.plots._run import RUN_FIGURES as RUN_FIGURES
+from fpijax.plots._run import clipped_cycles as clipped_cycles
+from fpijax.plots._run import divergence_time as divergence_time
 from fpijax.plots._run import plant_of as plant_of
 from fpijax.plots._run import plot_error as plot_error
 from fpijax.plots._run import plot_force as plot_force
@@ -27,6 +29,7 @@ from fpijax.plots._sweep import MAP_SUMMARIES as MAP_SUMMARIES
 from fpijax.plots._sweep import RAW_MAP_SUMMARIES as RAW_MAP_SUMMARIES
 from fpijax.plots._sweep import adds_information as adds_information
 from fpijax.plots._sweep import axis_label as axis_label
+from fpijax.plots._sweep import every_point_is_a_floor as every_point_is_a_floor
 from fpijax.plots._sweep import map_summaries as map_summaries
 from fpijax.plots._sweep import model_value as model_value
 from fpijax.plots._sweep import plot_sweep as plot_sweep
