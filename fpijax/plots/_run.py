@@ -4,6 +4,15 @@ Each ``plot_*`` takes a :class:`~fpijax.RunResult` (or its ``traces`` dict), ``a
 if None), and returns the axes it drew on. The m-vector signals (error, force, r_*) of a
 plant with m > 1 have shape (cycles, m): one curve per component, named by the plant's
 output names.
+
+Honest marks: a diverged run's figures draw a dash-dot line at its divergence time,
+labelled "diverged at t = 3.845 s" (the traces are NaN from that cycle on; the phase
+portrait crosses its last state instead). The cycles whose rotation inputs were clipped at
+D (``r_clipped``: σ_d a bound) and whose forces Q or Q̂(r_real) were clipped at D_q
+(``q_clipped``: σ_q a bound, exactly 0 where both clip) are ticked along the bottom of the
+metrics, responses and force panels, one tick per cycle, counted in the legend. An output
+that is no state (a BIS index, traced under its own name) gets its own panel atop the
+states.
 """
 
 from __future__ import annotations

@@ -10,13 +10,23 @@ would repeat the σ_d map. The raw angles stay available by name
 (``result.plot("sigma_d_max")``), with the exact-model floor of each point drawn beside
 them; results without ratios (older ones) show the raw σ_d first.
 
-Honest marks:
+Honest marks (issue 16, item 5):
 
-- Diverged points leave the curve (a heatmap masks them) and are red crosses.
-- Points that overflowed (the deformed input hit its bound D in some cycle: saturated, not
-  measured) are open orange circles; a heatmap's colour scale leaves them out.
-- Points whose floor run diverged (their ratio is NaN) are grey triangles.
-- Each legend counts its marks: "diverged (3)".
+- Points without a value (diverged: red crosses; start failed, where a result flags it:
+  black pluses; a NaN ratio because the floor run diverged: grey triangles) leave the
+  curve and sit on a grey strip above the data ("no value"), at their x, never at a height
+  made up for them; a heatmap greys their cells and marks them there.
+- Points that overflowed (the rotation's input hit its bound D in some cycle: saturated,
+  not measured) are open orange circles, also where the point then diverged (around its
+  cross). On σ_q's curves and panels, points whose σ_q is a bound (Q or Q̂(r_real) clipped
+  at D_q: ``overflow_q``) and that have a value are open pink squares.
+- Each point is counted once per mark, however many curves show it: four diverged points
+  read "diverged (4)" on a panel with σ_d's and σ_q's curves. A boolean family's points are
+  counted per value ("diverged, adaptive = false (17)"), each value on its own strip row.
+- A heatmap's colour scale spans the regular cells; cells beyond it are hatched, and the
+  colour bar says so ("hatched: above 3417") and labels its own ends with their values.
+- Where every point is its own exact-model floor (every ratio is 1, as
+  ``sweeps/exact.yaml``), the map reads max σ_d in rad, each value written beside its point.
 - A boolean axis is categorical: markers at false and true, or one curve per value over the
   other axis, never a line from false to true nor a two-row heatmap.
 - The reference point is named with its value: "model's value (m2 = 1 kg)" for a plant
@@ -745,8 +755,10 @@ def plot_sweep_2d(result, name: str | None = None, ax=None):
     the measured ones into one colour. Cells beyond the scale are not left to pass for its
     end colour: they are hatched, the colour bar's arrow and label say so ("hatched: above
     <top>"), and the legend counts them; the colour bar's ends are labelled with their
-    values. Diverged cells are grey with a cross (a circle too where the point overflowed
-    before diverging)."""
+    values. White iso-lines at the bar's labelled values keep the map readable where the
+    colours change slowly (a log scale over 1 to 3417 spends little colour on 500 to 3417).
+    Diverged cells are grey with a cross (a circle too where the point overflowed before
+    diverging)."""
     if any(_categorical(result, a) for a in result.axes):
         return plot_sweep_curves(result, name, ax=ax)
     name = name or significance_name(result)
@@ -788,7 +800,7 @@ def plot_sweep_2d(result, name: str | None = None, ax=None):
             xs,
             ys,
             beyond,
-            f"hatched: beyond the colour scale, {where} ({int(beyond.sum())})",
+            f"hatched: beyond the scale, {where} ({int(beyond.sum())})",
         )
     bar = ax.figure.colorbar(mesh, ax=ax, label=label, extend=extend)
     if log:
@@ -834,9 +846,38 @@ def plot_sweep_2d(result, name: str | None = None, ax=None):
     return ax
 
 
+def _wrap(label: str, width: int = 52) -> str:
+    """``label`` over lines of about ``width`` visible characters, never breaking inside
+    $…$ nor before a closing count such as '(29)'."""
+    import re
+
+    def visible(text: str) -> int:
+        return len(re.sub(r"\\[a-zA-Z]+ ?", "x", text).replace("$", ""))
+
+    tokens = re.findall(r"\$[^$]*\$\S*|\S+", label)
+    glued = []
+    for token in tokens:
+        if glued and re.fullmatch(r"\(\d+\)", token):
+            glued[-1] += " " + token
+        else:
+            glued.append(token)
+    lines, line = [], ""
+    for token in glued:
+        if line and visible(line) + 1 + visible(token) > width:
+            lines.append(line)
+            line = token
+        else:
+            line = f"{line} {token}" if line else token
+    return "\n".join([*lines, line])
+
+
 def _legend_below(ax) -> None:
-    """The heatmap's legend under the axes (hatched cells have their swatch)."""
+    """The heatmap's legend under the axes (hatched cells have their swatch), its long
+    labels wrapped so that it is no wider than a panel."""
+    handles, labels = ax.get_legend_handles_labels()
     ax.legend(
+        handles,
+        [_wrap(label) for label in labels],
         loc="upper left",
         bbox_to_anchor=(0.0, -0.14),
         fontsize="small",
