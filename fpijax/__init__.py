@@ -8,10 +8,14 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     run, sweep, load                 one closed loop; a grid of them; read results back
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
+    diagnose, PlantError             check a declaration at its initial state (the doctor)
 """
 
 __version__ = "0.1.0"
 
+from fpijax._doctor import OrderWarning as OrderWarning
+from fpijax._doctor import PlantError as PlantError
+from fpijax._doctor import diagnose as diagnose
 from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant

@@ -19,9 +19,10 @@ SUMMARY_NAMES = (
 # floor run (the same configuration with every plant parameter at the model's value).
 RATIO_NAMES = ("sigma_d_ratio", "sigma_q_ratio")
 
-# What every run summary and sweep point reports: the engine's summaries, the ratios, and
-# whether the point's floor run diverged (then the ratios are NaN).
-RESULT_NAMES = (*SUMMARY_NAMES, *RATIO_NAMES, "floor_diverged")
+# What every run summary and sweep point reports: the engine's summaries, the ratios,
+# whether the point's floor run diverged (then the ratios are NaN), and whether its exact
+# plant could not start (initial state or first force not finite: fpijax/_doctor.py).
+RESULT_NAMES = (*SUMMARY_NAMES, *RATIO_NAMES, "floor_diverged", "start_failed")
 
 # The real-valued summaries (without the overflow count and the divergence flag and time).
 REAL_SUMMARIES = tuple(n for n in SUMMARY_NAMES if n not in ("overflow", "diverged", "t_diverged"))

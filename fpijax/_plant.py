@@ -24,6 +24,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, NamedTuple
 
+from fpijax._registry import Registry
+from fpijax.plants import SHIPPED
+
 
 @dataclass(frozen=True)
 class Param:
@@ -172,23 +175,11 @@ def _camel(name: str) -> str:
 # ---------------------------------------------------------------------------------------
 # The registry. Shipped plants register on first use; installed packages add theirs under
 # the entry-point group ``fpijax.plants`` (each entry point names a Plant object). A YAML
-# file never imports code: it only names a registered type.
+# file never imports code: it only names a registered type. One rule binds each name to
+# one declaration, whichever source names it first (fpijax/_registry.py).
 # ---------------------------------------------------------------------------------------
 
 ENTRY_POINT_GROUP = "fpijax.plants"
-_REGISTRY: dict[str, Plant] = {}
-_SHIPPED = ("two_mass", "duffing", "arm2", "bergman")
-
-
-def register(plant: Plant, *, replace: bool = False) -> Plant:
-    """Make ``plant`` selectable as ``plant.type: <plant.name>``; returns it."""
-    if not isinstance(plant, Plant):
-        raise TypeError(f"register expects a fpijax.Plant, got {type(plant).__name__}")
-    known = _REGISTRY.get(plant.name)
-    if known is not None and known is not plant and not replace:
-        raise ValueError(f"a plant named {plant.name!r} is already registered")
-    _REGISTRY[plant.name] = plant
-    return plant
 
 
 def _shipped_plant(name: str) -> Plant:
@@ -198,46 +189,29 @@ def _shipped_plant(name: str) -> Plant:
     return importlib.import_module(f"fpijax.plants.{name}").PLANT
 
 
-def _load_shipped() -> None:
-    if all(name in _REGISTRY for name in _SHIPPED):
-        return
-    for name in _SHIPPED:
-        _REGISTRY.setdefault(name, _shipped_plant(name))
+_PLANTS = Registry("plant", Plant, SHIPPED, _shipped_plant, ENTRY_POINT_GROUP)
+
+
+def register(plant: Plant, *, replace: bool = False) -> Plant:
+    """Make ``plant`` selectable as ``plant.type: <plant.name>``; returns it.
+
+    A name means one declaration: a name already shipped, installed (entry point) or
+    registered with a different Plant object is refused (ValueError) whichever came first,
+    unless ``replace`` (then ``plant`` is used instead, in this process).
+    """
+    return _PLANTS.register(plant, replace=replace)
 
 
 def is_shipped(plant: Plant) -> bool:
     """Whether ``plant`` is one of fpijax's own declarations (not a user's plant or a copy)."""
-    return plant.name in _SHIPPED and plant is _shipped_plant(plant.name)
-
-
-def _entry_points():
-    from importlib.metadata import entry_points
-
-    return entry_points(group=ENTRY_POINT_GROUP)
-
-
-def _load_entry_point(name: str) -> Plant | None:
-    for ep in _entry_points():
-        if ep.name == name:
-            plant = ep.load()
-            if not isinstance(plant, Plant):
-                raise TypeError(
-                    f"entry point {ep.value!r} ({ENTRY_POINT_GROUP}) is not a fpijax.Plant"
-                )
-            return register(plant)
-    return None
+    return _PLANTS.is_builtin(plant)
 
 
 def plant_types() -> tuple[str, ...]:
     """Every selectable ``plant.type``: shipped, registered and installed."""
-    _load_shipped()
-    return tuple(dict.fromkeys([*_REGISTRY, *(ep.name for ep in _entry_points())]))
+    return _PLANTS.names()
 
 
 def get_plant(name: str) -> Plant:
     """The Plant registered as ``name`` (KeyError naming the known types otherwise)."""
-    _load_shipped()
-    plant = _REGISTRY.get(name) or _load_entry_point(name)
-    if plant is None:
-        raise KeyError(name)
-    return plant
+    return _PLANTS.get(name)

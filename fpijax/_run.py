@@ -23,6 +23,10 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     The exact-model floor run (SPEC §8: every plant parameter at the model's value) runs in
     the same compiled call; its sigma_*_max divide the run's into ``sigma_d_ratio`` and
     ``sigma_q_ratio``.
+
+    The plant doctor (:mod:`fpijax._doctor`) checks the declaration first: a plant that
+    fails it, or an exact plant that cannot start, raises :class:`fpijax.PlantError`; an
+    exact plant whose true relative order differs from the model's is a warning.
     """
     cfg = load_config(config, normalize_overrides(overrides))
     check_resources(
@@ -38,12 +42,15 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     from fpijax._params import from_config
     from fpijax.batch._sweep import evaluate_with_floors
 
+    from fpijax._doctor import diagnose_params
+
     params, static = from_config(cfg)
+    diagnose_params(params, static, exact="raise")  # before simulating: refuse, don't diverge
     start = time.perf_counter()
     # The summary comes from the sweep's own batched program (with the exact-model floor in
     # the same call), so that a run and a sweep agree bitwise at the same point; the traced
     # program, fused differently, supplies the traces.
-    batched, _, _ = evaluate_with_floors(cfg, {}, progress=False)
+    batched, _, _ = evaluate_with_floors(cfg, {}, progress=False, doctor=False)
     _, traces = closed_loop_jit(params, static, traces=True)
     traces = jax.block_until_ready(traces)
     wall = time.perf_counter() - start

@@ -301,6 +301,8 @@ def evaluate_with_floors(
     values: Mapping[str, np.ndarray],
     batch_size: int = DEFAULT_BATCH,
     extra_floor: Mapping[str, np.ndarray] | None = None,
+    *,
+    doctor: bool = True,
     **kwargs,
 ):
     """Summaries at the points, with the ratios of SPEC §8 over each point's own floor.
@@ -309,6 +311,10 @@ def evaluate_with_floors(
     so they run in the same compiled call. ``extra_floor`` (one point, unswept keys at their
     config values) adds one more floor, returned as the third value (a dict of scalars), or
     None. Returns (summaries with RESULT_NAMES of shape (P,), timings, extra floor).
+
+    With ``doctor`` the plant declaration is checked first (:mod:`fpijax._doctor`, at the
+    point farthest from the model); a point whose exact plant cannot start is marked
+    ``start_failed``, never a refusal.
     """
     size = len(next(iter(values.values()))) if values else 1
     floors = floor_values(config, values)
@@ -320,6 +326,8 @@ def evaluate_with_floors(
                                 return_inverse=True)
     inverse = inverse.reshape(-1)
     points = {k: values[k] if k in values else np.full(size, _base_value(config, k)) for k in keys}
+    if doctor:
+        _check_plant(config, values, points, floors, size)
     batch = {k: np.concatenate([np.asarray(points[k], float), unique[:, i]])
              for i, k in enumerate(keys)}
     summaries, timings = evaluate_points(config, batch, batch_size, **kwargs)
@@ -333,11 +341,48 @@ def evaluate_with_floors(
             ratio = out[metric] / below
         out[name] = np.where(floor_diverged, np.nan, ratio)
     out["floor_diverged"] = floor_diverged
+    out["start_failed"] = _start_failed(config, points, out)
     extra_summary = None
     if extra_floor is not None:
         j = inverse[size]
         extra_summary = {k: v[j] for k, v in floor_summary.items()}
     return out, timings, extra_summary
+
+
+def _check_plant(config: Config, values, points, floors, size: int) -> None:
+    """The plant doctor at one point: the one farthest from its model (relative distance
+    summed over the plant parameters), where an exact plant's order change shows most."""
+    from fpijax._doctor import diagnose_params
+    from fpijax._params import from_config, replace_dotted
+
+    distance = np.zeros(size)
+    for name in config.plant_type.params:
+        key = f"plant.{name}"
+        plant, model = np.asarray(points[key], float), np.asarray(floors[key][:size], float)
+        scale = np.maximum(np.maximum(np.abs(plant), np.abs(model)), 1e-300)
+        distance += np.abs(plant - model) / scale
+    at = int(np.argmax(distance))
+    params, static = from_config(config)
+    for key, v in values.items():
+        params = replace_dotted(params, key, np.asarray(v)[at])
+    diagnose_params(params, static, exact="report")
+
+
+def _start_failed(config: Config, points, out) -> np.ndarray:
+    """Per point, whether its exact plant cannot start (initial state or first force not
+    finite). Such a point diverges in its first cycle, so only the points that diverged at
+    t = 0 are examined (one vmapped call); the normal path computes nothing."""
+    failed = np.zeros(np.shape(out["diverged"]), bool)
+    idx = np.flatnonzero(np.asarray(out["diverged"]) & (np.asarray(out["t_diverged"]) == 0.0))
+    if idx.size:
+        from fpijax._doctor import start_ok
+        from fpijax._params import from_config
+
+        base, static = from_config(config)
+        params, axes = batch_params(base, {k: np.asarray(v)[idx] for k, v in points.items()},
+                                    idx.size)
+        failed[idx] = ~start_ok(params, static, axes)
+    return failed
 
 
 def _base_value(config: Config, key: str) -> float:

@@ -494,7 +494,7 @@ def _print_sweep_table(result, summary_unit) -> None:
         print(line(r).rstrip())
     counts = {
         k: int(np.sum(np.asarray(result.summary[k]) != 0))
-        for k in ("overflow", "diverged", "floor_diverged")
+        for k in ("overflow", "diverged", "floor_diverged", "start_failed")
         if k in result.summary
     }
     if counts:
@@ -664,6 +664,7 @@ def cmd_check(args) -> int:
                 f"to {axis.values[-1]:g}{unit}{tied}"
             )
         _warn_swept_overrides(config, overrides)
+    _print_doctor(config)
     e = estimate(config)
     from fpijax.io._config import available_memory
 
@@ -696,6 +697,22 @@ def cmd_check(args) -> int:
         except ConfigError as exc:
             _warn(f"fpijax {command} would refuse this config: {exc}")
     return 0
+
+
+def _print_doctor(config) -> None:
+    """The plant doctor's checks at the config's point, one line each (a failure raises)."""
+    from fpijax._doctor import diagnose
+
+    # A sweep marks its points that cannot start; a run at this point would be refused.
+    diagnosis = diagnose(config, exact="report" if config.sweep is not None else "raise")
+    for line in diagnosis.lines():
+        print(line)
+    if not diagnosis.exact_can_start:
+        _warn(
+            f"fpijax run would refuse this config: plant {config.plant_type.name!r} cannot "
+            "start at its plant.* values (initial state or first force not finite); sweep "
+            "points where it cannot start are marked start_failed"
+        )
 
 
 def cmd_keys(args) -> int:

@@ -169,7 +169,7 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key in (k for k in RESULT_NAMES if k in summary):
         value = np.asarray(summary[key])
-        if key in ("diverged", "floor_diverged"):
+        if key in ("diverged", "floor_diverged", "start_failed"):
             out[key] = bool(value)
         elif key == "overflow":
             out[key] = int(value)

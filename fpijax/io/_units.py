@@ -26,6 +26,8 @@ LONG_NAMES = {
     "sigma_d_ratio": "sigma_d_max over that of the exact-model floor run (1: a perfect model)",
     "sigma_q_ratio": "sigma_q_max over that of the exact-model floor run (1: a perfect model)",
     "floor_diverged": "whether the exact-model floor run diverged (the ratios are then NaN)",
+    "start_failed": "whether the exact plant could not start (initial state or first force "
+    "not finite)",
     "cycles": "number of control cycles",
     "wall_seconds": "wall-clock time of the compiled call, compilation included",
 }
@@ -47,7 +49,8 @@ def summary_unit(name: str, plant) -> str:
     """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
     σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
     t_diverged in the time unit; '' for dimensionless ones (ratios, counts, flags)."""
-    if name.endswith("_ratio") or name in ("overflow", "diverged", "floor_diverged", "cycles"):
+    flags = ("overflow", "diverged", "floor_diverged", "start_failed", "cycles")
+    if name.endswith("_ratio") or name in flags:
         return ""
     if name.startswith(("sigma_", "phi_")):
         return "rad"

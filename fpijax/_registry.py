@@ -1,0 +1,111 @@
+"""One naming rule for every kind of plug-in declaration: a name means one declaration.
+
+A :class:`Registry` holds the declarations of one kind (plants now; adaptive laws, kinematic
+designs and nominals can use the same class) from three sources: the ones fpijax ships
+(imported on first use), the ones registered in this process (passed as objects or through
+``fpijax.register``), and the ones installed packages declare under an entry-point group.
+Whichever source names it first, a name is bound to one object: registering a different
+object under a taken name is refused, in whatever order the two arrive, unless the caller
+asks to replace it. This module imports no JAX.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+
+class Registry:
+    """Names → declarations of one kind.
+
+    Arguments:
+        kind: what a declaration is called in messages ("plant").
+        cls: the declaration's class (objects of any other class are refused).
+        builtin: the names fpijax ships, in listing order.
+        load_builtin: ``name → object`` for a shipped name (imported on first use).
+        group: the entry-point group installed packages declare theirs under, or None.
+
+    Every declaration has a ``name`` attribute, the name it is selected by.
+    """
+
+    def __init__(
+        self,
+        kind: str,
+        cls: type,
+        builtin: tuple[str, ...],
+        load_builtin: Callable[[str], object],
+        group: str | None = None,
+    ):
+        self.kind, self.cls, self.builtin, self.group = kind, cls, builtin, group
+        self._load_builtin = load_builtin
+        self._entries: dict[str, tuple[object, str]] = {}  # name → (object, where from)
+
+    # -- the three sources ---------------------------------------------------------------
+
+    def _entry_points(self):
+        if self.group is None:
+            return ()
+        from importlib.metadata import entry_points
+
+        return entry_points(group=self.group)
+
+    def _installed(self, name: str):
+        """(object, where) of the installed entry point ``name``, or (None, None)."""
+        for ep in self._entry_points():
+            if ep.name == name:
+                obj = ep.load()
+                if not isinstance(obj, self.cls):
+                    raise TypeError(
+                        f"entry point {ep.value!r} ({self.group}) is not a "
+                        f"fpijax.{self.cls.__name__}"
+                    )
+                return obj, f"installed by the entry point '{ep.name} = {ep.value}' ({self.group})"
+        return None, None
+
+    def _holder(self, name: str):
+        """(object, where) that ``name`` means now, loading it if need be; (None, None)."""
+        if name in self._entries:
+            return self._entries[name]
+        if name in self.builtin:
+            return self._load_builtin(name), "shipped with fpijax"
+        return self._installed(name)
+
+    # -- the rule ------------------------------------------------------------------------
+
+    def register(self, obj, *, replace: bool = False):
+        """Bind ``obj.name`` to ``obj``; returns ``obj``.
+
+        Raises TypeError for an object of another class, and ValueError where the name
+        already means a different object (shipped, installed or registered, whichever came
+        first), unless ``replace``: then ``obj`` wins in this process.
+        """
+        if not isinstance(obj, self.cls):
+            raise TypeError(
+                f"register expects a fpijax.{self.cls.__name__}, got {type(obj).__name__}"
+            )
+        if not replace:
+            known, where = self._holder(obj.name)
+            if known is not None and known is not obj:
+                raise ValueError(
+                    f"a {self.kind} named {obj.name!r} is already {where}, a different "
+                    f"declaration; give yours another name, or pass replace=True to "
+                    f"fpijax.register to use yours instead in this process"
+                )
+        self._entries[obj.name] = (obj, "registered in this process")
+        return obj
+
+    def get(self, name: str):
+        """The declaration ``name`` means (KeyError if no source has it)."""
+        known, where = self._holder(name)
+        if known is None:
+            raise KeyError(name)
+        self._entries.setdefault(name, (known, where))  # load once: later, a dict lookup
+        return known
+
+    def names(self) -> tuple[str, ...]:
+        """Every selectable name: shipped, registered and installed, in that order."""
+        eps = (ep.name for ep in self._entry_points())
+        return tuple(dict.fromkeys([*self.builtin, *self._entries, *eps]))
+
+    def is_builtin(self, obj) -> bool:
+        """Whether ``obj`` is fpijax's own declaration of its name (not a user's or a copy)."""
+        return obj.name in self.builtin and obj is self._load_builtin(obj.name)
