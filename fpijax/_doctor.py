@@ -32,6 +32,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from fpijax._jnp import jnp
 from fpijax.io._config import ConfigError
 
 # Absent input: a scaled gain below this fraction of the output's largest. Autodiff gives
@@ -59,7 +60,8 @@ class Examination:
     """One plant at one parameter set, at its initial state.
 
     ``state``: the initial state (name → value, in the state units); ``gains``: ∂y^(j)/∂u
-    for j = 0..r + 1 (scalars, or (m, m) arrays for m > 1) at that state under u = 0;
+    for j = 0..r (scalars, or (m, m) arrays for m > 1) at that state under u = 0, in units
+    of y/(u t^j);
     ``orders``: the true relative order of each output (None where the input reaches it in
     none of them); ``condition``: the condition number of B = ∂y^(r)/∂u (1 for m = 1).
     """
@@ -108,17 +110,24 @@ class Diagnosis:
             f"  condition number of B: {self.model.condition:.3g}"
             + (" (one input)" if m == 1 else ""),
             f"  initial state finite: model ({_state_text(self.model.state)}); exact plant "
-            + (f"({_state_text(self.exact.state)})" if self.exact.finite
-               else f"NOT finite ({_state_text(self.exact.state)})"),
+            + (
+                f"({_state_text(self.exact.state)})"
+                if self.exact.finite
+                else f"NOT finite ({_state_text(self.exact.state)})"
+            ),
         ]
         u = plant.unit("u")
         if self.exact_can_start:
-            lines.append(f"  first force need finite: Q_0 = {fmt(self.force)}"
-                         f"{' ' + u if u else ''} at the exact plant's initial state")
+            lines.append(
+                f"  first force need finite: Q_0 = {fmt(self.force)}"
+                f"{' ' + u if u else ''} at the exact plant's initial state"
+            )
         else:
-            lines.append(f"  first force need: Q_0 = {fmt(self.force)}: the exact plant cannot "
-                         "start at the config's point (fpijax run refuses it; sweep points "
-                         "that cannot start are marked start_failed)")
+            lines.append(
+                f"  first force need: Q_0 = {fmt(self.force)}: the exact plant cannot "
+                "start at the config's point (fpijax run refuses it; sweep points "
+                "that cannot start are marked start_failed)"
+            )
         return lines
 
 
@@ -132,8 +141,8 @@ def diagnose(config, *, exact: str = "raise") -> Diagnosis:
 
     ``exact``: ``"raise"`` refuses an exact plant that cannot start (a single run);
     ``"report"`` only records it (``Diagnosis.exact_can_start``), for a sweep, whose points
-    are marked one by one (:func:`start_failed`). Either way a difference between the exact
-    plant's true order and the declared one is an :class:`OrderWarning`.
+    are marked one by one (their ``start_failed`` result). Either way a difference between
+    the exact plant's true order and the declared one is an :class:`OrderWarning`.
     Raises :class:`PlantError` for anything the model fails.
     """
     from fpijax._params import from_config
@@ -186,7 +195,8 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
             "values and the plant's initial_state (the model's force-need gain B^-1 there "
             f"is {_fmt_array(raw['need_gain'])})"
         )
-    if exact_ex.finite and tuple(exact_ex.orders) != (plant.order,) * plant.inputs:
+    measured = exact_ex.finite and all(np.all(np.isfinite(g)) for g in exact_ex.gains)
+    if measured and tuple(exact_ex.orders) != (plant.order,) * plant.inputs:
         warnings.warn(
             f"plant {name!r}: the exact plant's relative order is "
             f"{_order_text(exact_ex.orders)} at its initial state, the declared (model's) is "
@@ -244,8 +254,9 @@ def _check_order(plant, model: Examination, params, static, rate: float) -> None
 def _examine(plant, state, gains, rate: float) -> Examination:
     m = plant.inputs
     gains = tuple(np.asarray(g) for g in gains)
-    scaled = np.stack([np.abs(g).reshape(m, -1).max(axis=1) / rate**j
-                       for j, g in enumerate(gains)])  # (orders, m): per output row
+    scaled = np.stack(
+        [np.abs(g).reshape(m, -1).max(axis=1) / rate**j for j, g in enumerate(gains)]
+    )  # (orders, m): per output row
     orders = []
     for i in range(m):
         col = scaled[:, i]
@@ -311,15 +322,11 @@ def _extended_jit():
 
 
 def _zero_input(plant, dtype):
-    import jax.numpy as jnp
-
     return jnp.zeros((), dtype) if plant.inputs == 1 else jnp.zeros((plant.inputs,), dtype)
 
 
 def _nominal0(params, static):
     """(y_N, …, y_N^(r)) at t = 0, as the loop computes them (SPEC §7.3)."""
-    import jax.numpy as jnp
-
     from fpijax._nominal import KINDS
 
     plant, kind = static.plant, KINDS[static.nominal]
@@ -352,8 +359,6 @@ def _call(plant, what: str, fn, *args):
 
 
 def _describe_value(x) -> str:
-    import jax.numpy as jnp
-
     if isinstance(x, (tuple, list, dict)):
         return f"a {type(x).__name__} of {len(x)}"
     try:
@@ -363,19 +368,25 @@ def _describe_value(x) -> str:
 
 
 def _is_float_scalar(x, shape=()) -> bool:
-    import jax.numpy as jnp
-
     try:
-        return tuple(jnp.shape(x)) == shape and bool(jnp.issubdtype(jnp.result_type(x),
-                                                                    jnp.floating))
+        return tuple(jnp.shape(x)) == shape and bool(
+            jnp.issubdtype(jnp.result_type(x), jnp.floating)
+        )
     except TypeError:
         return False
 
 
+def _scalar(plant, what: str, x):
+    if not _is_float_scalar(x):
+        raise PlantError(
+            f"plant {plant.name!r}: its {what} returns {_describe_value(x)}; expected a real "
+            "float scalar: check its code"
+        )
+    return x
+
+
 def _checked_state(plant, values, what: str, allow_int: bool = False):
     """``values`` as a tuple of scalars, one per state, or a PlantError about ``what``."""
-    import jax.numpy as jnp
-
     n, names = len(plant.states), ", ".join(plant.states)
     if not isinstance(values, tuple) or type(values) is not tuple:
         raise PlantError(
@@ -393,7 +404,8 @@ def _checked_state(plant, values, what: str, allow_int: bool = False):
         if not ok and allow_int:
             try:
                 ok = tuple(jnp.shape(x)) == () and bool(
-                    jnp.issubdtype(jnp.result_type(x), jnp.integer))
+                    jnp.issubdtype(jnp.result_type(x), jnp.integer)
+                )
             except TypeError:
                 ok = False
         if not ok:
@@ -409,16 +421,15 @@ def _field(plant, p):
     """s, u ↦ f(s, u; p), its structure checked (at trace time)."""
 
     def f(s, u):
-        return _checked_state(plant, _call(plant, "vector_field", plant.vector_field, s, u, p),
-                              "vector_field")
+        return _checked_state(
+            plant, _call(plant, "vector_field", plant.vector_field, s, u, p), "vector_field"
+        )
 
     return f
 
 
 def _output(plant, p):
     """s ↦ h(s; p), its shape checked (at trace time)."""
-    import jax.numpy as jnp
-
     m = plant.inputs
     shape = () if m == 1 else (m,)
 
@@ -438,8 +449,6 @@ def _output(plant, p):
 
 def _start(params, static, nominal):
     """The initial state s_0 of ``params.plant`` (SPEC §1, §7.1), its structure checked."""
-    import jax.numpy as jnp
-
     plant = static.plant
     raw = _call(plant, "initial_state", plant.initial_state, nominal, params.plant)
     if isinstance(raw, list) or (hasattr(raw, "shape") and len(raw.shape) == 1):
@@ -460,11 +469,10 @@ def _gains(plant, ops, s, p, u0):
     def chain(u):
         return (*ops.output_chain(s, u, p), ops.output_top(s, u, p))
 
+    what = "derivations of y (its Lie chain, or its closed_form)"
     if plant.inputs == 1:
-        import jax.numpy as jnp
-
-        return jax.jvp(chain, (u0,), (jnp.ones_like(u0),))
-    return chain(u0), jax.jacfwd(chain)(u0)
+        return _call(plant, what, jax.jvp, chain, (u0,), (jnp.ones_like(u0),))
+    return _call(plant, what, chain, u0), _call(plant, what, jax.jacfwd(chain), u0)
 
 
 def _poly_coefficients(lambdas: np.ndarray) -> np.ndarray:
@@ -472,7 +480,8 @@ def _poly_coefficients(lambdas: np.ndarray) -> np.ndarray:
     poly = np.ones(lambdas.shape[:-1] + (1,))
     for i in range(lambdas.shape[-1]):
         zero = np.zeros(poly.shape[:-1] + (1,))
-        poly = np.concatenate([poly, zero], -1) + np.concatenate([zero, poly * lambdas[..., i:i + 1]], -1)
+        shifted = np.concatenate([zero, poly * lambdas[..., i : i + 1]], -1)
+        poly = np.concatenate([poly, zero], -1) + shifted
     return poly[..., 1:]
 
 
@@ -499,8 +508,6 @@ def _probe(params, key):
     """At the start of ``params.plant``: y_N^(0..r)(0), s_0, y^(0..r−1) and ∂y^(j)/∂u
     (j = 0..r) there under u = 0, and the model's force need (a, b) at s_0. Called for the
     model (its floor run's parameters) and for the exact plant: one program for both."""
-    import jax.numpy as jnp
-
     from fpijax._lie import derivations
 
     plant = key.plant
@@ -509,16 +516,22 @@ def _probe(params, key):
     nominal = _nominal0(params, key)
     s = _start(params, key, nominal)
     values, gains = _gains(plant, ops, s, params.plant, u0)
-    a, b = ops.force_need(s, params.model)
-    return {"nominal": jnp.stack(nominal), "state": jnp.stack(s),
-            "values": jnp.stack(values[: plant.order]), "gains": jnp.stack(gains),
-            "need_offset": a, "need_gain": b}
+    a, b = _call(plant, "force need (closed_form or derived)", ops.force_need, s, params.model)
+    for name, fn in plant.traces.items():  # traced runs call these: their shape matters too
+        _scalar(plant, f"trace {name!r}", _call(plant, f"trace {name!r}", fn, s, params.plant))
+    return {
+        "nominal": jnp.stack(nominal),
+        "state": jnp.stack(s),
+        "values": jnp.stack(values[: plant.order]),
+        "gains": jnp.stack(gains),
+        "need_offset": a,
+        "need_gain": b,
+    }
 
 
 def _extended_gains(params, key):
     """∂y^(j)/∂u for j = 0..n (n states) of the model, by nested jvp of the declaration."""
     import jax
-    import jax.numpy as jnp
 
     from fpijax._lie import lie_chain
 
@@ -554,9 +567,10 @@ def start_ok(params, static, axes) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 
 
-def _dname(plant, j: int) -> str:
+def _dname(plant, j: int, y: str | None = None) -> str:
     """The j-th derivative of the output, named: q2, q2', …, q2'''', q2^(5)."""
-    y = plant.outputs[0] if plant.inputs == 1 else "y"
+    if y is None:
+        y = plant.outputs[0] if plant.inputs == 1 else "y"
     return y + ("'" * j if j <= 4 else f"^({j})")
 
 
@@ -599,8 +613,8 @@ def _order_detail(plant, ex: Examination) -> str:
             continue
         g = ex.gains[o] if plant.inputs == 1 else ex.gains[o][i]
         where = "already appears" if o < r else "first appears"
-        dn = y + ("'" * o if o <= 4 else f"^({o})")
-        absent = "" if o < r else f" (d{y}{chr(39) * r if r <= 4 else f'^({r})'}/du = 0)"
+        dn = _dname(plant, o, y)
+        absent = "" if o < r else f" (d{_dname(plant, r, y)}/du = 0)"
         unit = _gain_unit(plant, o)
         parts.append(
             f"the input {where} in {dn}{absent}: d{dn}/du = {_fmt_array(g)}"

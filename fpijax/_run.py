@@ -38,11 +38,10 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     enable_x64()
     import jax
 
+    from fpijax._doctor import diagnose_params
     from fpijax._loop import closed_loop_jit
     from fpijax._params import from_config
     from fpijax.batch._sweep import evaluate_with_floors
-
-    from fpijax._doctor import diagnose_params
 
     params, static = from_config(cfg)
     diagnose_params(params, static, exact="raise")  # before simulating: refuse, don't diverge

@@ -97,8 +97,7 @@ LOADED = oscillator(
     "doc_loaded_spring",
     field=_loaded_field,
     initial_state=_rest_start,
-    params={"m": _param(1.0, positive=True), "c": _param(0.5), "k": _param(1.0),
-            "F": _param(0.05)},
+    params={"m": _param(1.0, positive=True), "c": _param(0.5), "k": _param(1.0), "F": _param(0.05)},
 )
 GOOD_CHAIN = chain4("doc_chain4")
 GOOD_OSC = oscillator("doc_oscillator")
@@ -271,8 +270,11 @@ def test_the_healthy_references_pass_with_their_known_order_and_gain():
 
 
 def _arm2_inverse_mass(q2, p):
-    M11 = (p["m1"] + p["m2"]) * p["a1"] ** 2 + p["m2"] * p["a2"] ** 2 \
+    M11 = (
+        (p["m1"] + p["m2"]) * p["a1"] ** 2
+        + p["m2"] * p["a2"] ** 2
         + 2 * p["m2"] * p["a1"] * p["a2"] * np.cos(q2)
+    )
     M12 = p["m2"] * p["a2"] ** 2 + p["m2"] * p["a1"] * p["a2"] * np.cos(q2)
     M22 = p["m2"] * p["a2"] ** 2
     return np.linalg.inv(np.array([[M11, M12], [M12, M22]]))
@@ -321,9 +323,15 @@ def test_the_cli_prints_the_order_warning_and_every_check(capsys):
     assert main(["check", exact, "--set", "plant.b1=0.5"]) == 0
     out, err = capsys.readouterr()
     assert "fpijax: warning: plant 'two_mass': the exact plant's relative order is 3" in err
-    for what in ("states: 4 (q1, q2, v1, v2)", "outputs: 1 (q2)", "relative order: 4",
-                 "gain B = dq2''''/du = 100", "condition number of B: 1",
-                 "initial state finite:", "first force need finite: Q_0 ="):
+    for what in (
+        "states: 4 (q1, q2, v1, v2)",
+        "outputs: 1 (q2)",
+        "relative order: 4",
+        "gain B = dq2''''/du = 100",
+        "condition number of B: 1",
+        "initial state finite:",
+        "first force need finite: Q_0 =",
+    ):
         assert what in out, out
 
 

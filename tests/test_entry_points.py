@@ -5,10 +5,19 @@ with ``entry_points.txt``), which ``importlib.metadata`` discovers on ``sys.path
 it discovers a pip-installed one. A YAML config then names the plant and the CLI runs it.
 """
 
+import dataclasses
 import json
+import os
 import subprocess
 import sys
 import textwrap
+
+import pytest
+
+import fpijax
+from fpijax import _plant
+from fpijax._registry import Registry
+from fpijax.io._config import ConfigError, load_config
 
 PLANT_MODULE = textwrap.dedent(
     """
@@ -41,6 +50,11 @@ PLANT_MODULE = textwrap.dedent(
 )
 
 
+def _pythonpath(site) -> str:
+    """``site`` first, then this process's PYTHONPATH (a worktree's fpijax stays the one run)."""
+    return os.pathsep.join(p for p in (str(site), os.environ.get("PYTHONPATH", "")) if p)
+
+
 def install_fake_distribution(root):
     (root / "ep_plants.py").write_text(PLANT_MODULE)
     info = root / "ep_plants-0.1.dist-info"
@@ -57,10 +71,7 @@ def test_an_installed_plant_is_found_by_plant_type_from_the_cli(tmp_path):
     install_fake_distribution(site)
     config = tmp_path / "osc.yaml"
     config.write_text("plant:\n  type: ep_oscillator\n  k: 5.0\n")
-    env = {"PYTHONPATH": str(site), "PATH": "/usr/bin:/bin"}
-    import os
-
-    env = {**os.environ, **env}
+    env = {**os.environ, "PYTHONPATH": _pythonpath(site), "PATH": "/usr/bin:/bin"}
     out = tmp_path / "out"
     proc = subprocess.run(
         [sys.executable, "-m", "fpijax.cli", "run", str(config), "--out", str(out)],
@@ -86,4 +97,142 @@ def test_an_unknown_plant_type_names_the_known_ones(tmp_path):
     assert proc.returncode == 2
     assert "plant.type" in proc.stderr and "'nonesuch'" in proc.stderr
     assert "two_mass" in proc.stderr and "bergman" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+# ---------------------------------------------------------------------------------------
+# One name, one declaration: the same refusal whichever source names it first.
+# ---------------------------------------------------------------------------------------
+
+@pytest.fixture
+def fresh_registry(monkeypatch, tmp_path):
+    """The plant registry as a new process has it, with a fake distribution installed that
+    declares ``ep_oscillator`` (module ``ep_order_plants``)."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "ep_order_plants.py").write_text(PLANT_MODULE)
+    info = site / "ep_order_plants-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-order-plants\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        "[fpijax.plants]\nep_oscillator = ep_order_plants:OSCILLATOR\n"
+    )
+    monkeypatch.syspath_prepend(str(site))
+    monkeypatch.delitem(sys.modules, "ep_order_plants", raising=False)
+    registry = Registry("plant", fpijax.Plant, _plant.SHIPPED, _plant._shipped_plant,
+                        _plant.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(_plant, "_PLANTS", registry)
+    yield registry
+    sys.modules.pop("ep_order_plants", None)
+
+
+def _installed():
+    import ep_order_plants
+
+    return ep_order_plants.OSCILLATOR
+
+
+def _refusal(plant) -> str:
+    with pytest.raises(ConfigError) as info:
+        load_config({"plant": {"type": plant}})
+    return str(info.value)
+
+
+def test_a_users_plant_named_like_an_installed_one_is_refused_whether_it_comes_first(
+    fresh_registry,
+):
+    mine = dataclasses.replace(_installed(), doc="my own copy")
+    first = _refusal(mine)  # before the installed plant was ever asked for
+    entry = "'ep_oscillator = ep_order_plants:OSCILLATOR'"
+    assert f"already installed by the entry point {entry}" in first
+    assert fpijax._plant.get_plant("ep_oscillator") is _installed()  # not replaced
+    second = _refusal(mine)  # after it was loaded
+    assert second == first
+
+
+def test_a_users_plant_named_like_a_shipped_one_is_refused_whether_it_comes_first(
+    fresh_registry,
+):
+    copy = dataclasses.replace(_plant._shipped_plant("duffing"), doc="a user's copy")
+    first = _refusal(copy)  # duffing not loaded yet in this registry
+    assert "plant.type: a plant named 'duffing' is already shipped with fpijax" in first
+    assert fpijax._plant.get_plant("duffing") is _plant._shipped_plant("duffing")
+    assert _refusal(copy) == first
+
+
+def test_two_users_plants_of_one_name_are_refused_and_the_same_object_is_not(fresh_registry):
+    a = dataclasses.replace(_installed(), name="mine")
+    b = dataclasses.replace(a, doc="another")
+    assert load_config({"plant": {"type": a}}).plant_type is a
+    assert load_config({"plant": {"type": a}}).plant_type is a  # the same object again
+    assert "already registered in this process" in _refusal(b)
+    with pytest.raises(ValueError, match="already registered"):
+        fpijax.register(b)
+    assert fpijax.register(b, replace=True) is b  # asked for: replaced in this process
+    assert fpijax._plant.get_plant("mine") is b
+
+
+def test_the_installed_plant_itself_may_be_passed(fresh_registry):
+    assert load_config({"plant": {"type": _installed()}}).plant_type is _installed()
+    assert fpijax._plant.get_plant("ep_oscillator") is _installed()
+
+
+def test_one_rule_for_any_kind_of_declaration():
+    """The rule is not about plants: a registry of another kind behaves the same."""
+
+    @dataclasses.dataclass(frozen=True, eq=False)
+    class Law:
+        name: str
+
+    shipped = {"rotation": Law("rotation")}
+    laws = Registry("law", Law, ("rotation",), shipped.__getitem__)
+    with pytest.raises(ValueError, match="a law named 'rotation' is already shipped"):
+        laws.register(Law("rotation"))
+    assert laws.get("rotation") is shipped["rotation"]
+    assert laws.register(shipped["rotation"]) is shipped["rotation"]
+    with pytest.raises(TypeError, match="expects a fpijax.Law"):
+        laws.register("rotation")
+    with pytest.raises(KeyError):
+        laws.get("nonesuch")
+    assert laws.names() == ("rotation",) and laws.is_builtin(shipped["rotation"])
+
+
+BROKEN_MODULE = textwrap.dedent(
+    """
+    import fpijax
+
+    def field(s, u, p):
+        x, v, a, j = s
+        return (v, a, u)  # 3 derivatives for 4 states
+
+    BROKEN = fpijax.Plant(
+        name="ep_broken",
+        states=("x", "v", "a", "j"),
+        order=4,
+        params={"g": fpijax.Param(1.0, "", 0.0, 10.0)},
+        vector_field=field,
+        output=lambda s, p: s[0],
+        defaults={"nominal": {"kind": "sine", "amplitude": 0.1, "omega": 1.0, "offset": 0.0}},
+    )
+    """
+)
+
+
+def test_an_installed_broken_plant_is_refused_by_the_cli_without_a_traceback(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "ep_broken_plants.py").write_text(BROKEN_MODULE)
+    info = site / "ep_broken_plants-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-broken-plants\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[fpijax.plants]\nep_broken = ep_broken_plants:BROKEN\n")
+    config = tmp_path / "broken.yaml"
+    config.write_text("plant:\n  type: ep_broken\n")
+    env = {**os.environ, "PYTHONPATH": _pythonpath(site)}
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", "check", str(config)],
+        capture_output=True, text=True, env=env, timeout=300,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("fpijax: error: plant 'ep_broken': its vector_field returns 3")
     assert "Traceback" not in proc.stderr
