@@ -345,6 +345,9 @@ def test_a_tiny_gain_below_the_tolerance_is_no_order_change():
     with pytest.warns(OrderWarning):
         d = diagnose(load_config({"plant": {"b1": 100 * tiny}}))
     assert d.exact.orders == (3,)
+    # SPEC §1: any b1 > 0 gives order 3; a scaled ratio of 1e-6 must not pass for zero.
+    with pytest.warns(OrderWarning):
+        assert diagnose(load_config({"plant": {"b1": 5e-6}})).exact.orders == (3,)
 
 
 def _loaded_sweep(**simulation):
@@ -377,3 +380,43 @@ def test_start_failed_is_not_every_divergence_at_t0():
 def test_a_run_reports_start_failed_false():
     result = fpijax.run(_config(GOOD_OSC, {}))
     assert result.summary["start_failed"] is False
+
+
+def _feedthrough_field(s, u, p):
+    x, v = s
+    return (v + p.e * u, (u - p.k * x) / p.m)
+
+
+# With the plant-only e > 0 the input reaches x' directly: the exact plant has order 1.
+FEEDTHROUGH = oscillator(
+    "doc_feedthrough",
+    field=_feedthrough_field,
+    params={"m": _param(1.0, positive=True), "k": _param(1.0), "e": _param(0.0, plant_only=True)},
+)
+
+
+def test_a_sweep_warns_of_an_exact_order_change_at_its_farthest_point():
+    # The config's own point (e = 0) has the declared order; the grid's e = 0.1 does not.
+    config = {"plant": {"type": FEEDTHROUGH}, "sweep": {"plant.e": {"values": [0.0, 0.1]}}}
+    with pytest.warns(OrderWarning, match=r"already appears in x': dx'/du = 0.1"):
+        result = fpijax.sweep(config)
+    assert result.summary["start_failed"].tolist() == [False, False]
+
+
+def test_check_of_a_sweep_whose_own_point_cannot_start_warns_and_passes(tmp_path, capsys):
+    fpijax.register(LOADED)
+    config = tmp_path / "loaded.yaml"
+    config.write_text(
+        f"plant:\n  type: {LOADED.name}\n  k: 0.0\nsweep:\n  plant.k: {{values: [0.0, 1.0]}}\n"
+    )
+    assert main(["check", str(config)]) == 0
+    out, err = capsys.readouterr()
+    assert "fpijax: warning: fpijax run would refuse this config" in err
+    assert "marked start_failed" in err and "Traceback" not in err
+    assert "initial state finite: model (x = 0.05, v = 0); exact plant NOT finite" in out
+
+
+def test_the_doctor_is_public():
+    assert fpijax.PlantError is PlantError and issubclass(fpijax.PlantError, fpijax.ConfigError)
+    d = fpijax.diagnose(load_config(_config(GOOD_OSC, {})))
+    assert d.model.orders == (2,)
