@@ -1,8 +1,8 @@
 """The ``fpijax`` command: parse, load the config, check the output directory, call the
 library, write, report.
 
-JAX is imported only inside the commands that compute, so ``fpijax --help`` and
-``fpijax check`` answer at once. Every refusal (a bad config, an output directory that
+JAX is imported only inside the commands that compute, so ``fpijax --help`` answers at
+once; ``fpijax check`` imports it for the plant doctor's one small compiled call. Every refusal (a bad config, an output directory that
 holds something, is locked, is a file or cannot be written) comes before computing, as one
 ``fpijax: error: ...`` line and exit 2; warnings are ``fpijax: warning: ...`` lines.
 
@@ -135,10 +135,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "check",
-        help="validate a config; print the grid, and estimate run time and memory",
-        description="Validate a config (and --set overrides) without computing anything: "
-        "print its cycles, its sweep grid, and an estimate of the run time and memory of "
-        "fpijax run and fpijax sweep from throughput measured on a 2-core machine.",
+        help="validate a config and its plant; print the grid, and estimate run time and "
+        "memory",
+        description="Validate a config (and --set overrides) without simulating: print its "
+        "cycles, its sweep grid, what the plant doctor checked at the initial state (states, "
+        "outputs, relative order and gain, condition number, finite start and first force), "
+        "and an estimate of the run time and memory of fpijax run and fpijax sweep from "
+        "throughput measured on a 2-core machine.",
     )
     add_config_arguments(p, example="sweeps/m2_kc.yaml")
 
