@@ -1,8 +1,8 @@
 """The ``fpijax`` command: parse, load the config, check the output directory, call the
 library, write, report.
 
-JAX is imported only inside the commands that compute, so ``fpijax --help`` and
-``fpijax check`` answer at once. Every refusal (a bad config, an output directory that
+JAX is imported only inside the commands that compute, so ``fpijax --help`` answers at
+once; ``fpijax check`` imports it for the plant doctor's one small compiled call. Every refusal (a bad config, an output directory that
 holds something, is locked, is a file or cannot be written) comes before computing, as one
 ``fpijax: error: ...`` line and exit 2; warnings are ``fpijax: warning: ...`` lines.
 
@@ -135,10 +135,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "check",
-        help="validate a config; print the grid, and estimate run time and memory",
-        description="Validate a config (and --set overrides) without computing anything: "
-        "print its cycles, its sweep grid, and an estimate of the run time and memory of "
-        "fpijax run and fpijax sweep from throughput measured on a 2-core machine.",
+        help="validate a config and its plant; print the grid, and estimate run time and "
+        "memory",
+        description="Validate a config (and --set overrides) without simulating: print its "
+        "cycles, its sweep grid, what the plant doctor checked at the initial state (states, "
+        "outputs, relative order and gain, condition number, finite start and first force), "
+        "and an estimate of the run time and memory of fpijax run and fpijax sweep from "
+        "throughput measured on a 2-core machine.",
     )
     add_config_arguments(p, example="sweeps/m2_kc.yaml")
 
@@ -494,7 +497,7 @@ def _print_sweep_table(result, summary_unit) -> None:
         print(line(r).rstrip())
     counts = {
         k: int(np.sum(np.asarray(result.summary[k]) != 0))
-        for k in ("overflow", "overflow_q", "diverged", "floor_diverged")
+        for k in ("overflow", "overflow_q", "diverged", "floor_diverged", "start_failed")
         if k in result.summary
     }
     if counts:
@@ -664,6 +667,7 @@ def cmd_check(args) -> int:
                 f"to {axis.values[-1]:g}{unit}{tied}"
             )
         _warn_swept_overrides(config, overrides)
+    _print_doctor(config)
     e = estimate(config)
     from fpijax.io._config import available_memory
 
@@ -696,6 +700,22 @@ def cmd_check(args) -> int:
         except ConfigError as exc:
             _warn(f"fpijax {command} would refuse this config: {exc}")
     return 0
+
+
+def _print_doctor(config) -> None:
+    """The plant doctor's checks at the config's point, one line each (a failure raises)."""
+    from fpijax._doctor import diagnose
+
+    # A sweep marks its points that cannot start; a run at this point would be refused.
+    diagnosis = diagnose(config, exact="report" if config.sweep is not None else "raise")
+    for line in diagnosis.lines():
+        print(line)
+    if not diagnosis.exact_can_start:
+        _warn(
+            f"fpijax run would refuse this config: plant {config.plant_type.name!r} cannot "
+            "start at its plant.* values (initial state or first force not finite); sweep "
+            "points where it cannot start are marked start_failed"
+        )
 
 
 def cmd_keys(args) -> int:

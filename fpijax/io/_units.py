@@ -30,6 +30,8 @@ LONG_NAMES = {
     "sigma_d_ratio": "sigma_d_max over that of the exact-model floor run (1: a perfect model)",
     "sigma_q_ratio": "sigma_q_max over that of the exact-model floor run (1: a perfect model)",
     "floor_diverged": "whether the exact-model floor run diverged (the ratios are then NaN)",
+    "start_failed": "whether the exact plant could not start (initial state or first force "
+    "not finite)",
     "cycles": "number of control cycles",
     "wall_seconds": "wall-clock time of the compiled call, compilation included",
 }
@@ -53,9 +55,8 @@ def summary_unit(name: str, plant) -> str:
     """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
     σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
     t_diverged in the time unit; '' for dimensionless ones (ratios, counts, flags)."""
-    if name.endswith(("_ratio", "_rel")) or name in (
-        "overflow", "overflow_q", "diverged", "floor_diverged", "cycles"
-    ):
+    flags = ("overflow", "overflow_q", "diverged", "floor_diverged", "start_failed", "cycles")
+    if name.endswith(("_ratio", "_rel")) or name in flags:
         return ""
     if name == "mismatch_max":
         return response_unit(plant)
