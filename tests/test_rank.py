@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -160,3 +161,35 @@ def test_cli_rank_prints_the_table_and_writes_its_files(tmp_path):
     assert {r["parameter"] for r in data["rows"]} >= {"plant.p3", "plant.Gb"}
     assert (out / "rank.csv").read_text().startswith("parameter,unit,model_value")
     assert (out / "rank.png").stat().st_size > 0
+
+
+def _pre_stretched(nominal, p):
+    """A spring that must be pre-stretched to sqrt(k − 0.6) to start: no start below 0.6."""
+    return (nominal[0] + 0.0 * jnp.sqrt(p.k - 0.6), nominal[1])
+
+
+def test_a_step_whose_plant_cannot_start_says_so_and_is_never_rough():
+    plant = fpijax.Plant(
+        name="rank_pre_stretched",
+        states=("x", "v"),
+        outputs=("x",),
+        order=2,
+        params={
+            "m": fpijax.Param(1.0, "kg", 0.0, 10.0, "mass", positive=True),
+            "k": fpijax.Param(1.0, "N/m", 0.0, 10.0, "stiffness"),
+        },
+        vector_field=lambda s, u, p: (s[1], (u - p.k * s[0]) / p.m),
+        output=lambda s, p: s[0],
+        initial_state=_pre_stretched,
+        units={"x": "m", "v": "m/s", "y": "m", "u": "N", "t": "s"},
+        defaults={
+            "nominal": {"kind": "sine", "amplitude": 0.5, "omega": 1.0, "offset": 0.0},
+            "controller": {"Lambda": 5.0, "D": 100.0, "D_q": 1000.0},
+            "simulation": {"t_end": 1.0},
+        },
+    )
+    result = fpijax.rank({"plant": {"type": plant}})
+    k = row(result, "plant.k")
+    assert k.status[-0.5] == "cannot start" and k.status[-0.1] == "measured"
+    assert np.isnan(k.elasticity[-0.5]) and k.band != "can stay rough"
+    assert "nostart" in result.table() and "k -50%" in result.table()

@@ -23,9 +23,10 @@ The significance ratio σ_d,max / σ_d,max(floor) (the paper's reading) is shown
 scales with 1/τ, so it does not decide.
 
 **Step statuses.** ``measured``; ``skipped`` (outside the parameter's declared range: not
-run); ``diverged`` (the adaptive closed loop broke: itself a finding); ``overflowed`` (the
+run); ``cannot start`` (the exact plant has no finite initial state there); ``diverged`` (the adaptive closed loop broke: itself a finding); ``overflowed`` (the
 deformation clipped at D: the values are bounds); ``floor-diverged`` (the exact-model floor
-run diverged). Only measured steps give E. A diverged or overflowed step caps the band at
+run diverged). Only measured steps give E. A step that cannot start, diverged or overflowed
+caps the band at
 *moderate* or above (never *can stay rough*), and so does a missing ±50 % measurement: rough
 needs evidence. Where the nominal demands no response (y_N^(r) ≡ 0, a constant setpoint),
 mismatch_rel is NaN and the band falls back on the ratio (≥ 10 at ±10 %: precise; < 3 at
@@ -53,11 +54,15 @@ ROUGH = 0.1  # E50 below which a parameter can stay rough
 # The fallback where the nominal demands no response (mismatch_rel is NaN): the ratio.
 PRECISE_RATIO, ROUGH_RATIO = 10.0, 3.0
 BANDS = ("identify precisely", "moderate", "can stay rough", "not measured")
-STATUSES = ("measured", "skipped", "diverged", "overflowed", "floor-diverged")
+STATUSES = ("measured", "skipped", "cannot start", "diverged", "overflowed", "floor-diverged")
 # How a step that is not a plain measurement shows in the table.
-MARKS = {"skipped": "skip", "diverged": "div", "overflowed": "*", "floor-diverged": "fdiv"}
+MARKS = {"skipped": "skip", "cannot start": "nostart", "diverged": "div", "overflowed": "*",
+         "floor-diverged": "fdiv"}
+# Steps whose closed loop broke or saturated: the band is then never "can stay rough".
+BROKEN = ("cannot start", "diverged", "overflowed")
 STATUS_TEXT = {
     "skipped": "outside the parameter's declared range: not run",
+    "cannot start": "the exact plant has no finite initial state there (fpijax check explains)",
     "diverged": "the adaptive closed loop diverged: the error breaks the control",
     "overflowed": "the deformation overflowed (|r| reached D and was clipped): the ratio is a "
     "bound; raise controller.D",
@@ -101,8 +106,7 @@ def _band(row_status: dict, e10: float, e50: float, by_ratio: bool) -> tuple[str
     """(band, what it rests on). ``e10``/``e50`` are E, or the ratios where ``by_ratio``."""
     precise, rough = (PRECISE_RATIO, ROUGH_RATIO) if by_ratio else (PRECISE, ROUGH)
     name = "ratio" if by_ratio else "E"
-    broken = sorted({f"{_step_label(s)} {st}" for s, st in row_status.items()
-                     if st in ("diverged", "overflowed")})
+    broken = sorted({f"{_step_label(s)} {st}" for s, st in row_status.items() if st in BROKEN})
     caveat = "; the nominal demands no response (y_N^(r) = 0): read on the ratio"
     caveat = caveat if by_ratio else ""
     if not np.isfinite(e10):
@@ -120,9 +124,9 @@ def _band(row_status: dict, e10: float, e50: float, by_ratio: bool) -> tuple[str
     return BANDS[1], both + caveat
 
 
-def _status(skipped: bool, floor_diverged: bool, diverged: bool, overflow: int) -> str:
-    if skipped:
-        return "skipped"
+def _status(floor_diverged: bool, start_failed: bool, diverged: bool, overflow: int) -> str:
+    if start_failed:
+        return "cannot start"
     if floor_diverged:
         return "floor-diverged"
     if diverged:
@@ -427,7 +431,8 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
                 status[step] = "skipped"
                 ratio[step] = rel[step] = elasticity[step] = float("nan")
                 continue
-            status[step] = _status(False, bool(summary["floor_diverged"][j]),
+            status[step] = _status(bool(summary["floor_diverged"][j]),
+                                   bool(summary["start_failed"][j]),
                                    bool(summary["diverged"][j]), int(summary["overflow"][j]))
             ratio[step] = float(summary["sigma_d_ratio"][j])
             rel[step] = float(summary["mismatch_rel"][j])
