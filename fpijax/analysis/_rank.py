@@ -23,10 +23,10 @@ The significance ratio σ_d,max / σ_d,max(floor) (the paper's reading) is shown
 scales with 1/τ, so it does not decide.
 
 **Step statuses.** ``measured``; ``skipped`` (outside the parameter's declared range: not
-run); ``cannot start`` (the exact plant has no finite initial state there); ``diverged`` (the adaptive closed loop broke: itself a finding); ``overflowed`` (the
-deformation clipped at D: the values are bounds); ``floor-diverged`` (the exact-model floor
-run diverged). Only measured steps give E. A step that cannot start, diverged or overflowed
-caps the band at
+run); ``cannot start`` (the exact plant has no finite initial state there); ``diverged``
+(the adaptive closed loop broke: itself a finding); ``overflowed`` (the deformation clipped
+at D: the values are bounds); ``floor-diverged`` (the exact-model floor run diverged). Only
+measured steps give E. A step that cannot start, diverged or overflowed caps the band at
 *moderate* or above (never *can stay rough*), and so does a missing ±50 % measurement: rough
 needs evidence. Where the nominal demands no response (y_N^(r) ≡ 0, a constant setpoint),
 mismatch_rel is NaN and the band falls back on the ratio (≥ 10 at ±10 %: precise; < 3 at
