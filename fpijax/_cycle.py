@@ -1,4 +1,4 @@
-"""One control cycle, in the order of SPEC §3 (the paper's Figure 1 block diagram):
+"""One control cycle, in the order of docs/method.md (the paper's Figure 1 block diagram):
 
     measure → errors → kinematic block → adaptive law → model inverse → plant
     → realized response → metrics

@@ -1,6 +1,6 @@
 """The plant doctor: checks a declaration at its initial state before anything is simulated.
 
-What the controller relies on (SPEC §7.1) is checked for the **model** (the plant type at the
+What the controller relies on (docs/method.md) is checked for the **model** (the plant type at the
 model's parameters, from the model's own initial state, the one its floor run starts from):
 
 - the vector field returns one float derivative per declared state, as a tuple of scalars;
@@ -11,7 +11,7 @@ model's parameters, from the model's own initial state, the one its floor run st
 
 The **exact plant** (the config's ``plant.*``) is checked where it starts: its initial state
 and the first cycle's force need Q̂(s_0, r_des,0) must be finite, or it cannot start. Its true
-relative order may differ from the model's (SPEC §1: two_mass with b1 > 0 has order 3): that
+relative order may differ from the model's (two_mass with b1 > 0 has order 3, docs/method.md): that
 is an :class:`OrderWarning`, never a refusal.
 
 "Zero" is relative: ∂y^(j)/∂u is scaled to ∂y^(j)/∂u / Λ^j (Λ the mean kinematic pole, the
@@ -160,7 +160,7 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
     enable_x64()
     plant = static.plant
     probe = _probe_jit()
-    floor = params._replace(plant=params.model)  # the model's own run (SPEC §8's floor)
+    floor = params._replace(plant=params.model)  # the model's own run (the exact-model floor)
     key = probe_key(static)
     at_model = {k: np.asarray(v) for k, v in probe(floor, key).items()}
     raw = {k: np.asarray(v) for k, v in probe(params, key).items()}
@@ -326,7 +326,7 @@ def _zero_input(plant, dtype):
 
 
 def _nominal0(params, static):
-    """(y_N, …, y_N^(r)) at t = 0, as the loop computes them (SPEC §7.3)."""
+    """(y_N, …, y_N^(r)) at t = 0, as the loop computes them (docs/method.md)."""
     from fpijax._nominal import KINDS
 
     plant, kind = static.plant, KINDS[static.nominal]
@@ -448,7 +448,7 @@ def _output(plant, p):
 
 
 def _start(params, static, nominal):
-    """The initial state s_0 of ``params.plant`` (SPEC §1, §7.1), its structure checked."""
+    """The initial state s_0 of ``params.plant`` (docs/method.md), its structure checked."""
     plant = static.plant
     raw = _call(plant, "initial_state", plant.initial_state, nominal, params.plant)
     if isinstance(raw, list) or (hasattr(raw, "shape") and len(raw.shape) == 1):

@@ -1,4 +1,4 @@
-"""The backstepping kinematic block of order r (SPEC §3 step 3, §7.1).
+"""The backstepping kinematic block of order r (docs/method.md).
 
 The error hierarchy ξ1 = E (integrated tracking error), ξ_{i+1} = ξ_i' + Λ_i·ξ_i and
 ξ_{r+1}' = −Λ_{r+1}·ξ_{r+1} gives the error dynamics Π_{i=1..r+1}(d/dt + Λ_i) E = 0, i.e.
@@ -33,6 +33,6 @@ def desired_response(nominal_top, errors, integrated_error, coeffs):
     """
     r = len(errors)
     out = nominal_top
-    for j in reversed(range(r)):  # c_r·e_{r−1} first, as SPEC writes it
+    for j in reversed(range(r)):  # c_r·e_{r−1} first, as docs/method.md writes it
         out = out + coeffs[r - 1 - j] * errors[j]
     return out + coeffs[r] * integrated_error

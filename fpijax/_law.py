@@ -1,4 +1,4 @@
-"""The adaptive-law interface (SPEC §7.2), in the style of optax's GradientTransformation.
+"""The adaptive-law interface (docs/method.md), in the style of optax's GradientTransformation.
 
 A law turns the kinematic block's desired response r_des into the deformed response r_def
 that the model inverse receives. It is three pure functions over a NamedTuple state:

@@ -4,7 +4,7 @@ For ds/dt = f(s, u) with u held and an output h(s), the j-th time derivative of 
 flow is L_f^j h(s), with L_f h = ∇h · f. Nested ``jax.jvp`` computes these exactly (to
 rounding), never by finite differences. The model's r-th derivative is affine in u,
 y^(r) = A(s) + B(s)·u, so its force need is Q̂(s, r) = B⁻¹·(r − A), with B the Jacobian in u
-(SPEC §7.1). A plant's :class:`~fpijax._plant.ClosedForm` replaces these where present.
+(docs/method.md). A plant's :class:`~fpijax._plant.ClosedForm` replaces these where present.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Summaries are reduced inside the scan carry, so a summary-only run (what a sweep uses)
 stores nothing per cycle. With ``traces=True`` the per-cycle signals come out too.
 
-Divergence (SPEC §4, §7.1): at the first cycle n whose end state, force or deformed response
+Divergence (docs/method.md): at the first cycle n whose end state, force or deformed response
 is not finite, or whose max_i |e0,i| exceeds ``simulation.error_limit``, the point's carry
 freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on. What freezes
 is everything an output reads: the accumulators (``counted`` is False from cycle n on,
@@ -147,7 +147,7 @@ def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) ->
 
 
 def finalize(acc: Accumulators) -> dict:
-    """Accumulators → SPEC's summary names. Statistics over no cycles are NaN."""
+    """Accumulators → the summary names of docs/method.md. Statistics over no cycles are NaN."""
     n = acc.count
     some = n > 0
     nf = jnp.where(some, n, 1).astype(acc.sigma_d_sq.dtype)
@@ -212,7 +212,7 @@ def _nominal_chain(kind, params: RunParams, static: Static):
 
 
 def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
-    """s_0 from the plant's rule (SPEC §1, §7.4), with ``initial.*`` overrides applied."""
+    """s_0 from the plant's rule (docs/method.md), with ``initial.*`` overrides applied."""
     default = static.plant.initial_state(nominal0, params.plant)
     given = params.initial
     return tuple(
@@ -223,7 +223,7 @@ def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
 def closed_loop(params: RunParams, static: Static, traces: bool = False):
     """Run the closed loop for ``static.n_cycles`` cycles.
 
-    Returns ``(summary, traces)``: summary maps SPEC §4's names to scalars; traces maps
+    Returns ``(summary, traces)``: summary maps docs/method.md's names to scalars; traces maps
     :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles, or is None
     when ``traces`` is False. Pure and unjitted: callers jit (and vmap) it.
     """

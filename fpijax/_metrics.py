@@ -1,4 +1,4 @@
-"""Augmentation and the angle metric ∠_D (SPEC §4, §7.1): independent of the adaptive law.
+"""Augmentation and the angle metric ∠_D (docs/method.md): independent of the adaptive law.
 
 Signals of any length m are *augmented* to m + 1 components of common norm D,
 
@@ -17,7 +17,7 @@ import jax.numpy as jnp
 
 from fpijax._fastmath import asin
 
-# |x| ≥ D cannot be augmented; such inputs are clipped to this fraction of D (SPEC §3).
+# |x| ≥ D cannot be augmented; such inputs are clipped to this fraction of D (docs/method.md).
 CLIP = 1.0 - 1e-12
 
 

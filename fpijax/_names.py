@@ -1,4 +1,4 @@
-"""Output names of SPEC §4, in the order every output uses (no JAX import)."""
+"""Output names of docs/method.md, in the order every output uses (no JAX import)."""
 
 # Summaries of one run (a sweep stores one array of each per grid point).
 SUMMARY_NAMES = (
@@ -18,7 +18,7 @@ SUMMARY_NAMES = (
     "t_diverged",
 )
 
-# The significance ratios of SPEC §8: each point's sigma_*_max over that of its exact-model
+# The significance ratios of docs/method.md: each point's sigma_*_max over that of its exact-model
 # floor run (the same configuration with every plant parameter at the model's value).
 RATIO_NAMES = ("sigma_d_ratio", "sigma_q_ratio")
 

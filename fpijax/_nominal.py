@@ -1,4 +1,4 @@
-"""Nominal trajectories (SPEC §2, §7.3): y_N and its exact derivatives up to order r.
+"""Nominal trajectories (docs/method.md): y_N and its exact derivatives up to order r.
 
 - ``vdp``: a shifted van der Pol oscillator, m·x'' + μ·(x² − a²)·x' + k·x = 0, integrated by
   RK4 with the control cycle; y_N = offset + shift + x, where the offset is the plant's
@@ -25,7 +25,7 @@ from fpijax._jnp import jnp
 class NominalKind(NamedTuple):
     name: str
     keys: tuple[str, ...]
-    defaults: Mapping[str, float]  # defaults for every plant (SPEC §7.3)
+    defaults: Mapping[str, float]  # defaults for every plant (docs/method.md)
     units: Callable[[str, str], dict[str, str]]  # (y unit, t unit) → key → unit
     checks: Mapping[str, str]  # key → "positive" or "nonnegative"
     vector_keys: bool  # keys may be lists of m

@@ -1,4 +1,4 @@
-"""The plant contract (SPEC §7.1): a plant is declared once, and everything else is derived.
+"""The plant contract (docs/method.md): a plant is declared once, and everything else is derived.
 
 A :class:`Plant` names its states, its input/output count m and relative order r, its
 parameters (each a :class:`Param` with default, unit and allowed range), its vector field

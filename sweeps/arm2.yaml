@@ -1,6 +1,6 @@
 name: arm2
 description: >
-  The planar two-link arm (SPEC §7.4, two inputs and two outputs): the exact plant's
+  The planar two-link arm (docs/method.md, two inputs and two outputs): the exact plant's
   second link carries 1.5 kg, the model's 1 kg. Over the 10 s two-joint sine the adaptive
   controller keeps both joints within 1e-4 rad (sigma_d max 0.064 rad against the exact
   model's 1.3e-4 rad). Run figures draw one curve per joint (q1, q2).

@@ -5,7 +5,7 @@ description: >
   compares the adaptive and the non-adaptive controller. Their metrics are the floor that
   the discretisation of the control cycle leaves: only values well above it speak of
   parameter errors.
-# Every key not written here takes SPEC.md's `paper` preset default.
+# Every key not written here takes the two_mass plant's default (fpijax keys).
 controller:
   adaptive: true
 sweep:

@@ -25,7 +25,7 @@ input unit, the angles in rad, the ratios dimensionless). Each parameter is samp
 uniformly over its range. All samples run through
 :func:`fpijax.batch._sweep.evaluate_with_floors`, the sweep's vmapped-chunk engine (one
 compile), with each sample's exact-model floor run in the same call, so the outputs include
-the significance ratios of SPEC §8 (``sigma_d_ratio``, ``sigma_q_ratio``), which the
+the significance ratios of docs/method.md (``sigma_d_ratio``, ``sigma_q_ratio``), which the
 defaults read first. Over ``plant.*`` keys alone every sample shares one floor, and a
 ratio's indices equal its raw angle's; over ``model.*`` keys the floor moves with the
 sample and they differ.
@@ -66,7 +66,7 @@ from fpijax.io._config import (
 from fpijax.io._units import summary_unit
 
 METHODS = ("sobol", "morris")
-# The flags and counts are no output for variance analysis; the ratios are (SPEC §8).
+# The flags and counts are no output for variance analysis; the ratios are (docs/method.md).
 OUTPUTS = (*RATIO_NAMES, *REAL_SUMMARIES)
 DEFAULT_OUTPUTS = ("sigma_d_ratio", "sigma_q_ratio", "error_max")
 FIELDS = (

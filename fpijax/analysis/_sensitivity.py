@@ -27,7 +27,7 @@ How it is computed, and what was chosen:
   finite, but it holds only for relative changes below about floor/slope (often 1e-4); the
   tests compare it with central differences of matching step.
 
-What the table and the tornado chart read (SPEC §8: σ means nothing without its floor):
+What the table and the tornado chart read (docs/method.md: σ means nothing without its floor):
 
 - **Relative to the floor.** The exact-model floor run (every plant parameter at the
   model's value, plant-only ones at 0; the rest of the config as it is) is a second call of
@@ -135,7 +135,7 @@ def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str
 
 
 def floor_config(config: Config) -> Config:
-    """The exact-model floor run of SPEC §8: every plant parameter at the model's value
+    """The exact-model floor run of docs/method.md: every plant parameter at the model's value
     (a plant-only one, which the model form lacks, at 0); the rest as the config has it."""
     model = config.model
     return config.replace(

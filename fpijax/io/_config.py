@@ -3,7 +3,7 @@
 The schema is generated from the declarations: the plant type's parameters (default, unit,
 range), its state names (``initial.*``), its per-plant defaults of the other sections, the
 nominal kind's keys, and the common controller and simulation keys below. Every key is
-spelled as in SPEC.md (``plant.m2``, ``controller.D_q``, ...). A key left out takes its
+spelled as in docs/method.md (``plant.m2``, ``controller.D_q``, ...). A key left out takes its
 default, so a config holding only ``name: x`` is the paper preset. Anything unknown,
 mistyped or non-physical raises :class:`ConfigError`, whose message names the key, the value
 (capped by :func:`describe`) and what is allowed.
@@ -192,7 +192,7 @@ class KeySpec:
         return problem.removeprefix("one of ") if problem else ""
 
 
-# Common keys with their SPEC defaults and ranges (low, high, open low); the plant type may
+# Common keys with their defaults and ranges (low, high, open low); the plant type may
 # override the defaults. Units: {t} time, {y} output, {u} input, {r} the output's r-th
 # derivative (the units of Λ^r y).
 _CONTROLLER = (

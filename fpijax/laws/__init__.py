@@ -1,4 +1,4 @@
-"""The shipped adaptive laws: ``rotation`` (the paper's) and ``rfpt`` (SPEC §7.2)."""
+"""The shipped adaptive laws: ``rotation`` (the paper's) and ``rfpt`` (docs/method.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``rfpt``: Tar's Robust Fixed Point Transformation, per component (SPEC §7.2).
+"""``rfpt``: Tar's Robust Fixed Point Transformation, per component (docs/method.md).
 
     r_def,n = (r_def,n−1 + K)·(1 + B·tanh(A·(r_real,n−1 − r_des,n))) − K
 

@@ -1,4 +1,4 @@
-"""``rotation``: the rotational adaptive deformation of the paper (SPEC §3 step 4, §7.2).
+"""``rotation``: the rotational adaptive deformation of the paper (docs/method.md).
 
 Rotate the augmented previous realized response A(r_real,n−1) toward A(r_des,n), in the
 plane the two span, by λ times their angle; apply the same rotation to A(r_def,n−1) and keep

@@ -1,4 +1,4 @@
-"""``arm2``: a planar two-link arm with point masses at the link ends (SPEC §7.4).
+"""``arm2``: a planar two-link arm with point masses at the link ends (docs/method.md).
 
     M(q)·q'' + c(q, q') + g(q) + (b1·w1, b2·w2) = u,    y = (q1, q2)
 

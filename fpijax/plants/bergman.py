@@ -1,5 +1,5 @@
 """``bergman``: Bergman's minimal glucose–insulin model of a diabetic patient, with a meal
-(SPEC §7.4). Time in minutes.
+(docs/method.md). Time in minutes.
 
     G' = −p1·(G − Gb) − X·G + w·M      plasma glucose (mg/dL)
     X' = −p2·X + p3·(I − Ib)           remote insulin action (1/min)

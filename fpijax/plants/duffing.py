@@ -1,4 +1,4 @@
-"""``duffing``: a forced Duffing oscillator (SPEC §7.4), relative order 2, one input.
+"""``duffing``: a forced Duffing oscillator (docs/method.md), relative order 2, one input.
 
     m·x'' = u − b·x' − k·x − k3·x³,    y = x
 

@@ -1,4 +1,4 @@
-"""``two_mass``: the underactuated two-mass system of the paper's Figure 5 (SPEC §1).
+"""``two_mass``: the underactuated two-mass system of the paper's Figure 5 (docs/method.md).
 
     wall (x = 0) — spring 2 — m2 at q2 — spring 1 — m1 at q1  ← control force Q
 
@@ -48,7 +48,7 @@ def output(s, p):
 
 
 def equilibrium_elongation(target_force, p, iterations: int = 60):
-    """Δ1* with F1(Δ1*) = target_force (N), by Newton's method from target/k1 (SPEC §1).
+    """Δ1* with F1(Δ1*) = target_force (N), by Newton's method from target/k1 (docs/method.md).
 
     F1 is strictly increasing, so Newton converges; a fixed count keeps it jit- and
     vmap-friendly (it reaches rounding level within a handful of iterations).
@@ -118,7 +118,7 @@ def output_fourth(s, force, p):
 def force_need(s, model):
     """(a, b) with Q̂(s, r) = a + b·r for the frictionless model (N, N s⁴/m).
 
-    SPEC §3: Q̂ = F1 + m1·( q2'' + (m2·r − F1''·Δ1'² + k2·q2'') / F1' ), q2'' = (F1 − F2)/m2.
+    docs/method.md: Q̂ = F1 + m1·( q2'' + (m2·r − F1''·Δ1'² + k2·q2'') / F1' ), q2'' = (F1 − F2)/m2.
     """
     q1, q2, v1, v2 = s
     d1, d2, w = q1 - q2 - model.l1, q2 - model.l2, v1 - v2
@@ -135,7 +135,7 @@ def chain_slope(p):
 
 PLANT = Plant(
     name="two_mass",
-    doc="the paper's underactuated two-mass system with an asymmetric spring (SPEC §1)",
+    doc="the paper's underactuated two-mass system with an asymmetric spring (docs/method.md)",
     states=("q1", "q2", "v1", "v2"),
     outputs=("q2",),
     order=4,

@@ -405,7 +405,7 @@ def _zeros_note(sigma_q, tr) -> str:
 
 
 def _floor_of_run(result, metric: str):
-    """(floor, ratio) of σ_``metric``'s max from a run's summary (SPEC §8: the max over its
+    """(floor, ratio) of σ_``metric``'s max from a run's summary (docs/method.md: the max over its
     ratio), or (None, None) for a bare traces dict or a run without the ratio."""
     summary = getattr(result, "summary", None) or {}
     ratio = summary.get(f"sigma_{metric}_ratio")

@@ -1,7 +1,7 @@
 """Sweep maps for any plant: curves over one axis, a heatmap over two, and for a boolean
 axis (``controller.adaptive: {values: [false, true]}``) one curve or marker per value.
 
-What the maps read (SPEC §8): the significance **ratio**, ``sigma_d_ratio`` = max σ_d over
+What the maps read (docs/method.md): the significance **ratio**, ``sigma_d_ratio`` = max σ_d over
 the max σ_d of the same point's exact-model run (plant = model), on a log axis with a line
 at 1 ("indistinguishable from a perfect model"). σ_q's ratio joins it only where it adds
 information: where σ_q/σ_d is not nearly one constant over the grid (it varies by more than
