@@ -2,8 +2,9 @@
 library, write, report.
 
 JAX is imported only inside the commands that compute, so ``fpijax --help`` answers at
-once; ``fpijax check`` imports it for the plant doctor's one small compiled call. Every refusal (a bad config, an output directory that
-holds something, is locked, is a file or cannot be written) comes before computing, as one
+once; ``fpijax check`` imports it for the plant doctor's one small compiled call. Every
+refusal (a bad config, an output directory that holds something, is locked, is a file or
+cannot be written) comes before computing, as one
 ``fpijax: error: ...`` line and exit 2; warnings are ``fpijax: warning: ...`` lines.
 
 Default result directories: ``results/<name>/`` for ``sweep``, ``results/<name>-run/`` for
