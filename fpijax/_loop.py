@@ -3,7 +3,7 @@
 Summaries are reduced inside the scan carry, so a summary-only run (what a sweep uses)
 stores nothing per cycle. With ``traces=True`` the per-cycle signals come out too.
 
-Divergence (SPEC §4, §7.1): at the first cycle n whose end state, force or deformed response
+Divergence (docs/method.md): at the first cycle n whose end state, force or deformed response
 is not finite, or whose max_i |e0,i| exceeds ``simulation.error_limit``, the point's carry
 freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on. What freezes
 is everything an output reads: the accumulators (``counted`` is False from cycle n on,
@@ -50,7 +50,10 @@ class Accumulators(NamedTuple):
     error_max: jnp.ndarray
     force_max: jnp.ndarray
     phi_max: jnp.ndarray
+    mismatch_max: jnp.ndarray  # max |r_real − r_def| (unit of y^(r))
+    demand_max: jnp.ndarray  # max |y_N^(r)|, what the task demands (unit of y^(r))
     overflow: jnp.ndarray
+    overflow_q: jnp.ndarray
     diverged: jnp.ndarray
     t_diverged: jnp.ndarray
 
@@ -74,7 +77,10 @@ def _zero_acc(dtype) -> Accumulators:
         error_max=neg,
         force_max=neg,
         phi_max=neg,
+        mismatch_max=neg,
+        demand_max=neg,
         overflow=jnp.zeros((), jnp.int32),
+        overflow_q=jnp.zeros((), jnp.int32),
         diverged=jnp.zeros((), bool),
         t_diverged=jnp.full((), jnp.nan, dtype),
     )
@@ -103,7 +109,17 @@ def _largest(x):
     return jnp.max(jnp.abs(x)) if jnp.ndim(x) else jnp.abs(x)
 
 
-def _accumulate(acc: Accumulators, rec, error, counted, diverging, t) -> Accumulators:
+def _norm(x):
+    """Euclidean norm of an m-vector signal (|x| for a scalar), with a finite derivative at 0
+    (√'s is infinite there, and a forward-mode tangent would turn NaN)."""
+    if not jnp.ndim(x):
+        return jnp.abs(x)
+    sq = jnp.sum(x * x)
+    positive = sq > 0
+    return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
+
+
+def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) -> Accumulators:
     def add(total, x):
         return jnp.where(counted, total + x * x, total)
 
@@ -121,14 +137,17 @@ def _accumulate(acc: Accumulators, rec, error, counted, diverging, t) -> Accumul
         error_max=top(acc.error_max, error),
         force_max=top(acc.force_max, _largest(rec.force)),
         phi_max=top(acc.phi_max, rec.phi),
+        mismatch_max=top(acc.mismatch_max, _norm(rec.r_real - rec.r_def)),
+        demand_max=top(acc.demand_max, demand),
         overflow=acc.overflow + (counted & rec.overflow).astype(jnp.int32),
+        overflow_q=acc.overflow_q + (counted & rec.overflow_q).astype(jnp.int32),
         diverged=acc.diverged | diverging,
         t_diverged=jnp.where(newly, t, acc.t_diverged),
     )
 
 
 def finalize(acc: Accumulators) -> dict:
-    """Accumulators → SPEC's summary names. Statistics over no cycles are NaN."""
+    """Accumulators → the summary names of docs/method.md. Statistics over no cycles are NaN."""
     n = acc.count
     some = n > 0
     nf = jnp.where(some, n, 1).astype(acc.sigma_d_sq.dtype)
@@ -142,6 +161,13 @@ def finalize(acc: Accumulators) -> dict:
     def mx(m):
         return jnp.where(some, m, jnp.nan)
 
+    # A nominal whose r-th derivative is 0 on every counted cycle (a constant setpoint)
+    # demands nothing to compare with: mismatch_rel is NaN there (docs/method.md).
+    demanding = some & (acc.demand_max > 0)
+    mismatch_rel = jnp.where(
+        demanding, acc.mismatch_max / jnp.where(demanding, acc.demand_max, 1.0), jnp.nan
+    )
+
     return {
         "sigma_d_max": mx(acc.sigma_d_max),
         "sigma_d_rms": rms(acc.sigma_d_sq),
@@ -151,7 +177,10 @@ def finalize(acc: Accumulators) -> dict:
         "error_rms": rms(acc.error_sq),
         "force_max": mx(acc.force_max),
         "phi_max": mx(acc.phi_max),
+        "mismatch_max": mx(acc.mismatch_max),
+        "mismatch_rel": mismatch_rel,
         "overflow": acc.overflow,
+        "overflow_q": acc.overflow_q,
         "diverged": acc.diverged,
         "t_diverged": acc.t_diverged,
     }
@@ -183,7 +212,7 @@ def _nominal_chain(kind, params: RunParams, static: Static):
 
 
 def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
-    """s_0 from the plant's rule (SPEC §1, §7.4), with ``initial.*`` overrides applied."""
+    """s_0 from the plant's rule (docs/method.md), with ``initial.*`` overrides applied."""
     default = static.plant.initial_state(nominal0, params.plant)
     given = params.initial
     return tuple(
@@ -194,7 +223,7 @@ def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
 def closed_loop(params: RunParams, static: Static, traces: bool = False):
     """Run the closed loop for ``static.n_cycles`` cycles.
 
-    Returns ``(summary, traces)``: summary maps SPEC §4's names to scalars; traces maps
+    Returns ``(summary, traces)``: summary maps docs/method.md's names to scalars; traces maps
     :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles, or is None
     when ``traces`` is False. Pure and unjitted: callers jit (and vmap) it.
     """
@@ -220,13 +249,18 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         diverging = ~_all_finite(*checked) | (error > params.simulation.error_limit)
         frozen = carry.acc.diverged | diverging
         counted = ~frozen & (t >= params.simulation.t_skip)
-        acc = _accumulate(carry.acc, rec, error, counted, diverging, t)
+        acc = _accumulate(carry.acc, rec, error, _norm(nominal[r]), counted, diverging, t)
         out = None
         if traces:
             s = carry.memory.state
             signals = dict(zip(plant.states, s))
             signals.update(rec._asdict())
-            del signals["overflow"]
+            signals["r_clipped"] = signals.pop("overflow")
+            signals["q_clipped"] = signals.pop("overflow_q")
+            if plant.output_traces:  # outputs that are no state (a BIS index, say)
+                y = plant.output(s, params.plant)
+                signals.update({o: y if m == 1 else y[i] for i, o in
+                                enumerate(plant.outputs) if o in plant.output_traces})
             signals.update({name: fn(s, params.plant) for name, fn in plant.traces.items()})
             out = {k: jnp.where(frozen, jnp.nan, v) for k, v in signals.items()}
             out["t"] = t
