@@ -10,11 +10,24 @@ disk instead. The cache lives in the user cache directory::
 
 Like float64, it is switched on by the entry points, never at import of a library module.
 Under ``jax.distributed`` only process 0 writes entries (JAX's rule); every process reads.
+
+Trust. Loading a cache entry runs its code, so the directory must be this user's alone, as
+ssh requires of its keys: it is created 0700, and one that is not owned by the user, or is
+writable by group or others (or sits below such a folder without the sticky bit), is refused
+with a warning; the run then goes on with no cache at all, JAX's included. JAX's entries
+cannot be authenticated, so that check is all that guards them; fpijax's own entries
+(:mod:`fpijax.batch._executables`) are also signed with :func:`signing_key`, a per-user key
+kept outside the cache directory, and are checked before anything in them is read::
+
+    $FPIJAX_CACHE_KEY                      if set
+    $XDG_CONFIG_HOME/fpijax/cache.key      else, if XDG_CONFIG_HOME is set
+    ~/.config/fpijax/cache.key             else
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -44,9 +57,13 @@ def enable_compile_cache(path: str | Path | None = None) -> Path | None:
 
     where = Path(path) if path is not None else cache_dir()
     try:
-        where.mkdir(parents=True, exist_ok=True)
+        where.mkdir(mode=0o700, parents=True, exist_ok=True)
     except OSError as exc:
         warnings.warn(f"compile cache disabled: cannot create {where}: {exc}", stacklevel=2)
+        return None
+    problem = untrusted_dir(where)
+    if problem:
+        warnings.warn(f"compile cache disabled: {problem}", stacklevel=2)
         return None
     jax.config.update("jax_compilation_cache_dir", str(where))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
@@ -54,6 +71,107 @@ def enable_compile_cache(path: str | Path | None = None) -> Path | None:
     # sweep executable is hundreds of kB, above any such minimum.
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return where
+
+
+def untrusted_dir(where: Path) -> str | None:
+    """Why ``where`` (a directory) may hold entries written by someone else; None if it is
+    this user's alone: owned by the user and writable by no one else, as is every folder
+    above it (owned by the user or root, writable by others only with the sticky bit)."""
+    uid = os.getuid()
+    try:
+        st = os.stat(where)
+        if not stat.S_ISDIR(st.st_mode):
+            return f"{where} is not a directory"
+        if st.st_uid != uid:
+            return f"{where} is owned by uid {st.st_uid}, not by this user (uid {uid})"
+        if st.st_mode & 0o022:
+            return (
+                f"{where} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o}); "
+                f"make it the user's alone (chmod 700 {where}) to use it"
+            )
+        for parent in Path(os.path.realpath(where)).parents:
+            pst = os.stat(parent)
+            if pst.st_uid not in (uid, 0):
+                return f"{parent}, above {where}, is owned by uid {pst.st_uid}"
+            if pst.st_mode & 0o022 and not pst.st_mode & stat.S_ISVTX:
+                return (
+                    f"{parent}, above {where}, is writable by group or others without the "
+                    f"sticky bit (mode {stat.S_IMODE(pst.st_mode):04o})"
+                )
+    except OSError as exc:
+        return f"cannot check {where}: {exc.strerror or exc}"
+    if stat.S_IMODE(st.st_mode) & 0o077:
+        try:
+            os.chmod(where, 0o700)  # readable by others leaks nothing; kept owner-only anyway
+        except OSError:
+            pass
+    return None
+
+
+def key_path() -> Path:
+    """Where the per-user signing key of fpijax's cache entries lives (module docstring)."""
+    if os.environ.get("FPIJAX_CACHE_KEY"):
+        return Path(os.environ["FPIJAX_CACHE_KEY"]).expanduser()
+    base = os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config"
+    return Path(base).expanduser() / "fpijax" / "cache.key"
+
+
+_KEY_BYTES = 32
+_keys: dict[str, bytes | None] = {}
+
+
+def signing_key() -> bytes | None:
+    """This user's key for signing cache entries (created 0600 on first use), or None, with a
+    warning, where the key file is a link, not owned by the user, readable by group or
+    others, or cannot be made: fpijax's entries are then neither read nor written."""
+    path = key_path()
+    if str(path) in _keys:
+        return _keys[str(path)]
+    key = None
+    try:
+        key = _read_or_make_key(path)
+    except (OSError, ValueError) as exc:
+        warnings.warn(f"executable cache disabled: key file {path}: {exc}", stacklevel=2)
+    _keys[str(path)] = key
+    return key
+
+
+def _read_or_make_key(path: Path) -> bytes:
+    flags = os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, os.O_RDONLY | flags)
+    except FileNotFoundError:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | flags, 0o600)
+        except FileExistsError:  # another process made it first: read theirs
+            return _read_or_make_key(path)
+        try:
+            os.write(fd, os.urandom(_KEY_BYTES))
+        finally:
+            os.close(fd)
+        return _read_or_make_key(path)
+    except OSError:
+        if os.path.islink(path):
+            raise ValueError("is a symbolic link; refusing it") from None
+        raise
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ValueError("is not a regular file")
+        if st.st_uid != os.getuid():
+            raise ValueError(f"is owned by uid {st.st_uid}, not by this user")
+        if st.st_mode & 0o077:
+            raise ValueError(
+                f"is readable or writable by group or others (mode "
+                f"{stat.S_IMODE(st.st_mode):04o}); chmod 600 it, or remove it to make a new one"
+            )
+        key = os.read(fd, 4096)
+    finally:
+        os.close(fd)
+    if len(key) < _KEY_BYTES:
+        raise ValueError(f"holds {len(key)} bytes, fewer than {_KEY_BYTES}; remove it")
+    return key
 
 
 def cache_state() -> dict:

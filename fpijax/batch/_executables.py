@@ -22,11 +22,20 @@ JAX cache directory switched on (the entries live beside JAX's, named
 ``fpijax-exe-<key>``); under ``jax.distributed`` every process reads and writes it (writes
 are atomic). Any failure to read, write or load an entry falls back to compiling, with
 nothing lost.
+
+Loading an entry runs it (its payload is a pickle), so only this user's own entries are
+loaded. An entry is ``<hmac>\n<header>\n<payload>``: the hex HMAC-SHA256, under the user's
+key (:func:`fpijax.batch._cache.signing_key`, kept outside the cache), of everything after
+it. The HMAC is checked before anything else in the file is parsed; then the header must
+name this very key and the same inputs (:func:`build_inputs`, the static settings and the
+argument signature), so an entry renamed from another config's is a miss too. A failed check
+is a miss with a warning.
 """
 
 from __future__ import annotations
 
 import hashlib
+import hmac
 import json
 import math
 import os
@@ -37,7 +46,8 @@ from contextlib import contextmanager
 from functools import lru_cache
 from pathlib import Path
 
-FORMAT = "fpijax-executable-2"
+FORMAT = "fpijax-executable-3"
+_MAX_ENTRY_BYTES = 1 << 30
 
 
 @lru_cache(maxsize=1)
@@ -60,7 +70,62 @@ def _cpu_flags() -> str:
     return platform.processor()
 
 
-def entry_key(args, static, axes) -> str | None:
+# JAX_* variables that say where things are, not what a program computes.
+_PLACES = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_", "JAX_PLATFORMS", "JAX_COORD")
+
+
+def build_settings() -> dict[str, str]:
+    """What a compiled program depends on beyond the config and the package versions, read
+    without JAX: the fpijax source (sha256 of every file), ``XLA_FLAGS`` and the ``JAX_*``
+    settings in the environment (the compile options a user can change between runs). The
+    resume plan records it, and the processes of a sweep compare it before starting."""
+    options = {
+        k: v
+        for k, v in sorted(os.environ.items())
+        if k.startswith("JAX_") and not k.startswith(_PLACES)
+    }
+    return {
+        "fpijax source": _sources_digest(),
+        "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
+        "JAX_* environment": json.dumps(options, sort_keys=True),
+    }
+
+
+def cpu_digest() -> str:
+    """sha256 of the machine type and its CPU flags (the instruction sets a binary may use)."""
+    return hashlib.sha256(f"{platform.machine()} {_cpu_flags()}".encode()).hexdigest()
+
+
+def build_inputs() -> dict[str, str]:
+    """:func:`build_settings`, the JAX settings that change a traced program (read from JAX,
+    wherever they were set) and the CPU: what a cached executable must have been built for."""
+    import jax
+
+    options = {
+        name: str(getattr(jax.config, name, None))
+        for name in (
+            "jax_enable_x64",
+            "jax_default_matmul_precision",
+            "jax_numpy_dtype_promotion",
+            "jax_numpy_rank_promotion",
+            "jax_default_prng_impl",
+            "jax_threefry_partitionable",
+        )
+    }
+    return {
+        **build_settings(),
+        "jax options": json.dumps(options, sort_keys=True),
+        "cpu": cpu_digest(),
+    }
+
+
+class Key(str):
+    """A cache key (hex), carrying ``inputs``: the digests its entry's header must repeat."""
+
+    inputs: dict
+
+
+def entry_key(args, static, axes) -> Key | None:
     """The cache key of ``fn.lower(args, static, axes)`` (``args`` on one device), or None
     where the cache does not apply (see the module docstring)."""
     import jax
@@ -76,27 +141,24 @@ def entry_key(args, static, axes) -> str | None:
     if not is_shipped(static.plant):
         return None
     leaves, tree = jax.tree.flatten(args)
-    parts = [
-        FORMAT,
-        _sources_digest(),
-        jax.__version__,
-        jaxlib.__version__,
-        numpy.__version__,
-        sys.version,
-        platform.machine(),
-        _cpu_flags(),
-        os.environ.get("XLA_FLAGS", ""),
-        str(jax.config.jax_enable_x64),
-        str(jax.config.jax_default_matmul_precision),
-        str(jax.config.jax_numpy_dtype_promotion),
-        repr(static._replace(plant=static.plant.name)),
-        repr(axes),
+
+    def digest(*items: str) -> str:
+        return hashlib.sha256("\0".join(items).encode()).hexdigest()
+
+    inputs = {
+        **build_inputs(),
+        "versions": digest(jax.__version__, jaxlib.__version__, numpy.__version__, sys.version),
+        "static": digest(repr(static._replace(plant=static.plant.name)), repr(axes)),
         # A single-device program: the binary loads on any device of this kind.
-        repr(sorted({(d.platform, d.device_kind) for x in leaves for d in x.devices()})),
-        str(tree),
-        *(f"{x.shape} {x.dtype}" for x in leaves),
-    ]
-    return hashlib.sha256("\0".join(parts).encode()).hexdigest()
+        "signature": digest(
+            repr(sorted({(d.platform, d.device_kind) for x in leaves for d in x.devices()})),
+            str(tree),
+            *(f"{x.shape} {x.dtype}" for x in leaves),
+        ),
+    }
+    key = Key(digest(FORMAT, *(f"{k}={v}" for k, v in sorted(inputs.items()))))
+    key.inputs = inputs
+    return key
 
 
 @contextmanager
@@ -124,19 +186,61 @@ def _path(key: str) -> Path:
     return Path(jax.config.jax_compilation_cache_dir) / f"fpijax-exe-{key}"
 
 
-def load(key: str | None, args):
+def _warn(message: str) -> None:
+    import warnings
+
+    warnings.warn(message, stacklevel=3)
+
+
+def _read_entry(path: Path) -> bytes | None:
+    """The bytes of ``path`` (not followed if a link), or None where it does not exist."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        return None
+    with os.fdopen(fd, "rb") as f:
+        return f.read(_MAX_ENTRY_BYTES + 1)
+
+
+def _authentic(key: Key, blob: bytes, secret: bytes, path: Path) -> bytes | None:
+    """The header and payload of ``blob`` where its HMAC is right and its header names ``key``
+    and its inputs; None (with a warning) otherwise. Nothing is parsed before the HMAC."""
+    mac, sep, body = blob.partition(b"\n")
+    want = hmac.new(secret, body, hashlib.sha256).hexdigest().encode()
+    if not sep or len(blob) > _MAX_ENTRY_BYTES or not hmac.compare_digest(mac, want):
+        _warn(f"ignoring cache entry {path}: not signed with this user's key; compiling instead")
+        return None
+    header, sep, payload = body.partition(b"\n")
+    meta = json.loads(header)
+    if meta.get("format") != FORMAT:
+        return None
+    if meta.get("key") != str(key) or meta.get("inputs") != key.inputs:
+        _warn(f"ignoring cache entry {path}: it was written for other inputs; compiling instead")
+        return None
+    return meta, payload
+
+
+def load(key: Key | None, args):
     """(binary, program): the cached binary for ``key`` (see :func:`serialized`) and it
     loaded on the device of ``args``, called as ``program(args)``; None on a miss."""
     if key is None:
         return None
     import jax
 
+    from fpijax.batch._cache import signing_key
+
+    secret = signing_key()
+    if secret is None:
+        return None
+    path = _path(key)
     try:
-        blob = _path(key).read_bytes()
-        header, payload = blob.split(b"\n", 1)
-        meta = json.loads(header)
-        if meta.get("format") != FORMAT:
+        blob = _read_entry(path)
+        if blob is None:
             return None
+        checked = _authentic(key, blob, secret, path)
+        if checked is None:
+            return None
+        meta, payload = checked
         in_tree = jax.tree.structure(((args,), {}))
         out_tree = jax.tree.structure({name: 0 for name in meta["outputs"]})
         binary = payload, in_tree, out_tree
@@ -212,12 +316,18 @@ def on_devices(devices, binary, compiled, compile_on) -> list:
     return out
 
 
-def save(key: str | None, binary, args) -> bool:
-    """Store ``binary`` (:func:`serialized`) under ``key`` (atomically); False where it
-    cannot be stored."""
+def save(key: Key | None, binary, args) -> bool:
+    """Store ``binary`` (:func:`serialized`) under ``key`` (atomically), signed (module
+    docstring); False where it cannot be stored."""
     if key is None or binary is None:
         return False
     import jax
+
+    from fpijax.batch._cache import signing_key
+
+    secret = signing_key()
+    if secret is None:
+        return False
 
     try:
         payload, in_tree, out_tree = binary
@@ -227,12 +337,16 @@ def save(key: str | None, binary, args) -> bool:
             {name: 0 for name in outputs}
         ):
             return False
-        header = json.dumps({"format": FORMAT, "outputs": outputs}).encode()
+        header = json.dumps(
+            {"format": FORMAT, "key": str(key), "inputs": key.inputs, "outputs": outputs}
+        ).encode()
+        body = header + b"\n" + payload
+        mac = hmac.new(secret, body, hashlib.sha256).hexdigest().encode()
         path = _path(key)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".fpijax-exe-")
         try:
             with os.fdopen(fd, "wb") as f:
-                f.write(header + b"\n" + payload)
+                f.write(mac + b"\n" + body)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

@@ -9,8 +9,9 @@
 The flattened points are the sweep engine's batch in order (the grid in C order, then the
 floor points). ``plan.json`` holds ``config_hash`` (sha256 of the resolved config dict as
 JSON with sorted keys), ``grid_size``, ``points``, ``batch_size`` (points per chunk),
-``chunks``, the fpijax/jax versions, and ``checksum``: the sha256 of all of that, so an
-edited plan is told from a written one.
+``chunks``, the fpijax/jax versions with the fpijax source hash, ``XLA_FLAGS`` and the
+``JAX_*`` settings (:func:`fpijax.batch._executables.build_settings`), and ``checksum``: the
+sha256 of all of that, so an edited plan is told from a written one.
 
 A chunk's record holds its range ``[lo, hi]``, the sha256 and size of the ``.npz`` bytes, the
 config hash and a copy of the plan; the ``.npz`` itself also holds its range
@@ -18,10 +19,12 @@ config hash and a copy of the plan; the ``.npz`` itself also holds its range
 atomically (:mod:`fpijax.io._results`), so a sweep killed at any moment leaves only whole
 files, and a ``.npz`` is finished exactly when it is there.
 
-``fpijax sweep ... --resume`` checks the plan against the config (a different config or
-version is refused), keeps the finished chunks and computes the rest. The chunk layout is
-the plan's, whatever ``--batch-size`` or device count the resumed run has. Once the merged
-``summary.npz`` and ``manifest.json`` are written, ``chunks/`` is removed.
+``fpijax sweep ... --resume`` checks the plan against the config (a different config,
+version, source or XLA/JAX setting is refused, naming what changed: ``--rebuild-plan``
+cannot help there, since the chunks were computed by the other build), keeps the finished
+chunks and computes the rest. The chunk layout is the plan's, whatever ``--batch-size`` or
+device count the resumed run has. Once the merged ``summary.npz`` and ``manifest.json`` are
+written, ``chunks/`` is removed.
 
 What ``--resume`` does with a damaged directory (it never discards finished work silently):
 
@@ -102,10 +105,12 @@ def plan_checksum(plan: dict) -> str:
 
 
 def versions() -> dict[str, str]:
-    """The versions a chunk's numbers depend on (a resumed sweep must match them)."""
+    """The versions and build settings a chunk's numbers depend on (a resumed sweep must
+    match them): fpijax, jax, jaxlib, and :func:`~fpijax.batch._executables.build_settings`."""
     from importlib.metadata import PackageNotFoundError, version
 
     from fpijax import __version__
+    from fpijax.batch._executables import build_settings
 
     out = {"fpijax": __version__}
     for name in ("jax", "jaxlib"):
@@ -113,7 +118,7 @@ def versions() -> dict[str, str]:
             out[name] = version(name)
         except PackageNotFoundError:
             out[name] = "unknown"
-    return out
+    return {**out, **build_settings()}
 
 
 class ChunkStore:
@@ -287,9 +292,9 @@ class ChunkStore:
             )
         if plan["versions"] != versions():
             raise ResultsError(
-                f"{self.out}: the interrupted sweep there ran with {_fmt(plan['versions'])}; "
-                f"this is {_fmt(versions())}. Its chunks could differ in the last digits "
-                "from new ones: pass --force to start over, or resume with those versions"
+                f"{self.out}: the interrupted sweep there ran with another build: "
+                f"{_changes(plan['versions'], versions())}. Its chunks could differ in the last "
+                "digits from new ones: pass --force to start over, or resume with that build"
             )
         if plan["grid_size"] != self.grid_size:
             raise ResultsError(
@@ -558,7 +563,18 @@ def _mismatch(out: Path, what: str, theirs: Any, mine: str) -> str:
     )
 
 
-def _fmt(v: Any) -> str:
-    if not isinstance(v, dict):
+def _changes(theirs: Any, mine: dict[str, str]) -> str:
+    """What differs between the plan's recorded versions and settings and this run's."""
+    if not isinstance(theirs, dict):
         return "unknown versions"
-    return ", ".join(f"{str(k)[:40]} {str(x)[:40]}" for k, x in sorted(v.items()))
+
+    def show(value: Any) -> str:
+        text = "(not recorded)" if value is None else str(value)
+        return repr(text[:12] + "…" if len(text) == 64 else text[:80])
+
+    names = [*mine, *sorted(set(theirs) - set(mine), key=str)]
+    return "; ".join(
+        f"{str(k)[:40]} was {show(theirs.get(k))}, now {show(mine.get(k))}"
+        for k in names
+        if theirs.get(k) != mine.get(k)
+    )
