@@ -12,6 +12,12 @@ are finished, each process's timings) travel through the key-value store of JAX'
 coordination service, in :func:`share` and :func:`gather`. Every process must make the same
 sequence of these calls: keys are numbered by call order.
 
+Before JAX starts, :func:`preflight` has every process (``--coordinator``) show process 0 its
+process id and count, config hash, fpijax source hash, ``XLA_FLAGS``, ``JAX_*`` settings and
+CPU flags, over a small TCP exchange on the coordinator's own port; any disagreement, a
+duplicate or missing process or a taken port stops every process with exit 2 and a message,
+within ``$FPIJAX_PREFLIGHT_TIMEOUT`` (default 20 s).
+
 Nothing here starts JAX's backends: :func:`initialize` must run before any JAX computation,
 and :func:`process_id` / :func:`process_count` read the runtime's state, not ``jax.devices()``.
 
@@ -682,3 +688,272 @@ def gather(name: str, value: Any, timeout_s: float = WAIT_SECONDS) -> list | Non
         json.loads(_get(client, f"{key}/{i}", f"process {i}'s {name}", timeout_s))
         for i in range(1, process_count())
     ]
+
+
+# ---------------------------------------------------------------------------------------
+# Pre-flight: the processes compare what they were started with, before JAX starts.
+
+PREFLIGHT_TIMEOUT_ENV = "FPIJAX_PREFLIGHT_TIMEOUT"
+DEFAULT_PREFLIGHT_TIMEOUT = 20.0
+PREFLIGHT_EXIT = 2
+_PREFLIGHT_MAGIC = "fpijax-preflight-1"
+_ASK_AS_ZERO = 3.0  # how long a process 0 that finds its port taken waits for an answer there
+_MAX_LINE = 1 << 16
+# What every process must agree on, as the messages name it.
+_FACTS = {
+    "config hash": "the config (pass the same config file and --set overrides to every process)",
+    "fpijax source": "the fpijax source (install the same fpijax everywhere)",
+    "XLA_FLAGS": "XLA_FLAGS (set the same XLA_FLAGS for every process, or none)",
+    "JAX_* environment": "the JAX_* settings in the environment (set the same ones everywhere)",
+    "cpu": "the CPU (machine type and instruction-set flags: run on one kind of machine)",
+}
+
+
+class PreflightError(ConfigError):
+    """The processes of one sweep were not started alike (see :func:`preflight`): exit 2."""
+
+
+def preflight_facts(config) -> dict[str, str]:
+    """What the processes of a sweep compare before starting (:data:`_FACTS`)."""
+    import platform
+
+    from fpijax.batch._executables import _cpu_flags, build_settings
+    from fpijax.batch._resume import config_hash
+
+    return {
+        "config hash": config_hash(config),
+        **build_settings(),
+        "cpu": f"{platform.machine()} {_cpu_flags()}",
+    }
+
+
+def resolve_preflight_timeout() -> float:
+    """``$FPIJAX_PREFLIGHT_TIMEOUT`` (seconds), else :data:`DEFAULT_PREFLIGHT_TIMEOUT`."""
+    text = os.environ.get(PREFLIGHT_TIMEOUT_ENV)
+    if text is None:
+        return DEFAULT_PREFLIGHT_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value <= MAX_PEER_TIMEOUT:
+        raise ConfigError(f"{PREFLIGHT_TIMEOUT_ENV}: got {text[:40]!r}; allowed: seconds > 0")
+    return value
+
+
+def preflight(
+    coordinator: str,
+    num_processes: int,
+    process_id: int,
+    facts: dict[str, str],
+    timeout: float | None = None,
+) -> None:
+    """Before ``jax.distributed.initialize``: check that the processes of one sweep were
+    started alike, or raise :class:`PreflightError` (exit 2) on every one, naming the cause.
+
+    Process 0 listens on the coordinator's own port (which it must be able to take, since
+    the coordination service will; it lets go before the service starts) and every other
+    process connects there and sends one JSON line: its process id and count and ``facts``
+    (:func:`preflight_facts`: the config hash, fpijax source hash, XLA_FLAGS, JAX settings,
+    CPU). Process 0 compares each with its own as it arrives; once all have arrived alike it
+    answers "ok" to all, and at the first disagreement (another fact, another process count,
+    a process id twice or out of range) it answers every process with the error at once.
+    A process 0 that cannot take the port asks there as a client (a second process 0 is
+    told of the duplicate id) and otherwise reports the port taken. Every wait ends within
+    ``timeout`` (default :func:`resolve_preflight_timeout`): a process that does not come, or
+    a port held by a program that is not fpijax, ends the pre-flight with a message.
+    """
+    limit = resolve_preflight_timeout() if timeout is None else float(timeout)
+    deadline = time.monotonic() + limit
+    host, _, port_text = coordinator.rpartition(":")
+    host, port = host.strip("[]"), int(port_text)
+    mine = {
+        "magic": _PREFLIGHT_MAGIC,
+        "process_id": process_id,
+        "num_processes": num_processes,
+        "facts": facts,
+    }
+    if num_processes < 2:
+        return
+    who = f"process {process_id} of {num_processes}"
+    if process_id == 0:
+        try:
+            server = _listen(port)
+        except OSError as exc:
+            verdict = _ask(host, port, mine, min(deadline, time.monotonic() + _ASK_AS_ZERO))
+            if verdict is None:
+                raise PreflightError(
+                    f"{who}: the coordinator port {port} is taken on this host "
+                    f"({exc.strerror or exc}) by a program that is not an fpijax process 0: "
+                    "stop it, or choose another --coordinator port for every process"
+                ) from None
+            _settle(who, verdict)
+            return
+        with server:
+            _serve(server, mine, deadline, limit, who)
+        return
+    verdict = _ask(host, port, mine, deadline)
+    if verdict is None:
+        raise PreflightError(
+            f"{who}: no fpijax process 0 answered at {coordinator} within {limit:g} s "
+            f"(${PREFLIGHT_TIMEOUT_ENV}): is process 0 started, with this --coordinator, and "
+            "is that port free of other programs?"
+        )
+    _settle(who, verdict)
+
+
+def _settle(who: str, verdict: dict) -> None:
+    if verdict.get("ok") is True:
+        return
+    raise PreflightError(f"{who}: {str(verdict.get('error'))[:2000]}")
+
+
+def _listen(port: int):
+    import socket
+
+    if socket.has_dualstack_ipv6():
+        return socket.create_server(("", port), family=socket.AF_INET6, dualstack_ipv6=True)
+    return socket.create_server(("", port))
+
+
+def _read_line(conn, deadline: float) -> dict | None:
+    """One JSON object line from ``conn`` before ``deadline``; None if none comes."""
+    data = b""
+    while b"\n" not in data:
+        left = deadline - time.monotonic()
+        if left <= 0 or len(data) > _MAX_LINE:
+            return None
+        conn.settimeout(left)
+        chunk = conn.recv(4096)
+        if not chunk:
+            return None
+        data += chunk
+    try:
+        value = json.loads(data.split(b"\n", 1)[0])
+    except ValueError:
+        return None
+    if not isinstance(value, dict) or value.get("magic") != _PREFLIGHT_MAGIC:
+        return None
+    return value
+
+
+def _send(conn, value: dict) -> None:
+    try:
+        conn.settimeout(2.0)
+        conn.sendall(json.dumps({"magic": _PREFLIGHT_MAGIC, **value}).encode() + b"\n")
+    except OSError:
+        pass
+
+
+def _ask(host: str, port: int, mine: dict, deadline: float) -> dict | None:
+    """Send ``mine`` to the process 0 at ``host:port`` and return its verdict; None where
+    nothing that speaks the pre-flight answers before ``deadline``."""
+    import socket
+
+    while time.monotonic() < deadline:
+        left = deadline - time.monotonic()
+        try:
+            conn = socket.create_connection((host, port), timeout=max(0.05, min(2.0, left)))
+        except OSError:  # process 0 is not listening yet
+            time.sleep(min(0.2, max(0.0, deadline - time.monotonic())))
+            continue
+        with conn:
+            try:
+                conn.sendall(json.dumps(mine).encode() + b"\n")
+                return _read_line(conn, deadline)
+            except OSError:
+                return None
+    return None
+
+
+def _disagreement(mine: dict, theirs: dict, seen: dict) -> str | None:
+    """Why the process that sent ``theirs`` cannot run with process 0 (``mine``); None if it
+    can. ``seen``: the process ids already arrived."""
+    n, p = mine["num_processes"], theirs.get("process_id")
+    if theirs.get("num_processes") != n:
+        return (
+            f"process {p} was started with --num-processes {theirs.get('num_processes')}, "
+            f"process 0 with {n}: start every process with the same --num-processes"
+        )
+    if not isinstance(p, int) or isinstance(p, bool) or not 0 <= p < n:
+        return f"a process was started with --process-id {p!r}; allowed: 0 to {n - 1}"
+    if p == 0 or p in seen:
+        return (
+            f"two processes were started with --process-id {p}: give each of the {n} "
+            f"processes its own id, 0 to {n - 1}"
+        )
+    ours, other = mine["facts"], theirs.get("facts")
+    if not isinstance(other, dict):
+        return f"process {p} sent no facts to compare"
+    for name, what in _FACTS.items():
+        if ours.get(name) != other.get(name):
+            return (
+                f"process {p} differs from process 0 in {what}: its {name} is "
+                f"{_show(name, other.get(name), ours.get(name))}"
+            )
+    return None
+
+
+def _show(name: str, theirs: Any, ours: Any) -> str:
+    if name == "cpu" and isinstance(theirs, str) and isinstance(ours, str):
+        a, b = set(theirs.split()), set(ours.split())
+        return (
+            f"without {' '.join(sorted(b - a)[:10]) or '-'} and with "
+            f"{' '.join(sorted(a - b)[:10]) or '-'} beside process 0's"
+        )
+
+    def short(v: Any) -> str:
+        text = str(v)
+        return repr(text[:12] + "…" if len(text) == 64 else text[:200])
+
+    return f"{short(theirs)}, process 0's {short(ours)}"
+
+
+def _serve(server, mine: dict, deadline: float, limit: float, who: str) -> None:
+    import socket
+
+    n = mine["num_processes"]
+    peers: dict[int, socket.socket] = {}
+    others: list = []  # connections that sent a line that is not accepted
+    error = None
+    try:
+        while len(peers) < n - 1 and error is None:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                missing = sorted(set(range(1, n)) - set(peers))
+                error = (
+                    f"process 0 waited {limit:g} s (${PREFLIGHT_TIMEOUT_ENV}) for process(es) "
+                    f"{', '.join(map(str, missing))} of {n}, which did not come: start every "
+                    f"process, each with its own --process-id and --num-processes {n}"
+                )
+                break
+            server.settimeout(min(left, 0.5))
+            try:
+                conn, _ = server.accept()
+            except TimeoutError:
+                continue
+            theirs = _read_line(conn, min(deadline, time.monotonic() + 5.0))
+            if theirs is None:  # not an fpijax process, or one that went away
+                conn.close()
+                continue
+            error = _disagreement(mine, theirs, peers)
+            if error is None:
+                peers[theirs["process_id"]] = conn
+            else:
+                others.append(conn)
+        verdict = {"ok": error is None, "error": error}
+        for conn in [*peers.values(), *others]:
+            _send(conn, verdict)
+        # Let the others close first, so that the port is left free for the service.
+        until = time.monotonic() + 1.0
+        for conn in [*peers.values(), *others]:
+            try:
+                conn.settimeout(max(0.01, until - time.monotonic()))
+                conn.recv(1)
+            except OSError:
+                pass
+    finally:
+        for conn in [*peers.values(), *others]:
+            conn.close()
+    if error is not None:
+        raise PreflightError(f"{who}: {error}")

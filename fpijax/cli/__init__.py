@@ -378,6 +378,13 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
     from fpijax.batch import _distributed as distributed
 
     if store is None:
+        if args.coordinator is not None:  # processes started alike, before JAX starts
+            distributed.preflight(
+                args.coordinator,
+                args.num_processes,
+                args.process_id,
+                distributed.preflight_facts(config),
+            )
         distributed.initialize(
             args.coordinator, args.num_processes, args.process_id, peer_timeout=args.peer_timeout
         )
