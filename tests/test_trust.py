@@ -135,6 +135,8 @@ def test_a_key_file_others_can_read_is_refused(tmp_path):
     proc = cli(tmp_path / "a", env)
     assert "executable cache disabled" in proc.stderr and "group or others" in proc.stderr
     assert not list(cache.glob("fpijax-exe-*"))
+    again = cli(tmp_path / "again", env)  # JAX's own cache, in the checked folder, still serves
+    assert result(tmp_path / "again")[0]["compile_cache"]["hit"] is True, again.stderr
     link = tmp_path / "config" / "link.key"
     link.symlink_to(key)
     proc = cli(tmp_path / "b", {**env, "FPIJAX_CACHE_KEY": str(link)})

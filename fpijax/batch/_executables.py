@@ -140,6 +140,10 @@ def entry_key(args, static, axes) -> Key | None:
 
     if not is_shipped(static.plant):
         return None
+    from fpijax.batch._cache import signing_key
+
+    if signing_key() is None:  # no usable key: JAX's cache (a checked folder) stores it
+        return None
     leaves, tree = jax.tree.flatten(args)
 
     def digest(*items: str) -> str:
@@ -202,7 +206,7 @@ def _read_entry(path: Path) -> bytes | None:
         return f.read(_MAX_ENTRY_BYTES + 1)
 
 
-def _authentic(key: Key, blob: bytes, secret: bytes, path: Path) -> bytes | None:
+def _authentic(key: Key, blob: bytes, secret: bytes, path: Path) -> tuple[dict, bytes] | None:
     """The header and payload of ``blob`` where its HMAC is right and its header names ``key``
     and its inputs; None (with a warning) otherwise. Nothing is parsed before the HMAC."""
     mac, sep, body = blob.partition(b"\n")
