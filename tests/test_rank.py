@@ -193,3 +193,11 @@ def test_a_step_whose_plant_cannot_start_says_so_and_is_never_rough():
     assert k.status[-0.5] == "cannot start" and k.status[-0.1] == "measured"
     assert np.isnan(k.elasticity[-0.5]) and k.band != "can stay rough"
     assert "nostart" in result.table() and "k -50%" in result.table()
+
+
+def test_markdown_has_a_row_per_parameter_with_its_band(paper):
+    lines = paper.markdown().splitlines()
+    assert lines[0].startswith("| parameter | unit | E10 | E50 |")
+    assert len(lines) == 2 + len(paper.rows)
+    m1 = next(line for line in lines if line.startswith("| m1 |"))
+    assert m1.endswith("| moderate |") and "0.571" in m1

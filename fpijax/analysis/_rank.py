@@ -200,6 +200,21 @@ class RankResult:
         basis = [f"{r.key.removeprefix('plant.')}: {r.band}, {r.basis}" for r in self.rows]
         return "\n".join([title, fmt(head), *map(fmt, lines), *legend, *notes, "why:", *basis])
 
+    def markdown(self) -> str:
+        """The ranked table as Markdown (for a report or a README): E10, E50, the ratio per
+        step (marked as in :meth:`table`), the errors at the worst step and the band."""
+        y = self.config.plant_type.unit("y")
+        head = ["parameter", "unit", "E10", "E50", *[_step_label(s) for s in STEPS],
+                f"error adaptive / fixed ({y})", "answer"]
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for r in self.rows:
+            fixed = "diverged" if r.fixed_diverged else _num(r.error_fixed, ".2e")
+            cells = [r.key.removeprefix("plant."), r.unit or "—", _num(r.E10, ".3g"),
+                     _num(r.E50, ".3g"), *[_cell(r.ratio[s], r.status[s]) for s in STEPS],
+                     f"{_num(r.error_adaptive, '.2e')} / {fixed}", r.band]
+            lines.append("| " + " | ".join(cells) + " |")
+        return "\n".join(lines)
+
     def to_dict(self) -> dict:
         return json_ready(
             {
