@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpijax._checks import config_source
 from fpijax._precision import enable_x64
 from fpijax.io._config import Config, check_resources, load_config, normalize_overrides
 from fpijax.io._results import RunResult, summary_to_python
@@ -24,6 +25,7 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     the same compiled call; its sigma_*_max divide the run's into ``sigma_d_ratio`` and
     ``sigma_q_ratio``.
     """
+    config_source(config)  # issue 19: a ConfigError naming a bad argument, not a TypeError
     cfg = load_config(config, normalize_overrides(overrides))
     check_resources(
         cfg,

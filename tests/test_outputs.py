@@ -22,6 +22,7 @@ from fpijax.io._results import (
     LOCK,
     DirectoryWarning,
     FiguresWarning,
+    LinkError,
     ResultsError,
     claim,
     lock_holder,
@@ -191,9 +192,9 @@ def test_a_tampered_listing_is_refused_and_nothing_outside_changes(tmp_path, lin
     assert (tmp_path / "outside.txt").read_text() == "mine" and (out / "a.json").exists()
 
 
-def test_a_listed_folder_replaced_by_a_link_out_is_not_followed(tmp_path):
+def test_a_listed_folder_replaced_by_a_link_out_is_refused_and_not_followed(tmp_path):
     out = tmp_path / "r"
-    fpijax_folder(out, ("sub/a.json",))
+    fpijax_folder(out, ("sub/a.json", "b.json"))
     outside = tmp_path / "outside"
     outside.mkdir()
     (outside / "a.json").write_text("mine")
@@ -201,11 +202,11 @@ def test_a_listed_folder_replaced_by_a_link_out_is_not_followed(tmp_path):
         p.unlink()
     (out / "sub").rmdir()
     (out / "sub").symlink_to(outside)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DirectoryWarning)
+    with pytest.raises(LinkError, match=r"r/sub is a symbolic link"):
         with result_directory(out, True):
             pass
     assert (outside / "a.json").read_text() == "mine"
+    assert (out / "b.json").exists()  # decided before removing: nothing was removed
 
 
 @pytest.mark.parametrize("where", ["file", "under-file"])

@@ -24,7 +24,7 @@ from fpijax.batch._resume import (
 )
 from fpijax.batch._sweep import SUMMARY_NAMES
 from fpijax.io._config import load_config
-from fpijax.io._results import ResultsError
+from fpijax.io._results import LISTING, ResultsError
 
 # 41 grid points + the floor point in chunks of 2: 21 chunk files, each a few tens of ms.
 KILLABLE = [
@@ -200,8 +200,8 @@ def test_damaged_chunks_are_recomputed_with_a_warning(killed, tmp_path, env):
         ),
         (lambda d: _edit_plan(d, grid_size=40), ["checksum"]),
         (lambda d: _edit_plan(d, batch_size="x"), ["batch_size"]),
-        (lambda d: (d / "manifest.json").write_text('{"config_ha'), ["manifest.json", "JSON"]),
-        (lambda d: (d / "manifest.json").write_text("[]"), ["manifest.json", "JSON list"]),
+        (lambda d: _damaged_manifest(d, '{"config_ha'), ["manifest.json", "JSON"]),
+        (lambda d: _damaged_manifest(d, "[]"), ["manifest.json", "JSON list"]),
     ],
     ids=["list", "binary", "truncated", "edited", "bad-type", "manifest-cut", "manifest-list"],
 )
@@ -218,6 +218,13 @@ def test_a_damaged_plan_or_manifest_exits_2_and_keeps_the_chunks(
         assert word in proc.stderr, proc.stderr
     assert "--force" in proc.stderr
     assert snapshot(out / CHUNKS_DIR) == before  # nothing was removed or rewritten
+
+
+def _damaged_manifest(out, text):
+    """A manifest.json that fpijax wrote (its listing names it), then damaged."""
+    with open(out / LISTING, "a") as f:
+        f.write('{"file": "manifest.json"}\n')
+    (out / "manifest.json").write_text(text)
 
 
 def _edit_plan(out, **changes):
@@ -314,7 +321,7 @@ def test_leftovers_of_a_killed_write_are_cleaned_silently(tmp_path, recwarn):
     interrupted_store(out)
     folder = out / CHUNKS_DIR
     shutil.copy(folder / "8-16.json", folder / "16-24.json")  # killed before its .npz
-    (folder / ".16-24.npz.abc.tmp").write_bytes(b"half")
+    (folder / ".16-24.npz.abc12345.tmp").write_bytes(b"half")
     assert resume(out).begin(62, 8, SUMMARY_NAMES) == (8, [(0, 8), (8, 16)])
     assert not [w for w in recwarn if issubclass(w.category, ChunkWarning)]
     assert sorted(p.name for p in folder.iterdir()) == [
@@ -439,7 +446,7 @@ def test_a_resumed_store_skips_finished_chunks_in_process(tmp_path):
     names = sorted(p.name for p in chunk_files(out))
     assert names == ["0-2.npz", "2-4.npz", "4-6.npz"]  # 5 points + the floor point
     (out / CHUNKS_DIR / "2-4.npz").unlink()
-    (out / CHUNKS_DIR / ".4-6.npz.junk.tmp").write_bytes(b"half")  # as a SIGKILL leaves it
+    (out / CHUNKS_DIR / ".4-6.npz.junk_123.tmp").write_bytes(b"half")  # as a SIGKILL leaves it
     store = ChunkStore.open(out, load_config(cfg), resume=True)
     again = fpijax.sweep(cfg, batch_size=4, store=store)  # the plan's chunks of 2 win
     assert again.manifest["resumed_chunks"] == 2 and again.manifest["batch_size"] == 2

@@ -21,7 +21,12 @@ files, and a ``.npz`` is finished exactly when it is there.
 ``fpijax sweep ... --resume`` checks the plan against the config (a different config or
 version is refused), keeps the finished chunks and computes the rest. The chunk layout is
 the plan's, whatever ``--batch-size`` or device count the resumed run has. Once the merged
-``summary.npz`` and ``manifest.json`` are written, ``chunks/`` is removed.
+``summary.npz`` and ``manifest.json`` are written, the chunk files are removed, and
+``chunks/`` with them if that empties it: only the files fpijax wrote (the directory's
+listing names them, :mod:`fpijax.io._files`; a file of the user's there stays), never a
+tree. Every file of ``chunks/`` is read, written and removed without following a link; a
+link (or special file) where a chunk file, ``plan.json`` or ``chunks/`` belongs is refused
+(:class:`~fpijax.io._files.LinkError`, exit 2) before anything is removed.
 
 What ``--resume`` does with a damaged directory (it never discards finished work silently):
 
@@ -31,8 +36,9 @@ What ``--resume`` does with a damaged directory (it never discards finished work
   :class:`ChunkWarning` naming the file and why;
 - a missing, unreadable or edited ``plan.json`` beside finished chunks is refused
   (:class:`~fpijax.io._results.ResultsError`, exit 2), nothing removed. Every chunk record
-  holds a copy of the plan, so ``rebuild_plan=True`` (``--rebuild-plan``) rebuilds it from
-  them (after checking it against the config, like a plan on disk), with a warning;
+  holds a copy of the plan, so ``rebuild_plan=True`` (``--resume --rebuild-plan``) rebuilds
+  it from them (after checking it against the config, like a plan on disk), with a
+  warning; the refusal names that option;
 - an unreadable ``manifest.json`` (the record of a finished sweep) is refused (exit 2).
 
 No JAX here: the directory is checked before anything is computed.
@@ -45,7 +51,6 @@ import io
 import json
 import math
 import re
-import shutil
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -53,7 +58,20 @@ from typing import Any
 
 import numpy as np
 
-from fpijax.io._results import ResultsError, prepare_directory, write_bytes, write_json
+from fpijax.io._files import (
+    BOOKKEEPING,
+    LinkError,
+    ResultsError,
+    entry_kind,
+    list_folder,
+    owned,
+    prepare_directory,
+    read_file,
+    remove_files,
+    remove_written,
+    write_bytes,
+    write_json,
+)
 
 CHUNKS_DIR = "chunks"
 PLAN_FILE = "plan.json"
@@ -61,6 +79,8 @@ PLAN_FORMAT = 2
 RANGE_NAME = "chunk_range"  # the [lo, hi] stored inside each chunk's .npz
 _CHUNK_FILE = re.compile(r"^(\d+)-(\d+)\.npz$")
 _RECORD_FILE = re.compile(r"^(\d+)-(\d+)\.json$")
+# The temporaries of fpijax.io._files.atomic_open: ".<name>.<8 characters>.tmp".
+_TMP_FILE = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")
 _PLAN_FIELDS = {
     "format": int,
     "config_hash": str,
@@ -148,7 +168,10 @@ class ChunkStore:
 
     def found(self) -> int:
         """How many chunk files the directory holds now."""
-        return len(_chunk_files(self.path))
+        return len(_chunk_names(self.out))
+
+    def _rel(self, name: str) -> str:
+        return f"{CHUNKS_DIR}/{name}"
 
     @classmethod
     def open(
@@ -168,8 +191,9 @@ class ChunkStore:
           or report it finished (``complete``) when ``manifest.json`` is there; a missing or
           empty ``out`` starts a fresh sweep. A missing or damaged ``chunks/plan.json``
           beside finished chunks is refused, unless ``rebuild_plan``: then it is rebuilt
-          from the chunks' records. ``rebuild_plan=None`` means the caller offers no such
-          option (the refusal then does not suggest it).
+          from the chunks' records. ``rebuild_plan=False`` (``--resume`` without
+          ``--rebuild-plan``) and None (a library caller) both name that remedy in the
+          refusal.
         """
         from fpijax.batch._grid import parse_grid
 
@@ -205,15 +229,17 @@ class ChunkStore:
 
     def _open_resume(self, rebuild_plan: bool | None) -> None:
         out, plan_path = self.out, self.path / PLAN_FILE
-        if (out / "manifest.json").exists() or (out / "manifest.json").is_symlink():
+        if _kind(out, "manifest.json") is not None:
             self._check_finished()
             self.complete = True
             return
-        chunks = _chunk_files(self.path)
-        records = _record_files(self.path)
-        if plan_path.exists() or plan_path.is_symlink():
+        chunks = _chunk_names(out)
+        records = _record_names(out)
+        if _kind(out, self._rel(PLAN_FILE)) is not None:
             try:
-                plan = _read_plan(plan_path)
+                plan = _valid_plan(_read_json(out, self._rel(PLAN_FILE), _MAX_PLAN_BYTES))
+            except LinkError:
+                raise
             except ResultsError as exc:
                 if getattr(exc, "old", False):
                     raise ResultsError(
@@ -236,7 +262,7 @@ class ChunkStore:
                 )
             plan = self._rebuild(records, f"{PLAN_FILE} was missing")
         else:
-            others = [p for p in out.iterdir() if p.name != CHUNKS_DIR] if out.exists() else []
+            others = [n for n in list_folder(out, "") if n not in (CHUNKS_DIR, *BOOKKEEPING)]
             if others:
                 raise ResultsError(
                     f"{out} holds results but no interrupted sweep ({CHUNKS_DIR}/{PLAN_FILE} is "
@@ -252,7 +278,7 @@ class ChunkStore:
         """``manifest.json`` is there: it must be a finished sweep of this config."""
         path = self.out / "manifest.json"
         try:
-            done = _read_json(path, _MAX_MANIFEST_BYTES)
+            done = _read_json(self.out, "manifest.json", _MAX_MANIFEST_BYTES)
             if not isinstance(done, dict):
                 raise ResultsError(f"holds a JSON {type(done).__name__}, not an object")
             theirs = done.get("config_hash")
@@ -260,13 +286,15 @@ class ChunkStore:
                 theirs = config_hash(done["config"])
             if not isinstance(theirs, str):
                 raise ResultsError("records no config_hash")
+        except LinkError:
+            raise
         except ResultsError as exc:
-            chunks = _chunk_files(self.path)
+            chunks = _chunk_names(self.out)
             hint = (
                 f"{self.path} still holds {len(chunks)} chunk(s) of the sweep: remove "
                 f"{path} and pass --resume again to finish it from them, or pass --force "
                 "to start over"
-                if chunks and (self.path / PLAN_FILE).exists()
+                if chunks and _kind(self.out, self._rel(PLAN_FILE)) is not None
                 else "pass --force to run the sweep again, or choose another --out"
             )
             raise ResultsError(
@@ -274,7 +302,7 @@ class ChunkStore:
             ) from None
         if theirs != self.config_hash:
             raise ResultsError(_mismatch(self.out, "finished sweep", theirs, self.config_hash))
-        if not (self.out / "summary.npz").is_file():
+        if _kind(self.out, "summary.npz") is None:
             raise ResultsError(
                 f"{self.out}: manifest.json says the sweep finished, but summary.npz is "
                 "missing; pass --force to run the sweep again, or choose another --out"
@@ -297,14 +325,16 @@ class ChunkStore:
                 f"match the config's {self.grid_size}; pass --force"
             )
 
-    def _rebuild(self, records: list[Path], why: str) -> dict:
+    def _rebuild(self, records: list[str], why: str) -> dict:
         """The plan the chunk records agree on, written to plan.json (with a warning)."""
         plans: dict[str, dict] = {}
         used = 0
-        for path in records:
+        for name in records:
             try:
-                record = _read_json(path, _MAX_PLAN_BYTES)
+                record = _read_json(self.out, self._rel(name), _MAX_PLAN_BYTES)
                 plan = _valid_plan(record.get("plan") if isinstance(record, dict) else None)
+            except LinkError:
+                raise
             except ResultsError:
                 continue
             plans.setdefault(plan["checksum"], plan)
@@ -321,7 +351,7 @@ class ChunkStore:
             )
         (plan,) = plans.values()
         self._check_plan(plan, self.path / PLAN_FILE)
-        write_json(self.path / PLAN_FILE, plan)
+        write_json(self.path / PLAN_FILE, plan, root=self.out)
         warnings.warn(
             f"{self.path / PLAN_FILE}: {why}; rebuilt it from the records of {used} chunk(s)",
             ChunkWarning,
@@ -335,7 +365,10 @@ class ChunkStore:
         A new sweep writes ``plan.json`` with ``batch_size`` points per chunk; a resumed one
         keeps its plan's. Returns (points per chunk, sorted finished (start, stop) ranges).
         A finished file that fails its check (see the module docstring) is removed and
-        computed again, with a :class:`ChunkWarning`.
+        computed again, with a :class:`ChunkWarning`; so are a killed write's temporaries
+        and a record whose ``.npz`` was never written, silently. Every file is checked
+        before the first is removed (a link is refused, :class:`LinkError`), and only files
+        fpijax wrote are removed (:func:`fpijax.io._files.remove_files`).
         """
         if self.plan is None:
             plan = {
@@ -349,7 +382,7 @@ class ChunkStore:
             }
             plan["checksum"] = plan_checksum(plan)
             self.plan = plan
-            write_json(self.path / PLAN_FILE, self.plan)
+            write_json(self.path / PLAN_FILE, self.plan, root=self.out)
         elif self.plan["points"] != points:
             raise ResultsError(
                 f"{self.path / PLAN_FILE}: {self.plan['points']} points, but "
@@ -358,20 +391,20 @@ class ChunkStore:
         batch = int(self.plan["batch_size"])
         expected = {(lo, min(lo + batch, points)) for lo in range(0, points, batch)}
         self._loaded.clear()
-        try:
-            entries = sorted(self.path.iterdir())
-        except FileNotFoundError:
-            entries = []
-        for p in entries:
-            if p.name.startswith(".") and p.name.endswith(".tmp"):
-                p.unlink(missing_ok=True)  # left by a write that was killed
+        entries = list_folder(self.out, CHUNKS_DIR)
+        present = set(entries)
+        doomed: list[str] = []
+        for name in entries:
+            p = self.path / name
+            if _TMP_FILE.match(name):
+                doomed.append(name)  # left by a write that was killed
                 continue
-            m = _CHUNK_FILE.match(p.name) or _RECORD_FILE.match(p.name)
+            m = _CHUNK_FILE.match(name) or _RECORD_FILE.match(name)
             if not m:
                 continue
             lo, hi = int(m[1]), int(m[2])
             if (lo, hi) not in expected:
-                if p.suffix == ".npz":
+                if name.endswith(".npz"):
                     warnings.warn(
                         f"{p}: not a chunk of this sweep's plan ({batch} points per chunk); "
                         "ignored",
@@ -379,32 +412,45 @@ class ChunkStore:
                         stacklevel=2,
                     )
                 continue
-            if p.suffix == ".json":
-                if not p.with_suffix(".npz").exists():
-                    p.unlink(missing_ok=True)  # the .npz write after it was killed
+            if name.endswith(".json"):
+                if f"{lo}-{hi}.npz" not in present:
+                    _kind(self.out, self._rel(name))  # a link is refused, not removed
+                    doomed.append(name)  # the .npz write after it was killed
                 continue
-            arrays, problem = self._verify(p, lo, hi, names)
+            arrays, problem = self._verify(name, lo, hi, names)
             if problem is None:
                 self._loaded[(lo, hi)] = arrays
                 continue
             warnings.warn(
                 f"{p}: {problem}; computing chunk {lo}-{hi} again", ChunkWarning, stacklevel=2
             )
-            p.unlink(missing_ok=True)
-            p.with_suffix(".json").unlink(missing_ok=True)
+            doomed += [name, f"{lo}-{hi}.json"]
+        doomed = [n for n in doomed if n in present]
+        foreign = [
+            n for n in doomed if not _TMP_FILE.match(n) and not owned(self.out, self._rel(n))
+        ]
+        if foreign:
+            raise ResultsError(
+                f"{self.path / foreign[0]} exists and fpijax did not write it (its listing "
+                "does not name it): not replacing it; move it away, or choose another --out"
+            )
+        remove_files(self.out, [self._rel(n) for n in doomed], _is_chunk_name)
         return batch, sorted(self._loaded)
 
-    def _verify(self, path: Path, lo: int, hi: int, names: Sequence[str]):
-        """(arrays, None) for a chunk that passes every check, else (None, why not)."""
-        record_path = path.with_suffix(".json")
-        if not record_path.is_file():
-            return None, f"no checksum record ({record_path.name})"
+    def _verify(self, name: str, lo: int, hi: int, names: Sequence[str]):
+        """(arrays, None) for a chunk that passes every check, else (None, why not). A link
+        or special file where the chunk or its record belongs is refused (LinkError)."""
+        record_name = f"{lo}-{hi}.json"
+        if _kind(self.out, self._rel(record_name)) is None:
+            return None, f"no checksum record ({record_name})"
         try:
-            record = _read_json(record_path, _MAX_PLAN_BYTES)
+            record = _read_json(self.out, self._rel(record_name), _MAX_PLAN_BYTES)
+        except LinkError:
+            raise
         except ResultsError as exc:
-            return None, f"its checksum record {record_path.name} is unreadable ({exc})"
+            return None, f"its checksum record {record_name} is unreadable ({exc})"
         if not isinstance(record, dict):
-            return None, f"its checksum record {record_path.name} is not a JSON object"
+            return None, f"its checksum record {record_name} is not a JSON object"
         if record.get("range") != [lo, hi]:
             return None, (
                 f"its checksum record is that of chunk {_range_text(record.get('range'))} "
@@ -417,7 +463,9 @@ class ChunkStore:
         ):
             return None, "its checksum record belongs to another sweep or plan"
         try:
-            data = path.read_bytes()
+            data = read_file(self.out, self._rel(name))
+        except (FileNotFoundError, NotADirectoryError):
+            return None, "gone"
         except OSError as exc:
             return None, f"unreadable ({_os_reason(exc)})"
         if len(data) != record.get("bytes") or hashlib.sha256(data).hexdigest() != record.get(
@@ -428,7 +476,7 @@ class ChunkStore:
                 "(edited, truncated, or another chunk copied over it)"
             )
         try:
-            with np.load(io.BytesIO(data)) as npz:
+            with np.load(io.BytesIO(data), allow_pickle=False) as npz:
                 arrays = {k: npz[k] for k in npz.files}
         except Exception as exc:  # numpy raises many kinds for a damaged archive
             return None, f"unreadable ({type(exc).__name__})"
@@ -459,37 +507,54 @@ class ChunkStore:
             "config_hash": self.config_hash,
             "plan": self.plan,
         }
-        write_json(self.path / f"{lo}-{hi}.json", record)
-        write_bytes(self.path / f"{lo}-{hi}.npz", data)
+        write_json(self.path / f"{lo}-{hi}.json", record, root=self.out)
+        write_bytes(self.path / f"{lo}-{hi}.npz", data, root=self.out)
 
     def remove(self) -> None:
-        """Delete ``chunks/`` (after the merged result is written)."""
-        shutil.rmtree(self.path, ignore_errors=True)
+        """Remove the chunk files (after the merged result is written): only those fpijax
+        wrote, and ``chunks/`` itself if that empties it (a file of the user's there stays,
+        with a warning)."""
+        remove_written(self.out, CHUNKS_DIR, _is_chunk_name)
 
 
-def _chunk_files(folder: Path) -> list[Path]:
+def _is_chunk_name(name: str) -> bool:
+    """A name fpijax gives a file of chunks/ (outside a claimed directory, the only ones
+    it removes there)."""
+    return name == PLAN_FILE or bool(_CHUNK_FILE.match(name) or _RECORD_FILE.match(name))
+
+
+def _kind(out: Path, rel: str) -> str | None:
+    """ "file", "dir" or None for ``out/rel``; LinkError for a link or special file."""
+    kind = entry_kind(out, rel)
+    if kind == "link":
+        raise LinkError(
+            f"{Path(out) / rel} is a symbolic link or special file, where fpijax keeps its "
+            "own file; fpijax never follows, writes through or removes it: remove it "
+            "yourself, or choose another --out"
+        )
+    return kind
+
+
+def _chunk_names(out: Path) -> list[str]:
+    return [n for n in list_folder(out, CHUNKS_DIR) if _CHUNK_FILE.match(n)]
+
+
+def _record_names(out: Path) -> list[str]:
+    return [n for n in list_folder(out, CHUNKS_DIR) if _RECORD_FILE.match(n)]
+
+
+def _read_json(out: Path, rel: str, limit: int) -> Any:
+    """The JSON in ``out/rel``; ResultsError (a short reason) if it cannot be read as JSON,
+    LinkError (not a short reason: a refusal) if it is a link or special file."""
     try:
-        return [p for p in folder.iterdir() if _CHUNK_FILE.match(p.name)]
-    except (FileNotFoundError, NotADirectoryError):
-        return []
-
-
-def _record_files(folder: Path) -> list[Path]:
-    try:
-        return sorted(p for p in folder.iterdir() if _RECORD_FILE.match(p.name))
-    except (FileNotFoundError, NotADirectoryError):
-        return []
-
-
-def _read_json(path: Path, limit: int) -> Any:
-    """The JSON in ``path``; ResultsError (a short reason) if it cannot be read as JSON."""
-    try:
-        if not path.is_file():
+        if _kind(out, rel) != "file":
             raise ResultsError("not a regular file")
-        if path.stat().st_size > limit:
-            raise ResultsError(f"{path.stat().st_size} bytes, more than such a file holds")
-        text = path.read_bytes().decode("utf-8")
+        text = read_file(out, rel, limit).decode("utf-8")
         return json.loads(text)
+    except LinkError:
+        raise
+    except ResultsError as exc:
+        raise ResultsError(str(exc).removeprefix(f"{Path(out) / rel}: ")) from None
     except OSError as exc:
         raise ResultsError(f"unreadable ({_os_reason(exc)})") from None
     except UnicodeDecodeError:
@@ -498,10 +563,6 @@ def _read_json(path: Path, limit: int) -> Any:
         raise ResultsError("nested too deeply") from None
     except ValueError as exc:  # json.JSONDecodeError
         raise ResultsError(f"not valid JSON (truncated or edited? {str(exc)[:120]})") from None
-
-
-def _read_plan(path: Path) -> dict:
-    return _valid_plan(_read_json(path, _MAX_PLAN_BYTES))
 
 
 def _valid_plan(plan: Any) -> dict:
@@ -532,7 +593,11 @@ def _valid_plan(plan: Any) -> dict:
 
 def _plan_remedy(rebuild_plan: bool | None) -> str:
     if rebuild_plan is None:
-        return f"Restore {PLAN_FILE}, or pass --force to discard the chunks and start over"
+        return (
+            f"Restore {PLAN_FILE}, rebuild it from the chunks' checksummed records "
+            "(--resume --rebuild-plan; rebuild_plan=True in Python), or pass --force to "
+            "discard the chunks and start over"
+        )
     return (
         "Pass --resume --rebuild-plan to rebuild the plan from the chunks' checksummed "
         "records, or --force to discard the chunks and start over"

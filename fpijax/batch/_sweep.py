@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fpijax import _checks as checks
 from fpijax._names import RATIO_NAMES, RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
 from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
@@ -261,10 +262,18 @@ def sweep(
     devices of all processes, and process 0 gets the complete result.
     """
     start = time.perf_counter()
+    # Argument checks (issue 19): a ConfigError naming the argument, before anything runs.
+    checks.config_source(config)
+    checks.positive_int(batch_size, "batch_size")
+    checks.flag(progress, "progress")
+    checks.devices(devices)
+    if store is not None and not all(hasattr(store, m) for m in ("begin", "load", "save")):
+        raise ConfigError(
+            f"store: got {type(store).__name__}; allowed: a fpijax.batch._resume.ChunkStore "
+            "or None"
+        )
     cfg = load_config(config, normalize_overrides(overrides))
     grid = parse_grid(cfg)
-    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-        raise ConfigError(f"--batch-size: got {batch_size!r}; allowed: an integer >= 1")
     check_resources(cfg, points=grid.size, traces=False)
     flat = grid.flat_values()
     values = {k: np.asarray(v, dtype=float) for k, v in flat.items()}

@@ -15,6 +15,7 @@ share one. See :mod:`fpijax.io._files` for the lock, the listing of what fpijax 
 from __future__ import annotations
 
 import argparse
+import errno
 import math
 import signal
 import sys
@@ -732,6 +733,25 @@ def _terminate(signum, frame):
     raise KeyboardInterrupt() if signum == signal.SIGINT else _Terminated()
 
 
+# What the commands that compute need checked before they start (issue 19).
+_COMPUTING = frozenset({"run", "sweep", "rank", "sensitivity", "identify", "gsa"})
+_OS_REASONS = {errno.EROFS: "read-only file system", errno.ENOSPC: "no space left on device"}
+
+
+def _check_arguments(args) -> None:
+    """The checks every command shares, before its handler runs: the config is a regular
+    file (a FIFO or device is refused unopened), --devices is a count this machine can
+    have, and XLA accepts XLA_FLAGS (XLA would otherwise end the process later, lock held)."""
+    from fpijax import _checks as checks
+
+    if isinstance(getattr(args, "config", None), str):
+        checks.config_path(args.config)
+    if getattr(args, "devices", None) is not None:
+        checks.devices(args.devices, "--devices")
+    if args.command in _COMPUTING:
+        checks.check_xla_flags()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from fpijax.io._results import ResultsError, release_all, set_default_command
@@ -752,6 +772,7 @@ def main(argv: list[str] | None = None) -> int:
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         try:
+            _check_arguments(args)  # issue 19: before anything is read, locked or computed
             handler = getattr(args, "handler", None) or COMMANDS[args.command]
             code = handler(args)
         except (ConfigError, ResultsError) as exc:
@@ -765,10 +786,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             code = 130 if isinstance(exc, KeyboardInterrupt) else 143
         except OSError as exc:  # a disk that fills up or goes away while writing
-            print(
-                f"fpijax: error: {exc.filename or 'writing'}: {exc.strerror or exc}",
-                file=sys.stderr,
-            )
+            reason = _OS_REASONS.get(exc.errno) or exc.strerror or str(exc)
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"fpijax: error: {where}{reason}", file=sys.stderr)
             code = 2
         finally:
             release_all(complete=code == 0)

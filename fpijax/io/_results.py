@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import partial
@@ -28,19 +29,21 @@ from fpijax.io._files import RUN_FILES as RUN_FILES
 from fpijax.io._files import SWEEP_FILES as SWEEP_FILES
 from fpijax.io._files import DirectoryWarning as DirectoryWarning
 from fpijax.io._files import FiguresWarning as FiguresWarning
+from fpijax.io._files import LinkError as LinkError
 from fpijax.io._files import ResultsError as ResultsError
 from fpijax.io._files import adopt_sweep as adopt_sweep
 from fpijax.io._files import atomic_open as atomic_open
 from fpijax.io._files import check_target as check_target
+from fpijax.io._files import checked_path, entry_kind
 from fpijax.io._files import claim as claim
 from fpijax.io._files import is_empty as is_empty
 from fpijax.io._files import lock_holder as lock_holder
 from fpijax.io._files import prepare_directory as prepare_directory
+from fpijax.io._files import read_file as read_file
 from fpijax.io._files import release as release
 from fpijax.io._files import release_all as release_all
 from fpijax.io._files import result_directory as result_directory
 from fpijax.io._files import set_default_command as set_default_command
-from fpijax.io._files import short_message
 from fpijax.io._files import write_bytes as write_bytes
 from fpijax.io._files import write_figure as write_figure
 from fpijax.io._files import write_figures as write_figures
@@ -231,27 +234,131 @@ def _run_figures(result):
     return plots.run_figures(result)
 
 
-def load(path: str | Path):
-    """Read a run directory (summary.json + traces.npz) or a sweep directory back."""
-    from fpijax.io._config import load_config
+# What load() reads of a result directory, at most (a manifest holds the axes, a few MB).
+_MAX_JSON_BYTES = 256 << 20
 
-    path = Path(path)
-    if (path / "manifest.json").exists():
+
+def load(path: str | Path):
+    """Read a run directory (summary.json, traces.npz, config.yaml) or a sweep directory
+    (manifest.json, summary.npz) back.
+
+    What is read is checked, never trusted: every file is the directory's own (a link or
+    special file where a result file belongs is refused, :class:`LinkError`); a sweep's
+    axes must match the shape of every summary, its summary names the arrays of
+    summary.npz, and its config is the mapping its manifest holds (a manifest naming a file
+    instead is refused: nothing outside the directory is opened). A damaged or forged
+    directory is a ResultsError that quotes no file's content.
+    """
+    path = Path(os.fspath(checked_path(path, "load: path")))
+    if not path.is_dir():
+        what = "does not exist" if not path.exists() else "is not a directory"
+        raise ResultsError(f"{path} {what}; allowed: a run or sweep result directory")
+    if _kind(path, "manifest.json") is not None:
         return SweepResult.load(path)
-    if not (path / "summary.json").exists():
+    if _kind(path, "summary.json") is None:
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
+    summary = _json_object(path, "summary.json")
+    for key in METADATA_KEYS:
+        summary.pop(key, None)
+    for key, value in summary.items():
+        if value is not None and not isinstance(value, (bool, int, float)):
+            raise ResultsError(
+                f"{path}/summary.json: {key[:100]!r} holds a JSON {type(value).__name__}, "
+                "not a number; not a summary fpijax wrote"
+            )
+    traces = _npz(path, "traces.npz")
+    lengths = {np.shape(v)[0] if np.ndim(v) else None for v in traces.values()}
+    if len(lengths) > 1 or None in lengths or any(np.ndim(v) > 2 for v in traces.values()):
+        raise ResultsError(
+            f"{path}/traces.npz: its traces have different lengths (or are not 1-D or 2-D "
+            "arrays); not traces fpijax wrote"
+        )
+    cycles = summary.get("cycles")
+    if lengths and isinstance(cycles, int) and cycles != next(iter(lengths)):
+        raise ResultsError(
+            f"{path}: summary.json says {cycles} cycles, traces.npz holds "
+            f"{next(iter(lengths))}; they are not of one run"
+        )
+    return RunResult(_config(path, _yaml_mapping(path, "config.yaml")), summary, traces)
+
+
+def _kind(path: Path, name: str) -> str | None:
+    """ "file" or None (missing) for ``path/name``; LinkError for anything else there."""
+    kind = entry_kind(path, name)
+    if kind in ("link", "dir"):
+        what = "a folder" if kind == "dir" else "a symbolic link or special file"
+        raise LinkError(
+            f"{path / name} is {what}, where fpijax wrote a file; not reading it (nothing "
+            "outside a result directory is read as its result)"
+        )
+    return kind
+
+
+def _read(path: Path, name: str) -> bytes:
+    _kind(path, name)
     try:
-        summary = json.loads((path / "summary.json").read_text())
-        if not isinstance(summary, dict):
-            raise ValueError("not a mapping")
-        for key in METADATA_KEYS:
-            summary.pop(key, None)
-        with np.load(path / "traces.npz") as data:
-            traces = {k: data[k] for k in data.files}
-    except Exception as exc:  # noqa: BLE001 - a damaged file of any kind
-        raise ResultsError(f"{path}: unreadable run result ({short_message(exc)})") from None
-    config = load_config(path / "config.yaml")
-    return RunResult(config, summary, traces)
+        return read_file(path, name, _MAX_JSON_BYTES if name.endswith(".json") else None)
+    except (FileNotFoundError, NotADirectoryError):
+        raise ResultsError(f"{path}: {name} is missing; not a complete result directory") from None
+    except OSError as exc:
+        raise ResultsError(f"{path / name}: unreadable ({exc.strerror or exc})") from None
+
+
+def _json_object(path: Path, name: str) -> dict:
+    try:
+        doc = json.loads(_read(path, name).decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ResultsError(f"{path / name}: not UTF-8 text; not a file fpijax wrote") from None
+    except RecursionError:
+        raise ResultsError(f"{path / name}: nested too deeply; not a file fpijax wrote") from None
+    except ValueError as exc:  # json.JSONDecodeError: its message quotes no content
+        raise ResultsError(f"{path / name}: not valid JSON ({str(exc)[:80]})") from None
+    if not isinstance(doc, dict):
+        raise ResultsError(
+            f"{path / name}: holds a JSON {type(doc).__name__}, not an object; not a file "
+            "fpijax wrote"
+        )
+    return doc
+
+
+def _npz(path: Path, name: str) -> dict[str, np.ndarray]:
+    import io
+
+    data = _read(path, name)
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            return {k: npz[k] for k in npz.files}
+    except Exception as exc:  # noqa: BLE001 - numpy raises many kinds for a damaged archive
+        raise ResultsError(
+            f"{path / name}: unreadable ({type(exc).__name__}); not an archive fpijax wrote"
+        ) from None
+
+
+def _yaml_mapping(path: Path, name: str) -> dict:
+    from fpijax.io._yaml import YamlError, decode, loads
+
+    try:
+        raw = loads(decode(_read(path, name)))
+    except YamlError as exc:
+        raise ResultsError(f"{path / name}: not a config fpijax wrote ({exc})") from None
+    if not isinstance(raw, dict):
+        raise ResultsError(f"{path / name}: not a mapping of sections; not a config fpijax wrote")
+    return raw
+
+
+def _config(path: Path, raw: Any, where: str = "config.yaml") -> Config:
+    """The config of a result directory, from the mapping it holds (never from a path)."""
+    from fpijax.io._config import ConfigError, load_config
+
+    if not isinstance(raw, Mapping):
+        raise ResultsError(
+            f"{path}/{where}: its config is a JSON {type(raw).__name__}, not the config "
+            "mapping fpijax writes there; fpijax never opens a file that a result names"
+        )
+    try:
+        return load_config(raw)
+    except ConfigError as exc:
+        raise ResultsError(f"{path}/{where}: its config is not valid ({exc})") from None
 
 
 # ---------------------------------------------------------------------------------------
@@ -479,27 +586,102 @@ def _sweep_figures(result):
 
 
 def load_sweep(path: Path):
+    """A :class:`SweepResult` from a sweep directory, checked against itself (see
+    :func:`load`)."""
     from fpijax.batch._grid import Axis
-    from fpijax.io._config import load_config
 
-    try:
-        manifest = json.loads((path / "manifest.json").read_text())
-        with np.load(path / "summary.npz") as data:
-            arrays = {k: data[k] for k in data.files}
-        axes = tuple(
-            Axis(
-                a["name"],
-                tuple(a["keys"]),
-                np.asarray(a["values"], dtype=float),
-                {k: np.asarray(v, dtype=float) for k, v in a["key_values"].items()},
-            )
-            for a in manifest["axes"]
+    manifest = _json_object(path, "manifest.json")
+    where = f"{path}/manifest.json"
+    arrays = _npz(path, "summary.npz")
+    axes = tuple(_axis(a, i, where, Axis) for i, a in enumerate(_list(manifest, "axes", where)))
+    if not axes:
+        raise ResultsError(f"{where}: no axes; not a sweep fpijax wrote")
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise ResultsError(f"{where}: two axes have one name; not a sweep fpijax wrote")
+    shape = tuple(a.values.size for a in axes)
+    if "grid_shape" in manifest and manifest["grid_shape"] != list(shape):
+        raise ResultsError(
+            f"{where}: grid_shape {_short(manifest['grid_shape'])} does not match its axes "
+            f"({' x '.join(map(str, shape))}); not a sweep fpijax wrote"
         )
-        summary = {k: arrays[k] for k in manifest["summary_names"]}
-        floor = {
-            k: (np.nan if v is None and k != "t_diverged" else v)
-            for k, v in manifest["floor"].items()
-        }
-    except Exception as exc:  # noqa: BLE001 - a damaged file of any kind
-        raise ResultsError(f"{path}: unreadable sweep result ({short_message(exc)})") from None
-    return SweepResult(load_config(manifest["config"]), axes, summary, floor, manifest)
+    summary_names = _list(manifest, "summary_names", where)
+    if not summary_names or not all(isinstance(n, str) for n in summary_names):
+        raise ResultsError(f"{where}: summary_names is not a list of names")
+    if len(set(summary_names)) != len(summary_names) or set(summary_names) & set(names):
+        raise ResultsError(f"{where}: summary_names repeats a name (or an axis's)")
+    expected = set(summary_names) | set(names)
+    if set(arrays) != expected:
+        extra, lacking = sorted(set(arrays) - expected), sorted(expected - set(arrays))
+        raise ResultsError(
+            f"{path}/summary.npz does not hold what manifest.json names"
+            + (f": it lacks {', '.join(n[:60] for n in lacking[:5])}" if lacking else "")
+            + (f"; it also holds {', '.join(n[:60] for n in extra[:5])}" if extra else "")
+            + "; the two files are not of one sweep"
+        )
+    for axis in axes:
+        if not np.array_equal(np.asarray(arrays[axis.name], dtype=float), axis.values):
+            raise ResultsError(
+                f"{path}: the values of axis {axis.name[:100]!r} in summary.npz differ from "
+                "manifest.json's; the two files are not of one sweep"
+            )
+    summary = {}
+    for name in summary_names:
+        value = arrays[name]
+        if value.shape != shape:
+            raise ResultsError(
+                f"{path}/summary.npz: {name[:100]} has shape {value.shape}, but the axes in "
+                f"manifest.json make a grid of {shape}; the two files are not of one sweep"
+            )
+        summary[name] = value
+    floor = manifest.get("floor", {})
+    if not isinstance(floor, dict) or not all(
+        v is None or isinstance(v, (bool, int, float)) for v in floor.values()
+    ):
+        raise ResultsError(f"{where}: floor is not a mapping of numbers")
+    floor = {k: (np.nan if v is None and k != "t_diverged" else v) for k, v in floor.items()}
+    config = _config(path, manifest.get("config"), "manifest.json")
+    return SweepResult(config, axes, summary, floor, manifest)
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value) if isinstance(value, (list, int, float, str)) else type(value).__name__
+    return text if len(text) <= 60 else text[:60] + "…"
+
+
+def _list(manifest: dict, key: str, where: str) -> list:
+    value = manifest.get(key)
+    if not isinstance(value, list):
+        raise ResultsError(f"{where}: {key} is missing or not a list; not a sweep fpijax wrote")
+    return value
+
+
+def _axis(a: Any, i: int, where: str, Axis):
+    """One manifest axis, checked: a name, its keys, finite values and each key's values."""
+    bad = f"{where}: axis {i + 1} "
+    if not isinstance(a, dict):
+        raise ResultsError(bad + "is not an object; not a sweep fpijax wrote")
+    name, keys, values, key_values = (
+        a.get("name"),
+        a.get("keys"),
+        a.get("values"),
+        a.get("key_values"),
+    )
+    if not isinstance(name, str) or not name:
+        raise ResultsError(bad + "has no name")
+    if not isinstance(keys, list) or not keys or not all(isinstance(k, str) for k in keys):
+        raise ResultsError(bad + f"({name[:100]}) has no keys")
+    try:
+        vals = np.asarray(values, dtype=float)
+        per_key = {k: np.asarray(key_values[k], dtype=float) for k in keys}
+    except (TypeError, ValueError, KeyError, IndexError):
+        raise ResultsError(
+            bad + f"({name[:100]}): its values are not numbers for each key"
+        ) from None
+    if not isinstance(key_values, dict) or set(key_values) != set(keys):
+        raise ResultsError(bad + f"({name[:100]}): key_values does not match its keys")
+    if vals.ndim != 1 or vals.size == 0 or not np.all(np.isfinite(vals)):
+        raise ResultsError(bad + f"({name[:100]}): its values are not a list of finite numbers")
+    if any(v.shape != vals.shape or not np.all(np.isfinite(v)) for v in per_key.values()):
+        raise ResultsError(bad + f"({name[:100]}): a key's values do not match the axis's")
+    return Axis(name, tuple(keys), vals, per_key)
