@@ -1,4 +1,5 @@
-"""JAX's persistent compile cache: the second identical sweep compiles faster, same numbers."""
+"""JAX's persistent compile cache: the second identical sweep loads its executable, same
+numbers."""
 
 import json
 import os
@@ -6,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from fpijax.batch._cache import cache_dir
 
@@ -40,10 +42,8 @@ def test_second_run_loads_the_executable_from_the_cache(tmp_path):
     assert first["compile_cache"] == {"enabled": True, "dir": str(tmp_path / "cache"), "hit": False}
     assert second["compile_cache"]["hit"] is True
     assert any((tmp_path / "cache").iterdir())
-    assert second["compile_seconds"] < first["compile_seconds"], (
-        first["compile_seconds"],
-        second["compile_seconds"],
-    )
+    # No wall time is asserted (issue 19 item 6: "the second compiles faster" fails on a
+    # loaded machine); the hit flag says the executable came from the cache.
     for name, value in a.items():
         np.testing.assert_array_equal(b[name], value, err_msg=name)
 
@@ -118,3 +118,38 @@ def test_only_shipped_plants_use_executable_entries():
     two_mass = get_plant("two_mass")
     assert is_shipped(two_mass)
     assert not is_shipped(dataclasses.replace(two_mass, doc="a user's copy"))
+
+
+STALE_DIGEST = (
+    "import sys\n"
+    "from fpijax.batch import _executables\n"
+    "_executables._sources_digest = lambda: 'another fpijax'\n"
+    "from fpijax.cli import main\n"
+    "sys.exit(main(sys.argv[1:]))\n"
+)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="fpijax/batch/_executables.py: an executable that JAX's persistent cache supplied "
+    "is serialised into an fpijax-exe entry that fails when loaded (JaxRuntimeError "
+    "NOT_FOUND: Function wrapped_iota not found); found for issue 19, owned elsewhere",
+)
+def test_an_executable_from_jax_s_cache_is_stored_usable(tmp_path):
+    """After any edit of fpijax's sources (an upgrade) that leaves the program as it was,
+    JAX's cache hits, fpijax's own entry misses and is stored from the loaded executable;
+    the next run loads that entry and must compute."""
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache")}
+    _, a = sweep(tmp_path / "a", env)  # the JAX entry, and an fpijax entry for these sources
+    for name in ("b", "c"):  # "another fpijax": JAX hits, fpijax stores; then fpijax loads
+        proc = subprocess.run(
+            [sys.executable, "-c", STALE_DIGEST, *SWEEP, "--out", str(tmp_path / name)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=env,
+        )
+        assert proc.returncode == 0, proc.stderr[-500:]
+    with np.load(tmp_path / "c" / "summary.npz") as data:
+        for name, value in a.items():
+            np.testing.assert_array_equal(data[name], value, err_msg=name)

@@ -501,9 +501,12 @@ HOSTILE = {
 
 
 @pytest.mark.parametrize("name", sorted(HOSTILE))
-def test_hostile_inputs_are_refused_quickly_with_a_short_message(name):
+def test_hostile_inputs_are_refused_without_hanging_with_a_short_message(name):
     import time
 
     start = time.perf_counter()
     assert _check(HOSTILE[name]) == 2, name
-    assert time.perf_counter() - start < 1.0, name
+    # A hang bound, not a wall time (issue 19 item 6): an alias bomb or a 5000-digit integer
+    # must be refused, not expanded or converted for minutes; a loaded 2-core machine may
+    # take seconds for what takes milliseconds alone.
+    assert time.perf_counter() - start < 60, name

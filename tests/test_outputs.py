@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -288,7 +287,9 @@ def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path):
         t0 = time.perf_counter()
         with pytest.raises(ResultsError, match=f"pid {p.pid} on .*fpijax sweep.*running"):
             prepare_directory(out, True)
-        assert time.perf_counter() - t0 < 1.0
+        # "At once" means no waiting for the lock (LOCK_NB); a test asserts no wall time
+        # (issue 19 item 6), only that the refusal does not hang until the holder ends (30 s).
+        assert time.perf_counter() - t0 < 30
     finally:
         p.kill()
         p.wait()

@@ -156,7 +156,7 @@ class RunResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write summary.json, traces.npz, config.yaml and the PNG figures to ``out``."""
-        return save_run(self, Path(out), force=force)
+        return save_run(self, Path(checked_path(out, "out")), force=force)
 
 
 def _xarray():
@@ -540,7 +540,8 @@ class SweepResult:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
-        return save_sweep(self, Path(out), force=force)
+        """Write summary.npz, summary.csv, the maps and manifest.json to ``out``."""
+        return save_sweep(self, Path(checked_path(out, "out")), force=force)
 
     @classmethod
     def load(cls, path: str | Path) -> SweepResult:
@@ -619,12 +620,6 @@ def load_sweep(path: Path):
             + (f"; it also holds {', '.join(n[:60] for n in extra[:5])}" if extra else "")
             + "; the two files are not of one sweep"
         )
-    for axis in axes:
-        if not np.array_equal(np.asarray(arrays[axis.name], dtype=float), axis.values):
-            raise ResultsError(
-                f"{path}: the values of axis {axis.name[:100]!r} in summary.npz differ from "
-                "manifest.json's; the two files are not of one sweep"
-            )
     summary = {}
     for name in summary_names:
         value = arrays[name]
@@ -634,6 +629,12 @@ def load_sweep(path: Path):
                 f"manifest.json make a grid of {shape}; the two files are not of one sweep"
             )
         summary[name] = value
+    for axis in axes:
+        if not np.array_equal(np.asarray(arrays[axis.name], dtype=float), axis.values):
+            raise ResultsError(
+                f"{path}: the values of axis {axis.name[:100]!r} in summary.npz differ from "
+                "manifest.json's; the two files are not of one sweep"
+            )
     floor = manifest.get("floor", {})
     if not isinstance(floor, dict) or not all(
         v is None or isinstance(v, (bool, int, float)) for v in floor.values()
