@@ -247,16 +247,22 @@ def test_resume_passes_a_link_it_does_not_write_by_and_the_result_is_clean(
         assert "map.png not written" in err and "symbolic link" in err, err
 
 
-def test_a_hard_link_at_the_lock_is_refused(base, tmp_path, capsys):
-    cfg, _, _ = base
-    out = tmp_path / "out"
-    out.mkdir()
+@pytest.mark.parametrize("name", [LOCK, LISTING])
+def test_a_hard_link_at_the_lock_or_listing_is_refused(base, tmp_path, capsys, name):
+    """Both are written in place (truncated, appended to): a second name for someone
+    else's file there would be written through."""
+    cfg, _, interrupted = base
+    out = copy(interrupted, tmp_path / "out")
     target = victim(tmp_path)
+    if (out / name).exists():
+        target.write_bytes((out / name).read_bytes())
+        os.utime(target, ns=(10**18, 10**18))
+        (out / name).unlink()
     before = state(target)
-    os.link(target, out / LOCK)
-    rc, err = run_cli(capsys, "sweep", cfg, "--out", out, "--no-cache")
-    assert rc == 2 and "hard link" in err, err
-    assert (target.read_bytes(), target.stat().st_mtime_ns) == before[""]
+    os.link(target, out / name)
+    rc, err = run_cli(capsys, "sweep", cfg, "--out", out, "--resume", "--no-cache")
+    assert rc == 2 and names(err, out, name) and "hard link" in err, err
+    assert state(target) == before
 
 
 def test_resume_removes_only_the_chunk_files_it_wrote(base, tmp_path, capsys):

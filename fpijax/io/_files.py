@@ -1313,6 +1313,7 @@ def prepare_directory(
 
 def _prepare(root, c, force, keep, command, resume, produces) -> None:
     entries = _entries_at(c.dirfd)
+    _own_file(c.dirfd, LISTING, root / LISTING)  # appended to in place: refused now, not later
     listing = _read_listing_at(c.dirfd, root)
     theirs = _Listing() if listing is None else listing
     listed_files, listed_dirs = c.files | theirs.files, c.dirs | theirs.dirs
