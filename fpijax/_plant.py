@@ -1,4 +1,4 @@
-"""The plant contract (SPEC §7.1): a plant is declared once, and everything else is derived.
+"""The plant contract (docs/method.md): a plant is declared once, and everything else is derived.
 
 A :class:`Plant` names its states, its input/output count m and relative order r, its
 parameters (each a :class:`Param` with default, unit and allowed range), its vector field
@@ -23,6 +23,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, NamedTuple
+
+from fpijax._registry import Registry
+from fpijax.plants import SHIPPED
 
 
 @dataclass(frozen=True)
@@ -88,8 +91,10 @@ class Plant:
         inputs: m, the number of inputs and of outputs (square systems).
         outputs: names of the output components (trace names ``<name>_nominal``).
         initial_state: ``(nominal, p) -> tuple`` of states, where ``nominal`` is
-            (y_N, y_N', …, y_N^(r)) at t = 0. Default: (y_N, …, y_N^(r−1)) component-wise,
-            for plants whose states are the output and its derivatives.
+            (y_N, y_N', …, y_N^(r)) at t = 0 and ``p`` holds the **exact plant's** parameters
+            (the plant starts where it really is; ``initial.*`` overrides components).
+            Default: (y_N, …, y_N^(r−1)) component-wise, for plants whose states are the
+            output and its derivatives.
         units: units of the states, output, input and time: keys ``state names``,
             ``"y"``, ``"u"``, ``"t"``.
         defaults: per-plant defaults of other sections: ``{"nominal": {"kind": ..., ...},
@@ -145,6 +150,11 @@ class Plant:
         """The parameters the approximate model has (all but the plant-only ones)."""
         return tuple(k for k, v in self.params.items() if not v.plant_only)
 
+    @property
+    def output_traces(self) -> tuple[str, ...]:
+        """The output components that are not states (traced under their own names)."""
+        return tuple(o for o in self.outputs if o not in self.states and o not in self.traces)
+
     def unit(self, what: str) -> str:
         """Unit of a state name, ``"y"``, ``"u"`` or ``"t"`` ('' if undeclared)."""
         return self.units.get(what, "")
@@ -172,23 +182,11 @@ def _camel(name: str) -> str:
 # ---------------------------------------------------------------------------------------
 # The registry. Shipped plants register on first use; installed packages add theirs under
 # the entry-point group ``fpijax.plants`` (each entry point names a Plant object). A YAML
-# file never imports code: it only names a registered type.
+# file never imports code: it only names a registered type. One rule binds each name to
+# one declaration, whichever source names it first (fpijax/_registry.py).
 # ---------------------------------------------------------------------------------------
 
 ENTRY_POINT_GROUP = "fpijax.plants"
-_REGISTRY: dict[str, Plant] = {}
-_SHIPPED = ("two_mass", "duffing", "arm2", "bergman")
-
-
-def register(plant: Plant, *, replace: bool = False) -> Plant:
-    """Make ``plant`` selectable as ``plant.type: <plant.name>``; returns it."""
-    if not isinstance(plant, Plant):
-        raise TypeError(f"register expects a fpijax.Plant, got {type(plant).__name__}")
-    known = _REGISTRY.get(plant.name)
-    if known is not None and known is not plant and not replace:
-        raise ValueError(f"a plant named {plant.name!r} is already registered")
-    _REGISTRY[plant.name] = plant
-    return plant
 
 
 def _shipped_plant(name: str) -> Plant:
@@ -198,46 +196,29 @@ def _shipped_plant(name: str) -> Plant:
     return importlib.import_module(f"fpijax.plants.{name}").PLANT
 
 
-def _load_shipped() -> None:
-    if all(name in _REGISTRY for name in _SHIPPED):
-        return
-    for name in _SHIPPED:
-        _REGISTRY.setdefault(name, _shipped_plant(name))
+_PLANTS = Registry("plant", Plant, SHIPPED, _shipped_plant, ENTRY_POINT_GROUP)
+
+
+def register(plant: Plant, *, replace: bool = False) -> Plant:
+    """Make ``plant`` selectable as ``plant.type: <plant.name>``; returns it.
+
+    A name means one declaration: a name already shipped, installed (entry point) or
+    registered with a different Plant object is refused (ValueError) whichever came first,
+    unless ``replace`` (then ``plant`` is used instead, in this process).
+    """
+    return _PLANTS.register(plant, replace=replace)
 
 
 def is_shipped(plant: Plant) -> bool:
     """Whether ``plant`` is one of fpijax's own declarations (not a user's plant or a copy)."""
-    return plant.name in _SHIPPED and plant is _shipped_plant(plant.name)
-
-
-def _entry_points():
-    from importlib.metadata import entry_points
-
-    return entry_points(group=ENTRY_POINT_GROUP)
-
-
-def _load_entry_point(name: str) -> Plant | None:
-    for ep in _entry_points():
-        if ep.name == name:
-            plant = ep.load()
-            if not isinstance(plant, Plant):
-                raise TypeError(
-                    f"entry point {ep.value!r} ({ENTRY_POINT_GROUP}) is not a fpijax.Plant"
-                )
-            return register(plant)
-    return None
+    return _PLANTS.is_builtin(plant)
 
 
 def plant_types() -> tuple[str, ...]:
     """Every selectable ``plant.type``: shipped, registered and installed."""
-    _load_shipped()
-    return tuple(dict.fromkeys([*_REGISTRY, *(ep.name for ep in _entry_points())]))
+    return _PLANTS.names()
 
 
 def get_plant(name: str) -> Plant:
     """The Plant registered as ``name`` (KeyError naming the known types otherwise)."""
-    _load_shipped()
-    plant = _REGISTRY.get(name) or _load_entry_point(name)
-    if plant is None:
-        raise KeyError(name)
-    return plant
+    return _PLANTS.get(name)

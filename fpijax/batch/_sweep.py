@@ -1,8 +1,10 @@
 """``fpijax.batch._sweep``: summaries over a grid of perturbed parameters, vmapped in chunks.
 
-One jit-compiled ``vmap`` of the summary-only closed loop serves every chunk: the last chunk
-is padded to the same batch size, so nothing recompiles. Summaries are reduced in the scan
-carry, so memory grows with the number of points, never with points × cycles.
+One jit-compiled ``vmap`` of the summary-only closed loop, for one device's share of a chunk,
+serves every chunk and every device: the last chunk is padded to the same batch size, so
+nothing recompiles, and every device runs the one binary, so no point depends on the layout.
+Summaries are reduced in the scan carry, so memory grows with the number of points, never
+with points × cycles.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 from fpijax import _checks as checks
 from fpijax._names import RATIO_NAMES, RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
-from fpijax.batch._devices import points_mesh, request_cpu_devices, shard_points
+from fpijax.batch._devices import points_mesh, request_cpu_devices
 from fpijax.batch._grid import Grid, parse_grid
 from fpijax.batch._progress import Progress
 from fpijax.io._config import (
@@ -47,7 +49,7 @@ def model_value(config: Config, key: str):
     return float(value[0]) if isinstance(value, list) else float(value)
 
 
-def _batched_fn(out_shardings=None):
+def _batched_fn():
     import jax
 
     from fpijax._loop import closed_loop
@@ -56,32 +58,45 @@ def _batched_fn(out_shardings=None):
         run = lambda p: closed_loop(p, static, traces=False)[0]  # noqa: E731
         return jax.vmap(run, in_axes=(axes,))(params)
 
-    static_args = ("static", "axes")
-    if out_shardings is None:
-        return jax.jit(summaries, static_argnames=static_args)
-    return jax.jit(summaries, static_argnames=static_args, out_shardings=out_shardings)
+    return jax.jit(summaries, static_argnames=("static", "axes"))
 
 
 _BATCHED = None
-_GATHERED: dict = {}
 
 
-def batched_summaries(mesh=None):
+def batched_summaries():
     """The jitted ``vmap`` of the summary-only closed loop (created once per process).
 
-    On a ``mesh`` spanning several processes, its summaries come back replicated (the
-    program all-gathers them), so every process, and process 0 in particular, holds them all.
+    A sweep compiles it for one device's share of a chunk and runs that one binary on every
+    device (:func:`evaluate_points`).
     """
     global _BATCHED
-    if mesh is not None and mesh.is_multi_process:
-        if mesh not in _GATHERED:
-            from jax.sharding import NamedSharding, PartitionSpec
-
-            _GATHERED[mesh] = _batched_fn(NamedSharding(mesh, PartitionSpec()))
-        return _GATHERED[mesh]
     if _BATCHED is None:
         _BATCHED = _batched_fn()
     return _BATCHED
+
+
+_GATHER: dict = {}
+
+
+def _gather(mesh, outs: list, batch: int) -> dict:
+    """Summaries of a whole chunk (host arrays of shape (batch,)) on every process, from
+    each local device's share ``outs`` (in mesh order) under ``jax.distributed``.
+
+    One small program all-gathers them over ``mesh``: data movement only, no arithmetic.
+    """
+    import jax
+    from jax.sharding import NamedSharding, PartitionSpec
+
+    if mesh not in _GATHER:
+        _GATHER[mesh] = jax.jit(lambda t: t, out_shardings=NamedSharding(mesh, PartitionSpec()))
+    split = NamedSharding(mesh, PartitionSpec("points"))
+    whole = {
+        n: jax.make_array_from_single_device_arrays((batch,), split, [o[n] for o in outs])
+        for n in SUMMARY_NAMES
+    }
+    full = _GATHER[mesh](whole)
+    return {n: np.asarray(full[n].addressable_data(0)) for n in SUMMARY_NAMES}
 
 
 def batch_params(base, values: Mapping[str, np.ndarray], size: int):
@@ -162,26 +177,50 @@ def evaluate_points(
     batch = mesh.size * LANES * math.ceil(chunk / (mesh.size * LANES))
     ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
     pending = [r for r in ranges if r not in done]
-    fn = batched_summaries(mesh)
+    fn = batched_summaries()
+    share = batch // mesh.size
+    # This process's devices, with their places in the mesh (the order of the shares).
+    here = jax.process_index()
+    local = [(k, d) for k, d in enumerate(mesh.devices.flat) if d.process_index == here]
 
     def chunk_values(lo, hi):
         idx = np.arange(lo, lo + batch).clip(max=hi - 1)  # pad by repeating the last point
         return {k: v[idx] for k, v in values.items()}
 
+    def device_params(lo, hi, k, device):
+        """(params, axes) of the k-th device's share of the chunk [lo, hi), on ``device``."""
+        part = {key: v[k * share : (k + 1) * share] for key, v in chunk_values(lo, hi).items()}
+        params, axes = batch_params(base, part, share)
+        return jax.device_put(params, device), axes
+
     t0 = time.perf_counter()
-    compiled, cache_hits = None, 0
+    programs, cache_hits = [], 0
     if pending:
-        first, axes = batch_params(base, chunk_values(*pending[0]), batch)
-        first = shard_points(first, mesh, axes)
-        key = executables.entry_key(first, static, axes, mesh)
-        compiled = executables.load(key, first)
-        if compiled is not None:
-            cache_hits = 1
+        # One single-device program for a share, its binary on every device: a partitioned
+        # (SPMD) program is optimised in another pass order (CSE before the algebraic
+        # simplifier), so its arithmetic, and so its rounding, differs from one device's.
+        first, axes = device_params(*pending[0], *local[0])
+        key = executables.entry_key(first, static, axes)
+        cached = executables.load(key, first)
+        if cached is not None:
+            (binary, compiled), cache_hits = cached, 1
         else:
-            with count_cache_hits() as hits:
+            binary = None
+            with count_cache_hits() as hits, executables.instead_of_jax_cache(key):
                 compiled = fn.lower(first, static, axes).compile()
             cache_hits = len(hits)
-            executables.save(key, compiled, first)
+            # Only a fresh binary is stored or copied: one that JAX's cache loaded serialises
+            # into a copy that fails to run ("Function wrapped_iota not found"); without it,
+            # the other devices compile (from JAX's cache, after the first time).
+            if not cache_hits and (key is not None or len(local) > 1):
+                binary = executables.serialized(compiled)
+            executables.save(key, binary, first)
+        programs = executables.on_devices(
+            [d for _, d in local],
+            binary,
+            compiled,
+            lambda d: fn.lower(jax.device_put(first, d), static, axes).compile(),
+        )
     compile_seconds = time.perf_counter() - t0
 
     parts: dict[tuple[int, int], dict | None] = {}
@@ -191,12 +230,17 @@ def evaluate_points(
             if (lo, hi) in done:
                 parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
             else:
-                params, axes = batch_params(base, chunk_values(lo, hi), batch)
-                params = shard_points(params, mesh, axes)
+                shares = [device_params(lo, hi, k, d)[0] for k, d in local]
                 t1 = time.perf_counter()
-                res = jax.block_until_ready(compiled(params))
+                # All shares are dispatched before any is awaited: the devices run side by side.
+                outs = jax.block_until_ready([f(x) for f, x in zip(programs, shares)])
+                if mesh.is_multi_process:
+                    res = _gather(mesh, outs, batch)
+                else:
+                    res = {n: np.concatenate([np.asarray(o[n]) for o in outs])
+                           for n in SUMMARY_NAMES}
                 run_seconds += time.perf_counter() - t1
-                parts[lo, hi] = {n: np.asarray(res[n])[: hi - lo] for n in SUMMARY_NAMES}
+                parts[lo, hi] = {n: res[n][: hi - lo] for n in SUMMARY_NAMES}
                 if store is not None and me == 0:
                     store.save(lo, hi, parts[lo, hi])
             bar.update(hi - lo)
@@ -310,6 +354,8 @@ def evaluate_with_floors(
     values: Mapping[str, np.ndarray],
     batch_size: int = DEFAULT_BATCH,
     extra_floor: Mapping[str, np.ndarray] | None = None,
+    *,
+    doctor: bool = True,
     **kwargs,
 ):
     """Summaries at the points, with the ratios of SPEC §8 over each point's own floor.
@@ -318,6 +364,10 @@ def evaluate_with_floors(
     so they run in the same compiled call. ``extra_floor`` (one point, unswept keys at their
     config values) adds one more floor, returned as the third value (a dict of scalars), or
     None. Returns (summaries with RESULT_NAMES of shape (P,), timings, extra floor).
+
+    With ``doctor`` the plant declaration is checked first (:mod:`fpijax._doctor`, at the
+    point farthest from the model); a point whose exact plant cannot start is marked
+    ``start_failed``, never a refusal.
     """
     size = len(next(iter(values.values()))) if values else 1
     floors = floor_values(config, values)
@@ -329,6 +379,8 @@ def evaluate_with_floors(
                                 return_inverse=True)
     inverse = inverse.reshape(-1)
     points = {k: values[k] if k in values else np.full(size, _base_value(config, k)) for k in keys}
+    if doctor:
+        _check_plant(config, values, points, floors, size)
     batch = {k: np.concatenate([np.asarray(points[k], float), unique[:, i]])
              for i, k in enumerate(keys)}
     summaries, timings = evaluate_points(config, batch, batch_size, **kwargs)
@@ -342,11 +394,48 @@ def evaluate_with_floors(
             ratio = out[metric] / below
         out[name] = np.where(floor_diverged, np.nan, ratio)
     out["floor_diverged"] = floor_diverged
+    out["start_failed"] = _start_failed(config, points, out)
     extra_summary = None
     if extra_floor is not None:
         j = inverse[size]
         extra_summary = {k: v[j] for k, v in floor_summary.items()}
     return out, timings, extra_summary
+
+
+def _check_plant(config: Config, values, points, floors, size: int) -> None:
+    """The plant doctor at one point: the one farthest from its model (relative distance
+    summed over the plant parameters), where an exact plant's order change shows most."""
+    from fpijax._doctor import diagnose_params
+    from fpijax._params import from_config, replace_dotted
+
+    distance = np.zeros(size)
+    for name in config.plant_type.params:
+        key = f"plant.{name}"
+        plant, model = np.asarray(points[key], float), np.asarray(floors[key][:size], float)
+        scale = np.maximum(np.maximum(np.abs(plant), np.abs(model)), 1e-300)
+        distance += np.abs(plant - model) / scale
+    at = int(np.argmax(distance))
+    params, static = from_config(config)
+    for key, v in values.items():
+        params = replace_dotted(params, key, np.asarray(v)[at])
+    diagnose_params(params, static, exact="report")
+
+
+def _start_failed(config: Config, points, out) -> np.ndarray:
+    """Per point, whether its exact plant cannot start (initial state or first force not
+    finite). Such a point diverges in its first cycle, so only the points that diverged at
+    t = 0 are examined (one vmapped call); the normal path computes nothing."""
+    failed = np.zeros(np.shape(out["diverged"]), bool)
+    idx = np.flatnonzero(np.asarray(out["diverged"]) & (np.asarray(out["t_diverged"]) == 0.0))
+    if idx.size:
+        from fpijax._doctor import start_ok
+        from fpijax._params import from_config
+
+        base, static = from_config(config)
+        params, axes = batch_params(base, {k: np.asarray(v)[idx] for k, v in points.items()},
+                                    idx.size)
+        failed[idx] = ~start_ok(params, static, axes)
+    return failed
 
 
 def _base_value(config: Config, key: str) -> float:

@@ -20,12 +20,18 @@ LONG_NAMES = {
     "error_rms": "RMS of the tracking error e0",
     "force_max": "maximum absolute control input (force) u",
     "phi_max": "maximum absolute adaptive rotation angle phi",
+    "mismatch_max": "maximum mispredicted response |r_real - r_def| (Euclidean for m > 1)",
+    "mismatch_rel": "mismatch_max over the largest |y_N^(r)| the nominal demands (dt-free)",
     "overflow": "number of cycles whose rotation input was clipped (saturated, not measured)",
+    "overflow_q": "number of cycles whose force Q or Q_hat(r_real) reached D_q and was clipped "
+    "(sigma_q is then a bound; 0 where both clip)",
     "diverged": "whether the run diverged (its summaries cover the cycles before)",
     "t_diverged": "time of the divergence (NaN or null if it did not diverge)",
     "sigma_d_ratio": "sigma_d_max over that of the exact-model floor run (1: a perfect model)",
     "sigma_q_ratio": "sigma_q_max over that of the exact-model floor run (1: a perfect model)",
     "floor_diverged": "whether the exact-model floor run diverged (the ratios are then NaN)",
+    "start_failed": "whether the exact plant could not start (initial state or first force "
+    "not finite)",
     "cycles": "number of control cycles",
     "wall_seconds": "wall-clock time of the compiled call, compilation included",
 }
@@ -40,6 +46,8 @@ _TRACE_LONG_NAMES = {
     "sigma_d": "derivative-based significance metric sigma_d",
     "sigma_q": "force-based significance metric sigma_q",
     "phi": "adaptive rotation angle phi",
+    "r_clipped": "1 where an input of the rotation reached D and was clipped this cycle",
+    "q_clipped": "1 where Q or Q_hat(r_real) reached D_q and was clipped in sigma_q this cycle",
 }
 
 
@@ -47,8 +55,11 @@ def summary_unit(name: str, plant) -> str:
     """Unit of a summary of a run of ``plant`` (a :class:`fpijax.Plant`): the angles σ_d,
     σ_q and φ in rad, the tracking error in the output's unit, the force in the input's,
     t_diverged in the time unit; '' for dimensionless ones (ratios, counts, flags)."""
-    if name.endswith("_ratio") or name in ("overflow", "diverged", "floor_diverged", "cycles"):
+    flags = ("overflow", "overflow_q", "diverged", "floor_diverged", "start_failed", "cycles")
+    if name.endswith(("_ratio", "_rel")) or name in flags:
         return ""
+    if name == "mismatch_max":
+        return response_unit(plant)
     if name.startswith(("sigma_", "phi_")):
         return "rad"
     if name.startswith("error_"):
@@ -73,6 +84,11 @@ def _per_time(unit: str, time_unit: str, power: int = 1) -> str:
     return f"{unit or '1'}/{time_unit if power == 1 else f'{time_unit}^{power}'}"
 
 
+def response_unit(plant) -> str:
+    """Unit of the response y^(r) (and of r_des, r_def, r_real, mismatch_max): 'm/s^4'."""
+    return _per_time(plant.unit("y"), plant.unit("t"), plant.order)
+
+
 def trace_unit(name: str, plant) -> str:
     """Unit of a trace of a run of ``plant`` ('' where dimensionless or undeclared)."""
     y, t = plant.unit("y"), plant.unit("t")
@@ -91,7 +107,7 @@ def trace_unit(name: str, plant) -> str:
     if name == "force":
         return plant.unit("u")
     if name in ("r_des", "r_def", "r_real"):
-        return _per_time(y, t, plant.order)
+        return response_unit(plant)
     if name in ("sigma_d", "sigma_q", "phi"):
         return "rad"
     return plant.unit(name)
