@@ -129,12 +129,6 @@ STALE_DIGEST = (
 )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="fpijax/batch/_executables.py: an executable that JAX's persistent cache supplied "
-    "is serialised into an fpijax-exe entry that fails when loaded (JaxRuntimeError "
-    "NOT_FOUND: Function wrapped_iota not found); found for issue 19, owned elsewhere",
-)
 def test_an_executable_from_jax_s_cache_is_stored_usable(tmp_path):
     """After any edit of fpijax's sources (an upgrade) that leaves the program as it was,
     JAX's cache hits, fpijax's own entry misses and is stored from the loaded executable;
