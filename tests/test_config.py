@@ -1,5 +1,6 @@
 """Config loading and validation; the CLI's exit-2 contract."""
 
+import os
 import json
 import subprocess
 import sys
@@ -565,3 +566,19 @@ def test_the_vdp_coefficients_take_the_plants_units():
     glucose = load_config({"plant": {"type": "bergman"}, "nominal": {"kind": "vdp"}}).keys
     assert (glucose["nominal.m"].unit, glucose["nominal.k"].unit) == ("1", "1/min^2")
     assert glucose["nominal.mu"].unit == "1/((mg/dL)^2 min)"
+
+
+@pytest.mark.parametrize("bad", [123, [1, 2], b"plant: {}", 1.5])
+@pytest.mark.parametrize("entry", ["run", "sweep", "rank", "sensitivity", "identify", "gsa"])
+def test_every_entry_point_refuses_a_config_of_the_wrong_type(bad, entry):
+    import fpijax
+
+    with pytest.raises(ConfigError, match="config: got"):
+        getattr(fpijax, entry)(bad)
+
+
+def test_a_special_file_is_refused_on_the_open_file(tmp_path):
+    fifo = tmp_path / "config.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="FIFO"):
+        load_config(fifo)

@@ -1072,6 +1072,14 @@ def normalize_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
     return {k.replace("__", "."): v for k, v in overrides.items()}
 
 
+def _file_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISCHR, "character device"),
+                       (stat.S_ISBLK, "block device"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return name
+    return "special file"
+
+
 def _read_bytes(path: Path) -> bytes:
     """At most MAX_BYTES + 1 bytes of ``path``; never blocks on a FIFO without a writer."""
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
@@ -1080,8 +1088,11 @@ def _read_bytes(path: Path) -> bytes:
         mode = os.fstat(fd).st_mode
         if stat.S_ISDIR(mode):
             raise IsADirectoryError(21, "Is a directory")
-        if getattr(os, "O_NONBLOCK", 0) and not stat.S_ISREG(mode):
-            os.set_blocking(fd, True)
+        if not stat.S_ISREG(mode):  # checked on the open file: no swap after a stat() races it
+            raise ConfigError(
+                f"{clip(str(path), 200)}: is a {_file_kind(mode)}, not a config file; give "
+                "a YAML file"
+            )
         chunks, size = [], 0
         while size <= MAX_BYTES:
             chunk = os.read(fd, MAX_BYTES + 1 - size)
@@ -1143,8 +1154,13 @@ def load_config(
         raw = _plain(source)
     elif source is None:
         raw = {}
-    else:
+    elif isinstance(source, (str, os.PathLike)):
         raw = read_raw(source)
+    else:
+        raise ConfigError(
+            f"config: got {describe(source)}; allowed: a YAML file path, a mapping of "
+            "sections, a Config or None"
+        )
     for key, value in overrides.items():
         _set_dotted(raw, key, value)
     return from_dict(raw)
