@@ -1,7 +1,7 @@
 """Config loading and validation; the CLI's exit-2 contract."""
 
-import os
 import json
+import os
 import subprocess
 import sys
 
