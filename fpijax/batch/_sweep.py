@@ -369,6 +369,8 @@ def evaluate_with_floors(
     point farthest from the model); a point whose exact plant cannot start is marked
     ``start_failed``, never a refusal.
     """
+    # The doctor's probe starts JAX: ask for the devices first, or the sweep gets one.
+    request_cpu_devices(kwargs.get("devices"))
     size = len(next(iter(values.values()))) if values else 1
     floors = floor_values(config, values)
     if extra_floor is not None:
