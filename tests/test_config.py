@@ -309,7 +309,8 @@ def test_directories_and_fifos_do_not_hang_or_crash(tmp_path):
         read_raw(tmp_path)
     fifo = tmp_path / "fifo.yaml"
     os.mkfifo(fifo)
-    assert read_raw(fifo) == {"name": "fifo"}  # no writer: empty, at once
+    with pytest.raises(ConfigError, match="FIFO"):  # refused at once, never read or waited on
+        read_raw(fifo)
 
 
 @pytest.mark.parametrize(
