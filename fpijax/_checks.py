@@ -110,6 +110,7 @@ def flag(value: Any, what: str) -> None:
 # The probe: start XLA's CPU backend (which parses XLA_FLAGS) in a subprocess.
 _PROBE = "import jax; jax.devices('cpu')"
 _PROBE_TIMEOUT = 120
+_ACCEPTED: set[str] = set()  # XLA_FLAGS values the probe already passed in this process
 
 
 def check_xla_flags(env: Mapping[str, str] | None = None) -> None:
@@ -121,7 +122,7 @@ def check_xla_flags(env: Mapping[str, str] | None = None) -> None:
     """
     env = dict(os.environ if env is None else env)
     flags = env.get("XLA_FLAGS", "").strip()
-    if not flags:
+    if not flags or flags in _ACCEPTED:
         return
     try:
         proc = subprocess.run(
@@ -135,6 +136,7 @@ def check_xla_flags(env: Mapping[str, str] | None = None) -> None:
     except (OSError, subprocess.TimeoutExpired):
         return  # the check itself could not run: XLA will say what it thinks
     if proc.returncode == 0:
+        _ACCEPTED.add(flags)
         return
     said = [line for line in proc.stderr.splitlines() if "XLA_FLAGS" in line or "flag" in line]
     reason = (said[-1].split("] ", 1)[-1] if said else proc.stderr.strip()[-200:])[:200]

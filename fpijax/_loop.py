@@ -31,6 +31,7 @@ from jax import lax
 from fpijax._cycle import ControllerMemory, control_cycle, initial_memory
 from fpijax._kinematic import coefficients
 from fpijax._lie import derivations
+from fpijax._metrics import safe_norm
 from fpijax._names import trace_names
 from fpijax._nominal import KINDS
 from fpijax._params import RunParams, Static
@@ -110,13 +111,8 @@ def _largest(x):
 
 
 def _norm(x):
-    """Euclidean norm of an m-vector signal (|x| for a scalar), with a finite derivative at 0
-    (√'s is infinite there, and a forward-mode tangent would turn NaN)."""
-    if not jnp.ndim(x):
-        return jnp.abs(x)
-    sq = jnp.sum(x * x)
-    positive = sq > 0
-    return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
+    """Euclidean norm of an m-vector signal (|x| for a scalar), NaN-free in its tangent at 0."""
+    return safe_norm(x) if jnp.ndim(x) else jnp.abs(x)
 
 
 def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) -> Accumulators:

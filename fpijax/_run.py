@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpijax._checks import config_source
+from fpijax._checks import check_xla_flags, config_source
 from fpijax._precision import enable_x64
 from fpijax.io._config import Config, check_resources, load_config, normalize_overrides
 from fpijax.io._results import RunResult, summary_to_python
@@ -30,6 +30,7 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     exact plant whose true relative order differs from the model's is a warning.
     """
     config_source(config)  # issue 19: a ConfigError naming a bad argument, not a TypeError
+    check_xla_flags()  # XLA would end the process on a flag it rejects: say so first
     cfg = load_config(config, normalize_overrides(overrides))
     check_resources(
         cfg,

@@ -453,6 +453,25 @@ def test_xla_flags_that_xla_rejects_are_a_fpijax_error_and_leave_no_lock(base, t
     assert not out.exists()
 
 
+def test_xla_flags_that_xla_rejects_are_a_config_error_from_the_api(base):
+    cfg, _, _ = base
+    code = (
+        "import sys, fpijax\n"
+        "for call in (fpijax.run, fpijax.sweep):\n"
+        "    try:\n"
+        "        call(sys.argv[1])\n"
+        "    except fpijax.ConfigError as exc:\n"
+        "        print('refused', 'garbage_flag_xyz' in str(exc))\n"
+    )
+    env = {**os.environ, "XLA_FLAGS": "--garbage_flag_xyz"}
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(cfg)], capture_output=True, text=True, timeout=HANG,
+        cwd=REPO, env=env,
+    )
+    assert proc.returncode == 0, proc.stderr  # XLA did not end the process
+    assert proc.stdout.split() == ["refused", "True", "refused", "True"]
+
+
 @pytest.mark.parametrize("count", ["100000", "0", str((os.cpu_count() or 1) + 1)])
 def test_impossible_device_counts_are_refused_before_anything(base, tmp_path, capsys, count):
     cfg, _, _ = base

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.analysis._rank import BANDS, PRECISE, ROUGH, STEPS, _band
+from fpijax.analysis._rank import BANDS, STEPS, _band
 
 SHORT = {}  # the paper preset, 10 s
 
@@ -62,8 +62,9 @@ def test_bands_follow_the_documented_thresholds(paper):
         assert all(r.status[s] == "measured" for s in STEPS), r.key
         e10 = max(r.elasticity[-0.1], r.elasticity[0.1])
         e50 = max(r.elasticity[-0.5], r.elasticity[0.5])
+        # docs/method.md's thresholds, written out: E10 >= 1 precise, E50 < 0.1 rough
         expected = (
-            "identify precisely" if e10 >= PRECISE else "can stay rough" if e50 < ROUGH
+            "identify precisely" if e10 >= 1.0 else "can stay rough" if e50 < 0.1
             else "moderate"
         )
         assert (r.E10, r.E50, r.band) == (e10, e50, expected), r.key
@@ -102,7 +103,8 @@ def test_diverged_steps_are_findings_not_measurements():
     assert l1.status[-0.5] == l1.status[-0.1] == "diverged"
     assert np.isnan(l1.elasticity[-0.5]) and np.isnan(l1.elasticity[-0.1])
     assert l1.status[0.1] == "measured" and l1.E10 == l1.elasticity[0.1]
-    assert "diverged" in l1.basis or l1.band == "identify precisely"
+    assert l1.E10 >= 1 and l1.band == "identify precisely"
+    assert l1.basis == f"E10 = {l1.E10:.3g} >= 1"
     table = result.table()
     assert "div" in table and "l1 -50%, l1 -10%" in table  # the footnote names row and step
     rows = {r["parameter"]: r for r in result.to_dict()["rows"]}

@@ -62,7 +62,8 @@ MARKS = {"skipped": "skip", "cannot start": "nostart", "diverged": "div", "overf
 BROKEN = ("cannot start", "diverged", "overflowed")
 STATUS_TEXT = {
     "skipped": "outside the parameter's declared range: not run",
-    "cannot start": "the exact plant has no finite initial state there (fpijax check explains)",
+    "cannot start": "the exact plant's initial state or first force is not finite there "
+    "(fpijax check explains)",
     "diverged": "the adaptive closed loop diverged: the error breaks the control",
     "overflowed": "the deformation overflowed (|r| reached D and was clipped): the ratio is a "
     "bound; raise controller.D",
@@ -182,13 +183,18 @@ class RankResult:
             f"rank '{self.config.name}' ({self.config.plant_type.name}): one plant parameter "
             "off the model at a time"
         )
+        by_ratio = self.info.get("read_on") == "sigma_d_ratio"
+        lead = ("ratio >= 10 at ±10 %" if by_ratio else f"E10 >= {PRECISE:g}",
+                "ratio < 3 at ±50 %" if by_ratio else f"E50 < {ROUGH:g}")
         legend = [
             "ratio: sigma_d max over the exact-model floor's (the paper's reading; it scales "
-            "with 1/dt, so it does not decide the band)",
+            "with 1/dt, so it does not decide the band"
+            + (" here either, except that the nominal demands no response: see why:)"
+               if by_ratio else ")"),
             "E10, E50: the mismatch_rel a ±10 % / ±50 % error adds over the floor's, per unit "
             "of relative error (free of dt and D); errors at the step with the largest E",
-            f"bands: identify precisely if E10 >= {PRECISE:g}; can stay rough if E50 < "
-            f"{ROUGH:g} and no step diverged or overflowed; moderate between",
+            f"bands: identify precisely if {lead[0]}; can stay rough if {lead[1]}, a ±50 % step "
+            f"was measured and no step {', '.join(BROKEN)}; moderate between",
         ]
         notes = []
         for status in STATUSES[1:]:

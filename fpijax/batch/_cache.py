@@ -142,14 +142,20 @@ def _read_or_make_key(path: Path) -> bytes:
         fd = os.open(path, os.O_RDONLY | flags)
     except FileNotFoundError:
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
-        try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | flags, 0o600)
-        except FileExistsError:  # another process made it first: read theirs
-            return _read_or_make_key(path)
+        # Written whole under a private name, then linked into place: a process racing this
+        # one sees no key or the whole key, never an empty file.
+        fresh = path.with_name(f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}")
+        fd = os.open(fresh, os.O_WRONLY | os.O_CREAT | os.O_EXCL | flags, 0o600)
         try:
             os.write(fd, os.urandom(_KEY_BYTES))
         finally:
             os.close(fd)
+        try:
+            os.link(fresh, path)
+        except FileExistsError:  # another process made it first: read theirs
+            pass
+        finally:
+            os.unlink(fresh)
         return _read_or_make_key(path)
     except OSError:
         if os.path.islink(path):

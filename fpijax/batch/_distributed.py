@@ -824,7 +824,10 @@ def _read_line(conn, deadline: float) -> dict | None:
         if left <= 0 or len(data) > _MAX_LINE:
             return None
         conn.settimeout(left)
-        chunk = conn.recv(4096)
+        try:
+            chunk = conn.recv(4096)
+        except OSError:  # a silent client timed out, or a peer died mid-line
+            return None
         if not chunk:
             return None
         data += chunk

@@ -308,6 +308,7 @@ def sweep(
     start = time.perf_counter()
     # Argument checks (issue 19): a ConfigError naming the argument, before anything runs.
     checks.config_source(config)
+    checks.check_xla_flags()  # XLA would end the process on a flag it rejects
     checks.positive_int(batch_size, "batch_size")
     checks.flag(progress, "progress")
     checks.devices(devices)

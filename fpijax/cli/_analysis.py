@@ -44,8 +44,8 @@ def register(subparsers) -> None:
         "bands decided by the elasticity of the response mismatch (E10 >= 1: identify "
         "precisely; E50 < 0.1: can stay rough; free of dt and D), beside the significance "
         "ratio (sigma_d over the exact-model floor), with each step's status (measured, "
-        "skipped, diverged, overflowed, floor-diverged), and writes rank.json, rank.csv and "
-        "rank.png.",
+        "skipped, cannot start, diverged, overflowed, floor-diverged), and writes "
+        "rank.json, rank.csv and rank.png.",
     )
     _common(p, "rank")
     p.set_defaults(handler=cmd_rank)
