@@ -23,11 +23,11 @@ from fpijax._plant import plant_types as plant_types
 from fpijax._plant import register as register
 from fpijax._run import run as run
 from fpijax.analysis._gsa import GSAResult as GSAResult
-from fpijax.analysis._rank import RankResult as RankResult
-from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._gsa import gsa as gsa
 from fpijax.analysis._identify import IdentifyResult as IdentifyResult
 from fpijax.analysis._identify import identify as identify
+from fpijax.analysis._rank import RankResult as RankResult
+from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._sensitivity import SensitivityResult as SensitivityResult
 from fpijax.analysis._sensitivity import sensitivity as sensitivity
 from fpijax.batch._sweep import sweep as sweep

@@ -717,13 +717,13 @@ def preflight_facts(config) -> dict[str, str]:
     """What the processes of a sweep compare before starting (:data:`_FACTS`)."""
     import platform
 
-    from fpijax.batch._executables import _cpu_flags, build_settings
+    from fpijax.batch._executables import cpu_flags, build_settings
     from fpijax.batch._resume import config_hash
 
     return {
         "config hash": config_hash(config),
         **build_settings(),
-        "cpu": f"{platform.machine()} {_cpu_flags()}",
+        "cpu": f"{platform.machine()} {cpu_flags()}",
     }
 
 

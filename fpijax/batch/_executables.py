@@ -60,7 +60,7 @@ def _sources_digest() -> str:
 
 
 @lru_cache(maxsize=1)
-def _cpu_flags() -> str:
+def cpu_flags() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith(("flags", "Features")):
@@ -93,7 +93,7 @@ def build_settings() -> dict[str, str]:
 
 def cpu_digest() -> str:
     """sha256 of the machine type and its CPU flags (the instruction sets a binary may use)."""
-    return hashlib.sha256(f"{platform.machine()} {_cpu_flags()}".encode()).hexdigest()
+    return hashlib.sha256(f"{platform.machine()} {cpu_flags()}".encode()).hexdigest()
 
 
 def build_inputs() -> dict[str, str]:
