@@ -25,21 +25,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from fpijax._filekind import file_kind
 from fpijax.io._config import Config, ConfigError, describe
 
 _PATH_KINDS = "a YAML path (str or pathlib.Path), a mapping, a fpijax.Config or None"
-
-
-def _kind_of(mode: int) -> str:
-    if stat.S_ISDIR(mode):
-        return "a folder"
-    if stat.S_ISFIFO(mode):
-        return "a FIFO (named pipe)"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device file"
-    return "not a regular file"
 
 
 def config_path(value: Any, what: str = "config") -> None:
@@ -57,7 +46,7 @@ def config_path(value: Any, what: str = "config") -> None:
         raise ConfigError(f"{where}: cannot read the config file ({exc.strerror})") from None
     if not stat.S_ISREG(mode):
         raise ConfigError(
-            f"{where}: {_kind_of(mode)}, not a config file; allowed: a YAML file (it is not "
+            f"{where}: {file_kind(mode)}, not a config file; allowed: a YAML file (it is not "
             "opened: a pipe or device would block, or read as an empty config)"
         )
 

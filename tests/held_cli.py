@@ -12,6 +12,11 @@ computation: a 60 s run finished in under 0.5 s with a warm cache.)
 
 import sys
 import time
+from pathlib import Path
+
+# The fpijax of this checkout, as `python -m fpijax.cli` run from it would import (not
+# whatever an editable install elsewhere points at).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def _hold():

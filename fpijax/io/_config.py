@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fpijax._filekind import file_kind
 from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
 from fpijax._nominal import KINDS
 from fpijax._plant import Plant, get_plant, plant_types, register
@@ -1072,14 +1073,6 @@ def normalize_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
     return {k.replace("__", "."): v for k, v in overrides.items()}
 
 
-def _file_kind(mode: int) -> str:
-    for test, name in ((stat.S_ISFIFO, "FIFO (named pipe)"), (stat.S_ISCHR, "character device"),
-                       (stat.S_ISBLK, "block device"), (stat.S_ISSOCK, "socket")):
-        if test(mode):
-            return name
-    return "special file"
-
-
 def _read_bytes(path: Path) -> bytes:
     """At most MAX_BYTES + 1 bytes of ``path``; never blocks on a FIFO without a writer."""
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
@@ -1090,7 +1083,7 @@ def _read_bytes(path: Path) -> bytes:
             raise IsADirectoryError(21, "Is a directory")
         if not stat.S_ISREG(mode):  # checked on the open file: no swap after a stat() races it
             raise ConfigError(
-                f"{clip(str(path), 200)}: is a {_file_kind(mode)}, not a config file; give "
+                f"{clip(str(path), 200)}: is {file_kind(mode)}, not a config file; give "
                 "a YAML file"
             )
         chunks, size = [], 0

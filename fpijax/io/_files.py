@@ -63,6 +63,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fpijax._filekind import file_kind
+
 
 class ResultsError(RuntimeError):
     """A result directory that cannot be written or read as asked."""
@@ -90,20 +92,6 @@ _NONBLOCK = getattr(os, "O_NONBLOCK", 0)
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | _CLOEXEC
 _TMP_CHARS = string.ascii_lowercase + string.digits + "_"
 _RANDOM = random.SystemRandom()
-
-
-def _what_is(mode: int) -> str:
-    if stat.S_ISLNK(mode):
-        return "a symbolic link"
-    if stat.S_ISDIR(mode):
-        return "a folder"
-    if stat.S_ISFIFO(mode):
-        return "a FIFO"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device file"
-    return "a file"
 
 
 def _foreign(path: Path, what: str, expected: str = "file") -> LinkError:
@@ -138,7 +126,7 @@ def _open_folder(dirfd: int, name: str, where: Path) -> int:
             raise FileNotFoundError(errno.ENOENT, "No such file or directory", str(where)) from None
         if stat.S_ISREG(st.st_mode):
             raise NotADirectoryError(errno.ENOTDIR, "Not a directory", str(where)) from None
-        raise _foreign(where, _what_is(st.st_mode), "folder") from None
+        raise _foreign(where, file_kind(st.st_mode), "folder") from None
 
 
 def _walk(base: int, parts: Iterable[str], where: Path, make: Callable | None = None) -> int:
@@ -245,14 +233,14 @@ def read_file(root: str | Path, rel: str, limit: int | None = None) -> bytes:
             if st is None:
                 raise FileNotFoundError(errno.ENOENT, "No such file or directory", str(where))
             if not stat.S_ISREG(st.st_mode):
-                raise _foreign(where, _what_is(st.st_mode))
+                raise _foreign(where, file_kind(st.st_mode))
             ffd = os.open(parts[-1], os.O_RDONLY | os.O_NOFOLLOW | _NONBLOCK | _CLOEXEC, dir_fd=pfd)
         finally:
             os.close(pfd)
     try:
         st = os.fstat(ffd)
         if not stat.S_ISREG(st.st_mode):  # swapped between the look and the open
-            raise _foreign(where, _what_is(st.st_mode))
+            raise _foreign(where, file_kind(st.st_mode))
         if limit is not None and st.st_size > limit:
             raise ResultsError(f"{where}: {st.st_size} bytes, more than such a file holds")
         chunks = []
@@ -352,7 +340,7 @@ def _parent_for_writing(fd: int, parts: list[str], c, top: Path, path: Path) -> 
     finally:
         os.close(cur)
     if existing is not None and not stat.S_ISREG(existing.st_mode):
-        raise _foreign(path, _what_is(existing.st_mode))
+        raise _foreign(path, file_kind(existing.st_mode))
     if c is not None and rel not in BOOKKEEPING:
         if existing is not None and rel not in c.files:
             raise ResultsError(
@@ -546,7 +534,7 @@ def _own_file(dirfd: int, name: str, where: Path) -> None:
     if st is None:
         return
     if not stat.S_ISREG(st.st_mode):
-        raise _foreign(where, _what_is(st.st_mode))
+        raise _foreign(where, file_kind(st.st_mode))
     if st.st_nlink != 1:
         raise _foreign(where, f"a file with {st.st_nlink - 1} other hard link(s)")
 
@@ -562,14 +550,14 @@ def _open_own(dirfd: int, name: str, flags: int, where: Path) -> int:
     except OSError as exc:
         if exc.errno in (errno.ELOOP, errno.EMLINK, errno.ENXIO):
             st = _lstat(dirfd, name)
-            raise _foreign(where, _what_is(st.st_mode) if st else "not a file") from None
+            raise _foreign(where, file_kind(st.st_mode) if st else "not a file") from None
         raise
     st = os.fstat(fd)
     if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
         os.close(fd)
         raise _foreign(
             where,
-            _what_is(st.st_mode)
+            file_kind(st.st_mode)
             if not stat.S_ISREG(st.st_mode)
             else f"a file with {st.st_nlink - 1} other hard link(s)",
         )
@@ -761,7 +749,7 @@ def _read_listing_at(dirfd: int, root: Path) -> _Listing | None:
     if st is None:
         return None
     if not stat.S_ISREG(st.st_mode):
-        raise _foreign(path, _what_is(st.st_mode))
+        raise _foreign(path, file_kind(st.st_mode))
     if st.st_size > _MAX_LISTING_BYTES:
         raise ResultsError(f"{path}: {st.st_size} bytes, more than a listing holds")
     try:
@@ -774,7 +762,7 @@ def _read_listing_at(dirfd: int, root: Path) -> _Listing | None:
         raise ResultsError(f"{path}: unreadable ({exc.strerror})") from None
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise _foreign(path, _what_is(os.fstat(fd).st_mode))
+            raise _foreign(path, file_kind(os.fstat(fd).st_mode))
         with os.fdopen(os.dup(fd), "rb") as f:
             raw = f.read(_MAX_LISTING_BYTES + 1)
     finally:
@@ -887,7 +875,7 @@ def _plan_removal(
                     if stat.S_ISREG(st.st_mode):
                         steps.append(("file", at(name)))
                     elif not stat.S_ISDIR(st.st_mode):
-                        raise _foreign(root / at(name)[len(prefix) :], _what_is(st.st_mode))
+                        raise _foreign(root / at(name)[len(prefix) :], file_kind(st.st_mode))
             for other in os.listdir(pfd):  # the temporaries of a write that was killed
                 m = _TMP.match(other)
                 if m and m["name"] in names:
@@ -1089,7 +1077,7 @@ def remove_files(root: str | Path, rels: Iterable[str], ours: Callable[[str], bo
             if st is None or stat.S_ISDIR(st.st_mode):
                 continue
             if not stat.S_ISREG(st.st_mode):
-                raise _foreign(top / full, _what_is(st.st_mode))
+                raise _foreign(top / full, file_kind(st.st_mode))
             steps.append(("file", full))
         _remove(fd, top, steps)
 
@@ -1322,7 +1310,7 @@ def _prepare(root, c, force, keep, command, resume, produces) -> None:
         if name in ours or name in produces:
             st = _lstat(c.dirfd, name)
             if st is not None and not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
-                raise _foreign(root / name, _what_is(st.st_mode))
+                raise _foreign(root / name, file_kind(st.st_mode))
     if not entries:
         if listing is not None and not c.header:
             os.unlink(LISTING, dir_fd=c.dirfd)  # lists nothing that is still there
@@ -1453,7 +1441,7 @@ def adopt_sweep(out: str | Path) -> None:
             c.files.add(name)
             records.append({"file": name})
         elif not stat.S_ISREG(st.st_mode):
-            raise _foreign(root / name, _what_is(st.st_mode))
+            raise _foreign(root / name, file_kind(st.st_mode))
     if records:
         _append(c, records)
 
