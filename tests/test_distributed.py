@@ -37,6 +37,23 @@ SWEEP = [
 ]
 
 
+def finish_all(procs, timeout):
+    """(stdout, stderr) of every process, each asserted to exit 0; bounded: a process still
+    running after ``timeout`` s is killed, and nothing outlives the test."""
+    outputs = []
+    try:
+        for p in procs:
+            outputs.append(p.communicate(timeout=timeout))
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=30)
+    for p, (_, stderr) in zip(procs, outputs):
+        assert p.returncode == 0, stderr
+    return outputs
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -85,17 +102,7 @@ def test_two_local_processes_equal_one(tmp_path):
         )
         for i in (0, 1)
     ]
-    outputs = []
-    try:
-        for p in procs:
-            outputs.append(p.communicate(timeout=150))
-    finally:
-        for p in procs:  # bounded: nothing outlives the test
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=30)
-    for p, (_, stderr) in zip(procs, outputs):
-        assert p.returncode == 0, stderr
+    outputs = finish_all(procs, timeout=150)
     assert "on 2 processes" in outputs[0][0] and "process 1 of 2" in outputs[1][0]
 
     want, got = summary(one), summary(two)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_contract import ERRORS, PLANTS
-from test_distributed import summary, two_processes
+from test_distributed import finish_all, summary, two_processes
 
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
@@ -166,15 +166,7 @@ def test_two_processes_give_one_process_bits_for_arm2(tmp_path):
     assert proc.returncode == 0, proc.stderr
     procs = two_processes(two, {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache2")},
                           ARM2_ARGS)
-    try:
-        outputs = [p.communicate(timeout=300) for p in procs]
-    finally:
-        for p in procs:  # bounded: nothing outlives the test
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=30)
-    for p, (_, stderr) in zip(procs, outputs):
-        assert p.returncode == 0, stderr
+    finish_all(procs, timeout=300)
     assert json.loads((two / "manifest.json").read_text())["process_count"] == 2
     want, got = summary(one), summary(two)
     assert np.any(want["overflow"] > 0)
