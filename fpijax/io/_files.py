@@ -61,9 +61,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from fpijax._filekind import file_kind
+from fpijax.io._yaml import dumps
 
 
 class ResultsError(RuntimeError):
@@ -390,7 +390,9 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray], *, root: str | Path | N
 
 
 def write_yaml(path: Path, obj: Any) -> None:
-    write_text(path, yaml.safe_dump(obj, sort_keys=False))
+    # In the loader's own dialect (YAML 1.2 core schema): PyYAML's 1.1 writer leaves '1e3'
+    # or '0o17' unquoted, which the loader then reads back as numbers.
+    write_text(path, dumps(obj))
 
 
 def write_figure(path: Path, fig) -> None:
