@@ -1,5 +1,5 @@
-"""fpijax against the two performance peers in benchmarks/, written from SPEC.md alone:
-the Numba peer (numba_peer.py) to 1e-12 and the hand-vectorised C peer (c_reference.c,
+"""fpijax against the two performance peers in benchmarks/peers/, written from SPEC.md
+alone: the Numba peer (numba_peer.py) to 1e-12 and the hand-vectorised C peer (c_reference.c,
 -ffast-math) to 1e-9, on every summary; overflow counts, divergence flags and times exactly.
 
 "To 1e-12" is relative, with a floor of 1e-12 times the largest value of that summary over
@@ -18,7 +18,8 @@ import pytest
 import fpijax
 from fpijax._names import REAL_SUMMARIES
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+# The peers are benchmark code, not a package: their folder goes on the path.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks" / "peers"))
 
 T_END = 0.5
 BILINEAR = {"model.k6": 0.0, "model.kc": 1.0e4, "model.eps": 1e-3, "nominal.shift": 0.0}
@@ -41,7 +42,7 @@ CASES = [
     ),
 ]
 IDS = [c[0] for c in CASES]
-# The peers compute SPEC §4's summaries, not §8.1's mismatch (spec_reference.py holds that).
+# The peers compute SPEC §4's summaries, not §8.1's mismatch (tests/oracle.py holds that).
 PEER_NAMES = [n for n in REAL_SUMMARIES if not n.startswith("mismatch_")]
 
 

@@ -1,15 +1,10 @@
 """The significance ratios of SPEC §8: each point's metric over its own exact-model floor."""
 
-import sys
-from pathlib import Path
-
 import numpy as np
+import oracle
 import pytest
 
 import fpijax
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import spec_reference  # noqa: E402
 
 SHORT = {"simulation": {"t_end": 1.0}}
 
@@ -58,7 +53,7 @@ def test_run_ratio_equals_the_sweep_ratio_and_is_one_at_the_floor():
 )
 def test_ratios_agree_with_the_independent_implementation(overrides):
     ours = fpijax.run(None, **overrides).summary
-    ref = spec_reference.simulate(overrides, ratios=True)
+    ref = oracle.simulate(overrides, ratios=True)
     for name in ("sigma_d_ratio", "sigma_q_ratio"):
         np.testing.assert_allclose(ours[name], ref[name], rtol=1e-6)
 

@@ -1,81 +1,24 @@
-"""fpijax against the independent implementations in benchmarks/, all written from SPEC.md
-alone.
+"""fpijax against the oracle (tests/oracle.py), an independent implementation written from
+SPEC.md alone.
 
-- The NumPy and Numba references (two_mass only: hand-derived closed forms, scalar
-  arithmetic) hold the engine to 1e-9 relative; that guards every speed-up of it.
-- ``spec_reference.py`` is generic (any of the four plants, both laws, the three nominal
-  kinds; derivatives by Taylor-mode differentiation of the plant's own vector field). It
-  holds fpijax's generic machinery on held-out cases that fpijax's own tests do not use.
+The oracle is generic (any of the four plants, both laws, the three nominal kinds;
+derivatives by Taylor-mode differentiation of the plant's own vector field). It holds
+fpijax's engine to 1e-9 relative on held-out cases that fpijax's own tests do not use, and
+the sweep engine (chunks, padding, the floor point) on a small grid; that guards every
+speed-up of either. (two_mass's closed forms are also held to the performance peers,
+tests/test_peers.py.)
 """
 
-import sys
-from pathlib import Path
-
 import numpy as np
+import oracle
 import pytest
 
 import fpijax
 from fpijax._names import REAL_SUMMARIES
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import numpy_reference  # noqa: E402
-import spec_reference  # noqa: E402
-
 NAMES = list(REAL_SUMMARIES)
-# The NumPy and Numba references predate SPEC §8.1 and compute §4's summaries only; the
-# mismatch is held to spec_reference.py, which computes it too.
-FOUR_NAMES = [n for n in NAMES if not n.startswith("mismatch_")]
-BILINEAR = {"k6": 0.0, "kc": 1.0e4, "eps": 1.0e-3}
 
-CASES = [
-    ("m2", {"m2": np.array([0.5, 0.9, 1.0, 1.6, 2.0])}, {}, True),
-    ("m2 non-adaptive", {"m2": np.array([0.7, 1.3])}, {}, False),
-    ("friction", {"b1": np.array([0.0, 0.3, 1.0]), "b2": np.array([0.0, 0.2, 1.0])}, {}, True),
-    (
-        "bilinear kc",
-        {"kc": np.array([5e3, 1e4, 4e4]), "k6": np.zeros(3), "eps": np.full(3, 1e-3)},
-        {"model.k6": 0.0, "model.kc": 1.0e4, "model.eps": 1e-3, "nominal.shift": 0.0},
-        True,
-    ),
-]
-
-
-def fpijax_points(plant, settings, adaptive, t_end):
-    """fpijax's summaries at the reference's points, one compiled run per point."""
-    size = len(next(iter(plant.values())))
-    overrides = {**settings, "controller.adaptive": adaptive, "simulation.t_end": t_end}
-    out = {name: [] for name in NAMES + ["diverged", "overflow"]}
-    for i in range(size):
-        point = {f"plant.{k}": float(v[i]) for k, v in plant.items()}
-        s = fpijax.run(None, **overrides, **point).summary
-        for name in out:
-            out[name].append(s[name])
-    return {k: np.asarray(v) for k, v in out.items()}
-
-
-@pytest.mark.parametrize("label, plant, settings, adaptive", CASES, ids=[c[0] for c in CASES])
-def test_fpijax_equals_numpy_reference(label, plant, settings, adaptive):
-    t_end = 1.0
-    ref = numpy_reference.simulate_vectorized(plant, t_end, adaptive, settings=settings)
-    got = fpijax_points(plant, settings, adaptive, t_end)
-    for name in FOUR_NAMES:
-        np.testing.assert_allclose(got[name], ref[name], rtol=1e-9, atol=0, err_msg=name)
-    np.testing.assert_array_equal(got["diverged"], ref["diverged"])
-    np.testing.assert_array_equal(got["overflow"], ref["overflow"])
-
-
-def test_sweep_engine_equals_numba_reference():
-    numba_reference = pytest.importorskip("numba_reference")
-    m2 = np.linspace(0.5, 2.0, 9)
-    ref = numba_reference.simulate_parallel({"m2": m2}, 1.0, True)
-    result = fpijax.sweep(
-        {"simulation": {"t_end": 1.0}, "sweep": {"plant.m2": {"values": m2.tolist()}}}, batch_size=4
-    )
-    for name in FOUR_NAMES:
-        np.testing.assert_allclose(result.summary[name], ref[name], rtol=1e-9, atol=0, err_msg=name)
-
-
-# Held-out cases against spec_reference (short horizons: the reference is a Python loop,
+# Held-out cases against the oracle (short horizons: the reference is a Python loop,
 # 0.2-1 ms per cycle). Each of the four plants away from its model, both laws, the three
 # nominal kinds (vdp, sine and approach each on two plants, with every key given), Λ lists
 # of r + 1 values, the response at the cycle start, initial.* overrides, a model.* override,
@@ -126,6 +69,34 @@ SPEC_CASES = [
             "controller.Lambda": [15.0, 20.0, 25.0, 30.0, 35.0],
             "controller.response": "start",
             "simulation.t_end": 0.2,
+        },
+    ),
+    (
+        "two_mass m2 edges, non-adaptive",
+        {
+            "plant.type": "two_mass",
+            "plant.m2": 0.5,
+            "controller.adaptive": False,
+            "simulation.t_end": 0.3,
+        },
+    ),
+    ("two_mass m2 2", {"plant.type": "two_mass", "plant.m2": 2.0, "simulation.t_end": 0.3}),
+    (
+        "two_mass friction b1, b2",
+        {"plant.type": "two_mass", "plant.b1": 1.0, "plant.b2": 0.2, "simulation.t_end": 0.3},
+    ),
+    (
+        "two_mass bilinear kc, model kc",
+        {
+            "plant.type": "two_mass",
+            "plant.kc": 4.0e4,
+            "plant.k6": 0.0,
+            "plant.eps": 1.0e-3,
+            "model.kc": 1.0e4,
+            "model.k6": 0.0,
+            "model.eps": 1.0e-3,
+            "nominal.shift": 0.0,
+            "simulation.t_end": 0.3,
         },
     ),
     (
@@ -249,8 +220,8 @@ RTOL_RFPT = 1e-6
 
 
 @pytest.mark.parametrize("overrides", [c[1] for c in SPEC_CASES], ids=[c[0] for c in SPEC_CASES])
-def test_fpijax_equals_spec_reference(overrides):
-    ref = spec_reference.simulate(dict(overrides))
+def test_fpijax_equals_oracle(overrides):
+    ref = oracle.simulate(dict(overrides))
     got = fpijax.run(None, **overrides).summary
     rtol = RTOL_RFPT if overrides.get("controller.law") == "rfpt" else RTOL
     for name in NAMES:
@@ -258,3 +229,19 @@ def test_fpijax_equals_spec_reference(overrides):
     assert got["overflow"] == ref["overflow"]
     assert got["diverged"] == ref["diverged"]
     assert got["t_diverged"] == ref["t_diverged"]
+
+
+def test_sweep_engine_equals_oracle():
+    """fpijax.sweep in chunks of 2 (padded, with the floor point) against the oracle per point."""
+    m2 = [0.5, 0.9, 1.6, 2.0, 1.3]
+    t_end = 0.2
+    result = fpijax.sweep(
+        {"simulation": {"t_end": t_end}, "sweep": {"plant.m2": {"values": m2}}}, batch_size=2
+    )
+    for i, v in enumerate(m2):
+        ref = oracle.simulate({"plant.m2": v, "simulation.t_end": t_end})
+        for name in NAMES:
+            np.testing.assert_allclose(
+                result.summary[name][i], ref[name], rtol=RTOL, atol=0, err_msg=f"{name} at m2={v}"
+            )
+        assert result.summary["overflow"][i] == ref["overflow"]

@@ -1,4 +1,4 @@
-"""Plain-NumPy reference implementation of SPEC §1–§4 and §7–§8 (any plant, any FPI law).
+"""The tests' oracle: a plain-NumPy implementation of SPEC §1–§4 and §7–§8 (any plant, any law).
 
 This is an independent implementation, written from ``shared/SPEC.md`` alone, to hold the
 JAX package against. It imports nothing from ``fpijax`` and no JAX. It is generic: a plant
@@ -18,7 +18,7 @@ Entry points::
     simulate({"plant.type": "duffing", "plant.k3": 15.0, "simulation.t_end": 5.0})
     simulate({...}, ratios=True)          # adds sigma_d_ratio, sigma_q_ratio (SPEC §8)
 
-    python benchmarks/spec_reference.py   # SPEC §6 and §7.5 check table (exit 1 on mismatch)
+    python tests/oracle.py                # SPEC §6 and §7.5 check table (exit 1 on mismatch)
 
 Choices where SPEC is silent (or where it could be read two ways):
 
