@@ -13,6 +13,10 @@ seconds, and the largest relative difference of its summaries from the first var
     python benchmarks/ab.py                         # the default candidate list
     python benchmarks/ab.py --variants base vw512 --devices 2 --rounds 8
     python benchmarks/ab.py --list
+    python benchmarks/ab.py --check                 # every variant's edits apply to the tree
+
+A variant's edits are exact text replacements; when the source moves on, ``--check`` names
+the ones that no longer apply (remove them, or rewrite them for the new source).
 """
 
 from __future__ import annotations
@@ -71,48 +75,6 @@ VARIANTS: dict[str, dict] = {
             )
         ],
     },
-    "theta_once": {
-        "doc": "angle coordinates of r_real, r_def computed once (metrics reuse the law's); "
-        "merged in 6a79ceb (applies to its parent's tree)",
-        "edits": [
-            (
-                "fpijax/_cycle.py",
-                "    sigma_d = significance(r_real, r_def, ctrl.D)\n",
-                "    law_memory = law.observe(memory.law, r_real, r_def, ctrl)\n"
-                "    if jnp.ndim(r_real) == 0 and law.name == 'rotation':\n"
-                "        sigma_d = jnp.abs(law_memory.real - law_memory.deformed)\n"
-                "    else:\n"
-                "        sigma_d = significance(r_real, r_def, ctrl.D)\n",
-            ),
-            (
-                "fpijax/_cycle.py",
-                "        law=law.observe(memory.law, r_real, r_def, ctrl),\n",
-                "        law=law_memory,\n",
-            ),
-        ],
-    },
-    "barrier_asin": {
-        "doc": "each arcsin materialised once (lax.optimization_barrier on its result), "
-        "instead of its polynomial recomputed in every consumer fusion",
-        "edits": [
-            (
-                "fpijax/_fastmath.py",
-                "    return jnp.where(x < 0, -r, r)\n",
-                "    import jax\n\n"
-                "    return jax.lax.optimization_barrier(jnp.where(x < 0, -r, r))\n",
-            )
-        ],
-    },
-    "barrier_sin": {
-        "doc": "the deformation's sine materialised once (optimization_barrier)",
-        "edits": [
-            (
-                "fpijax/_fastmath.py",
-                "    return y * poly\n",
-                "    import jax\n\n    return jax.lax.optimization_barrier(y * poly)\n",
-            )
-        ],
-    },
     "recip_mass": {
         "doc": "two_mass vector field multiplies by 1/m1, 1/m2 (hoisted out of the loop) "
         "instead of dividing (changes rounding by an ulp per operation)",
@@ -152,19 +114,6 @@ VARIANTS: dict[str, dict] = {
             )
         ],
     },
-    "no_freeze": {
-        "doc": "the controller memory is not frozen at divergence (the accumulators are, and "
-        "the traces are masked): no select of every carry component per cycle — "
-        "merged in 84876eb (applies to its parent's tree)",
-        "edits": [
-            (
-                "fpijax/_loop.py",
-                "        memory = jax.tree.map(lambda new, old: jnp.where(frozen, old, new), "
-                "memory, carry.memory)\n",
-                "",
-            )
-        ],
-    },
     "keep_asin": {
         "doc": "each angle coordinate (arcsin polynomial) divided by a runtime 1 = D/D: XLA never "
         "duplicates a division, so the polynomial is computed once instead of in every consumer",
@@ -197,25 +146,6 @@ VARIANTS: dict[str, dict] = {
                 "    acc = jnp.stack([force - f1, f1 - p.k2 * d2 - p.b2 * v2]) "
                 "/ jnp.stack([p.m1, p.m2])\n"
                 "    return (v1, v2, acc[0], acc[1])",
-            ),
-        ],
-    },
-    "once_poly": {
-        "doc": "each arcsin and sine polynomial ends in fpijax._once.computed_once (a division "
-        "by a runtime 1): XLA never copies a division into several consumer kernels, so each "
-        "polynomial is evaluated once — merged in ab6f264 (applies to its parent's tree)",
-        "edits": [
-            (
-                "fpijax/_fastmath.py",
-                "    return jnp.where(x < 0, -r, r)\n",
-                "    from fpijax._once import computed_once\n\n"
-                "    return computed_once(jnp.where(x < 0, -r, r))\n",
-            ),
-            (
-                "fpijax/_fastmath.py",
-                "    return y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:])))",
-                "    from fpijax._once import computed_once\n\n"
-                "    return computed_once(y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:]))))",
             ),
         ],
     },
@@ -255,19 +185,6 @@ VARIANTS: dict[str, dict] = {
                 "            lambda a, b1, b2, b3, b4: __import__('fpijax._once', fromlist=['_'])."
                 "computed_once("
                 "a + (h / 6.0) * (b1 + 2.0 * b2 + 2.0 * b3 + b4)),",
-            ),
-        ],
-    },
-    "once_f1": {
-        "doc": "two_mass vector field: spring 1's force through computed_once (read by both "
-        "accelerations of every RK4 stage, which each re-evaluated it from the square root) — "
-        "merged in d61a95a (applies to its parent's tree)",
-        "edits": [
-            (
-                "fpijax/plants/two_mass.py",
-                "    f1 = spring1_force(d1, p) + p.b1 * (v1 - v2)\n",
-                "    from fpijax._once import computed_once\n\n"
-                "    f1 = computed_once(spring1_force(d1, p) + p.b1 * (v1 - v2))\n",
             ),
         ],
     },
@@ -361,19 +278,6 @@ VARIANTS: dict[str, dict] = {
             ),
         ],
     },
-    "finite_q": {
-        "doc": "divergence test on the end state and Q only for m = 1: a non-finite r_def "
-        "makes Q = a + b r_def non-finite, so the r_def test is implied; merged in 6a79ceb",
-        "edits": [
-            (
-                "fpijax/_loop.py",
-                "        diverging = ~_all_finite(memory.state, rec.force, rec.r_def) | (",
-                "        checked = (memory.state, rec.force) if m == 1 else "
-                "(memory.state, rec.force, rec.r_def)\n"
-                "        diverging = ~_all_finite(*checked) | (",
-            )
-        ],
-    },
 }
 for _b in (1024, 2048, 8192):
     VARIANTS[f"batch{_b}"] = {"doc": f"{_b} points per device instead of 4096", "batch": _b}
@@ -384,7 +288,7 @@ PLANTS = {
     "arm2": ("plant.m2", (0.5, 2.0)),
     "bergman": ("plant.p3", (2.5e-5, 1.0e-4)),
 }
-DEFAULT = ["base", "vw512", "theta_once", "unroll2", "thunks_off", "batch2048", "batch8192"]
+DEFAULT = ["base", "vw512", "unroll2", "thunks_off", "batch2048", "batch8192"]
 
 
 def resolve(name: str) -> dict:
@@ -430,6 +334,18 @@ def make_package(root: Path, edits, where: Path, commit: str | None = None) -> P
             raise RuntimeError(f"edit of {rel}: expected one occurrence of {old!r}")
         f.write_text(text.replace(old, new))
     return where
+
+
+def stale(root: Path) -> dict[str, list[str]]:
+    """Variants whose edits do not apply to ``root``'s source: name → the files that miss."""
+    out = {}
+    for name, v in VARIANTS.items():
+        bad = [
+            rel for rel, old, _ in v.get("edits", ()) if (root / rel).read_text().count(old) != 1
+        ]
+        if bad:
+            out[name] = bad
+    return out
 
 
 def run(names, root, batch, devices, t_end, rounds, repeats, log, plant="two_mass") -> dict:
@@ -554,7 +470,14 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--plant", default="two_mass", choices=sorted(PLANTS))
     parser.add_argument("--list", action="store_true")
+    parser.add_argument("--check", action="store_true", help="exit 1 if a variant's edit misses")
     args = parser.parse_args(argv)
+    if args.check:
+        bad = stale(args.root.resolve())
+        for name, files in bad.items():
+            print(f"{name}: edit does not apply to {', '.join(files)}", file=sys.stderr)
+        print(f"{len(VARIANTS) - len(bad)} of {len(VARIANTS)} variants apply", file=sys.stderr)
+        return 1 if bad else 0
     if args.list:
         for name, v in VARIANTS.items():
             print(f"{name:20s} {v['doc']}")
