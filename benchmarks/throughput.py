@@ -1,57 +1,43 @@
-"""Throughput of the fpijax sweep engine: four plants, the pre-redesign package, NumPy, Numba.
+"""What a user gets: ``fpijax.sweep`` and ``fpijax sweep`` end to end, beside the C peer.
 
-All in one run; prints one JSON object on stdout (progress on stderr)::
+Prints one JSON object on stdout (progress on stderr)::
 
-    python benchmarks/throughput.py                    # batches 1, 64, 1024, 4096
-    python benchmarks/throughput.py --batch 16384      # add more batch sizes
-    python benchmarks/throughput.py --skip-references --skip-pre-redesign
+    python benchmarks/throughput.py                       # the full run (~7 min, 2 idle cores)
+    python benchmarks/throughput.py --quick               # N = 61 and 4096, short plant rows
+    python benchmarks/throughput.py --points 4096 --plants arm2 --skip-cli
 
-Three parts, all timed the same way: AOT ``lower().compile()`` timed on its own, then the
-minimum of ``--repeats`` runs, each ended by ``block_until_ready``; cycles_per_second is
-points × cycles / run seconds.
+The work is the user's: ``plant.m2 = linspace(0.5, 2, N)`` at t_end 1 s (1000 cycles) with
+the shipped defaults, N = 61 (the m2 preset), 4096, 5000 and 65536, through the public API
+on 1 device (the whole process pinned to one core) and on all devices (``devices=``).
+cycles/s = N × cycles / seconds: N is the user's points (the sweep also runs the exact-model
+floor and pads its chunks; that is part of the cost).
 
-1. ``results``: every plant over a grid of one of its parameters (two_mass ``plant.m2``,
-   duffing ``plant.k3``, arm2 ``plant.m2``, bergman ``plant.p3``), on the generic autodiff
-   path (``from_config(cfg, closed_form=False)``), and two_mass also on its closed forms (the
-   default), on one and on all CPU devices. The horizon is picked per measurement so that a
-   run takes about ``--target-seconds`` (a short pilot compile estimates the rate for the
-   first batch of a series; the later ones extrapolate from it and recompile once only when
-   the run falls outside 0.3–1 s).
-2. ``pre_redesign``: two_mass at batch 4096 against the package before the redesign (git
-   commit 763b24f, the parent of the layout move). That code is not in the tree: it is
-   extracted at run time (``git archive``) into a temporary directory, and two worker
-   processes (``timing_worker.py``), one per package, compile the same grid and horizon; their
-   runs are interleaved round by round (ABBA order), on one and on all CPU devices. Each
-   worker reports the ``fpijax.__file__`` it imported (and that no ``fpijax.*`` module came
-   from elsewhere), and the two must agree on the summaries (the same SPEC defaults). The
-   ratio is reported from wall time (cycles per second) and, steadier on a shared machine,
-   from the worker's CPU time per run.
-3. The NumPy and Numba references (two_mass only) on the same m2 grid: the NumPy loop on a
-   short horizon and few points (it is slow), scaled to cycles per second.
-4. ``peers``: fpijax against the two performance peers, in the same run and on the same work
-   (two_mass closed forms, plant.m2 grid, batch 4096, 1000 cycles): the hand-vectorised C
-   loop (``c_reference.c``, compiled on the fly; skipped with a message where no C compiler
-   works) on 1 thread and on all, and the Numba peer (``numba_peer.py``) with ``prange``;
-   fpijax on 1 device and on all, pinned to one core (a worker process: a 1-device program
-   runs independent kernels on XLA's thread pool, so "1 device" may use two cores), and
-   with ``--xla_cpu_prefer_vector_width=512`` (a worker: XLA reads its flags at start). Their runs alternate round by round;
-   reported are the best wall-clock cycles/s, the cycles per CPU-second, and the ratios
-   fpijax/C (1 device against 1 thread, all against all), best and median of the rounds.
-5. ``startup``: wall time of ``import fpijax``, of ``fpijax --help``, ``keys`` and
-   ``check`` (and whether they imported JAX), and the compile time of the m2 preset's sweep,
-   cold (an empty persistent cache) and cached (a second process on the same cache).
+- ``sweep``: ``fpijax.sweep(...)``, first call (compile included where the executable is
+  not already in this process's cache; a fresh persistent cache is used) and best of
+  ``--repeats`` calls after it.
+- ``c_peer``: the hand-vectorised C loop (``peers/c_reference.c``) on the same grid and
+  horizon, 1 thread and all cores; its runs are interleaved with the API's, round by round
+  (the order reversed every round), so a shared machine's load falls on both alike.
+- ``ratios``: fpijax / C, best against best (1 device against 1 thread, all against all),
+  and the median of the per-round ratios.
+- ``cli``: ``fpijax sweep`` as a subprocess on a temporary YAML preset, output to a temporary
+  directory: wall time of a cold run (empty compile cache) and a warm run (the same cache),
+  start-up, compile, the result files and the maps included.
+- ``diagnostic_compiled_call``: the batched loop's compiled call alone on exactly 4096 points
+  (no floor, no chunking, no host side); a diagnostic, not what a user gets.
+- ``plants``: every shipped plant end to end (``fpijax.sweep``, 4096 points over one
+  parameter at the plant's defaults, a horizon that makes a run take seconds).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import json
-import math
 import os
 import platform
 import re
-import resource
-import shutil
 import statistics
 import subprocess
 import sys
@@ -63,757 +49,372 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+sys.path.insert(0, str(HERE / "peers"))
 sys.path.insert(0, str(HERE))
 
+import c_reference  # noqa: E402
 import timing_worker  # noqa: E402
 
-#: plant → (swept key, grid range); the grid is linspace over the range.
+M2_GRID = (0.5, 2.0)
+T_END = 1.0
+POINTS = (61, 4096, 5000, 65536)
+#: plant → (swept key, grid range, t_end s): a 4096-point run takes about 1-3 s on one core.
 PLANTS = {
-    "two_mass": ("plant.m2", (0.5, 2.0)),
-    "duffing": ("plant.k3", (5.0, 20.0)),
-    "arm2": ("plant.m2", (0.5, 2.0)),
-    "bergman": ("plant.p3", (2.5e-5, 1.0e-4)),
+    "two_mass": ("plant.m2", (0.5, 2.0), 1.0),
+    "duffing": ("plant.k3", (5.0, 20.0), 2.0),
+    "arm2": ("plant.m2", (0.5, 2.0), 0.25),
+    "bergman": ("plant.p3", (2.5e-5, 1.0e-4), 600.0),
 }
-#: (plant, closed_form) pairs timed in part 1.
-PATHS = [
-    ("two_mass", True),
-    ("two_mass", False),
-    ("duffing", False),
-    ("arm2", False),
-    ("bergman", False),
-]
-PRE_REDESIGN = "763b24f"
-PILOT_CYCLES = 50
-MIN_CYCLES = 20
-MAX_CYCLES = 2_000_000
-RANGE = (0.3, 1.0)  # run seconds accepted without a retune
+PLANT_POINTS = 4096
+DIAGNOSTIC_POINTS = 4096
 
 
-def peak_rss_mb() -> float:
-    """Peak resident memory of this process so far (MiB); monotone over the run."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
 
 
-def cpu_peak_gflops() -> tuple[float, dict]:
-    """cores × clock × float64 SIMD lanes × 2 (one FMA per lane per cycle), from /proc/cpuinfo."""
+def machine() -> dict:
+    """CPU model, its vector ISA and core count, the software, the load."""
     info = Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else ""
-    flags = set(re.search(r"^flags\s*:(.*)$", info, re.M).group(1).split()) if info else set()
-    mhz = re.search(r"^cpu MHz\s*:\s*([\d.]+)", info, re.M)
-    clock_ghz = float(mhz.group(1)) / 1000.0 if mhz else float("nan")
-    lanes = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
-    cores = len(os.sched_getaffinity(0))
-    assumed = {
-        "cores": cores,
-        "clock_ghz": clock_ghz,
-        "float64_lanes": lanes,
-        "fma": "fma" in flags,
-        "formula": "cores x clock x lanes x 2 (FMA); one FMA unit per core assumed",
-    }
-    return cores * clock_ghz * lanes * 2.0, assumed
-
-
-def m2_values(points: int) -> np.ndarray:
-    return np.linspace(*PLANTS["two_mass"][1], points)
-
-
-def plant_dt(pkg, plant: str) -> float:
-    return float(pkg.config.load_config({"plant": {"type": plant}}).simulation.dt)
-
-
-def plant_config(plant: str, cycles: int, dt: float) -> dict:
-    return {"plant": {"type": plant}, "simulation": {"t_end": cycles * dt}}
-
-
-def path_name(closed_form: bool) -> str:
-    return "closed_form" if closed_form else "autodiff"
-
-
-# --------------------------------------------------------------------------------------
-# 1. Every plant, this package
-# --------------------------------------------------------------------------------------
-
-
-def clamp_cycles(target: float, seconds_per_cycle: float) -> int:
-    return int(min(MAX_CYCLES, max(MIN_CYCLES, round(target / seconds_per_cycle))))
-
-
-def estimate_per_cycle(series: list[tuple[int, float]], batch: int) -> float | None:
-    """Seconds per cycle for ``batch`` from the series' measured (batch, seconds per cycle):
-    a line through the two nearest measured batches, or proportional to one."""
-    if not series:
-        return None
-    near = sorted(series, key=lambda bt: abs(math.log(bt[0] / batch)))[:2]
-    if len(near) == 1 or near[0][0] == near[1][0]:
-        b, t = near[0]
-        return t * batch / b
-    (b1, t1), (b2, t2) = near
-    slope = (t2 - t1) / (b2 - b1)
-    est = t1 + slope * (batch - b1)
-    return est if est > 0 else t1 * batch / b1
-
-
-def time_point(pkg, plant, closed_form, batch, devices, estimate, target, repeats) -> dict:
-    """One measurement; the horizon gives a run of about ``target`` seconds."""
-    key, grid = PLANTS[plant]
-    dt = plant_dt(pkg, plant)
-    retunes = 0
-
-    def attempt(cycles, reps):
-        prep = timing_worker.prepare(
-            pkg, plant_config(plant, cycles, dt), key, grid, batch, devices, closed_form
-        )
-        return prep, timing_worker.time_runs(prep, reps)
-
-    if estimate is None:
-        prep, runs = attempt(PILOT_CYCLES, 1)
-        estimate = min(runs) / PILOT_CYCLES
-        if RANGE[0] <= min(runs) <= RANGE[1]:
-            runs += timing_worker.time_runs(prep, repeats - 1)
-        else:
-            prep = None
-    else:
-        prep = None
-    if prep is None:
-        prep, runs = attempt(clamp_cycles(target, estimate), repeats)
-        if not RANGE[0] <= min(runs) <= RANGE[1]:
-            retunes += 1
-            prep, runs = attempt(clamp_cycles(target, min(runs) / prep.cycles), repeats)
-    best = min(runs)
-    last = prep.compiled(prep.params)
-    return {
-        "plant": plant,
-        "path": path_name(closed_form),
-        "key": key,
-        "grid": list(grid),
-        "batch": batch,
-        "devices": prep.devices,
-        "cycles": prep.cycles,
-        "t_end": prep.cycles * dt,
-        "cycles_per_second": batch * prep.cycles / best,
-        "compile_seconds": prep.compile_seconds,
-        "run_seconds": best,
-        "run_seconds_all": runs,
-        "horizon_retunes": retunes,
-        "diverged_points": int(np.sum(np.asarray(last["diverged"]))),
-        "peak_rss_mb": peak_rss_mb(),
-        "xla_flops": prep.flops,
-    }
-
-
-def time_plants(pkg, batches, device_counts, target, repeats, paths, log) -> list[dict]:
-    results = []
-    for plant, closed_form in paths:
-        for d in device_counts:
-            series: list[tuple[int, float]] = []
-            for b in sorted(batches, reverse=True):
-                if b % d:
-                    continue
-                est = estimate_per_cycle(series, b)
-                r = time_point(pkg, plant, closed_form, b, d, est, target, repeats)
-                series.append((b, r["run_seconds"] / r["cycles"]))
-                results.append(r)
-                log(
-                    f"{plant:9s} {r['path']:11s} batch {b:5d} devices {d}: "
-                    f"{r['cycles_per_second'] / 1e6:7.3f} M cycles/s, run {r['run_seconds']:.3f} s,"
-                    f" compile {r['compile_seconds']:.2f} s, {r['cycles']} cycles"
-                )
-    return results
-
-
-def flops_per_cycle(pkg, plant: str, closed_form: bool, batch: int = 64) -> dict:
-    """XLA's cost_analysis flop count of the batched loop, per point and cycle.
-
-    XLA counts a while loop's body once, whatever its trip count, so compiling the same
-    loop for two horizons and seeing the same count tells that the count is one cycle's."""
-    key, grid = PLANTS[plant]
-    dt = plant_dt(pkg, plant)
-    a, b = (
-        timing_worker.prepare(pkg, plant_config(plant, n, dt), key, grid, batch, 1, closed_form)
-        for n in (PILOT_CYCLES, 2 * PILOT_CYCLES)
-    )
-    same = math.isclose(a.flops, b.flops, rel_tol=1e-6)
-    per_cycle = a.flops / batch if same else (b.flops - a.flops) / batch / a.cycles
-    return {
-        "flops_per_cycle": per_cycle,
-        "method": "XLA cost_analysis, body counted once"
-        if same
-        else "XLA cost_analysis, difference of two horizons",
-    }
-
-
-# --------------------------------------------------------------------------------------
-# 2. Against the pre-redesign package
-# --------------------------------------------------------------------------------------
-
-
-def compare_pre_redesign(commit, device_counts, target, rounds, repeats, batch, log) -> dict:
-    """two_mass at ``batch``: this package against ``commit``'s, interleaved in one run."""
-    key, grid = PLANTS["two_mass"]
-    tmp = Path(tempfile.mkdtemp(prefix="fpijax-pre-redesign-"))
-    workers = {}
-    try:
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", commit, "fpijax"],
-            check=True,
-            capture_output=True,
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", str(tmp)], input=archive, check=True)
-        sha = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", commit],
-            check=True,
-            capture_output=True,
-            text=True,
-        ).stdout.strip()
-        workers = {"new": timing_worker.Worker(ROOT, tmp), "old": timing_worker.Worker(tmp, tmp)}
-        hello = {name: w.ask(op="hello") for name, w in workers.items()}
-        for name, where in (("new", ROOT), ("old", tmp)):
-            expected = (where / "fpijax" / "__init__.py").resolve()
-            if Path(hello[name]["file"]).resolve() != expected:
-                raise RuntimeError(f"{name} worker imported {hello[name]['file']}, not {expected}")
-        foreign = {name: h["foreign_modules"] for name, h in hello.items() if h["foreign_modules"]}
-        if foreign:
-            raise RuntimeError(f"modules from outside the package: {foreign}")
-        if hello["old"]["layout"] != "pre-redesign" or hello["new"]["layout"] != "redesign":
-            raise RuntimeError(f"unexpected layouts: {hello}")
-        log(f"pre-redesign worker: {hello['old']['file']}; new worker: {hello['new']['file']}")
-
-        out = {
-            "commit": sha,
-            "batch": batch,
-            "key": key,
-            "grid": list(grid),
-            "imported": {name: h["file"] for name, h in hello.items()},
-            "rounds": rounds,
-            "repeats_per_round": repeats,
-            "order": "ABBA: new first in even rounds, old first in odd rounds",
-            "by_devices": {},
-        }
-        names = ["sigma_d_max", "sigma_q_max", "error_max", "force_max", "diverged"]
-        cycles = {}
-        for d in device_counts:
-            # Pilot on the new package for the horizon; both then compile the same one.
-            workers["new"].ask(
-                op="prepare",
-                id="pilot",
-                config={"simulation": {"t_end": PILOT_CYCLES * 1e-3}},
-                key=key,
-                grid=list(grid),
-                batch=batch,
-                devices=d,
-            )
-            pilot = min(workers["new"].ask(op="time", id="pilot", repeats=2)["seconds"])
-            cycles[d] = clamp_cycles(target, pilot / PILOT_CYCLES)
-            compile_s, flops = {}, {}
-            for name, w in workers.items():
-                reply = w.ask(
-                    op="prepare",
-                    id=f"d{d}",
-                    config={"simulation": {"t_end": cycles[d] * 1e-3}},
-                    key=key,
-                    grid=list(grid),
-                    batch=batch,
-                    devices=d,
-                )
-                if reply["foreign_modules"]:
-                    raise RuntimeError(f"{name}: modules from outside: {reply['foreign_modules']}")
-                if reply["cycles"] != cycles[d] or reply["devices"] != d:
-                    raise RuntimeError(f"{name} worker compiled {reply}, wanted {cycles[d]}, {d}")
-                compile_s[name] = reply["compile_seconds"]
-                flops[name] = reply["flops"] * d / batch
-            sums = {
-                name: w.ask(op="summary", id=f"d{d}", names=names) for name, w in workers.items()
-            }
-            diff = 0.0
-            for n in names:
-                a, b = np.asarray(sums["new"][n], float), np.asarray(sums["old"][n], float)
-                scale = np.maximum(np.abs(b), 1e-300)
-                diff = max(diff, float(np.nanmax(np.abs(a - b) / scale)))
-            out["by_devices"][str(d)] = {
-                "devices": d,
-                "cycles": cycles[d],
-                "t_end": cycles[d] * 1e-3,
-                "compile_seconds": compile_s["new"],
-                "pre_redesign_compile_seconds": compile_s["old"],
-                "summary_max_rel_diff_new_vs_old": diff,
-                "xla_flops_per_point_cycle": flops["new"],
-                "pre_redesign_xla_flops_per_point_cycle": flops["old"],
-            }
-        runs = {(name, d): [] for name in workers for d in device_counts}
-        cpu = {(name, d): [] for name in workers for d in device_counts}
-        for rnd in range(rounds):
-            order = ("new", "old") if rnd % 2 == 0 else ("old", "new")
-            for d in device_counts:
-                for name in order:
-                    reply = workers[name].ask(op="time", id=f"d{d}", repeats=repeats)
-                    runs[name, d].append(reply["seconds"])
-                    cpu[name, d].append(reply["cpu_seconds"])
-            log(
-                f"round {rnd + 1}/{rounds}, new/old (wall, cpu): "
-                + ", ".join(
-                    f"{d} dev {min(runs['old', d][-1]) / min(runs['new', d][-1]):.3f}, "
-                    f"{min(cpu['old', d][-1]) / min(cpu['new', d][-1]):.3f}"
-                    for d in device_counts
-                )
-            )
-        for d in device_counts:
-            entry = out["by_devices"][str(d)]
-            points_cycles = batch * cycles[d]
-            new_best = min(min(r) for r in runs["new", d])
-            old_best = min(min(r) for r in runs["old", d])
-            per_round = [min(o) / min(n) for n, o in zip(runs["new", d], runs["old", d])]
-            cpu_new = min(min(r) for r in cpu["new", d])
-            cpu_old = min(min(r) for r in cpu["old", d])
-            entry.update(
-                {
-                    "cycles_per_second": points_cycles / new_best,
-                    "pre_redesign_cycles_per_second": points_cycles / old_best,
-                    "ratio_new_over_old": old_best / new_best,
-                    "ratio_per_round": per_round,
-                    "ratio_median_of_rounds": statistics.median(per_round),
-                    "cpu_ratio_new_over_old": cpu_old / cpu_new,
-                    "cpu_seconds_min_new": cpu_new,
-                    "cpu_seconds_min_old": cpu_old,
-                    "run_seconds_new": runs["new", d],
-                    "run_seconds_old": runs["old", d],
-                    "cpu_seconds_new": cpu["new", d],
-                    "cpu_seconds_old": cpu["old", d],
-                    "keeps_90_percent": old_best / new_best >= 0.9,
-                }
-            )
-        return out
-    finally:
-        for w in workers.values():
-            w.close()
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-# --------------------------------------------------------------------------------------
-# 3. NumPy and Numba references
-# --------------------------------------------------------------------------------------
-
-
-def time_reference(fn, points: int, t_end: float, repeats: int) -> float:
-    plant = {"m2": m2_values(points)}
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn(plant, t_end, True)
-        best = min(best, time.perf_counter() - t0)
-    return points * round(t_end / 1e-3) / best
-
-
-def references(t_end: float, repeats: int) -> dict:
-    import numpy_reference as npref
-
-    out = {
-        "numpy_loop_cycles_per_second": time_reference(npref.simulate_loop, 4, 0.1, 1),
-        "numpy_vectorized_cycles_per_second": time_reference(
-            npref.simulate_vectorized, 4096, 0.05, 1
-        ),
-        "numpy_horizons": {"loop": "4 points x 0.1 s", "vectorized": "4096 points x 0.05 s"},
-    }
-    try:
-        import numba_reference as nbref
-    except ImportError:
-        out["numba"] = 'not installed: pip install -e ".[bench]"'
-        return out
-    nbref.simulate_serial({"m2": m2_values(2)}, 0.01, True)  # compile outside the timing
-    nbref.simulate_parallel({"m2": m2_values(2)}, 0.01, True)
-    out["numba_serial_cycles_per_second"] = time_reference(
-        nbref.simulate_serial, 4096, t_end, repeats
-    )
-    out["numba_parallel_cycles_per_second"] = time_reference(
-        nbref.simulate_parallel, 4096, t_end, repeats
-    )
-    out["numba_threads"] = int(nbref.numba.get_num_threads())
-    out["numba_horizon"] = f"4096 points x {t_end} s"
-    return out
-
-
-# --------------------------------------------------------------------------------------
-# 4. The performance peers, same run, same work
-# --------------------------------------------------------------------------------------
-
-PEER_BATCH = 4096
-PEER_CYCLES = 1000
-
-
-def _cpu_run(fn) -> tuple[float, float]:
-    c0, t0 = time.process_time(), time.perf_counter()
-    fn()
-    return time.perf_counter() - t0, time.process_time() - c0
-
-
-def compare_peers(pkg, device_counts, rounds, repeats, log) -> dict:
-    """fpijax, the C peer and the Numba peer on the same grid and horizon, interleaved."""
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before any OpenMP runtime starts
-    import c_reference
-
-    grid = {"m2": m2_values(PEER_BATCH)}
-    t_end = PEER_CYCLES * 1e-3
-    cores = len(os.sched_getaffinity(0))
-    out: dict = {
-        "batch": PEER_BATCH,
-        "cycles": PEER_CYCLES,
-        "t_end": t_end,
-        "grid": "plant.m2 = linspace(0.5, 2.0, 4096), two_mass, closed forms, frictionless",
-        "rounds": rounds,
-        "repeats_per_round": repeats,
-        "order": "rotated and reversed every round",
-        "load_average_at_start": os.getloadavg(),
-    }
-    runners: dict = {}
-    reason = c_reference.unavailable()
-    if reason:
-        out["c_simd"] = f"skipped: {reason}"
-        log(f"C peer skipped: {reason}")
-    else:
-        lib = c_reference.library()
-        out["c_compile_command"] = lib.command
-        for threads in sorted({1, cores}):
-            runners[f"c_simd_{threads}_threads"] = lambda th=threads: c_reference.simulate(
-                grid, t_end, threads=th
-            )
-    try:
-        import numba_peer
-
-        numba_peer.simulate({"m2": m2_values(8)}, 0.01)  # compile outside the timing
-        runners["numba_peer_parallel"] = lambda: numba_peer.simulate(grid, t_end)
-        out["numba_threads"] = int(numba_peer.numba.get_num_threads())
-    except ImportError:
-        out["numba_peer"] = 'skipped: numba not installed (pip install -e ".[bench]")'
+    model = re.search(r"^model name\s*:\s*(.*)$", info, re.M)
+    flags_line = re.search(r"^flags\s*:(.*)$", info, re.M)
+    flags = set(flags_line.group(1).split()) if flags_line else set()
+    isa = "avx512f" if "avx512f" in flags else "avx2" if "avx2" in flags else "neither"
     import jax
+    import jaxlib
 
-    preps = {}
-    for d in device_counts:
-        prep = timing_worker.prepare(
-            pkg, {"simulation": {"t_end": t_end}}, "plant.m2", (0.5, 2.0), PEER_BATCH, d, True
-        )
-        preps[d] = prep
-        runners[f"fpijax_{d}_devices"] = lambda p=prep: jax.block_until_ready(p.compiled(p.params))
-        out[f"fpijax_{d}_devices_compile_seconds"] = prep.compile_seconds
-    # Two worker processes: fpijax with 512-bit vectors (XLA reads XLA_FLAGS at start), and
-    # fpijax pinned to one core (a 1-device program runs independent kernels on XLA's thread
-    # pool, so on an idle machine "1 device" uses more than one core).
-    flags = "--xla_cpu_prefer_vector_width=512"
-    workers = {
-        "vw512": timing_worker.Worker(ROOT, ROOT, env={"XLA_FLAGS": flags}),
-        "one_core": timing_worker.Worker(
-            ROOT, ROOT, args=("--cpus", str(min(os.sched_getaffinity(0))))
-        ),
+    import fpijax
+
+    commit = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "-C", str(ROOT), "status", "--porcelain", "fpijax"], capture_output=True, text=True
+    ).stdout.strip()
+    return {
+        "cpu_model": model.group(1).strip() if model else platform.processor(),
+        "vector_isa": isa,
+        "float64_lanes": 8 if isa == "avx512f" else 4 if isa == "avx2" else 2,
+        "fma": "fma" in flags,
+        "cores": len(os.sched_getaffinity(0)),
+        "jax": jax.__version__,
+        "jaxlib": jaxlib.__version__,
+        "python": platform.python_version(),
+        "fpijax_file": fpijax.__file__,
+        "fpijax_commit": commit + ("+dirty" if dirty else ""),
+        "c_compiler": c_reference.compiler(),
+        "load_average_start": list(os.getloadavg()),
     }
+
+
+@contextlib.contextmanager
+def pinned(cpus: set[int] | None):
+    """Every thread of this process on ``cpus`` (None: unchanged), restored after.
+
+    ``os.sched_setaffinity(0)`` moves the calling thread only; XLA's pool threads are set one by
+    one (threads started meanwhile inherit the pinned mask and are restored with the rest)."""
+    if cpus is None:
+        yield
+        return
+    full = os.sched_getaffinity(0)
+
+    def set_all(mask):
+        for tid in os.listdir("/proc/self/task"):
+            with contextlib.suppress(OSError):
+                os.sched_setaffinity(int(tid), mask)
+
+    set_all(cpus)
     try:
-        remotes = {}
-        for wname, worker in workers.items():
-            worker.ask(op="hello")
-            for d in device_counts if wname == "vw512" else [1]:
-                worker.ask(
-                    op="prepare",
-                    id=f"d{d}",
-                    config={"simulation": {"t_end": t_end}},
-                    key="plant.m2",
-                    grid=[0.5, 2.0],
-                    batch=PEER_BATCH,
-                    devices=d,
-                    closed_form=True,
-                )
-                label = (
-                    f"fpijax_{d}_devices_vector_width_512" if wname == "vw512" else "fpijax_1_core"
-                )
-                remotes[label] = (worker, d)
-
-        def remote(spec):
-            worker, d = spec
-            reply = worker.ask(op="time", id=f"d{d}", repeats=1)
-            return reply["seconds"][0], reply["cpu_seconds"][0]
-
-        # Agreement: the C peer and fpijax on the same 4096 points.
-        if not reason:
-            c = c_reference.simulate(grid, t_end)
-            f = preps[max(device_counts)].compiled(preps[max(device_counts)].params)
-            out["c_vs_fpijax_max_rel_diff"] = {
-                n: float(np.nanmax(np.abs(np.asarray(f[n]) - c[n]) / np.abs(c[n]).clip(1e-300)))
-                for n in ("sigma_d_max", "sigma_d_rms", "sigma_q_max", "error_max", "force_max")
-            }
-        names = list(runners) + list(remotes)
-        for name in names:  # warm
-            if name in runners:
-                runners[name]()
-            else:
-                remote(remotes[name])
-        wall = {n: [] for n in names}
-        cpu = {n: [] for n in names}
-        for r in range(rounds):
-            order = names[r % len(names) :] + names[: r % len(names)]
-            if r % 2:
-                order = order[::-1]
-            for name in order:
-                for _ in range(repeats):
-                    w, c_ = remote(remotes[name]) if name in remotes else _cpu_run(runners[name])
-                    wall[name].append(w)
-                    cpu[name].append(c_)
-            log(
-                f"peers round {r + 1}/{rounds}: "
-                + ", ".join(
-                    f"{n} {PEER_BATCH * PEER_CYCLES / min(wall[n][-repeats:]) / 1e6:.2f}M"
-                    for n in names
-                )
-            )
+        yield
     finally:
-        for worker in workers.values():
-            worker.close()
-    pc = PEER_BATCH * PEER_CYCLES
-    table = {}
-    for n in names:
-        table[n] = {
-            "cycles_per_second": pc / min(wall[n]),
-            "cycles_per_cpu_second": pc / min(cpu[n]),
-            "run_seconds": wall[n],
-            "cpu_seconds": cpu[n],
+        set_all(full)
+
+
+def timed(fn) -> tuple[float, float, object]:
+    """(wall seconds, CPU seconds of this process's threads, fn's value)."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    value = fn()
+    return time.perf_counter() - t0, time.process_time() - c0, value
+
+
+def m2_config(points: int, t_end: float = T_END) -> dict:
+    return {
+        "simulation": {"t_end": t_end},
+        "sweep": {"plant.m2": {"start": M2_GRID[0], "stop": M2_GRID[1], "num": points}},
+    }
+
+
+class Runner:
+    """The measured callables for one N, by label; each returns once its work is done."""
+
+    def __init__(self, points: int, cores: int, one_cpu: set[int]):
+        import fpijax
+
+        self.points = points
+        self.cycles = int(round(T_END / 1e-3))
+        cfg = m2_config(points)
+        grid = {"m2": np.linspace(*M2_GRID, points)}
+        self.calls = {
+            "api_1_device": (one_cpu, lambda: fpijax.sweep(cfg, devices=1)),
+            "api_all_devices": (None, lambda: fpijax.sweep(cfg, devices=cores)),
         }
-    out["results"] = table
-    out["load_average_at_end"] = os.getloadavg()
-    for n in names:  # CPU seconds per wall second of the best run: the cores it really had
-        i = min(range(len(wall[n])), key=lambda j: wall[n][j])
-        table[n]["cores_used_in_best_run"] = cpu[n][i] / wall[n][i]
-    if not reason:
-        out["c_simd_cycles_per_second"] = {
-            str(t): table[f"c_simd_{t}_threads"]["cycles_per_second"] for t in sorted({1, cores})
-        }
+        if not c_reference.unavailable():
+            self.calls["c_1_thread"] = (
+                one_cpu,
+                lambda: c_reference.simulate(grid, T_END, threads=1),
+            )
+            self.calls["c_all_threads"] = (
+                None,
+                lambda: c_reference.simulate(grid, T_END, threads=cores),
+            )
 
-        def per_round(a, b):
-            ra = [min(wall[a][i : i + repeats]) for i in range(0, len(wall[a]), repeats)]
-            rb = [min(wall[b][i : i + repeats]) for i in range(0, len(wall[b]), repeats)]
-            return [y / x for x, y in zip(ra, rb)]
-
-        ratios = {}
-        for d in device_counts:
-            threads = 1 if d == 1 else cores
-            for label, name in (
-                ("", f"fpijax_{d}_devices"),
-                ("_vector_width_512", f"fpijax_{d}_devices_vector_width_512"),
-            ):
-                c_name = f"c_simd_{threads}_threads"
-                rounds_ratio = per_round(name, c_name)
-                ratios[f"fpijax_{d}_devices{label}_over_c_{threads}_threads"] = {
-                    "best": table[name]["cycles_per_second"] / table[c_name]["cycles_per_second"],
-                    "median_of_rounds": statistics.median(rounds_ratio),
-                    "per_round": rounds_ratio,
-                    "cpu_time": table[name]["cycles_per_cpu_second"]
-                    / table[c_name]["cycles_per_cpu_second"],
-                }
-        name = "fpijax_1_core"
-        rounds_ratio = per_round(name, "c_simd_1_threads")
-        ratios["fpijax_1_core_over_c_1_threads"] = {
-            "best": table[name]["cycles_per_second"]
-            / table["c_simd_1_threads"]["cycles_per_second"],
-            "median_of_rounds": statistics.median(rounds_ratio),
-            "per_round": rounds_ratio,
-            "cpu_time": table[name]["cycles_per_cpu_second"]
-            / table["c_simd_1_threads"]["cycles_per_cpu_second"],
-        }
-        out["ratios"] = ratios
-    return out
+    def run(self, label):
+        cpus, fn = self.calls[label]
+        with pinned(cpus):
+            return timed(fn)
 
 
-# --------------------------------------------------------------------------------------
-# 5. Start-up
-# --------------------------------------------------------------------------------------
+def sweep_group(points: int, cores: int, one_cpu: set[int], repeats: int) -> dict:
+    """The API and the C peer at N = ``points``: first calls, then interleaved rounds."""
+    r = Runner(points, cores, one_cpu)
+    labels = list(r.calls)
+    out = {
+        label: {"first_call_seconds": None, "run_seconds": [], "cpu_seconds": []}
+        for label in labels
+    }
+    for label in labels:
+        wall, _, value = r.run(label)
+        out[label]["first_call_seconds"] = wall
+        if label.startswith("api"):
+            out[label]["cycles"] = int(value.config.n_cycles)
+            out[label]["diverged_points"] = int(np.sum(np.asarray(value.summary["diverged"])))
+    for k in range(repeats):
+        order = labels if k % 2 == 0 else labels[::-1]
+        for label in order:
+            wall, cpu, _ = r.run(label)
+            out[label]["run_seconds"].append(wall)
+            out[label]["cpu_seconds"].append(cpu)
+    for row in out.values():
+        best = min(row["run_seconds"])
+        row["cycles_per_second"] = points * r.cycles / best
+        row["cores_used"] = statistics.median(
+            c / w for c, w in zip(row["cpu_seconds"], row["run_seconds"])
+        )
+    ratios = {}
+    for api, c in (("api_1_device", "c_1_thread"), ("api_all_devices", "c_all_threads")):
+        if c in out:
+            per_round = [a / b for a, b in zip(out[c]["run_seconds"], out[api]["run_seconds"])]
+            ratios[f"{api}/{c}"] = {
+                "best": out[api]["cycles_per_second"] / out[c]["cycles_per_second"],
+                "median_of_rounds": statistics.median(per_round),
+            }
+    log(
+        f"N={points:6d}: "
+        + ", ".join(f"{k} {v['cycles_per_second'] / 1e6:.2f} M/s" for k, v in out.items())
+        + "; "
+        + ", ".join(f"{k} {v['best']:.2f}" for k, v in ratios.items())
+    )
+    return {
+        "points": points,
+        "cycles": r.cycles,
+        "rows": out,
+        "ratios": ratios,
+        "load_average": list(os.getloadavg()),
+    }
 
-_PROBE = """
-import sys, time, runpy
-t0 = time.perf_counter()
-sys.argv = ["fpijax"] + sys.argv[1:]
-try:
-    runpy.run_module("fpijax.cli", run_name="__main__")
-except SystemExit:
-    pass
-print("\\nPROBE", time.perf_counter() - t0, "jax" in sys.modules, file=sys.stderr)
-"""
 
-_COMPILE = """
-import json, sys, time
-t0 = time.perf_counter()
-import fpijax
-from fpijax.batch._cache import enable_compile_cache
-enable_compile_cache(sys.argv[1])
-r = fpijax.sweep("sweeps/m2.yaml")
-m = r.manifest
-print(json.dumps({"compile_seconds": m["compile_seconds"], "cache": m["compile_cache"],
-                  "wall_seconds": time.perf_counter() - t0}))
-"""
+def cli_runs(points: int, devices: int, one_cpu: set[int], scratch: Path) -> dict:
+    """``fpijax sweep`` on a temporary preset: a cold run (empty cache), then a warm one."""
+    import yaml
 
-
-def _wall(cmd, repeats=3, **kw) -> float:
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        subprocess.run(cmd, capture_output=True, check=False, **kw)
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def startup(log) -> dict:
-    """Import and command start-up times (fresh processes), and the m2 preset's compile."""
-    py = sys.executable
+    work = Path(tempfile.mkdtemp(prefix=f"cli-{points}-{devices}-", dir=scratch))
+    preset = work / "bench.yaml"
+    preset.write_text(yaml.safe_dump({"name": "bench", **m2_config(points)}))
     env = {
         **os.environ,
-        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(
+            os.pathsep
+        ),
+        "FPIJAX_CACHE_DIR": str(work / "cache"),
     }
-    out = {
-        "python_startup_seconds": _wall([py, "-c", "pass"]),
-        "import_fpijax_seconds": _wall([py, "-c", "import fpijax"], env=env, cwd=ROOT),
-        "import_jax_seconds": _wall([py, "-c", "import jax"], env=env, cwd=ROOT),
-    }
-    script = shutil.which("fpijax")
-    if script:
-        out["fpijax_help_console_script_seconds"] = _wall([script, "--help"], cwd=ROOT)
-    commands = {
-        "help": ["--help"],
-        "keys": ["keys"],
-        "check": ["check", "sweeps/m2.yaml"],
-    }
-    for name, args in commands.items():
-        best, jax_seen = math.inf, None
-        for _ in range(3):
-            t0 = time.perf_counter()
-            proc = subprocess.run(
-                [py, "-c", _PROBE, *args], capture_output=True, text=True, env=env, cwd=ROOT
+    # Pinned by a launcher that execs the CLI: a preexec_fn would fork this multithreaded process.
+    launch = [sys.executable, "-m", "fpijax.cli"]
+    if devices == 1:
+        launch = [
+            sys.executable,
+            "-c",
+            f"import os, sys; os.sched_setaffinity(0, {sorted(one_cpu)}); "
+            "os.execv(sys.executable, [sys.executable, '-m', 'fpijax.cli', *sys.argv[1:]])",
+        ]
+    out = {"points": points, "devices": devices}
+    for run in ("cold", "warm"):
+        cmd = [
+            *launch,
+            "sweep",
+            str(preset),
+            "--out",
+            str(work / f"out-{run}"),
+            "--devices",
+            str(devices),
+        ]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode:
+            raise RuntimeError(
+                f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}"
             )
-            wall = time.perf_counter() - t0
-            line = [x for x in proc.stderr.splitlines() if x.startswith("PROBE")]
-            if line:
-                jax_seen = line[-1].split()[2] == "True"
-            best = min(best, wall)
-        out[f"{name}_seconds"] = best
-        out[f"{name}_imports_jax"] = jax_seen
-    with tempfile.TemporaryDirectory() as cache:
-        for label in ("cold", "cached"):
-            proc = subprocess.run(
-                [py, "-c", _COMPILE, cache], capture_output=True, text=True, env=env, cwd=ROOT
-            )
-            try:
-                res = json.loads(proc.stdout.strip().splitlines()[-1])
-            except (IndexError, ValueError):
-                res = {"error": proc.stderr[-500:]}
-            out[f"m2_preset_compile_{label}"] = res
+        out[f"{run}_seconds"] = wall
+    out["cycles_per_second_warm"] = points * int(round(T_END / 1e-3)) / out["warm_seconds"]
+    out["command"] = "fpijax sweep PRESET --out DIR --devices " + str(devices)
     log(
-        "start-up: import {:.2f} s, help {:.2f} s (jax imported: {}), m2 compile cold {} s, "
-        "cached {} s".format(
-            out["import_fpijax_seconds"],
-            out["help_seconds"],
-            out["help_imports_jax"],
-            out["m2_preset_compile_cold"].get("compile_seconds"),
-            out["m2_preset_compile_cached"].get("compile_seconds"),
-        )
+        f"CLI N={points:6d} devices {devices}: cold {out['cold_seconds']:.1f} s, warm "
+        f"{out['warm_seconds']:.1f} s ({out['cycles_per_second_warm'] / 1e6:.2f} M cycles/s)"
     )
     return out
+
+
+def diagnostic(cores: int, one_cpu: set[int], repeats: int) -> dict:
+    """The compiled batched loop alone (fpijax internals, via timing_worker.prepare)."""
+    label = (
+        "DIAGNOSTIC: the compiled call alone (no floor, chunks, transfers or summaries' host side)"
+    )
+    try:
+        pkg = timing_worker.package()
+        cfg = {"simulation": {"t_end": T_END}}
+        rows = {}
+        for name, d, cpus in (("1_device", 1, one_cpu), ("all_devices", cores, None)):
+            prep = timing_worker.prepare(pkg, cfg, "plant.m2", M2_GRID, DIAGNOSTIC_POINTS, d)
+            with pinned(cpus):
+                runs = timing_worker.timed_runs(prep, repeats)
+            best = min(w for w, _ in runs)
+            rows[name] = {
+                "devices": prep.devices,
+                "compile_seconds": prep.compile_seconds,
+                "run_seconds": [w for w, _ in runs],
+                "cycles_per_second": DIAGNOSTIC_POINTS * prep.cycles / best,
+            }
+        log(
+            "diagnostic: "
+            + ", ".join(f"{k} {v['cycles_per_second'] / 1e6:.2f} M/s" for k, v in rows.items())
+        )
+        return {"label": label, "points": DIAGNOSTIC_POINTS, "rows": rows}
+    except (
+        Exception
+    ) as exc:  # internals move under others' edits; the headline rows do not use them
+        return {"label": label, "unavailable": f"{type(exc).__name__}: {exc}"}
+
+
+def plant_rows(plants, cores: int, one_cpu: set[int], repeats: int, scale: float) -> list[dict]:
+    """Every plant end to end: fpijax.sweep over 4096 points of one parameter, 1 and all devices."""
+    import fpijax
+
+    rows = []
+    for plant in plants:
+        key, grid, t_end = PLANTS[plant]
+        cfg = {
+            "plant": {"type": plant},
+            "simulation": {"t_end": t_end * scale},
+            "sweep": {key: {"start": grid[0], "stop": grid[1], "num": PLANT_POINTS}},
+        }
+        for d, cpus in ((1, one_cpu), (cores, None)):
+            call = functools.partial(fpijax.sweep, cfg, devices=d)
+            with pinned(cpus):
+                first, _, res = timed(call)
+                runs = [timed(call) for _ in range(repeats)]
+            cycles = int(res.config.n_cycles)
+            best = min(w for w, _, _ in runs)
+            row = {
+                "plant": plant,
+                "key": key,
+                "grid": list(grid),
+                "points": PLANT_POINTS,
+                "devices": d,
+                "t_end": t_end * scale,
+                "cycles": cycles,
+                "first_call_seconds": first,
+                "run_seconds": [w for w, _, _ in runs],
+                "cores_used": statistics.median(c / w for w, c, _ in runs),
+                "cycles_per_second": PLANT_POINTS * cycles / best,
+                "diverged_points": int(np.sum(np.asarray(res.summary["diverged"]))),
+            }
+            rows.append(row)
+            log(
+                f"{plant:9s} devices {d}: {row['cycles_per_second'] / 1e6:7.3f} M cycles/s, run "
+                f"{best:.2f} s, first call {first:.1f} s, {cycles} cycles"
+            )
+    return rows
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "--batch", type=int, action="append", default=[], help="add a batch size (repeatable)"
+        "--quick",
+        action="store_true",
+        help="N = 61 and 4096, 2 rounds, plant horizons / 4 (about 2 min)",
     )
-    parser.add_argument(
-        "--batches", type=int, nargs="*", default=[1, 64, 1024, 4096], help="base batch sizes"
-    )
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument(
-        "--target-seconds", type=float, default=0.5, help="aimed run time of one timing"
-    )
-    parser.add_argument(
-        "--plants", nargs="*", default=None, help="only these plants (default: all four)"
-    )
-    parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds, pre-redesign")
-    parser.add_argument("--pre-redesign-commit", default=PRE_REDESIGN)
-    parser.add_argument("--skip-pre-redesign", action="store_true")
-    parser.add_argument("--skip-references", action="store_true")
-    parser.add_argument("--skip-peers", action="store_true")
-    parser.add_argument("--skip-startup", action="store_true")
-    parser.add_argument("--peer-rounds", type=int, default=5, help="interleaved rounds, peers")
-    parser.add_argument("--reference-t-end", type=float, default=1.0, help="Numba horizon (s)")
+    parser.add_argument("--points", type=int, nargs="+", help=f"grid sizes (default {POINTS})")
+    parser.add_argument("--plants", nargs="*", choices=sorted(PLANTS), help="default: all four")
+    parser.add_argument("--repeats", type=int, help="timed calls after the first (default 3)")
+    parser.add_argument("--skip-cli", action="store_true")
+    parser.add_argument("--skip-diagnostic", action="store_true")
     args = parser.parse_args(argv)
-
-    def log(msg):
-        print(msg, file=sys.stderr, flush=True)
+    points = args.points or ((61, 4096) if args.quick else POINTS)
+    plants = list(PLANTS) if args.plants is None else args.plants
+    repeats = args.repeats or (2 if args.quick else 3)
+    scale = 0.25 if args.quick else 1.0
 
     started = time.perf_counter()
-    pkg = timing_worker.start()
+    scratch = Path(tempfile.mkdtemp(prefix="fpijax-bench-"))
+    # A fresh compile cache: a first call compiles, as on a user's first sweep.
+    os.environ["FPIJAX_CACHE_DIR"] = str(scratch / "cache")
+    timing_worker.isolate(str(ROOT))  # measure this tree's fpijax, not an editable install's
+    cores = len(os.sched_getaffinity(0))
     import jax
 
-    batches = sorted(set(args.batches + args.batch))
-    device_counts = sorted({1, len(jax.local_devices())})
-    paths = [p for p in PATHS if args.plants is None or p[0] in args.plants]
+    # One CPU device per core, fixed before anything starts JAX with fewer.
+    jax.config.update("jax_num_cpu_devices", cores)
+    jax.config.update("jax_enable_x64", True)
+    jax.devices()
+    one_cpu = {min(os.sched_getaffinity(0))}
+
     out = {
-        "command": "python benchmarks/" + " ".join([Path(__file__).name, *(argv or sys.argv[1:])]),
-        "device": str(jax.devices()[0]),
-        "device_kind": jax.devices()[0].device_kind,
-        "device_counts": device_counts,
-        "cores": len(os.sched_getaffinity(0)),
-        "cpu": platform.processor() or platform.machine(),
-        "jax": jax.__version__,
-        "target_run_seconds": args.target_seconds,
-        "repeats": args.repeats,
+        "command": "python benchmarks/throughput.py "
+        + " ".join(sys.argv[1:] if argv is None else argv),
+        "machine": machine(),
+        "work": {
+            "grid": "plant.m2 = linspace(0.5, 2, N), shipped defaults",
+            "t_end": T_END,
+            "cycles_per_second": "N x cycles / seconds (N: the user's points; the floor and "
+            "the chunks' padding are part of the cost)",
+            "repeats": repeats,
+            "one_device": f"the whole process pinned to CPU {min(one_cpu)}",
+        },
+        "c_peer": {"unavailable": c_reference.unavailable()}
+        if c_reference.unavailable()
+        else {"command": c_reference.library().command, "source": "benchmarks/peers/c_reference.c"},
     }
-    if not args.skip_pre_redesign:
-        out["pre_redesign"] = compare_pre_redesign(
-            args.pre_redesign_commit,
-            device_counts,
-            args.target_seconds,
-            args.rounds,
-            args.repeats,
-            4096,
-            log,
-        )
-    results = time_plants(
-        pkg, batches, device_counts, args.target_seconds, args.repeats, paths, log
+    log(
+        f"{out['machine']['cpu_model']} ({out['machine']['vector_isa']}), {cores} cores, "
+        f"fpijax {out['machine']['fpijax_file']}"
     )
-    out["results"] = results
-    out["at_batch_4096"] = _by_path(results, 4096)
-    flops = {f"{p}/{path_name(cf)}": flops_per_cycle(pkg, p, cf) for p, cf in paths}
-    out["flops_per_cycle"] = {k: v["flops_per_cycle"] for k, v in flops.items()}
-    out["flops_method"] = sorted({v["method"] for v in flops.values()})
-    peak, assumed = cpu_peak_gflops()
-    out["gflops_achieved"] = {
-        k: max(cps.values()) * out["flops_per_cycle"][k] / 1e9
-        for k, cps in out["at_batch_4096"].items()
-    }
-    out["gflops_peak"] = peak
-    out["peak_assumptions"] = assumed
-    if not args.skip_references and "two_mass/closed_form" in out["at_batch_4096"]:
-        out.update(references(args.reference_t_end, args.repeats))
-        at4096 = max(out["at_batch_4096"]["two_mass/closed_form"].values())
-        ratios = {
-            "vs_numpy_loop": at4096 / out["numpy_loop_cycles_per_second"],
-            "vs_numpy_vectorized": at4096 / out["numpy_vectorized_cycles_per_second"],
+    out["sweep"] = [sweep_group(n, cores, one_cpu, repeats) for n in points]
+    if not args.skip_diagnostic:
+        out["diagnostic_compiled_call"] = diagnostic(cores, one_cpu, repeats)
+    if not args.skip_cli:
+        out["cli"] = [cli_runs(n, d, one_cpu, scratch) for n in points for d in (1, cores)]
+        c_best = {
+            g["points"]: {k: v["cycles_per_second"] for k, v in g["rows"].items()}
+            for g in out["sweep"]
         }
-        if "numba_parallel_cycles_per_second" in out:
-            ratios["vs_numba_serial"] = at4096 / out["numba_serial_cycles_per_second"]
-            ratios["vs_numba_parallel"] = at4096 / out["numba_parallel_cycles_per_second"]
-        out["ratios_at_batch_4096"] = ratios
-    if not args.skip_peers:
-        out["peers"] = compare_peers(pkg, device_counts, args.peer_rounds, 2, log)
-        if "c_simd_cycles_per_second" in out["peers"]:
-            out["c_simd_cycles_per_second"] = out["peers"]["c_simd_cycles_per_second"]
-            out["fpijax_over_c_simd"] = {k: v["best"] for k, v in out["peers"]["ratios"].items()}
-    if not args.skip_startup:
-        out["startup"] = startup(log)
-    out["peak_rss_mb"] = peak_rss_mb()
+        for row in out["cli"]:
+            c = c_best[row["points"]].get("c_1_thread" if row["devices"] == 1 else "c_all_threads")
+            row["ratio_warm_vs_c"] = row["cycles_per_second_warm"] / c if c else None
+    out["plants"] = plant_rows(plants, cores, one_cpu, repeats, scale)
+    out["machine"]["load_average_end"] = list(os.getloadavg())
     out["wall_seconds"] = time.perf_counter() - started
-    print(json.dumps(out, indent=2))
+    print(json.dumps(out, indent=1))
     return 0
-
-
-def _by_path(results: list[dict], batch: int) -> dict:
-    """{"plant/path": {"devices": cycles_per_second}} at one batch size."""
-    table: dict[str, dict[str, float]] = {}
-    for r in results:
-        if r["batch"] == batch:
-            table.setdefault(f"{r['plant']}/{r['path']}", {})[str(r["devices"])] = r[
-                "cycles_per_second"
-            ]
-    return table
 
 
 if __name__ == "__main__":

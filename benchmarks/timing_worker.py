@@ -1,9 +1,9 @@
-"""Compile and time fpijax's batched summary-only loop: a library for throughput.py, or a
-JSON-lines worker process.
+"""Compile and time fpijax's batched summary-only loop (the compiled call alone): a library for
+throughput.py's diagnostic row and kernel_profile.py, or the JSON-lines worker of ab.py.
 
 It works with the package as it is and with the pre-redesign layout (flat modules
 ``fpijax.config``, ``fpijax.params``, ``fpijax.sweep``, ..., commit 763b24f), so that
-``throughput.py`` can time both in one run. As a worker::
+``ab.py git=COMMIT`` can time old commits too. As a worker::
 
     python benchmarks/timing_worker.py --serve [--path DIR] [--cpus 0,1]
 

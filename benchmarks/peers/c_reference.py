@@ -12,8 +12,8 @@ where none works, :func:`unavailable` says why and the benchmark skips this peer
 Libraries are cached by a hash of the source and the flags (one per variant: friction or
 not, RK4 substeps, response at the cycle start or averaged).
 
-    python benchmarks/c_reference.py --points 4096 --t-end 1 --threads 1
-    python benchmarks/c_reference.py --check        # SPEC §6 check values
+    python benchmarks/peers/c_reference.py --points 4096 --t-end 1 --threads 1
+    python benchmarks/peers/c_reference.py --check        # SPEC §6 check values
 """
 
 from __future__ import annotations

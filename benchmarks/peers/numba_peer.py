@@ -8,7 +8,7 @@ coordinates, the model's force need, RK4 of the plant in substeps, the realized 
 across points is what fpijax shares across a chunk: the nominal trajectory, computed once
 per call (:func:`nominal_table`).
 
-Where it is faster than ``numba_reference.py`` (the plain scalar reference, kept as it is):
+Where it is faster than a plain scalar transcription of SPEC:
 
 - the nominal derivatives are read from that table instead of recomputed per point;
 - ∠_D of two scalars is |θ(a) − θ(b)| with θ = arcsin(x/D), which SPEC §4's
@@ -26,7 +26,7 @@ CPU backend does too (error_rms then agrees exactly, against 7e-13 without it); 
 (CPU seconds, shared machine): 3.8 M cycles/s without fastmath, 4.5 M with these flags,
 5.4 M with reassoc added.
 
-    python benchmarks/numba_peer.py --points 4096 --t-end 1
+    python benchmarks/peers/numba_peer.py --points 4096 --t-end 1
 """
 
 from __future__ import annotations
