@@ -38,6 +38,7 @@ import json
 import os
 import platform
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -58,12 +59,13 @@ import timing_worker  # noqa: E402
 M2_GRID = (0.5, 2.0)
 T_END = 1.0
 POINTS = (61, 4096, 5000, 65536)
-#: plant → (swept key, grid range, t_end s): a 4096-point run takes about 1-3 s on one core.
+#: plant → (swept key, grid range, t_end in the plant's time unit): a 4096-point run takes
+#: about 1-3 s on one idle core (no point diverges at these horizons).
 PLANTS = {
-    "two_mass": ("plant.m2", (0.5, 2.0), 1.0),
-    "duffing": ("plant.k3", (5.0, 20.0), 2.0),
+    "two_mass": ("plant.m2", (0.5, 2.0), 2.0),
+    "duffing": ("plant.k3", (5.0, 20.0), 5.0),
     "arm2": ("plant.m2", (0.5, 2.0), 0.25),
-    "bergman": ("plant.p3", (2.5e-5, 1.0e-4), 600.0),
+    "bergman": ("plant.p3", (2.5e-5, 1.0e-4), 3000.0),
 }
 PLANT_POINTS = 4096
 DIAGNOSTIC_POINTS = 4096
@@ -265,6 +267,12 @@ def cli_runs(points: int, devices: int, one_cpu: set[int], scratch: Path) -> dic
                 f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}"
             )
         out[f"{run}_seconds"] = wall
+        # The sweep's own account (manifest): the rest is start-up, checks, files and maps.
+        manifest = json.loads((work / f"out-{run}" / "manifest.json").read_text())
+        inside = {k: manifest.get(k) for k in ("compile_seconds", "run_seconds", "wall_seconds")}
+        out[f"{run}_manifest"] = inside
+        if isinstance(inside["wall_seconds"], (int, float)):
+            out[f"{run}_outside_sweep_seconds"] = wall - inside["wall_seconds"]
     out["cycles_per_second_warm"] = points * int(round(T_END / 1e-3)) / out["warm_seconds"]
     out["command"] = "fpijax sweep PRESET --out DIR --devices " + str(devices)
     log(
@@ -413,6 +421,7 @@ def main(argv=None) -> int:
     out["plants"] = plant_rows(plants, cores, one_cpu, repeats, scale)
     out["machine"]["load_average_end"] = list(os.getloadavg())
     out["wall_seconds"] = time.perf_counter() - started
+    shutil.rmtree(scratch, ignore_errors=True)
     print(json.dumps(out, indent=1))
     return 0
 
