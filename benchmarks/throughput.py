@@ -2,7 +2,7 @@
 
 Prints one JSON object on stdout (progress on stderr)::
 
-    python benchmarks/throughput.py                       # the full run (~7 min, 2 idle cores)
+    python benchmarks/throughput.py                       # the full run (estimated 6-7 min idle)
     python benchmarks/throughput.py --quick               # N = 61 and 4096, short plant rows
     python benchmarks/throughput.py --points 4096 --plants arm2 --skip-cli
 
@@ -359,13 +359,16 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="N = 61 and 4096, 2 rounds, plant horizons / 4 (about 2 min)",
+        help="N = 61 and 4096, 2 rounds, plant horizons / 4 (5 min at load 8 on 2 cores)",
     )
     parser.add_argument("--points", type=int, nargs="+", help=f"grid sizes (default {POINTS})")
     parser.add_argument("--plants", nargs="*", choices=sorted(PLANTS), help="default: all four")
     parser.add_argument("--repeats", type=int, help="timed calls after the first (default 3)")
     parser.add_argument("--skip-cli", action="store_true")
     parser.add_argument("--skip-diagnostic", action="store_true")
+    parser.add_argument(
+        "--out", type=Path, help="also write the JSON here (e.g. benchmarks/result.json)"
+    )
     args = parser.parse_args(argv)
     points = args.points or ((61, 4096) if args.quick else POINTS)
     plants = list(PLANTS) if args.plants is None else args.plants
@@ -422,7 +425,10 @@ def main(argv=None) -> int:
     out["machine"]["load_average_end"] = list(os.getloadavg())
     out["wall_seconds"] = time.perf_counter() - started
     shutil.rmtree(scratch, ignore_errors=True)
-    print(json.dumps(out, indent=1))
+    text = json.dumps(out, indent=1)
+    if args.out:
+        args.out.write_text(text + "\n")
+    print(text)
     return 0
 
 

@@ -798,8 +798,19 @@ def _cycles(cfg, nominal, s) -> dict:
     r_def_prev = np.zeros(m)  # r_def,−1
     E = np.zeros(m)  # E_0
     acc = dict.fromkeys(
-        ("sd_max", "sd_sq", "sq_max", "sq_sq", "e_max", "e_sq", "f_max", "phi_max", "mm_max",
-         "demand_max"), 0.0
+        (
+            "sd_max",
+            "sd_sq",
+            "sq_max",
+            "sq_sq",
+            "e_max",
+            "e_sq",
+            "f_max",
+            "phi_max",
+            "mm_max",
+            "demand_max",
+        ),
+        0.0,
     )
     count = overflow = 0
     diverged, t_div = False, None
