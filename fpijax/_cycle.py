@@ -3,8 +3,9 @@
     measure → errors → kinematic block → adaptive law → model inverse → plant
     → realized response → metrics
 
-The cycle knows no plant and no law: it calls the plant's :class:`~fpijax._lie.Derivations`
-and an :class:`~fpijax._law.AdaptiveLaw`. Two reuses change no number:
+The cycle knows no plant, no kinematic design and no law by name: it calls the plant's
+:class:`~fpijax._lie.Derivations`, a :class:`~fpijax.Kinematic` and a :class:`~fpijax.Law`
+(and the law's σ_d where it offers one). Two reuses change no number:
 - y0..y^(r−1) at s_{n+1} under Q_n, computed for the realized response, *are* the next
   cycle's measurement, so they are carried instead of recomputed;
 - where y^(r−1) is affine in the held input with a constant slope (two_mass's closed form:
@@ -17,7 +18,6 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
-from fpijax._kinematic import desired_response
 from fpijax._metrics import significance
 from fpijax._rk4 import rk4
 
@@ -58,6 +58,15 @@ def apply_need(need, r):
     return a + (b * r if jnp.ndim(b) == 0 else b @ r)
 
 
+class Controller(NamedTuple):
+    """The controller's declarations and their bound parameters ``p``, for one run."""
+
+    kinematic: Any  # the Kinematic
+    aux: Any  # kinematic.prepare(p, r): what it computes once per run
+    law: Any  # the Law
+    p: Any  # the law's p (law.param_type)
+
+
 def initial_memory(state, zero_signal, params, ops, law) -> ControllerMemory:
     return ControllerMemory(
         state=state,
@@ -68,12 +77,14 @@ def initial_memory(state, zero_signal, params, ops, law) -> ControllerMemory:
     )
 
 
-def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, ops, law):
+def control_cycle(memory: ControllerMemory, nominal, n, controller: Controller, params, static,
+                  ops):
     """Advance the closed loop by one control cycle.
 
-    ``nominal`` is (y_N, …, y_N^(r)) at t_n; ``coeffs`` the kinematic block's (c_r, …, c_0).
+    ``nominal`` is (y_N, …, y_N^(r)) at t_n; ``controller`` the run's :class:`Controller`.
     Returns (memory for cycle n + 1, CycleRecord of cycle n).
     """
+    law, p = controller.law, controller.p
     plant, ctrl, dt = params.plant, params.controller, params.simulation.dt
     r = static.plant.order
     s = memory.state
@@ -82,11 +93,13 @@ def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, 
     errors = tuple(n_j - y_j for n_j, y_j in zip(nominal[:r], memory.measured))
 
     # 3. Kinematic block.
-    r_des = desired_response(nominal[r], errors, memory.integrated_error, coeffs)
+    r_des = controller.kinematic.desired(
+        nominal[r], errors, memory.integrated_error, controller.aux, n, dt
+    )
 
     # 4. Adaptive deformation.
     adapting = ctrl.adaptive & (n >= ctrl.start)
-    proposal, phi, overflow = law.update(memory.law, r_des, ctrl)
+    proposal, phi, overflow = law.update(memory.law, r_des, p, n, dt)
     r_def = jnp.where(adapting, proposal, r_des)
     phi = jnp.where(adapting, phi, 0.0)
     overflow = adapting & overflow
@@ -110,13 +123,11 @@ def control_cycle(memory: ControllerMemory, nominal, n, coeffs, params, static, 
     else:
         r_real = ops.output_top(s, force, plant)
 
-    # Metrics: they do not depend on the law. For m = 1 the rotation law keeps exactly the
-    # metric's angle coordinates θ(r_real,n), θ(r_def,n) (the same clip, the same arcsin), so
-    # σ_d is their difference: one copy of each arcsin polynomial in the compiled cycle
-    # instead of two (XLA does not merge them; benchmarks/README.md, A/B "theta_once").
-    law_state = law.observe(memory.law, r_real, r_def, ctrl)
-    if law.name == "rotation" and jnp.ndim(r_real) == 0:
-        sigma_d = jnp.abs(law_state.real - law_state.deformed)
+    # Metrics: they do not depend on the law. A law may offer σ_d from what its state already
+    # holds (the rotation's angle coordinates): the same number, computed once.
+    law_state = law.observe(memory.law, r_real, r_def, p)
+    if law.sigma_d is not None:
+        sigma_d = law.sigma_d(law_state, r_real, r_def, p)
     else:
         sigma_d = significance(r_real, r_def, ctrl.D)
     force_real = apply_need(need, r_real)

@@ -1,38 +1,101 @@
-"""The backstepping kinematic block of order r (docs/method.md).
+"""The kinematic-design declaration (docs/method.md): errors → the desired response r_des.
 
-The error hierarchy ξ1 = E (integrated tracking error), ξ_{i+1} = ξ_i' + Λ_i·ξ_i and
-ξ_{r+1}' = −Λ_{r+1}·ξ_{r+1} gives the error dynamics Π_{i=1..r+1}(d/dt + Λ_i) E = 0, i.e.
-the desired r-th derivative of the output
+A kinematic design is declared once, as a :class:`Kinematic`: its own parameters (each a
+:class:`~fpijax.Param`, so a ``controller.<name>`` key) and two pure functions:
 
-    r_des = y_N^(r) + c_r·e_{r−1} + … + c_1·e_0 + c_0·E,
-    s^(r+1) + c_r·s^r + … + c_1·s + c_0 = Π_i (s + Λ_i).
+    aux = kinematic.prepare(p, r)                               # once per run
+    r_des = kinematic.desired(y_N^(r), (e_0, …, e_{r−1}), E, aux, n, tau)   # every cycle
 
-Each output component has its own block with the same Λ.
+``prepare`` runs outside the cycle loop, so what depends only on parameters (backstepping's
+polynomial coefficients) is computed once. The adaptive law then deforms r_des.
+
+Designs are selected by ``controller.kinematic``: fpijax ships ``backstepping`` (the
+default) and ``sliding``; installed packages add theirs under the entry-point group
+``fpijax.kinematics``; :func:`fpijax.register` or a Python config add one in this process.
+This module imports no JAX.
 """
 
 from __future__ import annotations
 
-import jax.numpy as jnp
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from fpijax._law import check_declaration, type_name
+from fpijax._plant import Param
+from fpijax._registry import Registry
+from fpijax.kinematics import SHIPPED
 
 
-def coefficients(lambdas):
-    """(c_r, …, c_1, c_0) of Π_i (s + Λ_i), highest power first, for Λ of shape (r + 1,)."""
-    poly = jnp.ones((1,), dtype=jnp.result_type(lambdas, float))
-    for i in range(lambdas.shape[0]):
-        # (poly · s) + (poly · Λ_i), coefficients highest power first.
-        poly = jnp.concatenate([poly, jnp.zeros((1,), poly.dtype)]) + jnp.concatenate(
-            [jnp.zeros((1,), poly.dtype), poly * lambdas[i]]
-        )
-    return poly[1:]
+@dataclass(frozen=True, eq=False)
+class Kinematic:
+    """A kinematic design. Hashable by identity, so it can be a static argument of ``jax.jit``.
 
+    Arguments:
+        name: the ``controller.kinematic`` that selects it.
+        prepare: ``prepare(p, r) -> aux``, any pytree, computed once per run from the
+            parameters ``p`` and the relative order ``r`` (an int).
+        desired: ``desired(top, errors, E, aux, n, tau) -> r_des``: ``top`` is y_N^(r) at
+            t_n, ``errors`` the tuple (e_0, …, e_{r−1}) of e_j = y_N^(j) − y^(j), ``E`` the
+            integrated error τ·Σ_{i<n} e0_i, ``n`` the cycle index, ``tau`` the control cycle.
+            Every signal is a scalar for m = 1 and of shape (m,) otherwise; r_des is in the
+            unit of y^(r).
+        params: its own parameters, name → :class:`~fpijax.Param`, each the key
+            ``controller.<name>`` while this design is selected (placeholders ``{y}``,
+            ``{u}``, ``{t}``, ``{r}`` in units; a NaN default: the plant or the config must
+            give it).
+        uses: shared controller keys ``p`` also holds; ``"Lambda"`` is ``controller.Lambda``
+            as an array of r + 1 poles (one given value fills every level).
+        lambda_list: whether ``controller.Lambda`` may be a list of r + 1 (else one number).
+        doc: one line on what it is (``fpijax keys``).
 
-def desired_response(nominal_top, errors, integrated_error, coeffs):
-    """r_des from y_N^(r), the errors (e_0, …, e_{r−1}) and E = ∫e_0 dt.
-
-    ``coeffs`` is (c_r, …, c_0) from :func:`coefficients`.
+    Returns:
+        The declaration; ``param_type`` is the NamedTuple type of ``p`` (its ``params``, then
+        its ``uses``), ``values_type`` that of its own values alone.
     """
-    r = len(errors)
-    out = nominal_top
-    for j in reversed(range(r)):  # c_r·e_{r−1} first, as docs/method.md writes it
-        out = out + coeffs[r - 1 - j] * errors[j]
-    return out + coeffs[r] * integrated_error
+
+    name: str
+    prepare: Callable
+    desired: Callable
+    params: Mapping[str, Param] = field(default_factory=dict)
+    uses: tuple[str, ...] = ("Lambda",)
+    lambda_list: bool = True
+    doc: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "uses", tuple(self.uses))
+        object.__setattr__(
+            self, "params", check_declaration("kinematic", self.name, self.params, self.uses)
+        )
+        fields = [(k, object) for k in (*self.params, *self.uses)]
+        object.__setattr__(self, "param_type", NamedTuple(type_name(self.name, "KinP"), fields))
+        own = [(k, object) for k in self.params]
+        object.__setattr__(self, "values_type", NamedTuple(type_name(self.name, "KinValues"), own))
+
+    def __repr__(self) -> str:
+        return f"Kinematic({self.name!r})"
+
+
+ENTRY_POINT_GROUP = "fpijax.kinematics"
+DEFAULT = "backstepping"
+
+
+def _shipped_kinematic(name: str) -> Kinematic:
+    import importlib
+
+    return importlib.import_module(f"fpijax.kinematics.{name}").KINEMATIC
+
+
+KINEMATICS = Registry(
+    "kinematic design", Kinematic, SHIPPED, _shipped_kinematic, ENTRY_POINT_GROUP
+)
+
+
+def get_kinematic(name: str) -> Kinematic:
+    """The Kinematic registered as ``name`` (KeyError otherwise)."""
+    return KINEMATICS.get(name)
+
+
+def kinematic_names() -> tuple[str, ...]:
+    """Every selectable ``controller.kinematic``: shipped, registered and installed."""
+    return KINEMATICS.names()

@@ -28,15 +28,15 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from fpijax._cycle import ControllerMemory, control_cycle, initial_memory
-from fpijax._kinematic import coefficients
+from fpijax._cycle import Controller, ControllerMemory, control_cycle, initial_memory
+from fpijax._kinematic import DEFAULT, get_kinematic
+from fpijax._law import bind
 from fpijax._lie import derivations
 from fpijax._metrics import safe_norm
 from fpijax._names import trace_names
 from fpijax._nominal import KINDS
 from fpijax._params import RunParams, Static
 from fpijax._rk4 import rk4
-from fpijax.laws import get_law
 
 
 class Accumulators(NamedTuple):
@@ -225,13 +225,20 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     """
     plant = static.plant
     kind = KINDS[static.nominal]
-    law = get_law(static.law)
+    law = static.law
+    kinematic = static.kinematic if static.kinematic is not None else get_kinematic(DEFAULT)
     ops = derivations(plant, static.closed_form)
     dt = params.simulation.dt
     dtype = params.simulation.dt.dtype
     r, m = plant.order, plant.inputs
     zero_signal = jnp.zeros((), dtype) if m == 1 else jnp.zeros((m,), dtype)
-    coeffs = coefficients(params.controller.lambdas)
+    ctrl = params.controller
+    controller = Controller(
+        kinematic=kinematic,
+        aux=kinematic.prepare(bind(kinematic, ctrl.kinematic, ctrl), r),
+        law=law,
+        p=bind(law, ctrl.law, ctrl),
+    )
     nominal_chain = _nominal_chain(kind, params, static)
     nominal_carry0 = kind.init(params.nominal)
     s0 = initial_state(params, static, nominal_chain(nominal_carry0, jnp.zeros((), dtype)))
@@ -239,7 +246,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     def step(carry: LoopCarry, n):
         t = n * dt
         nominal = nominal_chain(carry.nominal_state, t)
-        memory, rec = control_cycle(carry.memory, nominal, n, coeffs, params, static, ops, law)
+        memory, rec = control_cycle(carry.memory, nominal, n, controller, params, static, ops)
         error = _largest(rec.error)
         checked = (memory.state, rec.force) if m == 1 else (memory.state, rec.force, rec.r_def)
         diverging = ~_all_finite(*checked) | (error > params.simulation.error_limit)

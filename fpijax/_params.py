@@ -15,15 +15,13 @@ import numpy as np
 
 
 class ControllerParams(NamedTuple):
-    lambdas: jnp.ndarray  # (r + 1,) 1/time, backstepping poles −Λ_i
+    lambdas: jnp.ndarray  # (r + 1,) 1/time, the kinematic design's poles Λ_i
     adaptive: jnp.ndarray  # bool
     start: jnp.ndarray  # int, first adaptive cycle
-    lam: jnp.ndarray  # fraction λ of the full rotation angle
     D: jnp.ndarray  # augmentation norm of r (units of y^(r))
     D_q: jnp.ndarray  # augmentation norm of Q in σ_q (units of u)
-    rfpt_K: jnp.ndarray  # RFPT offset K (units of y^(r))
-    rfpt_B: jnp.ndarray  # RFPT gain B
-    rfpt_A: jnp.ndarray  # RFPT sensitivity A (1/units of y^(r))
+    law: Any  # the selected law's own parameters (its Law.values_type)
+    kinematic: Any  # the selected kinematic design's own parameters (its values_type)
 
 
 class SimulationParams(NamedTuple):
@@ -49,10 +47,11 @@ class Static(NamedTuple):
     n_cycles: int
     substeps: int
     response: str  # "average" or "start"
-    law: str  # "rotation" or "rfpt"
+    law: Any  # the Law declaration (hashed by identity)
     plant: Any  # the Plant declaration (hashed by identity)
     nominal: str  # nominal kind
     closed_form: bool = True  # use the plant's closed forms where it has them
+    kinematic: Any = None  # the Kinematic declaration (hashed by identity)
 
 
 def _f(x):
@@ -77,18 +76,16 @@ def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
         lambdas=_f(np.broadcast_to(np.asarray(co.Lambda, dtype=float), (r + 1,))),
         adaptive=jnp.asarray(co.adaptive),
         start=jnp.asarray(co.start),
-        lam=_f(co.lam),
         D=_f(co.D),
         D_q=_f(co.D_q),
-        rfpt_K=_f(co.rfpt_K),
-        rfpt_B=_f(co.rfpt_B),
-        rfpt_A=_f(co.rfpt_A),
+        law=config.law.values_type(*(_f(co[k]) for k in config.law.params)),
+        kinematic=config.kinematic.values_type(*(_f(co[k]) for k in config.kinematic.params)),
     )
     simulation = SimulationParams(_f(si.dt), _f(si.t_skip), _f(si.error_limit))
     initial = _f([np.nan if config.initial[k] is None else config.initial[k]
                   for k in plant_type.states])
-    static = Static(config.n_cycles, si.substeps, co.response, co.law, plant_type, kind.name,
-                    closed_form)
+    static = Static(config.n_cycles, si.substeps, co.response, config.law, plant_type, kind.name,
+                    closed_form, kinematic=config.kinematic)
     return RunParams(plant, model, nominal, controller, simulation, initial), static
 
 
@@ -97,11 +94,33 @@ def _field(key: str) -> tuple[str, str]:
     return section, "lambdas" if (section, name) == ("controller", "Lambda") else name
 
 
+def _declared(node, name: str) -> str | None:
+    """The ControllerParams dict (``law``/``kinematic``) holding a declaration's key."""
+    if isinstance(node, ControllerParams) and name not in ControllerParams._fields:
+        for holder in ("law", "kinematic"):
+            if name in getattr(node, holder)._fields:
+                return holder
+        raise KeyError(f"controller.{name}: not a key of the selected law or kinematic design")
+    return None
+
+
+def _set_leaf(node, name: str, value):
+    holder = _declared(node, name)
+    if holder is None:
+        return node._replace(**{name: value})
+    return node._replace(**{holder: getattr(node, holder)._replace(**{name: value})})
+
+
+def _get_leaf(node, name: str):
+    holder = _declared(node, name)
+    return getattr(node if holder is None else getattr(node, holder), name)
+
+
 def mark_batched(axes: RunParams, key: str) -> RunParams:
     """In a RunParams-shaped tree of vmap axes (None: shared), set ``key``'s leaf to 0."""
     section, name = _field(key)
     node = getattr(axes, section)
-    return axes._replace(**{section: node._replace(**{name: 0})})
+    return axes._replace(**{section: _set_leaf(node, name, 0)})
 
 
 def replace_dotted(params: RunParams, key: str, value, batched: bool = False) -> RunParams:
@@ -112,8 +131,8 @@ def replace_dotted(params: RunParams, key: str, value, batched: bool = False) ->
     """
     section, name = _field(key)
     node = getattr(params, section)
-    leaf = getattr(node, name)
+    leaf = _get_leaf(node, name)
     value = jnp.asarray(value, dtype=leaf.dtype)
     if leaf.ndim == 1 and value.ndim == int(batched):
         value = jnp.broadcast_to(value[..., None], value.shape + leaf.shape)
-    return params._replace(**{section: node._replace(**{name: value})})
+    return params._replace(**{section: _set_leaf(node, name, value)})

@@ -48,7 +48,10 @@ from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
 from fpijax._nominal import KINDS
 from fpijax._plant import Plant, get_plant, plant_types, register
 from fpijax.io._yaml import MAX_BYTES, MAX_DEPTH, YamlError, clip, decode, loads
-from fpijax.laws import LAW_NAMES
+from fpijax._kinematic import DEFAULT as DEFAULT_KINEMATIC
+from fpijax._kinematic import Kinematic, get_kinematic, kinematic_names
+from fpijax._law import Law, get_law, law_names
+from fpijax._register import register as register_declaration
 
 
 class ConfigError(ValueError):
@@ -202,16 +205,15 @@ _CONTROLLER = (
     ("adaptive", True, "bool", None, "", "apply the adaptive law"),
     ("start", 1, "int", (0, MAX_CYCLES), "cycles",
      "first adaptive cycle (past the last cycle: never adapts)"),
-    ("lam", 0.5, "float", (0.0, 1.0, False), "", "fraction λ of the full rotation angle"),
     ("D", 1.0e4, "float", (1e-9, 1e12, False), "{r}", "augmentation norm for r (and σ_d)"),
     ("D_q", 1.0e3, "float", (1e-9, 1e12, False), "{u}", "augmentation norm for Q in σ_q"),
     ("response", "average", "str", _choice("average", "start"), "",
      "'average': cycle average of y^(r); 'start': y^(r)(s_n, Q_n)"),
-    ("law", "rotation", "str", _choice(*LAW_NAMES), "", "adaptive law: rotation or rfpt"),
-    ("rfpt_K", -1.0e4, "float", (-1e12, 1e12, False), "{r}", "RFPT offset K"),
-    ("rfpt_B", 1.0, "float", (-1e3, 1e3, False), "", "RFPT gain B"),
-    ("rfpt_A", 5.0e-5, "float", (-1e9, 1e9, False), "1/({r})", "RFPT sensitivity A"),
+    ("kinematic", DEFAULT_KINEMATIC, "str", None, "",
+     "kinematic design: backstepping or sliding (its keys follow it)"),
+    ("law", "rotation", "str", None, "", "adaptive law: rotation or rfpt (its keys follow it)"),
 )
+DEFAULT_LAW = "rotation"
 _SIMULATION = (
     ("dt", 1.0e-3, "float", (1e-9, 1e4, False), "{t}",
      "control cycle τ (t_end / dt at most 1e9 cycles)"),
@@ -259,7 +261,10 @@ DEFAULT_PLANT = "two_mass"
 def _units(plant: Plant) -> dict[str, str]:
     y, u, t = plant.unit("y"), plant.unit("u"), plant.unit("t")
     r = f"{y}/{t}^{plant.order}" if y else ""
-    return {"y": y, "u": u, "t": t, "r": r}
+    # {s}: the unit of y^(r−1) (a sliding surface's)
+    below = plant.order - 1
+    s = (f"{y}/{t}^{below}" if below > 1 else f"{y}/{t}" if below else y) if y else ""
+    return {"y": y, "u": u, "t": t, "r": r, "s": s}
 
 
 def _nominal_span(kind, key: str, unit: str) -> Span:
@@ -272,8 +277,28 @@ def _nominal_span(kind, key: str, unit: str) -> Span:
     return Span(*given, unit=unit)
 
 
-def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
-    """Every key of a config of this plant type and nominal kind, with its default."""
+def _declared_keys(decl, section: str, units, overrides) -> dict[str, KeySpec]:
+    """The keys of a law's or kinematic design's own parameters (``controller.<name>``)."""
+    out = {}
+    for name, param in decl.params.items():
+        unit = param.unit.format(**units)
+        default = overrides.get(name, param.default)
+        if isinstance(default, float) and math.isnan(default):
+            default = REQUIRED  # no global default: the plant or the config gives it
+        out[f"{section}.{name}"] = KeySpec(
+            f"{section}.{name}", default, "float",
+            Span(param.low, param.high, param.positive, unit), unit,
+            f"{param.doc} ({decl.name})".strip(),
+        )
+    return out
+
+
+def schema(plant: Plant, nominal_kind: str, law: Law | None = None,
+           kinematic: Kinematic | None = None) -> dict[str, KeySpec]:
+    """Every key of a config of this plant type, nominal kind, law and kinematic design
+    (by default the default ones), with its default."""
+    law = get_law(DEFAULT_LAW) if law is None else law
+    kinematic = get_kinematic(DEFAULT_KINEMATIC) if kinematic is None else kinematic
     out: dict[str, KeySpec] = {}
     units = _units(plant)
     out["plant.type"] = KeySpec(
@@ -308,6 +333,13 @@ def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
         for name, default, kind_, rule, unit, doc in table:
             length = plant.order + 1 if name == "Lambda" else 1
             unit = unit.format(**units)
+            if name == "Lambda" and not kinematic.lambda_list:
+                kind_, length = "float", 1
+                doc = f"pole Λ of {kinematic.name} (one number: a list is refused)"
+            if name == "law":
+                rule = _choice(*law_names())
+            elif name == "kinematic":
+                rule = _choice(*kinematic_names())
             if rule is None:
                 check = _any
             elif callable(rule):
@@ -319,6 +351,9 @@ def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
             out[f"{section}.{name}"] = KeySpec(
                 f"{section}.{name}", overrides.get(name, default), kind_, check, unit, doc, length,
             )
+            if section == "controller" and name in ("law", "kinematic"):
+                decl = law if name == "law" else kinematic
+                out.update(_declared_keys(decl, section, units, overrides))
     for state in plant.states:
         unit = plant.unit(state)
         out[f"initial.{state}"] = KeySpec(
@@ -396,6 +431,16 @@ class Config:
     def plant_type(self) -> Plant:
         """The :class:`~fpijax.Plant` declaration named by ``plant.type``."""
         return get_plant(self.plant["type"])
+
+    @property
+    def law(self) -> Law:
+        """The :class:`~fpijax.Law` declaration named by ``controller.law``."""
+        return get_law(self.controller["law"])
+
+    @property
+    def kinematic(self) -> Kinematic:
+        """The :class:`~fpijax.Kinematic` declaration named by ``controller.kinematic``."""
+        return get_kinematic(self.controller["kinematic"])
 
     @property
     def nominal_kind(self):
@@ -624,6 +669,33 @@ def _resolve_plant(raw_plant: Mapping) -> Plant:
         ) from None
 
 
+def _resolve_declaration(controller: dict, key: str, default: str, cls: type, get, names,
+                         group: str):
+    """The declaration ``controller.<key>`` names (or is: the Python API may pass the object,
+    which is then registered and replaced by its name in ``controller``)."""
+    value = controller.get(key, default)
+    if isinstance(value, cls):
+        try:
+            decl = register_declaration(value)
+        except ValueError as exc:
+            raise ConfigError(f"controller.{key}: {exc}") from None
+        controller[key] = decl.name
+        return decl
+    if not isinstance(value, str):
+        raise ConfigError(
+            f"controller.{key}: got {describe(value)}; allowed: a string naming a {key}, or a "
+            f"fpijax.{cls.__name__}"
+        )
+    try:
+        return get(value)
+    except KeyError:
+        raise ConfigError(
+            f"controller.{key}: got {describe(value)}; allowed: one of "
+            + ", ".join(repr(t) for t in names())
+            + f" (installed packages add more under the entry-point group '{group}')"
+        ) from None
+
+
 def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> str:
     kind = raw_nominal.get("kind", plant.defaults.get("nominal", {}).get("kind", "vdp"))
     if not isinstance(kind, str) or kind not in KINDS:
@@ -658,6 +730,16 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
             out[key] = values[key]
             continue
         default = keys[f"{name}.{key}"].default
+        if default is REQUIRED and name == "controller":
+            missing = [k for k in allowed if k not in values
+                       and keys[f"{name}.{k}"].default is REQUIRED]
+            raise ConfigError(
+                f"{name}.{key}: missing; {', '.join(f'{name}.{k}' for k in missing)} "
+                f"{'have' if len(missing) > 1 else 'has'} no default for plant.type "
+                f"{plant.name!r} (the scale is the plant's): give "
+                f"{'them' if len(missing) > 1 else 'it'} in the config, or declare "
+                f"{'them' if len(missing) > 1 else 'it'} in the plant's defaults['controller']"
+            )
         if default is REQUIRED:
             kind = raw.get("kind", "?") if name == "nominal" else "?"
             raise ConfigError(
@@ -718,7 +800,19 @@ def from_dict(raw: Mapping | None) -> Config:
     if not isinstance(sections["plant"].get("type", ""), str):
         sections["plant"] = {**sections["plant"], "type": plant.name}
     kind = _resolve_kind(plant, sections["nominal"])
-    keys = schema(plant, kind)
+    controller = dict(sections["controller"])
+    law = _resolve_declaration(controller, "law", DEFAULT_LAW, Law, get_law, law_names,
+                               "fpijax.laws")
+    kinematic = _resolve_declaration(controller, "kinematic", DEFAULT_KINEMATIC, Kinematic,
+                                     get_kinematic, kinematic_names, "fpijax.kinematics")
+    sections["controller"] = controller
+    if not kinematic.lambda_list and isinstance(controller.get("Lambda"), (list, tuple)):
+        raise ConfigError(
+            f"controller.Lambda: got {describe(controller['Lambda'])}; allowed: one number "
+            f"under controller.kinematic {kinematic.name!r} (a list of r + 1 poles is "
+            "backstepping's)"
+        )
+    keys = schema(plant, kind, law, kinematic)
     built = {name: _build_section(name, sections[name], keys, plant) for name in SECTIONS}
     reserved = {}
     for section in RESERVED:
@@ -1128,6 +1222,13 @@ def _resolved_raw(config: Config, overrides: Mapping[str, Any]) -> dict:
     raw = config.to_dict()
     if new_type != config.plant["type"]:
         raw = {k: v for k, v in raw.items() if k not in SECTIONS}
+        return raw
+    # A law or kinematic design of its own: the old one's keys go with it.
+    for key, decl in (("law", config.law), ("kinematic", config.kinematic)):
+        new = overrides.get(f"controller.{key}", decl.name)
+        if getattr(new, "name", new) != decl.name:
+            for name in decl.params:
+                raw["controller"].pop(name, None)
     return raw
 
 
@@ -1205,6 +1306,19 @@ def describe_keys(plant_type: str | None = None) -> str:
         for k, s in schema(plant, other).items():
             if k.startswith("nominal.") and k != "nominal.kind":
                 extra.append((other, (k, _default_text(s.default), s.unit, s.allowed, s.doc)))
+    for key, names, get in (("law", law_names, get_law),
+                            ("kinematic", kinematic_names, get_kinematic)):
+        selected = keys[f"controller.{key}"].default
+        for other in names():
+            if other == selected:
+                continue
+            decl = get(other)
+            spec_of = schema(plant, kind, **{key: decl})
+            others.append(f"controller.{key}: {other}")
+            for name in decl.params:
+                s = spec_of[f"controller.{name}"]
+                extra.append((others[-1], (s.key, _default_text(s.default), s.unit, s.allowed,
+                                           s.doc)))
     every = rows + [r for _, r in extra]
     w = [max(len(r[i]) for r in every) for i in range(4)]
     w[1], w[3] = min(w[1], 14), min(w[3], 34)
@@ -1219,7 +1333,7 @@ def describe_keys(plant_type: str | None = None) -> str:
         f"t_end / dt is at most {MAX_CYCLES:.0e} cycles; t_skip at most the last cycle's time"
     )
     for other in others:
-        lines.append(f"with nominal.kind: {other}")
+        lines.append(f"with {other}" if ":" in other else f"with nominal.kind: {other}")
         lines += [line(r) for o, r in extra if o == other]
     lines.append(
         f"(other plant types: {', '.join(t for t in plant_types() if t != plant.name)}: "

@@ -1,18 +1,8 @@
-"""The shipped adaptive laws: ``rotation`` (the paper's) and ``rfpt`` (docs/method.md)."""
+"""The shipped adaptive laws, one module each: ``rotation`` (the paper's) and ``rfpt``.
 
-from __future__ import annotations
+Each module declares one :class:`fpijax.Law` as ``LAW``; they register on first use
+(``fpijax._law``'s registry imports a module only when its name is first asked for).
+"""
 
-LAW_NAMES = ("rotation", "rfpt")
-
-
-def get_law(name: str):
-    """The :class:`~fpijax._law.AdaptiveLaw` named ``name`` (imported on first use)."""
-    if name == "rotation":
-        from fpijax.laws.rotation import ROTATION
-
-        return ROTATION
-    if name == "rfpt":
-        from fpijax.laws.rfpt import RFPT
-
-        return RFPT
-    raise KeyError(name)
+# The names fpijax ships, in the order ``controller.law`` lists them.
+SHIPPED = ("rotation", "rfpt")

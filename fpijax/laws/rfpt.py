@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax.numpy as jnp
-
-from fpijax._law import AdaptiveLaw
+from fpijax._jnp import jnp
+from fpijax._law import Law
+from fpijax._plant import Param
 
 
 class RfptState(NamedTuple):
@@ -25,16 +25,27 @@ def init(zero) -> RfptState:
     return RfptState(zero, zero)
 
 
-def update(state: RfptState, r_des, ctrl):
+def update(state: RfptState, r_des, p, n, tau):
     # (r + K)(1 + B·tanh) − K, written as r + (r + K)·B·tanh: the same number without the
     # cancellation of K (|K| = 1e4 against |r| ~ 1e-3 for bergman costs 1e-7 relative).
-    step = ctrl.rfpt_B * jnp.tanh(ctrl.rfpt_A * (state.real - r_des))
-    r_def = state.deformed + (state.deformed + ctrl.rfpt_K) * step
+    step = p.rfpt_B * jnp.tanh(p.rfpt_A * (state.real - r_des))
+    r_def = state.deformed + (state.deformed + p.rfpt_K) * step
     return r_def, jnp.zeros((), r_def.dtype), jnp.zeros((), bool)
 
 
-def observe(state: RfptState, r_real, r_def, ctrl) -> RfptState:
+def observe(state: RfptState, r_real, r_def, p) -> RfptState:
     return RfptState(r_real, r_def)
 
 
-RFPT = AdaptiveLaw("rfpt", init, update, observe)
+LAW = Law(
+    name="rfpt",
+    doc="Tar's Robust Fixed Point Transformation, per component",
+    init=init,
+    update=update,
+    observe=observe,
+    params={
+        "rfpt_K": Param(-1.0e4, "{r}", -1e12, 1e12, "RFPT offset K"),
+        "rfpt_B": Param(1.0, "", -1e3, 1e3, "RFPT gain B"),
+        "rfpt_A": Param(5.0e-5, "1/({r})", -1e9, 1e9, "RFPT sensitivity A"),
+    },
+)

@@ -18,11 +18,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax.numpy as jnp
-
-from fpijax._fastmath import sin
-from fpijax._law import AdaptiveLaw
-from fpijax._metrics import angle_between, angle_coordinate, augment
+from fpijax._jnp import jnp
+from fpijax._law import Law
+from fpijax._plant import Param
 
 # Unit vectors closer than this (sin of their angle) count as parallel.
 PARALLEL = 1e-13
@@ -61,6 +59,8 @@ def deform(r_real_prev, r_des, r_def_prev, lam, D):
     Returns (r_def, full_angle, overflowed): the new deformed input, the full angle
     ∠_D(r_real_prev, r_des) in rad (before λ), and whether any input was clipped.
     """
+    from fpijax._metrics import angle_between, augment  # JAX-importing: on first trace
+
     a, oa = augment(r_real_prev, D)
     b, ob = augment(r_des, D)
     c, oc = augment(r_def_prev, D)
@@ -76,6 +76,8 @@ def deform_scalar(theta_real_prev, theta_des, theta_def_prev, lam, D):
     Each θ lies in [−π/2, π/2] and λ in [0, 1], so the angle stays within ±3π/2, the range
     of :func:`fpijax._fastmath.sin`.
     """
+    from fpijax._fastmath import sin
+
     return D * sin(theta_def_prev + lam * (theta_des - theta_real_prev))
 
 
@@ -93,22 +95,47 @@ def init(zero) -> RotationState:
     return RotationState(zero, zero, jnp.zeros((), bool))
 
 
-def update(state: RotationState, r_des, ctrl):
+def update(state: RotationState, r_des, p, n, tau):
+    from fpijax._metrics import angle_coordinate
+
     if jnp.ndim(r_des) == 0:
-        theta_des, des_clipped = angle_coordinate(r_des, ctrl.D)
-        r_def = deform_scalar(state.real, theta_des, state.deformed, ctrl.lam, ctrl.D)
+        theta_des, des_clipped = angle_coordinate(r_des, p.D)
+        r_def = deform_scalar(state.real, theta_des, state.deformed, p.lam, p.D)
         return r_def, theta_des - state.real, des_clipped | state.clipped
-    return deform(state.real, r_des, state.deformed, ctrl.lam, ctrl.D)
+    return deform(state.real, r_des, state.deformed, p.lam, p.D)
 
 
-def observe(state: RotationState, r_real, r_def, ctrl) -> RotationState:
+def observe(state: RotationState, r_real, r_def, p) -> RotationState:
+    from fpijax._metrics import angle_coordinate
+
     if jnp.ndim(r_real) == 0:
-        # The cycle's σ_d is read from these two (fpijax._cycle): they must stay the metric's
-        # angle coordinates, angle_coordinate(·, D).
-        theta_real, real_clipped = angle_coordinate(r_real, ctrl.D)
-        theta_def, def_clipped = angle_coordinate(r_def, ctrl.D)
+        # sigma_d reads σ_d from these two: they must stay the metric's angle coordinates,
+        # angle_coordinate(·, D).
+        theta_real, real_clipped = angle_coordinate(r_real, p.D)
+        theta_def, def_clipped = angle_coordinate(r_def, p.D)
         return RotationState(theta_real, theta_def, real_clipped | def_clipped)
     return RotationState(r_real, r_def, state.clipped)
 
 
-ROTATION = AdaptiveLaw("rotation", init, update, observe)
+def sigma_d(state: RotationState, r_real, r_def, p):
+    """σ_d = ∠_D(r_real, r_def). For m = 1 the state after :func:`observe` holds exactly the
+    metric's angle coordinates θ(r_real,n), θ(r_def,n) (the same clip, the same arcsin), so
+    σ_d is their difference: one copy of each arcsin polynomial in the compiled cycle instead
+    of two (XLA does not merge them)."""
+    if jnp.ndim(r_real) == 0:
+        return jnp.abs(state.real - state.deformed)
+    from fpijax._metrics import significance
+
+    return significance(r_real, r_def, p.D)
+
+
+LAW = Law(
+    name="rotation",
+    doc="the paper's rotational adaptive deformation of the augmented response",
+    init=init,
+    update=update,
+    observe=observe,
+    params={"lam": Param(0.5, "", 0.0, 1.0, "fraction λ of the full rotation angle")},
+    uses=("D",),
+    sigma_d=sigma_d,
+)

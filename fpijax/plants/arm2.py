@@ -51,7 +51,8 @@ PLANT = Plant(
     defaults={
         "nominal": {"kind": "sine", "amplitude": [0.5, 0.8], "omega": [1.0, 1.5],
                     "phase": [0.0, 0.0], "offset": [0.3, 0.5]},
-        "controller": {"Lambda": 10.0, "D": 100.0, "D_q": 3000.0},
+        "controller": {"Lambda": 10.0, "D": 100.0, "D_q": 3000.0,
+                       "sliding_K": 20.0, "sliding_phi": 0.5},
         "simulation": {"t_end": 10.0, "dt": 1.0e-3, "substeps": 4, "error_limit": 10.0},
     },
 )

@@ -32,7 +32,8 @@ PLANT = Plant(
     units={"x": "m", "v": "m/s", "y": "m", "u": "N", "t": "s"},
     defaults={
         "nominal": {"kind": "sine", "amplitude": 1.0, "omega": 1.0, "phase": 0.0, "offset": 0.0},
-        "controller": {"Lambda": 5.0, "D": 100.0, "D_q": 1000.0},
+        "controller": {"Lambda": 5.0, "D": 100.0, "D_q": 1000.0,
+                       "sliding_K": 10.0, "sliding_phi": 0.1},
         "simulation": {"t_end": 20.0, "dt": 1.0e-3, "substeps": 4, "error_limit": 10.0},
     },
 )

@@ -161,7 +161,8 @@ PLANT = Plant(
     units={"q1": "m", "q2": "m", "v1": "m/s", "v2": "m/s", "y": "m", "u": "N", "t": "s"},
     defaults={
         "nominal": {"kind": "vdp"},
-        "controller": {"Lambda": 20.0, "D": 1.0e4, "D_q": 1.0e3},
+        "controller": {"Lambda": 20.0, "D": 1.0e4, "D_q": 1.0e3,
+                       "sliding_K": 100.0, "sliding_phi": 0.1},
         "simulation": {"t_end": 10.0, "dt": 1.0e-3, "substeps": 4, "error_limit": 1.0},
     },
     vdp_offset=lambda p: p.l2,

@@ -1,0 +1,42 @@
+"""``fpijax.register``: one entry point for every kind of declaration (plant, law, kinematic
+design), dispatched on the declaration's class. This module imports no JAX."""
+
+from __future__ import annotations
+
+
+def _registry_of(decl):
+    """(register, is_builtin) of the registry of ``decl``'s class."""
+    from fpijax import _plant
+    from fpijax._kinematic import KINEMATICS, Kinematic
+    from fpijax._law import LAWS, Law
+
+    if isinstance(decl, _plant.Plant):
+        return _plant.register, _plant.is_shipped
+    for cls, registry in ((Law, LAWS), (Kinematic, KINEMATICS)):
+        if isinstance(decl, cls):
+            return registry.register, registry.is_builtin
+    raise TypeError(
+        "register expects a fpijax.Plant, fpijax.Law or fpijax.Kinematic, got "
+        f"{type(decl).__name__}"
+    )
+
+
+def register(decl, *, replace: bool = False):
+    """Make a declaration selectable by its name; returns it.
+
+    Arguments:
+        decl: a :class:`~fpijax.Plant` (``plant.type``), :class:`~fpijax.Law`
+            (``controller.law``) or :class:`~fpijax.Kinematic` (``controller.kinematic``).
+        replace: use ``decl`` instead of what its name means now, in this process.
+
+    Returns:
+        ``decl``. A name means one declaration: a name already shipped, installed (entry
+        point) or registered with a different object is refused (ValueError) whichever came
+        first, unless ``replace``.
+    """
+    return _registry_of(decl)[0](decl, replace=replace)
+
+
+def is_builtin(decl) -> bool:
+    """Whether ``decl`` is one of fpijax's own declarations (not a user's or a copy)."""
+    return _registry_of(decl)[1](decl)
