@@ -38,5 +38,18 @@ def register(decl, *, replace: bool = False):
 
 
 def is_builtin(decl) -> bool:
-    """Whether ``decl`` is one of fpijax's own declarations (not a user's or a copy)."""
-    return _registry_of(decl)[1](decl)
+    """Whether ``decl`` is one of fpijax's own declarations (not a user's or a copy); False
+    for a declaration of a class no registry here knows."""
+    try:
+        check = _registry_of(decl)[1]
+    except TypeError:
+        return False
+    return check(decl)
+
+
+def declarations(static) -> dict:
+    """field → declaration of a Static-like NamedTuple: every field holding an object with a
+    ``name`` (a Plant, Law, Kinematic, …), not a plain value."""
+    plain = (str, bytes, int, float, bool, type(None))
+    return {k: v for k, v in static._asdict().items()
+            if not isinstance(v, plain) and isinstance(getattr(v, "name", None), str)}

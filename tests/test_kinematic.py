@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from fpijax._kinematic import coefficients, desired_response
 from fpijax._rk4 import rk4
+from fpijax.kinematics.backstepping import coefficients, desired_response
 
 
 @pytest.mark.parametrize("lambdas", [[20.0] * 5, [3.0, 5.0, 7.0, 11.0, 13.0]])

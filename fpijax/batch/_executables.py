@@ -16,8 +16,9 @@ any device of the kind (:func:`load_on`): :func:`on_devices` puts the one binary
 device of a sweep, so that every device runs the same code, whatever the device count or
 the process.
 
-It is used only where all of that covers the program: a shipped plant (a plant passed as an
-object or found by entry point carries code of its own, so those compile as before) and a
+It is used only where all of that covers the program: fpijax's own declarations only (plant,
+law, kinematic design: one passed as an object or found by entry point carries code of its
+own, so those compile as before) and a
 JAX cache directory switched on (the entries live beside JAX's, named
 ``fpijax-exe-<key>``); under ``jax.distributed`` every process reads and writes it (writes
 are atomic). Any failure to read, write or load an entry falls back to compiling, with
@@ -136,9 +137,10 @@ def entry_key(args, static, axes) -> Key | None:
 
     if not cache_state()["enabled"]:
         return None
-    from fpijax._plant import is_shipped
+    from fpijax._register import declarations, is_builtin
 
-    if not is_shipped(static.plant):
+    decls = declarations(static)
+    if not all(is_builtin(d) for d in decls.values()):  # only code the cache hashed
         return None
     from fpijax.batch._cache import signing_key
 
@@ -152,7 +154,8 @@ def entry_key(args, static, axes) -> Key | None:
     inputs = {
         **build_inputs(),
         "versions": digest(jax.__version__, jaxlib.__version__, numpy.__version__, sys.version),
-        "static": digest(repr(static._replace(plant=static.plant.name)), repr(axes)),
+        "static": digest(repr(static._replace(**{k: d.name for k, d in decls.items()})),
+                         repr(axes)),
         # A single-device program: the binary loads on any device of this kind.
         "signature": digest(
             repr(sorted({(d.platform, d.device_kind) for x in leaves for d in x.devices()})),

@@ -44,14 +44,14 @@ from pathlib import Path
 from typing import Any
 
 from fpijax._filekind import file_kind
-from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
-from fpijax._nominal import KINDS
-from fpijax._plant import Plant, get_plant, plant_types, register
-from fpijax.io._yaml import MAX_BYTES, MAX_DEPTH, YamlError, clip, decode, loads
 from fpijax._kinematic import DEFAULT as DEFAULT_KINEMATIC
 from fpijax._kinematic import Kinematic, get_kinematic, kinematic_names
 from fpijax._law import Law, get_law, law_names
+from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
+from fpijax._nominal import KINDS
+from fpijax._plant import Plant, get_plant, plant_types, register
 from fpijax._register import register as register_declaration
+from fpijax.io._yaml import MAX_BYTES, MAX_DEPTH, YamlError, clip, decode, loads
 
 
 class ConfigError(ValueError):
