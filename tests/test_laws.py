@@ -84,7 +84,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize(("controller", "match"), [
-    ({"rfpt_K": -1e4}, r"controller\.rfpt_K: unknown key .*for plant\.type 'two_mass'"),
+    ({"rfpt_K": -1e4}, r"controller\.rfpt_K: unknown key .*a key of controller\.law 'rfpt', "
+                       r"not of the selected 'rotation'.*for plant\.type 'two_mass'"),
     ({"law": "rfpt", "lam": 0.5}, r"controller\.lam: unknown key"),
     ({"law": "rfpt", "rfpt_B": 1e9}, r"controller\.rfpt_B: got 1000000000.*\[-1000, 1000\]"),
     ({"law": "nonesuch"}, r"controller\.law: got 'nonesuch'; allowed: one of 'rotation', "

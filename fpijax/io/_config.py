@@ -2,7 +2,9 @@
 
 The schema is generated from the declarations: the plant type's parameters (default, unit,
 range), its state names (``initial.*``), its per-plant defaults of the other sections, the
-nominal kind's keys, and the common controller and simulation keys below. Every key is
+nominal kind's keys, the selected adaptive law's and kinematic design's own keys
+(``controller.law``, ``controller.kinematic``: a law's keys exist only while it is
+selected), and the common controller and simulation keys below. Every key is
 spelled as in docs/method.md (``plant.m2``, ``controller.D_q``, ...). A key left out takes its
 default, so a config holding only ``name: x`` is the paper preset. Anything unknown,
 mistyped or non-physical raises :class:`ConfigError`, whose message names the key, the value
@@ -720,6 +722,7 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
                 )
             raise ConfigError(
                 f"{_key(dotted)}: unknown key (value {describe(value)})"
+                f"{_owner(key, raw) if name == 'controller' else ''}"
                 f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for plant.type "
                 f"{plant.name!r}: {', '.join(allowed)}"
             )
@@ -748,6 +751,23 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
             )
         out[key] = list(default) if isinstance(default, (list, tuple)) else default
     return Section(out)
+
+
+def _owner(key: str, raw: Mapping) -> str:
+    """' (a key of controller.law 'rfpt', not of the selected 'rotation')' for a key that
+    belongs to a law or kinematic design other than the selected one, else ''."""
+    for what, names, get, default in (("law", law_names, get_law, DEFAULT_LAW),
+                                      ("kinematic", kinematic_names, get_kinematic,
+                                       DEFAULT_KINEMATIC)):
+        for other in names():
+            try:
+                params = get(other).params
+            except Exception:  # an installed declaration that fails to load: not this key's
+                continue
+            if key in params:
+                return (f" (a key of controller.{what} {other!r}, not of the selected "
+                        f"{raw.get(what, default)!r})")
+    return ""
 
 
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
