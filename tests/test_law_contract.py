@@ -80,6 +80,12 @@ def key_cases():
             for d in laws() + kinematics() for k in numeric_keys(d)]
 
 
+def derivative_cases():
+    """key_cases less a vector Λ (backstepping's list of r + 1: not one differentiable key)."""
+    return [c for c in key_cases()
+            if not (c.values[1] == "controller.Lambda" and c.values[0].lambda_list)]
+
+
 def angle_d(a, b, D):
     """∠_D(a, b) = 2·atan2(|â − b̂|, |â + b̂|) of SPEC §4, for scalar signals, in NumPy."""
     def aug(x):
@@ -116,7 +122,7 @@ def test_every_numeric_key_sweeps_and_reaches_the_program(decl, key):
     assert swept.summary["error_max"][0] != swept.summary["error_max"][1]
 
 
-@pytest.mark.parametrize(("decl", "key"), key_cases())
+@pytest.mark.parametrize(("decl", "key"), derivative_cases())
 def test_forward_mode_derivative_equals_finite_differences(decl, key):
     v = base_value(decl, key)
     h = 1e-5 * abs(v)
