@@ -706,6 +706,7 @@ _FACTS = {
     "XLA_FLAGS": "XLA_FLAGS (set the same XLA_FLAGS for every process, or none)",
     "JAX_* environment": "the JAX_* settings in the environment (set the same ones everywhere)",
     "cpu": "the CPU (machine type and instruction-set flags: run on one kind of machine)",
+    "compile options": "the XLA options fpijax chose for its CPU (run on one kind of machine)",
 }
 
 

@@ -6,8 +6,9 @@ the lowered module: for the m2 preset that is 0.3 s of the 0.5 s a cached compil
 determines the program instead, and so skips tracing and lowering on a hit:
 
 - the bytes of every source file of the fpijax package (any edit misses);
-- the versions of JAX, jaxlib, NumPy and Python, ``XLA_FLAGS``, the JAX settings that change
-  a traced program (float64, matmul precision, dtype promotion), the machine and its CPU
+- the versions of JAX, jaxlib, NumPy and Python, ``XLA_FLAGS``, the XLA options fpijax
+  compiles with (:mod:`fpijax.batch._compile_options`), the JAX settings that change a traced
+  program (float64, matmul precision, dtype promotion), the machine and its CPU
   flags, the kind of device;
 - the static settings, the vmap axes and every argument's tree, shape and dtype.
 
@@ -77,8 +78,11 @@ _PLACES = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_", "JAX_PLATFORMS"
 def build_settings() -> dict[str, str]:
     """What a compiled program depends on beyond the config and the package versions, read
     without JAX: the fpijax source (sha256 of every file), ``XLA_FLAGS`` and the ``JAX_*``
-    settings in the environment (the compile options a user can change between runs). The
+    settings in the environment (the compile options a user can change between runs), and
+    the XLA options fpijax chooses for this CPU (:mod:`fpijax.batch._compile_options`). The
     resume plan records it, and the processes of a sweep compare it before starting."""
+    from fpijax.batch._compile_options import compile_options, describe
+
     options = {
         k: v
         for k, v in sorted(os.environ.items())
@@ -88,6 +92,7 @@ def build_settings() -> dict[str, str]:
         "fpijax source": _sources_digest(),
         "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
         "JAX_* environment": json.dumps(options, sort_keys=True),
+        "compile options": describe(compile_options()),
     }
 
 

@@ -1,16 +1,19 @@
 """``fpijax.batch._sweep``: summaries over a grid of perturbed parameters, vmapped in chunks.
 
 One jit-compiled ``vmap`` of the summary-only closed loop, for one device's share of a chunk,
-serves every chunk and every device: the last chunk is padded to the same batch size, so
-nothing recompiles, and every device runs the one binary, so no point depends on the layout.
-Summaries are reduced in the scan carry, so memory grows with the number of points, never
-with points × cycles.
+serves every chunk and every device: the chunks are balanced (:func:`chunk_points`) and the
+last one is padded to the same batch size, so nothing recompiles, and every device runs the
+one binary, so no point depends on the layout. Only the keys that vary over the points are
+batched; the others stay shared scalar leaves. Summaries are reduced in the scan carry, so
+memory grows with the number of points, never with points × cycles.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -99,6 +102,31 @@ def _gather(mesh, outs: list, batch: int) -> dict:
     return {n: np.asarray(full[n].addressable_data(0)) for n in SUMMARY_NAMES}
 
 
+def chunk_points(total: int, batch_size: int, devices: int) -> int:
+    """Points per chunk for ``total`` points: ceil(total / cap) chunks of equal size (the last
+    one up to a few points smaller), cap being ``batch_size`` plus, where the batch spans at
+    least one lane group (``LANES`` × ``devices``), one lane group more. So 4097 points at
+    batch 4096 on 2 devices run as one chunk of 4160 lanes, not two of 4096."""
+    lanes = LANES * devices
+    cap = batch_size + (lanes if batch_size >= lanes else 0)
+    chunks = math.ceil(total / cap)
+    return max(1, math.ceil(total / chunks))
+
+
+def split_shared(values: Mapping[str, np.ndarray]) -> tuple[dict, dict]:
+    """(varying, shared): the keys whose values differ somewhere (bit for bit) over the
+    points, and the others with their one value. Shared keys become unbatched leaves, so
+    what depends only on them is computed once per chunk (and the program is the kernel's)."""
+    varying, shared = {}, {}
+    for key, vals in values.items():
+        vals = np.asarray(vals).reshape(-1)
+        if vals.size and np.repeat(vals[:1], vals.size).tobytes() == vals.tobytes():
+            shared[key] = vals[0]
+        else:
+            varying[key] = vals
+    return varying, shared
+
+
 def batch_params(base, values: Mapping[str, np.ndarray], size: int):
     """(params, axes): the swept keys set point by point from ``values`` (key → array of
     shape (size,)), with a leading batch axis; every other leaf stays shared by all points.
@@ -131,6 +159,7 @@ def evaluate_points(
     label: str = "sweep",
     devices: int | None = None,
     store=None,
+    prepared=None,
 ) -> tuple[dict, dict]:
     """Summaries at arbitrary points (key → values of shape (P,)), vmapped in chunks.
 
@@ -139,26 +168,33 @@ def evaluate_points(
     ``store`` (a :class:`fpijax.batch._resume.ChunkStore`) persists each chunk as it finishes and
     supplies the ones an interrupted run finished; under ``jax.distributed`` only process 0's
     store is used (the others may pass None) and only process 0's summaries include resumed
-    chunks (the others hold NaN or 0 there). Returns (summaries of shape (P,), timings).
+    chunks (the others hold NaN or 0 there). ``prepared`` is ``from_config(config)`` where the
+    caller has it. Returns (summaries of shape (P,), timings).
     This is the engine under sweeps and global sensitivity analysis.
     """
     started = time.perf_counter()
     request_cpu_devices(devices)
     enable_x64()
     import jax
+    import jax.numpy as jnp
 
-    from fpijax._params import from_config
+    from fpijax._params import from_config, replace_dotted
     from fpijax.batch import _distributed as distributed
-    from fpijax.batch import _executables as executables
-    from fpijax.batch._cache import cache_state, count_cache_hits
+    from fpijax.batch._cache import cache_state
 
-    base, static = from_config(config)
+    base, static = prepared if prepared is not None else from_config(config)
     mesh = points_mesh(devices)
     me, processes = distributed.process_id(), distributed.process_count()
     total = int(next(iter(values.values())).shape[0]) if values else 1
-    # Every device gets the same share: the batch is a multiple of the device count.
-    chunk = max(1, min(batch_size, total))
-    chunk = mesh.size * math.ceil(chunk / mesh.size)
+    # A key with one value for every point is a shared leaf: the program batches only what
+    # varies (as the kernel benchmark does), and depends on the points, never on the chunks.
+    varying, shared = split_shared(values)
+    for key, value in shared.items():
+        base = replace_dotted(base, key, value)
+    if not varying:  # vmap needs one batched leaf
+        key = min(values) if values else f"plant.{next(iter(config.plant_type.params))}"
+        varying = {key: np.full(total, shared[key] if key in shared else _base_value(config, key))}
+    chunk = chunk_points(total, batch_size, mesh.size)
 
     def layout():
         if store is None:
@@ -177,50 +213,31 @@ def evaluate_points(
     batch = mesh.size * LANES * math.ceil(chunk / (mesh.size * LANES))
     ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
     pending = [r for r in ranges if r not in done]
-    fn = batched_summaries()
     share = batch // mesh.size
     # This process's devices, with their places in the mesh (the order of the shares).
     here = jax.process_index()
     local = [(k, d) for k, d in enumerate(mesh.devices.flat) if d.process_index == here]
 
-    def chunk_values(lo, hi):
-        idx = np.arange(lo, lo + batch).clip(max=hi - 1)  # pad by repeating the last point
-        return {k: v[idx] for k, v in values.items()}
+    # The shared leaves go to each device once; a chunk moves only the batched ones.
+    on_device: dict = {}
+    axes = batch_params(base, {key: v[:1] for key, v in varying.items()}, 1)[1]
 
     def device_params(lo, hi, k, device):
         """(params, axes) of the k-th device's share of the chunk [lo, hi), on ``device``."""
-        part = {key: v[k * share : (k + 1) * share] for key, v in chunk_values(lo, hi).items()}
-        params, axes = batch_params(base, part, share)
-        return jax.device_put(params, device), axes
+        if device not in on_device:
+            on_device[device] = jax.device_put(jax.tree.map(jnp.asarray, base), device)
+        params = on_device[device]  # unbatched: replace_dotted shapes from its leaves
+        # Pad by repeating the chunk's last point.
+        idx = np.arange(lo + k * share, lo + (k + 1) * share).clip(max=hi - 1)
+        for key, v in varying.items():
+            params = replace_dotted(params, key, jax.device_put(v[idx], device), batched=True)
+        return params, axes
 
     t0 = time.perf_counter()
-    programs, cache_hits = [], 0
+    programs, cache_hits, reused, first = [], 0, False, None
     if pending:
-        # One single-device program for a share, its binary on every device: a partitioned
-        # (SPMD) program is optimised in another pass order (CSE before the algebraic
-        # simplifier), so its arithmetic, and so its rounding, differs from one device's.
-        first, axes = device_params(*pending[0], *local[0])
-        key = executables.entry_key(first, static, axes)
-        cached = executables.load(key, first)
-        if cached is not None:
-            (binary, compiled), cache_hits = cached, 1
-        else:
-            binary = None
-            with count_cache_hits() as hits, executables.instead_of_jax_cache(key):
-                compiled = fn.lower(first, static, axes).compile()
-            cache_hits = len(hits)
-            # Only a fresh binary is stored or copied: one that JAX's cache loaded serialises
-            # into a copy that fails to run ("Function wrapped_iota not found"); without it,
-            # the other devices compile (from JAX's cache, after the first time).
-            if not cache_hits and (key is not None or len(local) > 1):
-                binary = executables.serialized(compiled)
-            executables.save(key, binary, first)
-        programs = executables.on_devices(
-            [d for _, d in local],
-            binary,
-            compiled,
-            lambda d: fn.lower(jax.device_put(first, d), static, axes).compile(),
-        )
+        first = device_params(*pending[0], *local[0])[0]
+        programs, cache_hits, reused = _programs(first, static, axes, local)
     compile_seconds = time.perf_counter() - t0
 
     parts: dict[tuple[int, int], dict | None] = {}
@@ -230,7 +247,8 @@ def evaluate_points(
             if (lo, hi) in done:
                 parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
             else:
-                shares = [device_params(lo, hi, k, d)[0] for k, d in local]
+                shares = [first if (lo, hi, k) == (*pending[0], local[0][0])
+                          else device_params(lo, hi, k, d)[0] for k, d in local]
                 t1 = time.perf_counter()
                 # All shares are dispatched before any is awaited: the devices run side by side.
                 outs = jax.block_until_ready([f(x) for f, x in zip(programs, shares)])
@@ -259,6 +277,9 @@ def evaluate_points(
         "run_seconds": run_seconds,
         "batch_size": chunk,
         "chunks": len(ranges),
+        "lanes": batch * len(ranges),
+        "batched_keys": sorted(varying),
+        "program_reused": reused,
         "devices": mesh.size,
         "resumed_chunks": len(done),
         "process_count": processes,
@@ -266,6 +287,65 @@ def evaluate_points(
         "compile_cache": {**cache_state(), "hit": cache_hits > 0},
     }
     return summaries, timings
+
+
+# Programs this process compiled or loaded, by what makes them (see _programs); a few only.
+_PROGRAMS: OrderedDict = OrderedDict()
+_MAX_PROGRAMS = 8
+
+
+def _programs(first, static, axes, local) -> tuple[list, int, bool]:
+    """(one program per local device, persistent-cache hits, reused in this process): the
+    single-device program of a share like ``first`` (on ``local[0]``'s device)."""
+    import jax
+
+    from fpijax.batch import _executables as executables
+    from fpijax.batch._cache import count_cache_hits
+    from fpijax.batch._compile_options import compile_options, describe
+
+    fn = batched_summaries()
+    devices = [d for _, d in local]
+    options = compile_options(devices[0].platform)
+    leaves, tree = jax.tree.flatten(first)
+    # A second sweep of the same shapes in this process runs the programs it already has:
+    # neither JAX's cache nor fpijax's answers before tracing and lowering (0.3 s or more).
+    memo = (
+        static, axes, tree, tuple((x.shape, str(x.dtype)) for x in leaves),
+        tuple(d.id for d in devices), describe(options),
+        json.dumps(executables.build_inputs(), sort_keys=True),
+    )
+    if memo in _PROGRAMS:
+        _PROGRAMS.move_to_end(memo)
+        return _PROGRAMS[memo], 0, True
+
+    def compile_on(args):
+        return fn.lower(args, static, axes).compile(compiler_options=options or None)
+
+    # One single-device program for a share, its binary on every device: a partitioned
+    # (SPMD) program is optimised in another pass order (CSE before the algebraic
+    # simplifier), so its arithmetic, and so its rounding, differs from one device's.
+    key = executables.entry_key(first, static, axes)
+    cached = executables.load(key, first)
+    if cached is not None:
+        (binary, compiled), cache_hits = cached, 1
+    else:
+        binary = None
+        with count_cache_hits() as hits, executables.instead_of_jax_cache(key):
+            compiled = compile_on(first)
+        cache_hits = len(hits)
+        # Only a fresh binary is stored or copied: one that JAX's cache loaded serialises
+        # into a copy that fails to run ("Function wrapped_iota not found"); without it,
+        # the other devices compile (from JAX's cache, after the first time).
+        if not cache_hits and (key is not None or len(local) > 1):
+            binary = executables.serialized(compiled)
+        executables.save(key, binary, first)
+    programs = executables.on_devices(
+        devices, binary, compiled, lambda d: compile_on(jax.device_put(first, d))
+    )
+    _PROGRAMS[memo] = programs
+    while len(_PROGRAMS) > _MAX_PROGRAMS:
+        _PROGRAMS.popitem(last=False)
+    return programs, cache_hits, False
 
 
 def _merge(parts: dict, ranges: list) -> dict[str, np.ndarray]:
@@ -361,10 +441,12 @@ def evaluate_with_floors(
 ):
     """Summaries at the points, with the ratios of SPEC §8 over each point's own floor.
 
-    The distinct floor points (points sharing a model share one) are appended to the batch,
-    so they run in the same compiled call. ``extra_floor`` (one point, unswept keys at their
-    config values) adds one more floor, returned as the third value (a dict of scalars), or
-    None. Returns (summaries with RESULT_NAMES of shape (P,), timings, extra floor).
+    The points and their floors run in the same compiled calls, each distinct configuration
+    once: a floor identical to a point (or to another floor) is not run again, so a plant
+    sweep adds one floor, and a point at the model's values is its own floor. ``extra_floor``
+    (one point, unswept keys at their config values) adds one more floor, returned as the
+    third value (a dict of scalars), or None. Returns (summaries with RESULT_NAMES of shape
+    (P,), timings, extra floor).
 
     With ``doctor`` the plant declaration is checked first (:mod:`fpijax._doctor`, at the
     point farthest from the model); a point whose exact plant cannot start is marked
@@ -372,59 +454,79 @@ def evaluate_with_floors(
     """
     # The doctor's probe starts JAX: ask for the devices first, or the sweep gets one.
     request_cpu_devices(kwargs.get("devices"))
+    # Before the doctor's from_config: a process's first sweep probed in float32 (and so
+    # compiled the probe again in its second).
+    enable_x64()
     size = len(next(iter(values.values()))) if values else 1
     floors = floor_values(config, values)
     if extra_floor is not None:
         extra = floor_values(config, {k: np.asarray(v, float) for k, v in extra_floor.items()})
         floors = {k: np.append(floors[k], extra[k]) for k in floors}
     keys = sorted(floors)  # every plant parameter, and the swept keys
-    unique, inverse = np.unique(np.stack([floors[k] for k in keys], axis=1), axis=0,
-                                return_inverse=True)
-    inverse = inverse.reshape(-1)
     points = {k: values[k] if k in values else np.full(size, _base_value(config, k)) for k in keys}
+    from fpijax._params import from_config
+
+    prepared = from_config(config)
     if doctor:
-        _check_plant(config, values, points, floors, size)
-    batch = {k: np.concatenate([np.asarray(points[k], float), unique[:, i]])
-             for i, k in enumerate(keys)}
-    summaries, timings = evaluate_points(config, batch, batch_size, **kwargs)
-    floor_of = inverse[:size]
-    floor_summary = {k: v[size:] for k, v in summaries.items()}
-    out = {k: v[:size] for k, v in summaries.items()}
-    floor_diverged = floor_summary["diverged"][floor_of]
+        _check_plant(prepared, values, points, floors, size)
+    # One row per configuration, points first: a row's index in ``order`` is where it runs.
+    rows = np.concatenate([
+        np.stack([np.asarray(points[k], float) for k in keys], axis=1),
+        np.stack([np.asarray(floors[k], float) for k in keys], axis=1),
+    ])
+    run, where = _distinct_rows(rows)
+    batch = {k: run[:, i] for i, k in enumerate(keys)}
+    summaries, timings = evaluate_points(config, batch, batch_size, prepared=prepared, **kwargs)
+    out = {k: v[where[:size]] for k, v in summaries.items()}
+    floor_of = where[size:]
+    floor_diverged = summaries["diverged"][floor_of[:size]]
     for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max")):
-        below = floor_summary[metric][floor_of]
+        below = summaries[metric][floor_of[:size]]
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = out[metric] / below
         out[name] = np.where(floor_diverged, np.nan, ratio)
     out["floor_diverged"] = floor_diverged
-    out["start_failed"] = _start_failed(config, points, out)
+    out["start_failed"] = _start_failed(prepared, points, out)
     extra_summary = None
     if extra_floor is not None:
-        j = inverse[size]
-        extra_summary = {k: v[j] for k, v in floor_summary.items()}
+        j = floor_of[size]
+        extra_summary = {k: v[j] for k, v in summaries.items()}
     return out, timings, extra_summary
 
 
-def _check_plant(config: Config, values, points, floors, size: int) -> None:
-    """The plant doctor at one point: the one farthest from its model (relative distance
-    summed over the plant parameters), where an exact plant's order change shows most."""
-    from fpijax._doctor import diagnose_params
-    from fpijax._params import from_config, replace_dotted
+def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct, where): the distinct rows of ``rows`` (bit for bit) in order of first
+    appearance, and for every row its index in ``distinct``."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    bits = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
+    _, first, inverse = np.unique(bits, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # first appearances, in row order
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return rows[first[order]], rank[inverse.reshape(-1)]
 
+
+def _check_plant(prepared, values, points, floors, size: int) -> None:
+    """The plant doctor at one point: the one farthest from its model (relative distance
+    summed over the plant parameters), where an exact plant's order change shows most.
+    ``prepared`` is ``from_config(config)``."""
+    from fpijax._doctor import diagnose_params
+    from fpijax._params import replace_dotted
+
+    params, static = prepared
     distance = np.zeros(size)
-    for name in config.plant_type.params:
+    for name in static.plant.params:
         key = f"plant.{name}"
         plant, model = np.asarray(points[key], float), np.asarray(floors[key][:size], float)
         scale = np.maximum(np.maximum(np.abs(plant), np.abs(model)), 1e-300)
         distance += np.abs(plant - model) / scale
     at = int(np.argmax(distance))
-    params, static = from_config(config)
     for key, v in values.items():
         params = replace_dotted(params, key, np.asarray(v)[at])
     diagnose_params(params, static, exact="report")
 
 
-def _start_failed(config: Config, points, out) -> np.ndarray:
+def _start_failed(prepared, points, out) -> np.ndarray:
     """Per point, whether its exact plant cannot start (initial state or first force not
     finite). Such a point diverges in its first cycle, so only the points that diverged at
     t = 0 are examined (one vmapped call); the normal path computes nothing."""
@@ -432,9 +534,8 @@ def _start_failed(config: Config, points, out) -> np.ndarray:
     idx = np.flatnonzero(np.asarray(out["diverged"]) & (np.asarray(out["t_diverged"]) == 0.0))
     if idx.size:
         from fpijax._doctor import start_ok
-        from fpijax._params import from_config
 
-        base, static = from_config(config)
+        base, static = prepared
         params, axes = batch_params(base, {k: np.asarray(v)[idx] for k, v in points.items()},
                                     idx.size)
         failed[idx] = ~start_ok(params, static, axes)
@@ -452,6 +553,7 @@ def _manifest(
     import jax
 
     import fpijax
+    from fpijax.batch._compile_options import compile_options
     from fpijax.batch._resume import config_hash
 
     points = grid.size
@@ -480,6 +582,10 @@ def _manifest(
         "cycles": cycles,
         "batch_size": timings["batch_size"],
         "chunks": timings["chunks"],
+        # the lanes computed (chunks x padded batch), the keys batched, the XLA options
+        "lanes": timings["lanes"],
+        "batched_keys": timings["batched_keys"],
+        "compile_options": compile_options(jax.devices()[0].platform),
         "compile_seconds": timings["compile_seconds"],
         "run_seconds": run_seconds,
         "wall_seconds": wall,
