@@ -44,6 +44,7 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     from fpijax._doctor import diagnose_params
     from fpijax._loop import closed_loop_jit
     from fpijax._params import from_config
+    from fpijax.batch._compile_options import compile_options
     from fpijax.batch._sweep import evaluate_with_floors
 
     params, static = from_config(cfg)
@@ -53,7 +54,14 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     # the same call), so that a run and a sweep agree bitwise at the same point; the traced
     # program, fused differently, supplies the traces.
     batched, _, _ = evaluate_with_floors(cfg, {}, progress=False, doctor=False)
-    _, traces = closed_loop_jit(params, static, traces=True)
+    options = compile_options(jax.devices()[0].platform)
+    if options:  # the sweep's XLA options (AVX-512) for the traced program too
+        traced = closed_loop_jit.lower(params, static, traces=True).compile(
+            compiler_options=options
+        )
+        _, traces = traced(params)
+    else:
+        _, traces = closed_loop_jit(params, static, traces=True)
     traces = jax.block_until_ready(traces)
     wall = time.perf_counter() - start
     summary = {k: v[0] for k, v in batched.items()}

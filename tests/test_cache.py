@@ -73,7 +73,8 @@ def exe_entries(cache):
 def test_executable_entries_follow_the_program_not_the_values(tmp_path):
     """fpijax's own entry (the serialised executable, which skips tracing and lowering) is
     keyed on what makes the program: another parameter value reuses it and computes with
-    that value; another horizon (a static setting) misses."""
+    that value; another horizon (a static setting) misses, and so does a value that makes
+    another key vary over the points and floors (it is batched: another program)."""
     cache = tmp_path / "cache"
     env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
     first, a = sweep(tmp_path / "a", env)
@@ -85,15 +86,19 @@ def test_executable_entries_follow_the_program_not_the_values(tmp_path):
     for name, value in a.items():
         np.testing.assert_array_equal(b[name], value, err_msg=name)
 
-    other, c = sweep(tmp_path / "c", env, "--set", "model.m1=1.2")
+    # Plant and model m1 move together: m1 stays one shared value, so the program is the same.
+    moved = ("--set", "model.m1=1.2", "--set", "plant.m1=1.2")
+    other, c = sweep(tmp_path / "c", env, *moved)
     assert other["compile_cache"]["hit"] is True and exe_entries(cache) == entries
-    _, fresh = sweep(tmp_path / "d", env, "--set", "model.m1=1.2", "--no-cache")
+    _, fresh = sweep(tmp_path / "d", env, *moved, "--no-cache")
     assert not np.array_equal(c["sigma_d_max"], a["sigma_d_max"])
     for name, value in fresh.items():
         np.testing.assert_array_equal(c[name], value, err_msg=name)
 
     longer, _ = sweep(tmp_path / "e", env, "--set", "simulation.t_end=0.6")
     assert len(exe_entries(cache)) == 2
+    varied, _ = sweep(tmp_path / "f", env, "--set", "model.m1=1.2")  # m1: point 1, floor 1.2
+    assert varied["batched_keys"] == ["plant.m1", "plant.m2"] and len(exe_entries(cache)) == 3
 
 
 def test_a_damaged_executable_entry_is_compiled_around(tmp_path):

@@ -306,6 +306,7 @@ def test_each_fact_is_compared_and_named():
         "XLA_FLAGS": "",
         "JAX_* environment": "{}",
         "cpu": "x86_64 flags : fpu sse2 avx2",
+        "compile options": "{}",
     }
     mine = {"process_id": 0, "num_processes": 2, "facts": facts}
     assert _disagreement(mine, {**mine, "process_id": 1}, {}) is None
@@ -319,6 +320,7 @@ def test_each_fact_is_compared_and_named():
         ("XLA_FLAGS", "--xla_cpu_use_thunk_runtime=false", "its XLA_FLAGS is '--xla_cpu_use"),
         ("JAX_* environment", '{"JAX_ENABLE_X64": "0"}', "JAX_ENABLE_X64"),
         ("cpu", "x86_64 flags : fpu sse2 avx512f", "without avx2 and with avx512f"),
+        ("compile options", '{"xla_cpu_prefer_vector_width": 512}', "the XLA options"),
     ]:
         theirs = {**mine, "process_id": 1, "facts": {**facts, name: value}}
         assert said in _disagreement(mine, theirs, {}), name

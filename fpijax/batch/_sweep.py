@@ -277,6 +277,7 @@ def evaluate_points(
         "run_seconds": run_seconds,
         "batch_size": chunk,
         "chunks": len(ranges),
+        "runs": total,
         "lanes": batch * len(ranges),
         "batched_keys": sorted(varying),
         "program_reused": reused,
@@ -582,7 +583,9 @@ def _manifest(
         "cycles": cycles,
         "batch_size": timings["batch_size"],
         "chunks": timings["chunks"],
-        # the lanes computed (chunks x padded batch), the keys batched, the XLA options
+        # the distinct configurations run (points and floors), the lanes computed (chunks x
+        # padded batch), the keys batched, the XLA options
+        "runs": timings["runs"],
         "lanes": timings["lanes"],
         "batched_keys": timings["batched_keys"],
         "compile_options": compile_options(jax.devices()[0].platform),

@@ -414,6 +414,7 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
 
         enable_compile_cache()
     use_agg()
+    from fpijax.batch._compile_options import compile_options
     from fpijax.batch._sweep import DEFAULT_BATCH, sweep
 
     processes = distributed.process_count()
@@ -423,7 +424,9 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             f"sweep '{config.name}' ({config.plant_type.name}): {shape} = {grid.size} points "
             f"x {config.n_cycles} cycles, with their exact-model floor runs"
             + (f" on {processes} processes" if processes > 1 else "")
-            + f", into {out}/; compiling...",
+            + f", into {out}/; compiling"
+            + "".join(f" with {k}={v}" for k, v in compile_options().items())
+            + "...",
             flush=True,
         )
         if store.resuming:
@@ -431,8 +434,8 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             print(
                 f"resuming {out}/: {store.found()} finished chunk file(s) found"
                 + (
-                    f"; its chunks have {planned} points, --batch-size {args.batch_size} "
-                    "is not used"
+                    f"; its chunks of {planned} points are kept (--batch-size "
+                    f"{args.batch_size} does not change them)"
                     if args.batch_size not in (None, planned)
                     else ""
                 ),
