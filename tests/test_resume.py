@@ -446,9 +446,10 @@ def test_a_resumed_store_skips_finished_chunks_in_process(tmp_path):
     out = tmp_path / "out"
     first = fpijax.sweep(cfg, batch_size=2, store=ChunkStore.open(out, load_config(cfg)))
     names = sorted(p.name for p in chunk_files(out))
-    assert names == ["0-2.npz", "2-4.npz", "4-6.npz"]  # 5 points + the floor point
+    # 5 points, the floor among them (m2 = 1 is the model's): 5 runs, chunks of 2
+    assert names == ["0-2.npz", "2-4.npz", "4-5.npz"]
     (out / CHUNKS_DIR / "2-4.npz").unlink()
-    (out / CHUNKS_DIR / ".4-6.npz.junk_123.tmp").write_bytes(b"half")  # as a SIGKILL leaves it
+    (out / CHUNKS_DIR / ".4-5.npz.junk_123.tmp").write_bytes(b"half")  # as a SIGKILL leaves it
     store = ChunkStore.open(out, load_config(cfg), resume=True)
     again = fpijax.sweep(cfg, batch_size=4, store=store)  # the plan's chunks of 2 win
     assert again.manifest["resumed_chunks"] == 2 and again.manifest["batch_size"] == 2
