@@ -225,7 +225,10 @@ def evaluate_points(
     def device_params(lo, hi, k, device):
         """(params, axes) of the k-th device's share of the chunk [lo, hi), on ``device``."""
         if device not in on_device:
-            on_device[device] = jax.device_put(jax.tree.map(jnp.asarray, base), device)
+            tree = jax.tree.map(jnp.asarray, base)
+            if any(x.devices() != {device} for x in jax.tree.leaves(tree)):
+                tree = jax.device_put(tree, device)  # from_config's leaves are on the first
+            on_device[device] = tree
         params = on_device[device]  # unbatched: replace_dotted shapes from its leaves
         # Pad by repeating the chunk's last point.
         idx = np.arange(lo + k * share, lo + (k + 1) * share).clip(max=hi - 1)
