@@ -8,19 +8,24 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     run, sweep, load                 one closed loop; a grid of them; read results back
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
+    Nominal                          declare a nominal trajectory (or one from a function of t)
     diagnose, PlantError             check a declaration at its initial state (the doctor)
+    NominalError                     a nominal from a function that is not C^r (a kink)
 """
 
 __version__ = "0.1.0"
 
+from fpijax._doctor import NominalError as NominalError
 from fpijax._doctor import OrderWarning as OrderWarning
 from fpijax._doctor import PlantError as PlantError
 from fpijax._doctor import diagnose as diagnose
+from fpijax._nominal import Nominal as Nominal
+from fpijax._nominal import nominal_kinds as nominal_kinds
 from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant
 from fpijax._plant import plant_types as plant_types
-from fpijax._plant import register as register
+from fpijax._register import register as register
 from fpijax._run import run as run
 from fpijax.analysis._gsa import GSAResult as GSAResult
 from fpijax.analysis._gsa import gsa as gsa

@@ -46,6 +46,10 @@ class PlantError(ConfigError):
     """A plant declaration, or a plant at its parameters, that fpijax cannot simulate."""
 
 
+class NominalError(ConfigError):
+    """A nominal made from a function that is not C^r over the run (a kink, a jump)."""
+
+
 class OrderWarning(UserWarning):
     """The exact plant's true relative order differs from the declared (model's) one."""
 
@@ -159,6 +163,7 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
         raise ValueError(f"exact: got {exact!r}; allowed: 'raise', 'report'")
     enable_x64()
     plant = static.plant
+    _check_nominal(params, static)
     probe = _probe_jit()
     floor = params._replace(plant=params.model)  # the model's own run (the exact-model floor)
     key = probe_key(static)
@@ -206,6 +211,22 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
             stacklevel=3,
         )
     return Diagnosis(plant, model, exact_ex, force, can_start)
+
+
+def _check_nominal(params, static) -> None:
+    """Refuse a nominal that offers the C^r check (one made from a function) and fails it
+    over [0, t_end]: its autodiff feed-forward would be wrong at the kink (fpijax._nominal)."""
+    kind, plant = static.nominal, static.plant
+    if not kind.smooth_check:
+        return
+    from fpijax._nominal import smoothness_problem
+
+    t_end = static.n_cycles * float(params.simulation.dt)
+    offset = kind.plant_offset(plant, params.plant)
+    problem = smoothness_problem(kind, params.nominal, plant.order, t_end, plant.unit("t"),
+                                 plant.unit("y"), offset)
+    if problem:
+        raise NominalError(problem)
 
 
 def _check_order(plant, model: Examination, params, static, rate: float) -> None:
@@ -284,7 +305,7 @@ class ProbeKey(NamedTuple):
     the cycle count, the law…, which would recompile it for nothing)."""
 
     plant: Any
-    nominal: str
+    nominal: Any  # the Nominal declaration
     closed_form: bool
 
 
@@ -327,12 +348,8 @@ def _zero_input(plant, dtype):
 
 def _nominal0(params, static):
     """(y_N, …, y_N^(r)) at t = 0, as the loop computes them (docs/method.md)."""
-    from fpijax._nominal import KINDS
-
-    plant, kind = static.plant, KINDS[static.nominal]
-    offset = 0.0
-    if kind.name == "vdp" and plant.vdp_offset is not None:
-        offset = plant.vdp_offset(params.plant)
+    plant, kind = static.plant, static.nominal
+    offset = kind.plant_offset(plant, params.plant)
     t0 = jnp.zeros((), params.simulation.dt.dtype)
     values = kind.chain(kind.init(params.nominal), t0, params.nominal, plant.order, offset)
     if plant.inputs > 1:

@@ -33,7 +33,6 @@ from fpijax._kinematic import coefficients
 from fpijax._lie import derivations
 from fpijax._metrics import safe_norm
 from fpijax._names import trace_names
-from fpijax._nominal import KINDS
 from fpijax._params import RunParams, Static
 from fpijax._rk4 import rk4
 from fpijax.laws import get_law
@@ -61,7 +60,7 @@ class Accumulators(NamedTuple):
 
 class LoopCarry(NamedTuple):
     memory: ControllerMemory
-    nominal_state: Any  # the nominal kind's carry (van der Pol (x, x'); () otherwise)
+    nominal_state: Any  # the nominal's carry (van der Pol (x, x'); () otherwise)
     acc: Accumulators
 
 
@@ -193,9 +192,7 @@ def _all_finite(*trees):
 def _nominal_chain(kind, params: RunParams, static: Static):
     """carry, t ↦ (y_N, …, y_N^(r)) at t, each of the signal's shape."""
     plant = static.plant
-    offset = 0.0
-    if kind.name == "vdp" and plant.vdp_offset is not None:
-        offset = plant.vdp_offset(params.plant)
+    offset = kind.plant_offset(plant, params.plant)
     m = plant.inputs
 
     def chain(carry, t):
@@ -224,7 +221,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     when ``traces`` is False. Pure and unjitted: callers jit (and vmap) it.
     """
     plant = static.plant
-    kind = KINDS[static.nominal]
+    kind = static.nominal
     law = get_law(static.law)
     ops = derivations(plant, static.closed_form)
     dt = params.simulation.dt

@@ -1,112 +1,38 @@
-"""Nominal trajectories (docs/method.md): y_N and its exact derivatives up to order r.
+"""The nominal contract (docs/method.md): a trajectory y_N(t) and its exact derivatives.
 
-- ``vdp``: a shifted van der Pol oscillator, m·x'' + μ·(x² − a²)·x' + k·x = 0, integrated by
-  RK4 with the control cycle; y_N = offset + shift + x, where the offset is the plant's
-  (two_mass: its l2; others 0). Derivatives are Lie derivatives of the oscillator's vector
-  field (a closed form up to order 4, tested equal to the nested-jvp chain).
-- ``sine``: y_N = offset + amplitude·sin(omega·t + phase), derivatives in closed form.
-- ``approach``: y_N = target + (start − target)·e^{−t/tau}·Σ_{k=0..r}(t/tau)^k/k!, a smooth
-  move whose derivatives 1..r vanish at t = 0; derivatives by nested jvp in t (exact).
+A :class:`Nominal` is declared once, like a :class:`~fpijax.Plant`: its parameters (each a
+:class:`~fpijax.Param`, whose unit may say "{y}" and "{t}" for the plant's units), and three
+pure functions over a small carry (``init``, ``chain``, ``advance``). From it fpijax derives
+the ``nominal.*`` config keys, their validation and units, the sweepable keys and the
+``fpijax keys`` rows. ``nominal.kind`` selects one by name; fpijax ships ``vdp``, ``sine``
+and ``approach`` (fpijax/nominals/), installed packages add theirs under the entry-point
+group ``fpijax.nominals``, and :meth:`Nominal.from_function` makes one from a Python
+function of t, its derivatives by autodiff.
 
-A kind is a :class:`NominalKind`: its keys, the defaults it has for any plant, and three pure
-functions (``init``, ``chain``, ``advance``) over a small carry. sine and approach keys may be
-one value or a list of m; vdp keys are scalars (with m > 1 every output follows one oscillator).
+Autodiff through a kink returns one side's derivative and misses the impulse, so a piecewise
+profile would feed the controller a silently wrong y_N^(r). A nominal made from a function is
+therefore checked C^r before anything is simulated (:func:`smoothness_problem`, called by the
+plant doctor): a kink is **refused**, naming the time and the derivative order, because a
+warning would still let every number of the run rest on a wrong feed-forward.
+
 This module imports no JAX at import time.
 """
 
 from __future__ import annotations
 
+import string
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any, NamedTuple
 
 from fpijax._jnp import jnp
+from fpijax._plant import Param
+from fpijax._registry import Registry
+from fpijax.nominals import SHIPPED
 
-
-class NominalKind(NamedTuple):
-    name: str
-    keys: tuple[str, ...]
-    defaults: Mapping[str, float]  # defaults for every plant (docs/method.md)
-    units: Callable[[str, str], dict[str, str]]  # (y unit, t unit) → key → unit
-    checks: Mapping[str, str]  # key → "positive" or "nonnegative"
-    vector_keys: bool  # keys may be lists of m
-    init: Callable  # p → carry
-    chain: Callable  # (carry, t, p, order, offset) → (y_N, …, y_N^(order))
-    advance: Callable  # (carry, p, dt, substeps) → carry
-
-    @property
-    def param_type(self):
-        return _PARAM_TYPES[self.name]
-
-
-# --- van der Pol -------------------------------------------------------------------------
-
-
-def vdp_field(z, p):
-    """dz/dt for z = (x, x')."""
-    x, v = z
-    return (v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m)
-
-
-def vdp_closed_chain(z, p):
-    """(x, x', x'', x''', x''''): the oscillator state z = (x, v) and its Lie derivatives."""
-    x, v = z
-    gap = x * x - p.a * p.a
-    acc = -(p.mu * gap * v + p.k * x) / p.m
-    jerk = -(p.mu * (2.0 * x * v * v + gap * acc) + p.k * v) / p.m
-    snap = -(p.mu * (2.0 * v**3 + 6.0 * x * v * acc + gap * jerk) + p.k * acc) / p.m
-    return (x, v, acc, jerk, snap)
-
-
-def _vdp_chain(z, t, p, order, offset):
-    if order <= 4:
-        chain = vdp_closed_chain(z, p)[: order + 1]
-    else:
-        from fpijax._lie import lie_chain
-
-        chain = lie_chain(lambda z: z[0], lambda z: vdp_field(z, p), z, order)
-    return (offset + p.shift + chain[0], *chain[1:])
-
-
-def _vdp_advance(z, p, dt, substeps):
-    from fpijax._rk4 import rk4
-
-    return rk4(lambda x: vdp_field(x, p), z, dt, substeps)
-
-
-# --- sine ----------------------------------------------------------------------------------
-
-
-def _sine_chain(_, t, p, order, offset):
-    angle = p.omega * t + p.phase
-    s, c = jnp.sin(angle), jnp.cos(angle)
-    cycle = (s, c, -s, -c)  # d^j/dθ^j sin θ
-    out = [p.offset + p.amplitude * s]
-    scale = p.amplitude
-    for j in range(1, order + 1):
-        scale = scale * p.omega
-        out.append(scale * cycle[j % 4])
-    return tuple(out)
-
-
-# --- approach ------------------------------------------------------------------------------
-
-
-def _approach_chain(_, t, p, order, offset):
-    import jax
-
-    def y(t):
-        x = t / p.tau
-        term, total = 1.0 + 0.0 * x, 1.0 + 0.0 * x
-        for k in range(1, order + 1):
-            term = term * x / k
-            total = total + term
-        return p.target + (p.start - p.target) * jnp.exp(-x) * total
-
-    out, f = [y(t)], y
-    for _ in range(order):
-        f = (lambda g: lambda t: jax.jvp(g, (t,), (jnp.ones_like(t),))[1])(f)
-        out.append(f(t))
-    return tuple(out)
+# Sample intervals of [0, t_end] for the C^r check: the step h = t_end / SAMPLES.
+SAMPLES = 2000
 
 
 def _no_carry(p):
@@ -117,55 +43,293 @@ def _same(carry, p, dt, substeps):
     return carry
 
 
-def _vdp_coefficient_units(y: str, t: str) -> dict[str, str]:
-    """Units of the oscillator's m, k and mu. Only their ratios shape x(t): with x in metres
-    and t in seconds they read as a mass, a stiffness and a damping (kg, N/m, N s/m³); for
-    any other output, m is a pure number, k is 1/t² and mu 1/(y²·t)."""
-    if (y, t) == ("m", "s"):
-        return {"m": "kg", "k": "N/m", "mu": "N s/m^3"}
-    y2 = f"({y})^2" if "/" in y else f"{y}^2"
-    return {"m": "1", "k": f"1/{t}^2" if t else "1", "mu": f"1/({y2} {t})" if y and t else "1"}
+def _placeholders(unit: str) -> set[str]:
+    return {name for _, name, _, _ in string.Formatter().parse(unit) if name is not None}
 
 
-KINDS: dict[str, NominalKind] = {
-    "vdp": NominalKind(
-        "vdp",
-        ("m", "k", "a", "mu", "x0", "v0", "shift"),
-        {"m": 5.0, "k": 500.0, "a": 0.01, "mu": 1.0e5, "x0": 1.0e-4, "v0": 0.0, "shift": 0.05},
-        lambda y, t: {**_vdp_coefficient_units(y, t), "a": y, "x0": y, "v0": f"{y}/{t}",
-                      "shift": y},
-        {"m": "positive", "k": "positive", "a": "positive", "mu": "nonnegative"},
-        False,
-        lambda p: (p.x0, p.v0),
-        _vdp_chain,
-        _vdp_advance,
-    ),
-    "sine": NominalKind(
-        "sine",
-        ("amplitude", "omega", "phase", "offset"),
-        {"phase": 0.0},
-        lambda y, t: {"amplitude": y, "omega": f"rad/{t}", "phase": "rad", "offset": y},
-        {},
-        True,
-        _no_carry,
-        _sine_chain,
-        _same,
-    ),
-    "approach": NominalKind(
-        "approach",
-        ("start", "target", "tau"),
-        {},
-        lambda y, t: {"start": y, "target": y, "tau": t},
-        {"tau": "positive"},
-        True,
-        _no_carry,
-        _approach_chain,
-        _same,
-    ),
-}
+@dataclass(frozen=True, eq=False)
+class Nominal:
+    """A nominal trajectory kind. Hashable by identity, so it can be a static argument of
+    ``jax.jit`` (the compiled program is keyed on the object, never on its name).
 
-_PARAM_TYPES: dict[str, Any] = {
-    name: NamedTuple(f"{name.capitalize()}Params", [(k, Any) for k in kind.keys])
-    for name, kind in KINDS.items()
-}
+    Arguments:
+        name: the ``nominal.kind`` that selects it.
+        params: key → :class:`~fpijax.Param` (its ``nominal.<key>``). A unit may hold the
+            placeholders ``{y}`` and ``{t}``, formatted with the plant's output and time units.
+        chain: ``(carry, t, p, order, offset) -> (y_N, y_N', …, y_N^(order))`` at time t, with
+            ``p`` the parameters as ``p.<key>`` and ``offset`` the plant's output offset (0
+            unless ``uses_plant_offset``). Each value is a scalar, or shape (m,) for m > 1.
+        init: ``p -> carry`` at t = 0 (default: the empty carry ``()``).
+        advance: ``(carry, p, dt, substeps) -> carry`` over one control cycle dt (default: the
+            carry unchanged; a nominal that is a function of t needs no carry).
+        vector_keys: whether a key may be a list of m values (one per output) when m > 1.
+        required: keys a config must give whatever their Param default (the default then
+            only documents a typical value).
+        uses_plant_offset: the chain adds the plant's ``vdp_offset(p)`` (two_mass: l2), so
+            y_N is measured from the plant's rest position.
+        units: optional ``(y unit, t unit) -> {key: unit}`` for units no placeholder spells
+            (vdp's coefficients read kg, N/m in metres and seconds); overrides Param units.
+        smooth_check: check C^r against finite differences before a run (``from_function``
+            sets it: its derivatives come from autodiff of user code).
+        doc: one line on what the trajectory is.
 
+    Returns (from ``params`` at construction): ``param_type``, the NamedTuple of the keys.
+    """
+
+    name: str
+    params: Mapping[str, Param]
+    chain: Callable
+    init: Callable = _no_carry
+    advance: Callable = _same
+    vector_keys: bool = True
+    required: tuple[str, ...] = ()
+    uses_plant_offset: bool = False
+    units: Callable | None = None
+    smooth_check: bool = False
+    doc: str = ""
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"Nominal name: got {self.name!r}; allowed: a non-empty string")
+        for key, param in self.params.items():
+            if not isinstance(param, Param):
+                raise TypeError(f"nominal {self.name!r}: params[{key!r}] is not a fpijax.Param")
+            extra = _placeholders(param.unit) - {"y", "t"}
+            if extra:
+                raise ValueError(
+                    f"nominal {self.name!r}: the unit {param.unit!r} of {key!r} names "
+                    f"{sorted(extra)}; allowed placeholders: {{y}}, {{t}}"
+                )
+        unknown = set(self.required) - set(self.params)
+        if unknown:
+            raise ValueError(f"nominal {self.name!r}: required keys {sorted(unknown)} not in params")
+        if "kind" in self.params:
+            raise ValueError(f"nominal {self.name!r}: 'kind' is taken (nominal.kind selects it)")
+        object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
+        object.__setattr__(self, "required", tuple(self.required))
+        fields = [(key, Any) for key in self.params]
+        camel = "".join(s.capitalize() for s in self.name.replace("-", "_").split("_"))
+        object.__setattr__(self, "param_type", NamedTuple(f"{camel or 'Nominal'}Params", fields))
+
+    def __repr__(self) -> str:
+        return f"Nominal({self.name!r})"
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The ``nominal.*`` keys, in declaration order."""
+        return tuple(self.params)
+
+    @property
+    def defaults(self) -> dict[str, float]:
+        """The keys a config may leave out, with their defaults (any plant)."""
+        return {k: p.default for k, p in self.params.items() if k not in self.required}
+
+    def plant_offset(self, plant, plant_params):
+        """The ``offset`` its chain gets: the plant's ``vdp_offset(p)`` (two_mass: l2) if
+        this nominal uses it and the plant has one, else 0."""
+        if self.uses_plant_offset and plant.vdp_offset is not None:
+            return plant.vdp_offset(plant_params)
+        return 0.0
+
+    def unit_of(self, key: str, y: str, t: str) -> str:
+        """The unit of ``key`` for a plant whose output is in ``y`` and time in ``t``."""
+        if self.units is not None:
+            given = self.units(y, t)
+            if key in given:
+                return given[key]
+        return self.params[key].unit.format(y=y, t=t)
+
+    @classmethod
+    def from_function(
+        cls,
+        name: str,
+        fn: Callable,
+        params: Mapping[str, Param] | None = None,
+        *,
+        doc: str = "",
+        vector_keys: bool = True,
+        required: tuple[str, ...] = (),
+    ) -> Nominal:
+        """A nominal y_N = fn(t, p), its derivatives up to the plant's order r by nested
+        forward-mode autodiff (``jax.jvp`` in t).
+
+        Arguments:
+            name: the ``nominal.kind`` that selects it.
+            fn: ``fn(t, p) -> y``, pure JAX, with t a float64 scalar (time unit of the plant)
+                and ``p.<key>`` the parameters; returns a scalar, or shape (m,) for a plant
+                with m outputs. It must be C^r on [0, t_end] (checked before each run, see
+                the module docstring) and defined a step t_end/2000 either side.
+            params: key → :class:`~fpijax.Param` (the ``nominal.<key>`` config keys).
+            doc: one line on what the profile is.
+            vector_keys: whether a key may be a list of m values when m > 1.
+            required: keys a config must give.
+
+        Returns:
+            A :class:`Nominal`; pass it as ``nominal: {kind: it}`` in a Python config, or
+            register it with ``fpijax.register`` to select it by name.
+        """
+        if not callable(fn):
+            raise TypeError(f"Nominal.from_function: fn must be callable, got {type(fn).__name__}")
+
+        def chain(_, t, p, order, offset):
+            return _jvp_chain(lambda s: fn(s, p), t, order)
+
+        chain.__name__ = getattr(fn, "__name__", "fn")
+        return cls(name, params or {}, chain, vector_keys=vector_keys, required=required,
+                   smooth_check=True, doc=doc)
+
+
+def _jvp_chain(f: Callable, t, order: int) -> tuple:
+    """(f(t), f'(t), …, f^(order)(t)) by nested jvp in t (exact to rounding)."""
+    import jax
+
+    out, g = [f(t)], f
+    for _ in range(order):
+        g = (lambda h: lambda s: jax.jvp(h, (s,), (jnp.ones_like(s),))[1])(g)
+        out.append(g(t))
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------
+# Derivatives against finite differences: the C^r check of a user nominal, and the
+# contract tests of every nominal.
+# ---------------------------------------------------------------------------------------
+
+
+class Mismatch(NamedTuple):
+    """Where an autodiff derivative of order ``order`` disagrees with the central difference
+    of derivative ``order − 1``: at time ``t``, by ``gap`` (allowed ``allowed``), in the
+    output component ``component``."""
+
+    order: int
+    t: float
+    derivative: float
+    difference: float
+    gap: float
+    allowed: float
+    component: int
+
+
+def sampled_chain(nominal: Nominal, p, order: int, h: float, n: int, offset=0.0, substeps=16):
+    """(y_N, …, y_N^(order)) at t = −h, 0, h, …, n·h: an array (n + 2, order + 1, m)
+    (m = 1 for a scalar output). A nominal with a carry is advanced from t = 0 (and its
+    value at −h extrapolated by the same advance backwards)."""
+    import jax
+    import numpy as np
+
+    t0 = jnp.asarray(0.0)
+    carry0 = nominal.init(p)
+
+    def values(carry, t):
+        out = [jnp.atleast_1d(v) for v in nominal.chain(carry, t, p, order, offset)]
+        m = max(v.shape[0] for v in out)
+        return jnp.stack([jnp.broadcast_to(v, (m,)) for v in out])
+
+    def step(carry, t):
+        return nominal.advance(carry, p, h, substeps), values(carry, t)
+
+    ts = h * jnp.arange(n + 1, dtype=float)
+    _, ahead = jax.lax.scan(step, carry0, ts)
+    behind = values(nominal.advance(carry0, p, -h, substeps), t0 - h)
+    return np.concatenate([np.asarray(behind)[None], np.asarray(ahead)])
+
+
+def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.0,
+                        samples: int = SAMPLES) -> Mismatch | None:
+    """The first (lowest order, then earliest) derivative of ``nominal`` that autodiff gets
+    wrong at the sample times t_i = i·h, h = t_end/samples, or None.
+
+    For j = 1..order, y^(j)(t_i) is compared with (y^(j−1)(t_i + h) − y^(j−1)(t_i − h))/(2h).
+    For a C^(j+2) function the two differ by h²/6·|y^(j+2)| at most, near t_i (Taylor); the
+    allowed gap is 4× that bound (y^(j+2) from autodiff at t_i and its neighbours), plus
+    1e-7 of the derivative's own scale and the difference's rounding (64 eps·|y^(j−1)|/h).
+    A kink of y^(j−1) within h/2 of a sample moves the difference by at least a quarter of
+    the jump of y^(j), which exceeds that where the jump is not below the rounding.
+    """
+    import numpy as np
+
+    from fpijax._precision import enable_x64
+
+    enable_x64()
+    h = float(t_end) / samples
+    y = sampled_chain(nominal, p, order, h, samples, offset)  # (n + 2, order + 1, m)
+    # The two derivatives above, for the Taylor bound only (a chain may depend on its order,
+    # as approach's does: the values checked are those of the chain a run uses).
+    above = sampled_chain(nominal, p, order + 2, h, samples, offset)[:, order + 1:]
+    y_top = np.concatenate([y, above], axis=1)
+    eps = np.finfo(float).eps
+    for j in range(1, order + 1):
+        derivative = y[1:-1, j]
+        difference = (y[2:, j - 1] - y[:-2, j - 1]) / (2.0 * h)
+        top = np.abs(y_top[:, j + 2])
+        near = np.maximum(np.maximum(top[:-2], top[1:-1]), top[2:])
+        scale = np.max(np.abs(y[:, j]), axis=0)
+        below = np.max(np.abs(y[:, j - 1]), axis=0)
+        allowed = 4.0 * h * h / 6.0 * near + 1e-7 * scale + 64.0 * eps * below / h
+        gap = np.abs(derivative - difference)
+        bad = ~(gap <= allowed)  # NaN is bad too
+        if bad.any():
+            i, c = np.argwhere(bad)[0]
+            return Mismatch(j, i * h, float(derivative[i, c]), float(difference[i, c]),
+                            float(gap[i, c]), float(allowed[i, c]), int(c))
+    return None
+
+
+def smoothness_problem(nominal: Nominal, p, order: int, t_end: float, t_unit: str = "",
+                       y_unit: str = "", offset=0.0) -> str | None:
+    """None if ``nominal``'s autodiff derivatives up to ``order`` agree with finite
+    differences over [0, t_end] (:func:`derivative_mismatch`), else what is wrong, naming
+    the time and the derivative order."""
+    found = derivative_mismatch(nominal, p, order, t_end, offset)
+    if found is None:
+        return None
+    t = f"{found.t:.6g}{' ' + t_unit if t_unit else ''}"
+    where = f" (output component {found.component})" if found.component else ""
+    unit = f" {y_unit}/{t_unit}^{found.order}" if y_unit and t_unit else ""
+    return (
+        f"nominal {nominal.name!r}: its derivative of order {found.order} is not continuous "
+        f"near t = {t}{where}: autodiff gives {found.derivative:.6g}{unit}, the central "
+        f"difference of order {found.order - 1} over a step of {t_end / SAMPLES:.3g} gives "
+        f"{found.difference:.6g} (allowed gap {found.allowed:.3g}); the plant (relative order "
+        f"{order}) needs y_N and its derivatives up to order {order} continuous (C^{order}), "
+        "or the feed-forward is wrong at a kink: smooth the profile there (a logistic, or a "
+        "smoothstep of degree 2r+1)"
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# The registry: shipped nominals load on first use; installed packages add theirs under the
+# entry-point group ``fpijax.nominals``; one name means one declaration (fpijax/_registry.py).
+# ---------------------------------------------------------------------------------------
+
+ENTRY_POINT_GROUP = "fpijax.nominals"
+
+
+def _shipped_nominal(name: str) -> Nominal:
+    import importlib
+
+    return importlib.import_module(f"fpijax.nominals.{name}").NOMINAL
+
+
+NOMINALS = Registry("nominal", Nominal, SHIPPED, _shipped_nominal, ENTRY_POINT_GROUP)
+
+
+def register_nominal(nominal: Nominal, *, replace: bool = False) -> Nominal:
+    """Make ``nominal`` selectable as ``nominal.kind: <nominal.name>``; returns it. A name
+    already meaning a different declaration is refused (ValueError) unless ``replace``."""
+    return NOMINALS.register(nominal, replace=replace)
+
+
+def is_shipped_nominal(nominal: Nominal) -> bool:
+    """Whether ``nominal`` is one of fpijax's own declarations."""
+    return NOMINALS.is_builtin(nominal)
+
+
+def nominal_kinds() -> tuple[str, ...]:
+    """Every selectable ``nominal.kind``: shipped, registered and installed."""
+    return NOMINALS.names()
+
+
+def get_nominal(name: str) -> Nominal:
+    """The Nominal registered as ``name`` (KeyError otherwise)."""
+    return NOMINALS.get(name)

@@ -3,7 +3,7 @@
 Arrays (anything a sweep may vary) live in :class:`RunParams`; the few shape- or
 program-determining settings live in the hashable :class:`Static`, a static argument of the
 jitted entry points. Plant and model parameters are the plant type's ``param_type``
-NamedTuple; nominal parameters the nominal kind's.
+NamedTuple; nominal parameters the Nominal declaration's.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class Static(NamedTuple):
     response: str  # "average" or "start"
     law: str  # "rotation" or "rfpt"
     plant: Any  # the Plant declaration (hashed by identity)
-    nominal: str  # nominal kind
+    nominal: Any  # the Nominal declaration (hashed by identity)
     closed_form: bool = True  # use the plant's closed forms where it has them
 
 
@@ -87,7 +87,7 @@ def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
     simulation = SimulationParams(_f(si.dt), _f(si.t_skip), _f(si.error_limit))
     initial = _f([np.nan if config.initial[k] is None else config.initial[k]
                   for k in plant_type.states])
-    static = Static(config.n_cycles, si.substeps, co.response, co.law, plant_type, kind.name,
+    static = Static(config.n_cycles, si.substeps, co.response, co.law, plant_type, kind,
                     closed_form)
     return RunParams(plant, model, nominal, controller, simulation, initial), static
 

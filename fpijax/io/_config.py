@@ -10,7 +10,7 @@ mistyped or non-physical raises :class:`ConfigError`, whose message names the ke
 
 Validation is complete and early:
 - every numeric key has a finite range: plant and model parameters from their declaration,
-  the nominal kinds' keys from ``_NOMINAL_RANGES`` (by kind and key), the controller,
+  the nominal's keys from its declaration (:class:`~fpijax.Nominal` params), the controller,
   simulation and initial keys from the tables below; ``fpijax keys`` lists them all. Integer
   keys take whole numbers in range; subnormal magnitudes are refused everywhere;
 - cross-key rules: dt <= t_end, at most :data:`MAX_CYCLES` cycles, and t_skip at most the
@@ -45,7 +45,7 @@ from typing import Any
 
 from fpijax._filekind import file_kind
 from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
-from fpijax._nominal import KINDS
+from fpijax._nominal import Nominal, get_nominal, nominal_kinds, register_nominal
 from fpijax._plant import Plant, get_plant, plant_types, register
 from fpijax.io._yaml import MAX_BYTES, MAX_DEPTH, YamlError, clip, decode, loads
 from fpijax.laws import LAW_NAMES
@@ -222,32 +222,6 @@ _SIMULATION = (
     ("error_limit", 1.0, "float", (0.0, 1e12, True), "{y}",
      "max |e0| above this is divergence"),
 )
-# Ranges of the nominal kinds' keys (low, high, open low), by kind and key; units as the
-# kind declares them. Keys of a kind not listed here get its own check ("positive",
-# "nonnegative") within ±_NOMINAL_DEFAULT_BOUND.
-_NOMINAL_RANGES: dict[str, dict[str, tuple[float, float, bool]]] = {
-    "vdp": {
-        "m": (0.0, 1e6, True),
-        "k": (0.0, 1e9, True),
-        "a": (0.0, 1e3, True),
-        "mu": (0.0, 1e12, False),
-        "x0": (-1e3, 1e3, False),
-        "v0": (-1e6, 1e6, False),
-        "shift": (-1e4, 1e4, False),
-    },
-    "sine": {
-        "amplitude": (-1e4, 1e4, False),
-        "omega": (-1e5, 1e5, False),
-        "phase": (-1e3, 1e3, False),
-        "offset": (-1e4, 1e4, False),
-    },
-    "approach": {
-        "start": (-1e4, 1e4, False),
-        "target": (-1e4, 1e4, False),
-        "tau": (1e-9, 1e9, False),
-    },
-}
-_NOMINAL_DEFAULT_BOUND = 1e12
 # initial.* (any state, in its unit), or null for "from the nominal".
 _INITIAL_RANGE = (-1e9, 1e9, False)
 SECTIONS = ("plant", "model", "nominal", "controller", "simulation", "initial")
@@ -262,17 +236,7 @@ def _units(plant: Plant) -> dict[str, str]:
     return {"y": y, "u": u, "t": t, "r": r}
 
 
-def _nominal_span(kind, key: str, unit: str) -> Span:
-    given = _NOMINAL_RANGES.get(kind.name, {}).get(key)
-    if given is None:
-        b = _NOMINAL_DEFAULT_BOUND
-        given = {"positive": (0.0, b, True), "nonnegative": (0.0, b, False)}.get(
-            kind.checks.get(key), (-b, b, False)
-        )
-    return Span(*given, unit=unit)
-
-
-def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
+def schema(plant: Plant, nominal_kind: str | Nominal) -> dict[str, KeySpec]:
     """Every key of a config of this plant type and nominal kind, with its default."""
     out: dict[str, KeySpec] = {}
     units = _units(plant)
@@ -287,21 +251,22 @@ def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
                 f"{section}.{name}", param.default, "float", _param_check(param), param.unit,
                 param.doc + (" (exact plant only)" if param.plant_only else ""),
             )
-    kind = KINDS[nominal_kind]
+    kind = nominal_kind if isinstance(nominal_kind, Nominal) else get_nominal(nominal_kind)
     given = dict(plant.defaults.get("nominal", {}))
-    own = given.pop("kind", None) == nominal_kind
+    own = given.pop("kind", None) == kind.name
     defaults = {**kind.defaults, **(given if own else {})}
+    kinds = nominal_kinds()
     out["nominal.kind"] = KeySpec(
         "nominal.kind", plant.defaults.get("nominal", {}).get("kind", "vdp"), "str",
-        _choice(*KINDS), "", "nominal trajectory: vdp, sine or approach",
+        _choice(*kinds), "", "nominal trajectory: " + ", ".join(kinds),
     )
-    nominal_units = kind.units(units["y"], units["t"])
     m = plant.inputs if kind.vector_keys else 1
-    for key in kind.keys:
-        unit = nominal_units[key]
+    for key, param in kind.params.items():
+        unit = kind.unit_of(key, units["y"], units["t"])
         out[f"nominal.{key}"] = KeySpec(
             f"nominal.{key}", defaults.get(key, REQUIRED), "vector" if m > 1 else "float",
-            _nominal_span(kind, key, unit), unit, f"{nominal_kind} {key}", m,
+            Span(param.low, param.high, param.positive, unit), unit,
+            param.doc or f"{kind.name} {key}", m,
         )
     for section, table in (("controller", _CONTROLLER), ("simulation", _SIMULATION)):
         overrides = plant.defaults.get(section, {})
@@ -398,8 +363,9 @@ class Config:
         return get_plant(self.plant["type"])
 
     @property
-    def nominal_kind(self):
-        return KINDS[self.nominal["kind"]]
+    def nominal_kind(self) -> Nominal:
+        """The :class:`~fpijax.Nominal` declaration named by ``nominal.kind``."""
+        return get_nominal(self.nominal["kind"])
 
     @property
     def n_cycles(self) -> int:
@@ -624,14 +590,24 @@ def _resolve_plant(raw_plant: Mapping) -> Plant:
         ) from None
 
 
-def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> str:
+def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> Nominal:
     kind = raw_nominal.get("kind", plant.defaults.get("nominal", {}).get("kind", "vdp"))
-    if not isinstance(kind, str) or kind not in KINDS:
-        raise ConfigError(
-            f"nominal.kind: got {describe(kind)}; allowed: one of "
-            + ", ".join(repr(k) for k in KINDS)
-        )
-    return kind
+    if isinstance(kind, Nominal):  # the Python API may pass a declaration itself
+        try:
+            return register_nominal(kind)
+        except ValueError as exc:
+            raise ConfigError(f"nominal.kind: {exc}") from None
+    if isinstance(kind, str):
+        try:
+            return get_nominal(kind)
+        except KeyError:
+            pass
+    raise ConfigError(
+        f"nominal.kind: got {describe(kind)}; allowed: one of "
+        + ", ".join(repr(k) for k in nominal_kinds())
+        + " (or a fpijax.Nominal; installed packages add kinds under the entry-point group "
+        "'fpijax.nominals')"
+    )
 
 
 def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: Plant):
@@ -718,6 +694,8 @@ def from_dict(raw: Mapping | None) -> Config:
     if not isinstance(sections["plant"].get("type", ""), str):
         sections["plant"] = {**sections["plant"], "type": plant.name}
     kind = _resolve_kind(plant, sections["nominal"])
+    if not isinstance(sections["nominal"].get("kind", ""), str):
+        sections["nominal"] = {**sections["nominal"], "kind": kind.name}
     keys = schema(plant, kind)
     built = {name: _build_section(name, sections[name], keys, plant) for name in SECTIONS}
     reserved = {}
@@ -1199,7 +1177,7 @@ def describe_keys(plant_type: str | None = None) -> str:
     kind = plant.defaults.get("nominal", {}).get("kind", "vdp")
     keys = schema(plant, kind)
     rows = [(k, _default_text(s.default), s.unit, s.allowed, s.doc) for k, s in keys.items()]
-    others = [k for k in KINDS if k != kind]
+    others = [k for k in nominal_kinds() if k != kind]
     extra = []
     for other in others:
         for k, s in schema(plant, other).items():
