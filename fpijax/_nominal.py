@@ -197,17 +197,18 @@ def _jvp_chain(f: Callable, t, order: int) -> tuple:
 
 
 class Mismatch(NamedTuple):
-    """Where an autodiff derivative of order ``order`` disagrees with the central difference
-    of derivative ``order − 1``: at time ``t``, by ``gap`` (allowed ``allowed``), in the
-    output component ``component``."""
+    """Where a nominal's derivative of order ``order`` is not continuous, near time ``t``, in
+    output component ``component``. With ``how == "jump"``, ``before`` and ``after`` are the
+    autodiff values of y^(order) at ``t`` and ``t_after``, either side of the jump; with ``how == "difference"`` (a nominal
+    with a carry, not refined), the autodiff value and the central difference of order − 1."""
 
     order: int
     t: float
-    derivative: float
-    difference: float
-    gap: float
-    allowed: float
+    t_after: float  # the kink lies in [t, t_after] (a jump); = t for a difference
+    before: float
+    after: float
     component: int
+    how: str
 
 
 def sampled_chain(nominal: Nominal, p, order: int, h: float, n: int, offset=0.0, substeps=16):
@@ -217,47 +218,39 @@ def sampled_chain(nominal: Nominal, p, order: int, h: float, n: int, offset=0.0,
     import jax
     import numpy as np
 
-    t0 = jnp.asarray(0.0)
-    carry0 = nominal.init(p)
-
     def values(carry, t):
-        out = [jnp.atleast_1d(v) for v in nominal.chain(carry, t, p, order, offset)]
-        m = max(v.shape[0] for v in out)
-        return jnp.stack([jnp.broadcast_to(v, (m,)) for v in out])
+        return _stacked(nominal.chain(carry, t, p, order, offset))
 
-    def step(carry, t):
-        return nominal.advance(carry, p, h, substeps), values(carry, t)
+    if not jax.tree.leaves(nominal.init(p)):  # a function of t: every time at once
+        return np.asarray(jax.jit(jax.vmap(lambda t: values((), t)))(
+            h * jnp.arange(-1, n + 1, dtype=float)))
 
-    ts = h * jnp.arange(n + 1, dtype=float)
-    _, ahead = jax.lax.scan(step, carry0, ts)
-    behind = values(nominal.advance(carry0, p, -h, substeps), t0 - h)
-    return np.concatenate([np.asarray(behind)[None], np.asarray(ahead)])
+    @jax.jit
+    def run(carry0):
+        def step(carry, t):
+            return nominal.advance(carry, p, h, substeps), values(carry, t)
+
+        _, ahead = jax.lax.scan(step, carry0, h * jnp.arange(n + 1, dtype=float))
+        behind = values(nominal.advance(carry0, p, -h, substeps), jnp.asarray(-h))
+        return jnp.concatenate([behind[None], ahead])
+
+    return np.asarray(run(nominal.init(p)))
 
 
-def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.0,
-                        samples: int = SAMPLES) -> Mismatch | None:
-    """The first (lowest order, then earliest) derivative of ``nominal`` that autodiff gets
-    wrong at the sample times t_i = i·h, h = t_end/samples, or None.
+def _stacked(chain) -> jnp.ndarray:
+    """A chain (y, y', …) of scalars or (m,) arrays as one (order + 1, m) array."""
+    out = [jnp.atleast_1d(v) for v in chain]
+    m = max(v.shape[0] for v in out)
+    return jnp.stack([jnp.broadcast_to(v, (m,)) for v in out])
 
-    For j = 1..order, y^(j)(t_i) is compared with (y^(j−1)(t_i + h) − y^(j−1)(t_i − h))/(2h).
-    For a C^(j+2) function the two differ by h²/6·|y^(j+2)| at most, near t_i (Taylor); the
-    allowed gap is 4× that bound (y^(j+2) from autodiff at t_i and its neighbours), plus
-    1e-7 of the derivative's own scale and the difference's rounding (64 eps·|y^(j−1)|/h).
-    A kink of y^(j−1) within h/2 of a sample moves the difference by at least a quarter of
-    the jump of y^(j), which exceeds that where the jump is not below the rounding.
-    """
+
+def _screen(y, y_top, h: float, order: int):
+    """Stage 1, on the sample grid: (ratio, j, i, c) of every sample where autodiff y^(j)
+    and the central difference of y^(j−1) differ by more than allowed (NaN included)."""
     import numpy as np
 
-    from fpijax._precision import enable_x64
-
-    enable_x64()
-    h = float(t_end) / samples
-    y = sampled_chain(nominal, p, order, h, samples, offset)  # (n + 2, order + 1, m)
-    # The two derivatives above, for the Taylor bound only (a chain may depend on its order,
-    # as approach's does: the values checked are those of the chain a run uses).
-    above = sampled_chain(nominal, p, order + 2, h, samples, offset)[:, order + 1:]
-    y_top = np.concatenate([y, above], axis=1)
     eps = np.finfo(float).eps
+    flagged = []
     for j in range(1, order + 1):
         derivative = y[1:-1, j]
         difference = (y[2:, j - 1] - y[:-2, j - 1]) / (2.0 * h)
@@ -267,33 +260,128 @@ def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.
         below = np.max(np.abs(y[:, j - 1]), axis=0)
         allowed = 4.0 * h * h / 6.0 * near + 1e-7 * scale + 64.0 * eps * below / h
         gap = np.abs(derivative - difference)
-        bad = ~(gap <= allowed)  # NaN is bad too
+        ratio = np.where(np.isfinite(gap), gap / np.maximum(allowed, 1e-300), np.inf)
+        for i, c in np.argwhere(~(gap <= allowed)):
+            flagged.append((float(ratio[i, c]), j, int(i), int(c),
+                            float(derivative[i, c]), float(difference[i, c])))
+    return flagged
+
+
+def _fine_grids(nominal, p, order: int, centres, h: float, offset, fine: int = 200):
+    """Times (len(centres), fine + 1) spanning [c − h, c + h] around each centre, and the
+    chain there, (len(centres), fine + 1, order + 1, m), in one compiled call."""
+    import jax
+    import numpy as np
+
+    ts = np.asarray(centres, float)[:, None] + np.linspace(-h, h, fine + 1)[None, :]
+    grid = jax.jit(jax.vmap(jax.vmap(
+        lambda t: _stacked(nominal.chain((), t, p, order, offset)))))(jnp.asarray(ts))
+    return ts, np.asarray(grid)
+
+
+def _locate_jump(ts, y, order: int, scales):
+    """Stage 2, on one fine grid (times ``ts``, chain ``y``): (k, t_before, t_after, before,
+    after, c) of the lowest order k <= ``order`` whose autodiff y^(k) steps once by far more
+    than its neighbouring steps (a jump), or None (the screen's flag was a smooth
+    function's curvature, or a jump above ``order``)."""
+    import numpy as np
+
+    eps = np.finfo(float).eps
+    for k in range(order + 1):
+        steps = np.diff(y[:, k], axis=0)  # (fine, m)
+        mid = steps[1:-1]
+        odd = np.abs(mid - 0.5 * (steps[:-2] + steps[2:]))  # what a straight line does not
+        floor = np.maximum(1e-6 * scales[k], 1e3 * eps * np.max(np.abs(y[:, k]), axis=0))
+        allowed = np.maximum(16.0 * np.abs(steps[2:] - steps[:-2]), floor)
+        bad = ~(odd <= allowed)
         if bad.any():
-            i, c = np.argwhere(bad)[0]
-            return Mismatch(j, i * h, float(derivative[i, c]), float(difference[i, c]),
-                            float(gap[i, c]), float(allowed[i, c]), int(c))
+            score = np.where(bad, odd / np.maximum(allowed, 1e-300), -1.0)
+            l, c = np.unravel_index(np.argmax(score), score.shape)
+            return (k, float(ts[l + 1]), float(ts[l + 2]), float(y[l + 1, k, c]),
+                    float(y[l + 2, k, c]), int(c))
     return None
+
+
+def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.0,
+                        samples: int = SAMPLES, refine: int = 64) -> Mismatch | None:
+    """The lowest-order discontinuous derivative (up to ``order``) of ``nominal`` over
+    [0, t_end], at its earliest time, or None if it is C^order there.
+
+    Stage 1 screens the sample times t_i = i·h, h = t_end/samples: for j = 1..order, the
+    autodiff y^(j)(t_i) against the central difference (y^(j−1)(t_i + h) − y^(j−1)(t_i − h))/(2h).
+    For a smooth function they differ by at most h²/6·|y^(j+2)| near t_i (Taylor); allowed is
+    4× that bound (y^(j+2) from autodiff at t_i and its neighbours), plus 1e-7 of y^(j)'s
+    scale and the difference's rounding. A kink of y^(j−1) within h/2 of a sample moves the
+    difference by at least a quarter of the jump of y^(j), far more than that.
+    Stage 2 (a nominal without carry) takes the ``refine`` worst flags and looks, on a grid
+    100× finer around each, for the lowest order whose autodiff value jumps: it names the
+    order and the time of the kink, and clears flags that were only curvature (or a chain
+    whose higher derivatives belong to another order's function, as approach's).
+    """
+    import jax
+    import numpy as np
+
+    from fpijax._precision import enable_x64
+
+    enable_x64()
+    h = float(t_end) / samples
+    y = sampled_chain(nominal, p, order, h, samples, offset)  # (n + 2, order + 1, m)
+    # The two derivatives above, for the Taylor bound only: the values checked are those
+    # of the chain a run uses (a chain may depend on its order, as approach's does).
+    above = sampled_chain(nominal, p, order + 2, h, samples, offset)[:, order + 1:]
+    flagged = _screen(y, np.concatenate([y, above], axis=1), h, order)
+    if not flagged:
+        return None
+    if jax.tree.leaves(nominal.init(p)):  # a carry: no cheap fine grid; report the screen
+        _, j, i, c, derivative, difference = min(flagged, key=lambda f: (f[1], f[2]))
+        return Mismatch(j, i * h, i * h, derivative, difference, c, "difference")
+    scales = np.max(np.abs(y), axis=0)  # (order + 1, m)
+    scales = np.max(scales, axis=1)
+    found = []
+    times = []
+    for _, _, i, _, _, _ in sorted(flagged, reverse=True):
+        if i not in times:
+            times.append(i)
+        if len(times) == refine:
+            break
+    ts, grids = _fine_grids(nominal, p, order, [i * h for i in times], h, offset)
+    for t_fine, y_fine in zip(ts, grids):
+        jump = _locate_jump(t_fine, y_fine, order, scales)
+        if jump is not None:
+            found.append(jump)
+    if not found:
+        return None
+    k, t0, t1, before, after, c = min(found, key=lambda f: (f[0], f[1]))
+    return Mismatch(k, t0, t1, before, after, c, "jump")
 
 
 def smoothness_problem(nominal: Nominal, p, order: int, t_end: float, t_unit: str = "",
                        y_unit: str = "", offset=0.0) -> str | None:
-    """None if ``nominal``'s autodiff derivatives up to ``order`` agree with finite
-    differences over [0, t_end] (:func:`derivative_mismatch`), else what is wrong, naming
-    the time and the derivative order."""
+    """None if ``nominal`` is C^order over [0, t_end] (:func:`derivative_mismatch`), else what
+    is wrong, naming the derivative order and the time."""
     found = derivative_mismatch(nominal, p, order, t_end, offset)
     if found is None:
         return None
-    t = f"{found.t:.6g}{' ' + t_unit if t_unit else ''}"
+    tu = f" {t_unit}" if t_unit else ""
+    t = (f"between t = {found.t:.9g} and {found.t_after:.9g}{tu}" if found.how == "jump"
+         else f"near t = {found.t:.6g}{tu}")
     where = f" (output component {found.component})" if found.component else ""
-    unit = f" {y_unit}/{t_unit}^{found.order}" if y_unit and t_unit else ""
+    unit = ""
+    if y_unit:
+        power = "" if found.order == 1 else f"^{found.order}"
+        unit = f" {y_unit}" if found.order == 0 else f" {y_unit}/{t_unit}{power}"
+    what = "the profile itself" if found.order == 0 else f"its derivative of order {found.order}"
+    if found.how == "jump":
+        seen = f"autodiff gives {found.before:.6g}{unit} before and {found.after:.6g}{unit} after"
+    else:
+        seen = (f"autodiff gives {found.before:.6g}{unit}, the central difference of order "
+                f"{found.order - 1} gives {found.after:.6g}{unit}")
     return (
-        f"nominal {nominal.name!r}: its derivative of order {found.order} is not continuous "
-        f"near t = {t}{where}: autodiff gives {found.derivative:.6g}{unit}, the central "
-        f"difference of order {found.order - 1} over a step of {t_end / SAMPLES:.3g} gives "
-        f"{found.difference:.6g} (allowed gap {found.allowed:.3g}); the plant (relative order "
-        f"{order}) needs y_N and its derivatives up to order {order} continuous (C^{order}), "
-        "or the feed-forward is wrong at a kink: smooth the profile there (a logistic, or a "
-        "smoothstep of degree 2r+1)"
+        f"nominal {nominal.name!r}: {what} jumps {t}{where}: {seen}; the plant "
+        f"(relative order {order}) needs y_N and its derivatives up to order {order} "
+        f"continuous (C^{order}), or the feed-forward is wrong there (autodiff through a kink "
+        "returns one side and misses the impulse): smooth the profile (a logistic, or a "
+        f"smoothstep of degree {2 * order + 1})"
     )
 
 
