@@ -1,4 +1,7 @@
-"""Nominal trajectories: exact derivatives against finite differences in time."""
+"""Nominal trajectories: exact derivatives against finite differences in time; the Nominal
+declaration, its registry and config keys; a nominal from a function of t and its C^r check."""
+
+import re
 
 import jax
 import jax.numpy as jnp
@@ -6,8 +9,11 @@ import numpy as np
 import pytest
 from test_contract import fd_derivatives
 
+import fpijax
 from fpijax._lie import lie_chain
-from fpijax._nominal import get_nominal
+from fpijax._nominal import derivative_mismatch, get_nominal
+from fpijax._params import from_config
+from fpijax.io._config import ConfigError, describe_keys, load_config
 from fpijax._rk4 import rk4
 from fpijax.nominals.vdp import vdp_closed_chain, vdp_field
 
@@ -72,3 +78,147 @@ def test_jit_and_vmap_over_time():
     ts = jnp.linspace(0.0, 1.0, 5)
     ys = jax.jit(jax.vmap(lambda t: get_nominal("sine").chain((), t, p, 2, 0.0)[2]))(ts)
     np.testing.assert_allclose(ys, -4.0 * np.sin(2.0 * np.asarray(ts)), rtol=1e-12, atol=1e-15)
+
+
+# --- declarations, the registry and the config -------------------------------------------
+
+P = fpijax.Param
+
+
+def glucose_line(name, t_kink=60.0):
+    """A piecewise-linear glucose target: 180 → 100 mg/dL by t_kink, then a hold (a kink)."""
+    return fpijax.Nominal.from_function(
+        name,
+        lambda t, p: jnp.where(t < p.t1, p.g0 + (p.g1 - p.g0) * t / p.t1, p.g1),
+        {"g0": P(180.0, "{y}", 0.0, 500.0), "g1": P(100.0, "{y}", 0.0, 500.0),
+         "t1": P(t_kink, "{t}", 0.0, 1e3, positive=True)},
+    )
+
+
+def c1_spline(name):
+    """C^1 but not C^2 at t1: a parabola continued by its tangent line (y'' jumps 2c → 0)."""
+    return fpijax.Nominal.from_function(
+        name,
+        lambda t, p: p.g0 - p.c * jnp.where(t < p.t1, t**2, p.t1**2 + 2.0 * p.t1 * (t - p.t1)),
+        {"g0": P(180.0, "{y}", 0.0, 500.0), "c": P(0.004, "{y}/{t}^2", 0.0, 1.0),
+         "t1": P(100.0, "{t}", 0.0, 1e3, positive=True)},
+    )
+
+
+def smooth_descent(name):
+    return fpijax.Nominal.from_function(
+        name,
+        lambda t, p: p.low + (p.high - p.low) / (1.0 + jnp.exp((t - p.t_mid) / p.width)),
+        {"high": P(1.0, "{y}", 0.0, 100.0), "low": P(0.2, "{y}", 0.0, 100.0),
+         "t_mid": P(2.0, "{t}", 0.0, 1e3), "width": P(0.5, "{t}", 0.0, 1e3, positive=True)},
+        doc="a logistic descent",
+    )
+
+
+def test_from_function_derivatives_are_the_closed_form_ones():
+    nom = smooth_descent("t_smooth_derivatives")
+    p = nom.param_type(*(jnp.asarray(v.default) for v in nom.params.values()))
+    t = 2.3
+    e = np.exp((t - 2.0) / 0.5)
+    s = 1.0 / (1.0 + e)  # y = 0.2 + 0.8 s, s' = -s(1 - s)/w, s'' = s(1 - s)(1 - 2s)/w²
+    want = (0.2 + 0.8 * s, -0.8 * s * (1 - s) / 0.5, 0.8 * s * (1 - s) * (1 - 2 * s) / 0.25)
+    np.testing.assert_allclose(nom.chain((), jnp.asarray(t), p, 2, 0.0), want, rtol=1e-12)
+
+
+def test_a_smooth_user_nominal_passes_the_check_and_runs():
+    nom = smooth_descent("t_smooth_runs")
+    s = fpijax.run({"plant": {"type": "duffing"}, "nominal": {"kind": nom},
+                    "simulation": {"t_end": 4.0}}).summary
+    assert not s["diverged"] and s["sigma_d_ratio"] == 1.0
+
+
+def test_a_piecewise_linear_glucose_target_is_refused_at_its_kink():
+    nom = glucose_line("t_glucose_line")
+    with pytest.raises(fpijax.NominalError) as info:
+        fpijax.run({"plant": {"type": "bergman"}, "nominal": {"kind": nom},
+                    "simulation": {"t_end": 300.0}})
+    text = str(info.value)
+    found = re.search(r"derivative of order (\d) jumps between t = ([\d.]+) and ([\d.]+) min",
+                      text)
+    assert found and found.group(1) == "1", text
+    assert float(found.group(2)) <= 60.0 <= float(found.group(3)), text
+    assert "t_glucose_line" in text and "C^3" in text
+
+
+def test_a_c1_spline_is_refused_at_order_3_naming_its_second_derivative():
+    nom = c1_spline("t_c1_spline")
+    with pytest.raises(fpijax.NominalError) as info:
+        fpijax.run({"plant": {"type": "bergman"}, "nominal": {"kind": nom},
+                    "simulation": {"t_end": 300.0}})
+    found = re.search(r"derivative of order (\d) jumps between t = ([\d.]+) and ([\d.]+)",
+                      str(info.value))
+    assert found and found.group(1) == "2", str(info.value)
+    assert float(found.group(2)) <= 100.0 <= float(found.group(3))
+    # C^1 is all that order 1 needs: the same profile passes there.
+    p = nom.param_type(*(jnp.asarray(v.default) for v in nom.params.values()))
+    assert derivative_mismatch(nom, p, 1, 300.0) is None
+
+
+def test_a_kink_after_t_end_is_not_refused():
+    nom = glucose_line("t_glucose_late", t_kink=500.0)
+    p = nom.param_type(*(jnp.asarray(v.default) for v in nom.params.values()))
+    assert derivative_mismatch(nom, p, 3, 300.0) is None
+
+
+def test_a_different_nominal_under_a_taken_name_is_refused_whatever_the_order():
+    first = smooth_descent("t_taken")
+    fpijax.register(first)
+    assert fpijax.register(first) is first  # the same object again is fine
+    with pytest.raises(ValueError, match="already registered"):
+        fpijax.register(smooth_descent("t_taken"))
+    with pytest.raises(ConfigError, match="nominal.kind"):
+        load_config({"nominal": {"kind": smooth_descent("t_taken")}})
+    with pytest.raises(ValueError, match="shipped"):
+        fpijax.register(smooth_descent("sine"))  # a shipped name
+
+
+def test_a_registered_nominal_is_selected_by_name_with_its_units_and_ranges():
+    nom = fpijax.register(smooth_descent("t_by_name"))
+    cfg = load_config({"plant": {"type": "bergman"}, "nominal": {"kind": "t_by_name"}})
+    assert cfg.nominal_kind is nom and cfg.nominal["width"] == 0.5
+    assert cfg.unit("nominal.high") == "mg/dL" and cfg.unit("nominal.width") == "min"
+    _, static = from_config(cfg)
+    assert static.nominal is nom  # the program is keyed on the declaration
+    with pytest.raises(ConfigError, match=r"nominal.width: got -1.*\(0, 1000\]"):
+        load_config({"plant": {"type": "bergman"}, "nominal": {"kind": nom, "width": -1.0}})
+    assert "t_by_name" in fpijax.nominal_kinds()
+    table = describe_keys("bergman")
+    row = next(line for line in table.splitlines() if line.startswith("nominal.width"))
+    assert "min" in row and "(0, 1000]" in row
+
+
+def test_an_unknown_kind_names_the_known_ones():
+    with pytest.raises(ConfigError, match="nominal.kind: got 'spline'.*'vdp', 'sine'"):
+        load_config({"nominal": {"kind": "spline"}})
+
+
+@pytest.mark.parametrize(
+    "build, match",
+    [
+        (lambda: fpijax.Nominal("t_bad", {"a": P(1.0, "{u}", 0.0, 2.0)}, lambda *a: a),
+         "placeholders"),
+        (lambda: fpijax.Nominal("t_bad", {"kind": P(1.0, "", 0.0, 2.0)}, lambda *a: a),
+         "'kind' is taken"),
+        (lambda: fpijax.Nominal("t_bad", {"a": 1.0}, lambda *a: a), "not a fpijax.Param"),
+        (lambda: fpijax.Nominal("t_bad", {}, lambda *a: a, required=("a",)), "required"),
+    ],
+)
+def test_a_malformed_declaration_is_refused(build, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        build()
+
+
+def test_the_plant_offset_is_a_capability_of_the_declaration():
+    """vdp adds two_mass's l2 because it declares uses_plant_offset, not by its name."""
+    vdp = get_nominal("vdp")
+    assert vdp.uses_plant_offset and not get_nominal("sine").uses_plant_offset
+    two_mass = fpijax._plant.get_plant("two_mass")
+    p = load_config({}).plant
+    pp = two_mass.param_type(*(jnp.asarray(p[k]) for k in two_mass.params))
+    assert float(vdp.plant_offset(two_mass, pp)) == p["l2"]
+    assert get_nominal("sine").plant_offset(two_mass, pp) == 0.0
