@@ -140,14 +140,16 @@ def test_every_numeric_key_sweeps_and_reaches_the_program(case):
     names = ("sigma_d_max", "error_max", "force_max", "mismatch_max")
     at_base = {n: result.summary[n][(0,) * len(keys)] for n in names}
     run = fpijax.run(cfg, **base).summary
-    assert all(run[n] == at_base[n] for n in names), case
+    for n in names:
+        np.testing.assert_allclose(run[n], at_base[n], rtol=1e-9, err_msg=n)
     for i, key in enumerate(keys):
         index = tuple(int(j == i) for j in range(len(keys)))
         point = {**base, key: grid[key]["values"][1]}
         swept = {n: result.summary[n][index] for n in names}
         assert swept != at_base, f"{key}: the swept value did not reach the program"
         run = fpijax.run(cfg, **point).summary
-        assert all(run[n] == swept[n] for n in names), key
+        for n in names:  # another program (no batched key): equal to rounding, not bitwise
+            np.testing.assert_allclose(run[n], swept[n], rtol=1e-9, err_msg=f"{key} {n}")
 
 
 WORKER = """
