@@ -14,6 +14,11 @@ and the first cycle's force need Q̂(s_0, r_des,0) must be finite, or it cannot 
 relative order may differ from the model's (two_mass with b1 > 0 has order 3, docs/method.md): that
 is an :class:`OrderWarning`, never a refusal.
 
+A nominal that offers the C^r check (one made by :meth:`fpijax.Nominal.from_function`, whose
+derivatives are autodiff of user code) is checked first, over [0, t_end]: a derivative up to
+order r that jumps (a kink of a piecewise profile) raises :class:`NominalError`, naming the
+order and the time (fpijax/_nominal.py says why it refuses rather than warns).
+
 "Zero" is relative: ∂y^(j)/∂u is scaled to ∂y^(j)/∂u / Λ^j (Λ the mean kinematic pole, the
 closed loop's rate), so that gains of different orders compare in one unit, and a gain below
 :data:`ORDER_RTOL` times the largest scaled gain of its output counts as absent. The

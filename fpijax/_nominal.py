@@ -172,14 +172,14 @@ class Nominal:
             raise TypeError(f"Nominal.from_function: fn must be callable, got {type(fn).__name__}")
 
         def chain(_, t, p, order, offset):
-            return _jvp_chain(lambda s: fn(s, p), t, order)
+            return jvp_chain(lambda s: fn(s, p), t, order)
 
         chain.__name__ = getattr(fn, "__name__", "fn")
         return cls(name, params or {}, chain, vector_keys=vector_keys, required=required,
                    smooth_check=True, doc=doc)
 
 
-def _jvp_chain(f: Callable, t, order: int) -> tuple:
+def jvp_chain(f: Callable, t, order: int) -> tuple:
     """(f(t), f'(t), …, f^(order)(t)) by nested jvp in t (exact to rounding)."""
     import jax
 

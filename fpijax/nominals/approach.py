@@ -4,7 +4,7 @@ move whose derivatives 1..r vanish at t = 0; derivatives by nested jvp in t (exa
 from __future__ import annotations
 
 from fpijax._jnp import jnp
-from fpijax._nominal import Nominal, _jvp_chain
+from fpijax._nominal import Nominal, jvp_chain
 from fpijax._plant import Param
 
 
@@ -17,7 +17,7 @@ def _chain(_, t, p, order, offset):
             total = total + term
         return p.target + (p.start - p.target) * jnp.exp(-x) * total
 
-    return _jvp_chain(y, t, order)
+    return jvp_chain(y, t, order)
 
 
 NOMINAL = Nominal(
