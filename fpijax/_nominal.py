@@ -112,7 +112,11 @@ class Nominal:
         object.__setattr__(self, "param_type", NamedTuple(f"{camel or 'Nominal'}Params", fields))
 
     def __repr__(self) -> str:
-        return f"Nominal({self.name!r})"
+        # The on-disk executable cache digests Static's repr: a user's declaration names its
+        # object too, so a redefinition under the same name never loads the old program.
+        if NOMINALS.is_builtin(self):
+            return f"Nominal({self.name!r})"
+        return f"Nominal({self.name!r}, id={id(self):#x})"
 
     @property
     def keys(self) -> tuple[str, ...]:
