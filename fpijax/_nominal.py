@@ -73,7 +73,7 @@ class Nominal:
             sets it: its derivatives come from autodiff of user code).
         doc: one line on what the trajectory is.
 
-    Returns (from ``params`` at construction): ``param_type``, the NamedTuple of the keys.
+    Derived at construction: ``param_type``, the NamedTuple of the keys (``p`` above).
     """
 
     name: str
@@ -102,7 +102,9 @@ class Nominal:
                 )
         unknown = set(self.required) - set(self.params)
         if unknown:
-            raise ValueError(f"nominal {self.name!r}: required keys {sorted(unknown)} not in params")
+            raise ValueError(
+                f"nominal {self.name!r}: required keys {sorted(unknown)} are not in params"
+            )
         if "kind" in self.params:
             raise ValueError(f"nominal {self.name!r}: 'kind' is taken (nominal.kind selects it)")
         object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
@@ -203,8 +205,9 @@ def jvp_chain(f: Callable, t, order: int) -> tuple:
 class Mismatch(NamedTuple):
     """Where a nominal's derivative of order ``order`` is not continuous, near time ``t``, in
     output component ``component``. With ``how == "jump"``, ``before`` and ``after`` are the
-    autodiff values of y^(order) at ``t`` and ``t_after``, either side of the jump; with ``how == "difference"`` (a nominal
-    with a carry, not refined), the autodiff value and the central difference of order − 1."""
+    autodiff values of y^(order) at ``t`` and ``t_after``, either side of the jump; with
+    ``how == "difference"`` (a nominal with a carry, not refined), the autodiff value and
+    the central difference of order − 1."""
 
     order: int
     t: float

@@ -13,8 +13,8 @@ import fpijax
 from fpijax._lie import lie_chain
 from fpijax._nominal import derivative_mismatch, get_nominal
 from fpijax._params import from_config
-from fpijax.io._config import ConfigError, describe_keys, load_config
 from fpijax._rk4 import rk4
+from fpijax.io._config import ConfigError, describe_keys, load_config
 from fpijax.nominals.vdp import vdp_closed_chain, vdp_field
 
 

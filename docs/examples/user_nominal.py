@@ -40,7 +40,8 @@ KINKED = fpijax.Nominal.from_function(
 
 CONFIG = {
     "name": "glucose_descent",
-    "plant": {"type": "bergman", "p3": 0.5 * 5.035e-5},  # the patient's insulin action is half the model's
+    # The patient's insulin action p3 is half the model's (the model keeps bergman's default).
+    "plant": {"type": "bergman", "p3": 0.5 * 5.035e-5},
     "nominal": {"kind": TARGET, "t_mid": 120.0},
     "simulation": {"t_end": 360.0},
 }
