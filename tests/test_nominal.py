@@ -222,3 +222,28 @@ def test_the_plant_offset_is_a_capability_of_the_declaration():
     pp = two_mass.param_type(*(jnp.asarray(p[k]) for k in two_mass.params))
     assert float(vdp.plant_offset(two_mass, pp)) == p["l2"]
     assert get_nominal("sine").plant_offset(two_mass, pp) == 0.0
+
+
+def test_a_vector_user_nominal_drives_both_joints_of_arm2_and_its_kink_names_the_component():
+    def joints(t, p):  # (q1, q2) in rad: each joint its own smooth move to p.target
+        return p.target * (1.0 - jnp.exp(-((t / p.tau) ** 2)))
+
+    nom = fpijax.Nominal.from_function(
+        "t_arm2_moves", joints,
+        {"target": P(0.5, "{y}", -3.0, 3.0), "tau": P(0.5, "{t}", 0.0, 10.0, positive=True)},
+    )
+    cfg = load_config({"plant": {"type": "arm2"}, "simulation": {"t_end": 1.0},
+                       "nominal": {"kind": nom, "target": [0.3, 0.6]}})
+    run = fpijax.run(cfg)
+    t = run.traces["t"]
+    for name, target in (("q1", 0.3), ("q2", 0.6)):
+        want = target * (1.0 - np.exp(-((t / 0.5) ** 2)))
+        np.testing.assert_allclose(run.traces[f"{name}_nominal"], want, rtol=1e-13, atol=1e-16)
+    assert not run.summary["diverged"] and run.summary["sigma_d_ratio"] == 1.0
+    kinked = fpijax.Nominal.from_function(
+        "t_arm2_kinked",
+        lambda t, p: jnp.stack([0.3 * jnp.sin(t), 0.2 * jnp.abs(t - 0.4)]),
+    )
+    with pytest.raises(fpijax.NominalError, match=r"order 1 .*t = 0\.3.*component 1"):
+        fpijax.run({"plant": {"type": "arm2"}, "simulation": {"t_end": 1.0},
+                    "nominal": {"kind": kinked}})

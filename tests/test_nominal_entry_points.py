@@ -2,7 +2,8 @@
 
 A real distribution is laid out in a temporary directory (a module plus a ``.dist-info``
 with ``entry_points.txt``), which ``importlib.metadata`` discovers on ``sys.path`` as it
-discovers a pip-installed one. A YAML config then names the nominal, and the CLI runs it.
+discovers a pip-installed one. A YAML config then names the nominal, the CLI runs it, and
+sweeps one of its keys.
 """
 
 import json
@@ -66,3 +67,15 @@ def test_an_installed_nominal_is_selected_from_yaml_by_the_cli(tmp_path):
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(next(out.rglob("summary.json")).read_text())
     assert summary["diverged"] is False and np.isfinite(summary["error_max"])
+    swept = tmp_path / "swept"
+    config.write_text(config.read_text() + "sweep:\n  nominal.rate: {values: [0.5, 0.8]}\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", "sweep", str(config), "--out", str(swept)],
+        capture_output=True, text=True, env=env, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    with np.load(next(swept.rglob("summary.npz"))) as data:
+        error = data["error_max"]
+    # The swept key reaches the program: rate 0.8 is the single run above.
+    assert error.shape == (2,) and error[0] != error[1]
+    assert abs(error[1] - summary["error_max"]) <= 1e-9 * summary["error_max"]
