@@ -9,11 +9,14 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
     Law, Kinematic                   declare an adaptive law, a kinematic design (register)
+    Nominal                          declare a nominal trajectory (or one from a function of t)
     diagnose, PlantError             check a declaration at its initial state (the doctor)
+    NominalError                     a nominal from a function that is not C^r (a kink)
 """
 
 __version__ = "0.1.0"
 
+from fpijax._doctor import NominalError as NominalError
 from fpijax._doctor import OrderWarning as OrderWarning
 from fpijax._doctor import PlantError as PlantError
 from fpijax._doctor import diagnose as diagnose
@@ -21,6 +24,8 @@ from fpijax._kinematic import Kinematic as Kinematic
 from fpijax._kinematic import kinematic_names as kinematic_names
 from fpijax._law import Law as Law
 from fpijax._law import law_names as law_names
+from fpijax._nominal import Nominal as Nominal
+from fpijax._nominal import nominal_kinds as nominal_kinds
 from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant

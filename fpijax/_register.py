@@ -1,5 +1,5 @@
 """``fpijax.register``: one entry point for every kind of declaration (plant, law, kinematic
-design), dispatched on the declaration's class. This module imports no JAX."""
+design, nominal trajectory), dispatched on the declaration's class. This module imports no JAX."""
 
 from __future__ import annotations
 
@@ -9,14 +9,15 @@ def _registry_of(decl):
     from fpijax import _plant
     from fpijax._kinematic import KINEMATICS, Kinematic
     from fpijax._law import LAWS, Law
+    from fpijax._nominal import NOMINALS, Nominal
 
     if isinstance(decl, _plant.Plant):
         return _plant.register, _plant.is_shipped
-    for cls, registry in ((Law, LAWS), (Kinematic, KINEMATICS)):
+    for cls, registry in ((Law, LAWS), (Kinematic, KINEMATICS), (Nominal, NOMINALS)):
         if isinstance(decl, cls):
             return registry.register, registry.is_builtin
     raise TypeError(
-        "register expects a fpijax.Plant, fpijax.Law or fpijax.Kinematic, got "
+        "register expects a fpijax.Plant, fpijax.Law, fpijax.Kinematic or fpijax.Nominal, got "
         f"{type(decl).__name__}"
     )
 
@@ -26,7 +27,8 @@ def register(decl, *, replace: bool = False):
 
     Arguments:
         decl: a :class:`~fpijax.Plant` (``plant.type``), :class:`~fpijax.Law`
-            (``controller.law``) or :class:`~fpijax.Kinematic` (``controller.kinematic``).
+            (``controller.law``), :class:`~fpijax.Kinematic` (``controller.kinematic``) or
+            :class:`~fpijax.Nominal` (``nominal.kind``).
         replace: use ``decl`` instead of what its name means now, in this process.
 
     Returns:
