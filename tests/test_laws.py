@@ -142,7 +142,7 @@ def test_a_redefined_law_is_refused_and_a_replaced_one_gives_its_own_numbers():
 
 
 def test_register_dispatches_on_the_declaration_s_class():
-    with pytest.raises(TypeError, match="fpijax.Plant, fpijax.Law or fpijax.Kinematic"):
+    with pytest.raises(TypeError, match="fpijax.Plant, fpijax.Law, fpijax.Kinematic or fpijax.Nominal"):
         fpijax.register(object())
     from fpijax._kinematic import get_kinematic
 
