@@ -1,4 +1,4 @@
-"""Vectorisable float64 arcsin and sine.
+"""Vectorisable float64 arcsin, sine and cosine.
 
 XLA's CPU arcsin costs about 10 ns per element in float64 (it is lowered through atan2), as
 much as some fifty multiplications; the control cycle needs five of them per grid point,
@@ -14,12 +14,17 @@ evaluated by Estrin's scheme: half the multiply-adds, and a dependency chain of 
 instead of 25. In XLA's CPU kernels the Horner chain was latency-bound (about 19 clock
 cycles per point for a kernel holding two arcsin polynomials; benchmarks/README.md).
 Largest difference from NumPy: 4.2e-16 relative (arcsin), 2.2e-16 absolute (sine).
+
+:func:`sincos` serves angles of any size a plant reaches (arm2's joints): a Cody–Waite
+reduction by multiples of π/2, then fdlibm's kernels on [−π/4, π/4]; its derivative is
+declared (sin' = cos), so a Lie chain differentiates no polynomial.
 """
 
 from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 
 from fpijax._once import computed_once
@@ -100,3 +105,74 @@ def sin(x):
     # The first coefficient by one Horner step: with XLA's FMA contraction the plain Estrin
     # tree is 1.5 ulp off near |y| = 1, this 1 ulp.
     return computed_once(y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:]))))
+
+
+# π/2 in three pieces (fdlibm's __ieee754_rem_pio2): the leading two hold 33 bits each, so
+# k·piece is exact for |k| < 2^20, and the reduction keeps 119 bits of π/2.
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e+00
+_PIO2_2 = 6.07710050630396597660e-11
+_PIO2_2T = 2.02226624879595063154e-21
+# |x| up to this is reduced to a few ulp (tested); beyond it sincos returns NaN: the
+# reduction would lose digits, and no joint angle of a converging run gets there.
+SINCOS_LIMIT = 1.0e5
+# fdlibm's __kernel_sin and __kernel_cos minimax coefficients on [−π/4, π/4] (error < 2^−58).
+_KS = (-1.66666666666666324348e-01, 8.33333333332248946124e-03,
+       -1.98412698298579493134e-04, 2.75573137070700676789e-06,
+       -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_KC = (4.16666666666666019037e-02, -1.38888888888741095749e-03,
+       2.48015872894767294178e-05, -2.75573143513906633035e-07,
+       2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+def _sincos_values(x):
+    k = jnp.round(x * _INV_PIO2)
+    # Two Cody–Waite steps, always taken (no branch): y0 + y1 = x − k·π/2 to ~2^−100·|k|.
+    r = x - k * _PIO2_1
+    t = r
+    w = k * _PIO2_2
+    r = t - w
+    w = k * _PIO2_2T - ((t - r) - w)
+    y0 = r - w
+    y1 = (r - y0) - w
+    z = y0 * y0
+    zz = z * z
+    v = z * y0
+    rs = _KS[1] + z * (_KS[2] + z * _KS[3]) + z * zz * (_KS[4] + z * _KS[5])
+    s = y0 - ((z * (0.5 * y1 - v * rs) - y1) - v * _KS[0])
+    rc = z * (_KC[0] + z * (_KC[1] + z * _KC[2])) + zz * zz * (_KC[3] + z * (_KC[4] + z * _KC[5]))
+    hz = 0.5 * z
+    one_minus = 1.0 - hz
+    c = one_minus + (((1.0 - one_minus) - hz) + (z * rc - y0 * y1))
+    q = k - 4.0 * jnp.floor(k * 0.25)  # the quadrant, 0..3
+    sin_x = jnp.where(q == 0, s, jnp.where(q == 1, c, jnp.where(q == 2, -s, -c)))
+    cos_x = jnp.where(q == 0, c, jnp.where(q == 1, -s, jnp.where(q == 2, -c, s)))
+    inside = jnp.abs(x) <= SINCOS_LIMIT
+    return jnp.where(inside, sin_x, jnp.nan), jnp.where(inside, cos_x, jnp.nan)
+
+
+@jax.custom_jvp
+def sincos(x):
+    """(sin x, cos x) for |x| ≤ :data:`SINCOS_LIMIT` (rad), NaN beyond; a few ulp.
+
+    XLA's CPU sine and cosine are calls it cannot vectorise; this is multiply-adds and
+    selects. Its derivative is (cos x, −sin x)·ẋ, from itself.
+    """
+    return _sincos_values(x)
+
+
+@sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    s, c = sincos(x)
+    return (s, c), (c * dx, -s * dx)
+
+
+def sin_wide(x):
+    """sin x for |x| ≤ :data:`SINCOS_LIMIT` (see :func:`sincos`)."""
+    return sincos(x)[0]
+
+
+def cos_wide(x):
+    """cos x for |x| ≤ :data:`SINCOS_LIMIT` (see :func:`sincos`)."""
+    return sincos(x)[1]

@@ -8,19 +8,27 @@ and rad/s; q1 from the horizontal, q2 relative to link 1.
 
 from __future__ import annotations
 
+from fpijax._fastmath import sincos
 from fpijax._jnp import jnp
 from fpijax._plant import Param, Plant
 
 
+def _trig(q1, q2):
+    """cos q1, sin q2, cos q2, cos(q1 + q2) from two vectorised reductions (XLA's CPU sine
+    and cosine are calls it cannot vectorise: arm2 ran 34× slower than duffing, issue 18)."""
+    sin1, cos1 = sincos(q1)
+    sin2, cos2 = sincos(q2)
+    return cos1, sin2, cos2, cos1 * cos2 - sin1 * sin2
+
+
 def vector_field(s, u, p):
     q1, q2, w1, w2 = s
-    cos2, sin2 = jnp.cos(q2), jnp.sin(q2)
+    cos1, sin2, cos2, c12 = _trig(q1, q2)
     m11 = (p.m1 + p.m2) * p.a1**2 + p.m2 * p.a2**2 + 2.0 * p.m2 * p.a1 * p.a2 * cos2
     m12 = p.m2 * p.a2**2 + p.m2 * p.a1 * p.a2 * cos2
     m22 = p.m2 * p.a2**2
     h = p.m2 * p.a1 * p.a2 * sin2
-    c12 = jnp.cos(q1 + q2)
-    g1 = (p.m1 + p.m2) * p.g * p.a1 * jnp.cos(q1) + p.m2 * p.g * p.a2 * c12
+    g1 = (p.m1 + p.m2) * p.g * p.a1 * cos1 + p.m2 * p.g * p.a2 * c12
     g2 = p.m2 * p.g * p.a2 * c12
     rhs1 = u[0] + h * (2.0 * w1 * w2 + w2 * w2) - g1 - p.b1 * w1
     rhs2 = u[1] - h * w1 * w1 - g2 - p.b2 * w2
