@@ -158,6 +158,11 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
     if exact not in ("raise", "report"):
         raise ValueError(f"exact: got {exact!r}; allowed: 'raise', 'report'")
     enable_x64()
+    if getattr(static, "model", None) is not None:  # a model form: each declaration checked
+        from fpijax._form import floor_params  # as its own model, the model at its own start
+
+        diagnose_params(*floor_params(params, static), exact="raise")
+        params, static = params._replace(model=params.plant), static._replace(model=None)
     plant = static.plant
     probe = _probe_jit()
     floor = params._replace(plant=params.model)  # the model's own run (the exact-model floor)
@@ -555,6 +560,8 @@ def start_ok(params, static, axes) -> np.ndarray:
     from fpijax._precision import enable_x64
 
     enable_x64()
+    if getattr(static, "model", None) is not None:  # a model form: the plant's own force need
+        params, axes = params._replace(model=params.plant), axes._replace(model=axes.plant)
     raw = _probe_batched_jit()(params, probe_key(static), axes)
     raw = {k: np.asarray(v) for k, v in raw.items()}
     force = first_force(raw, params.controller.lambdas, static.plant.inputs)

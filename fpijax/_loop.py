@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from fpijax._cycle import ControllerMemory, control_cycle, initial_memory
+from fpijax._form import model_plant, state_picker
 from fpijax._kinematic import coefficients
 from fpijax._lie import derivations
 from fpijax._metrics import safe_norm
@@ -227,6 +228,10 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     kind = KINDS[static.nominal]
     law = get_law(static.law)
     ops = derivations(plant, static.closed_form)
+    model = model_plant(static)
+    if model is not plant:  # a model form (SPEC §9.2): Q̂ from its declaration, states by name
+        pick, need = state_picker(plant, model), derivations(model, static.closed_form).force_need
+        ops = ops._replace(force_need=lambda s, p: need(pick(s), p))
     dt = params.simulation.dt
     dtype = params.simulation.dt.dtype
     r, m = plant.order, plant.inputs

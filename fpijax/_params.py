@@ -36,7 +36,7 @@ class RunParams(NamedTuple):
     """Everything array-valued that one closed-loop run needs."""
 
     plant: Any  # plant.param_type: the exact plant
-    model: Any  # plant.param_type: the approximate model (plant-only parameters at 0)
+    model: Any  # the model type's param_type: the approximate model (plant-only ones at 0)
     nominal: Any  # the nominal kind's parameters; (m,) leaves for vector keys when m > 1
     controller: ControllerParams
     simulation: SimulationParams
@@ -53,6 +53,7 @@ class Static(NamedTuple):
     plant: Any  # the Plant declaration (hashed by identity)
     nominal: str  # nominal kind
     closed_form: bool = True  # use the plant's closed forms where it has them
+    model: Any = None  # the model's Plant declaration where model.type differs (SPEC §9.2)
 
 
 def _f(x):
@@ -65,8 +66,9 @@ def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
     m, r = plant_type.inputs, plant_type.order
     names = plant_type.params
     plant = plant_type.param_type(*(_f(config.plant[k]) for k in names))
-    model = plant_type.param_type(
-        *(_f(config.model[k]) if k in config.model else _f(0.0) for k in names)
+    model_type = config.model_type
+    model = model_type.param_type(
+        *(_f(config.model[k]) if k in config.model else _f(0.0) for k in model_type.params)
     )
     shape = (m,) if (m > 1 and kind.vector_keys) else ()
     nominal = kind.param_type(
@@ -88,7 +90,7 @@ def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
     initial = _f([np.nan if config.initial[k] is None else config.initial[k]
                   for k in plant_type.states])
     static = Static(config.n_cycles, si.substeps, co.response, co.law, plant_type, kind.name,
-                    closed_form)
+                    closed_form, model=None if model_type is plant_type else model_type)
     return RunParams(plant, model, nominal, controller, simulation, initial), static
 
 

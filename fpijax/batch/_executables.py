@@ -138,7 +138,8 @@ def entry_key(args, static, axes) -> Key | None:
         return None
     from fpijax._plant import is_shipped
 
-    if not is_shipped(static.plant):
+    model = getattr(static, "model", None)  # a model form's declaration (SPEC §9.2)
+    if not is_shipped(static.plant) or (model is not None and not is_shipped(model)):
         return None
     from fpijax.batch._cache import signing_key
 

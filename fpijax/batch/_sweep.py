@@ -372,6 +372,14 @@ def evaluate_with_floors(
     """
     # The doctor's probe starts JAX: ask for the devices first, or the sweep gets one.
     request_cpu_devices(kwargs.get("devices"))
+    if config.model_type is not config.plant_type:  # a model form: its floor is another program
+        from fpijax.batch._form_floor import evaluate_with_form_floors
+
+        return evaluate_with_form_floors(
+            config, values, batch_size, extra_floor, doctor=doctor, evaluate_points=evaluate_points,
+            check_plant=_check_plant, floor_values=floor_values, start_failed=_start_failed,
+            **kwargs,
+        )
     size = len(next(iter(values.values()))) if values else 1
     floors = floor_values(config, values)
     if extra_floor is not None:

@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from fpijax._filekind import file_kind
+from fpijax._form import form_problem
 from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
 from fpijax._nominal import KINDS
 from fpijax._plant import Plant, get_plant, plant_types, register
@@ -272,15 +273,21 @@ def _nominal_span(kind, key: str, unit: str) -> Span:
     return Span(*given, unit=unit)
 
 
-def schema(plant: Plant, nominal_kind: str) -> dict[str, KeySpec]:
-    """Every key of a config of this plant type and nominal kind, with its default."""
+def schema(plant: Plant, nominal_kind: str, model: Plant | None = None) -> dict[str, KeySpec]:
+    """Every key of a config of this plant type, nominal kind and model type (default: the
+    plant type), with its default."""
+    model = plant if model is None else model
     out: dict[str, KeySpec] = {}
     units = _units(plant)
     out["plant.type"] = KeySpec(
         "plant.type", plant.name, "str", _choice(*plant_types()), "", "plant type"
     )
-    for section in ("plant", "model"):
-        for name, param in plant.params.items():
+    out["model.type"] = KeySpec(
+        "model.type", plant.name, "str", _choice(*plant_types()), "",
+        "the plant declaration the controller's model uses (a model form)",
+    )
+    for section, owner in (("plant", plant), ("model", model)):
+        for name, param in owner.params.items():
             if section == "model" and param.plant_only:
                 continue
             out[f"{section}.{name}"] = KeySpec(
@@ -396,6 +403,11 @@ class Config:
     def plant_type(self) -> Plant:
         """The :class:`~fpijax.Plant` declaration named by ``plant.type``."""
         return get_plant(self.plant["type"])
+
+    @property
+    def model_type(self) -> Plant:
+        """The declaration named by ``model.type`` (SPEC §9.2; default ``plant.type``)."""
+        return get_plant(self.model.get("type", self.plant["type"]))
 
     @property
     def nominal_kind(self):
@@ -605,23 +617,39 @@ def _section_mapping(name: str, raw: Any) -> Mapping:
     return raw
 
 
-def _resolve_plant(raw_plant: Mapping) -> Plant:
+def _resolve_plant(raw_plant: Mapping, key: str = "plant.type") -> Plant:
     name = raw_plant.get("type", DEFAULT_PLANT)
     if isinstance(name, Plant):  # the Python API may pass a declaration itself
         try:
             return register(name)
         except ValueError as exc:
-            raise ConfigError(f"plant.type: {exc}") from None
+            raise ConfigError(f"{key}: {exc}") from None
     if not isinstance(name, str):
-        raise ConfigError(f"plant.type: got {describe(name)}; allowed: a string naming a plant")
+        raise ConfigError(f"{key}: got {describe(name)}; allowed: a string naming a plant")
     try:
         return get_plant(name)
     except KeyError:
         raise ConfigError(
-            f"plant.type: got {describe(name)}; allowed: one of "
+            f"{key}: got {describe(name)}; allowed: one of "
             + ", ".join(repr(t) for t in plant_types())
             + " (installed packages add plants under the entry-point group 'fpijax.plants')"
         ) from None
+
+
+def _resolve_model(plant: Plant, raw_model: Mapping) -> Plant:
+    """The ``model.type`` declaration, refused (naming it) where it cannot model ``plant``."""
+    name = raw_model.get("type", plant.name)
+    if name == plant.name or name is plant:
+        return plant
+    model = _resolve_plant({"type": name}, key="model.type")
+    problem = form_problem(plant, model)
+    if problem:
+        raise ConfigError(
+            f"model.type: got {describe(model.name)}; it cannot be the model of plant.type "
+            f"{plant.name!r}: {problem}; allowed: a plant type with the same input and output "
+            "count, the same relative order and states the plant has"
+        )
+    return model
 
 
 def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> str:
@@ -648,8 +676,9 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
                 )
             raise ConfigError(
                 f"{_key(dotted)}: unknown key (value {describe(value)})"
-                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for plant.type "
-                f"{plant.name!r}: {', '.join(allowed)}"
+                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for "
+                f"{'model' if name == 'model' else 'plant'}.type {plant.name!r}: "
+                f"{', '.join(allowed)}"
             )
         values[key] = coerce(keys[dotted], value)
     out = {}
@@ -718,8 +747,12 @@ def from_dict(raw: Mapping | None) -> Config:
     if not isinstance(sections["plant"].get("type", ""), str):
         sections["plant"] = {**sections["plant"], "type": plant.name}
     kind = _resolve_kind(plant, sections["nominal"])
-    keys = schema(plant, kind)
-    built = {name: _build_section(name, sections[name], keys, plant) for name in SECTIONS}
+    model = _resolve_model(plant, sections["model"])
+    if "type" in sections["model"] and not isinstance(sections["model"]["type"], str):
+        sections["model"] = {**sections["model"], "type": model.name}
+    keys = schema(plant, kind, model)
+    built = {name: _build_section(name, sections[name], keys, model if name == "model" else plant)
+             for name in SECTIONS}
     reserved = {}
     for section in RESERVED:
         if raw.get(section) is not None:
@@ -1128,6 +1161,8 @@ def _resolved_raw(config: Config, overrides: Mapping[str, Any]) -> dict:
     raw = config.to_dict()
     if new_type != config.plant["type"]:
         raw = {k: v for k, v in raw.items() if k not in SECTIONS}
+    elif overrides.get("model.type", raw["model"]["type"]) != raw["model"]["type"]:
+        raw["model"] = {}  # the old model type's resolved values must not stick to the new
     return raw
 
 

@@ -21,7 +21,9 @@ def _trig(q1, q2):
     return cos1, sin2, cos2, cos1 * cos2 - sin1 * sin2
 
 
-def vector_field(s, u, p):
+def dynamics(s, u, p, coriolis: bool = True):
+    """(q1', q2', w1', w2'); without ``coriolis`` the velocity-product vector c is dropped
+    (the arm2_no_coriolis form)."""
     q1, q2, w1, w2 = s
     cos1, sin2, cos2, c12 = _trig(q1, q2)
     m11 = (p.m1 + p.m2) * p.a1**2 + p.m2 * p.a2**2 + 2.0 * p.m2 * p.a1 * p.a2 * cos2
@@ -30,10 +32,18 @@ def vector_field(s, u, p):
     h = p.m2 * p.a1 * p.a2 * sin2
     g1 = (p.m1 + p.m2) * p.g * p.a1 * cos1 + p.m2 * p.g * p.a2 * c12
     g2 = p.m2 * p.g * p.a2 * c12
-    rhs1 = u[0] + h * (2.0 * w1 * w2 + w2 * w2) - g1 - p.b1 * w1
-    rhs2 = u[1] - h * w1 * w1 - g2 - p.b2 * w2
+    if coriolis:
+        rhs1 = u[0] + h * (2.0 * w1 * w2 + w2 * w2) - g1 - p.b1 * w1
+        rhs2 = u[1] - h * w1 * w1 - g2 - p.b2 * w2
+    else:
+        rhs1 = u[0] - g1 - p.b1 * w1
+        rhs2 = u[1] - g2 - p.b2 * w2
     det = m11 * m22 - m12 * m12
     return (w1, w2, (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det)
+
+
+def vector_field(s, u, p):
+    return dynamics(s, u, p)
 
 
 PLANT = Plant(

@@ -1,0 +1,105 @@
+"""The floor of a model-form error (SPEC §9.2): the model controlling itself.
+
+Where ``model.type`` differs from ``plant.type``, a point's floor is another plant type
+(plant.type := model.type, every plant parameter at the model's value, the rest of the
+configuration unchanged), so another compiled program. It runs once per distinct model
+point, beside the points' own program: no per-point cost.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from fpijax._names import RATIO_NAMES
+from fpijax.io._config import Config, from_dict
+
+
+def is_form(config: Config) -> bool:
+    """Whether the config's model is another declaration than its plant."""
+    return config.model_type is not config.plant_type
+
+
+def form_floor_config(config: Config) -> Config:
+    """The model controlling itself: plant.type := model.type, plant.* := model.*."""
+    model = config.model_type
+    raw = config.to_dict()
+    values = {k: v for k, v in raw["model"].items() if k != "type"}
+    raw["plant"] = {"type": model.name, **values}
+    raw["model"] = {"type": model.name, **values}
+    raw["initial"] = {k: v for k, v in raw["initial"].items() if k in model.states}
+    return from_dict(raw)
+
+
+def form_floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict:
+    """Each point's floor in :func:`form_floor_config`'s keys: a swept model.X sets plant.X
+    and model.X there; a swept plant.* is dropped (the floor's plant is the model); an
+    ``initial.*`` of a state the model lacks is dropped; any other key is kept."""
+    model = config.model_type
+    out = {}
+    for key, v in values.items():
+        section, name = key.split(".", 1)
+        if section == "plant" or (section == "initial" and name not in model.states):
+            continue
+        if section == "model":
+            out[f"plant.{name}"] = np.asarray(v, float)
+        out[key] = np.asarray(v, float)
+    return out
+
+
+def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=None, *,
+                              doctor=True, evaluate_points, check_plant, floor_values,
+                              start_failed, **kwargs):
+    """:func:`fpijax.batch._sweep.evaluate_with_floors` for a model-form config: the points
+    in the plant's program, their distinct floors in the model's own (same returns)."""
+    size = len(next(iter(values.values()))) if values else 1
+    # Every plant parameter is batched, as evaluate_with_floors batches them: one program
+    # shape for a run and a sweep, so that they agree bitwise at a point.
+    points = _with_plant_keys(config, values, size)
+    if doctor:
+        check_plant(config, values, points, floor_values(config, values), size)
+    out, timings = evaluate_points(config, points, batch_size, **kwargs)
+    floor_cfg = form_floor_config(config)
+    floors = form_floor_values(config, values)
+    if extra_floor is not None:
+        extra = form_floor_values(config, extra_floor)
+        floors = {k: np.append(floors[k], extra[k]) for k in floors}
+    n = size + (extra_floor is not None)
+    floors = _with_plant_keys(floor_cfg, floors, n)
+    keys = sorted(floors)
+    unique, inverse = np.unique(np.stack([floors[k] for k in keys], axis=1), axis=0,
+                                return_inverse=True)
+    inverse = inverse.reshape(-1)
+    unique_values = {k: unique[:, i] for i, k in enumerate(keys)}
+    floor_kwargs = {k: v for k, v in kwargs.items() if k == "devices"}
+    floor_summary, floor_timings = evaluate_points(
+        floor_cfg, unique_values, batch_size, progress=False, label="form floor",
+        **floor_kwargs,
+    )
+    floor_of = inverse[:size]
+    floor_diverged = np.asarray(floor_summary["diverged"])[floor_of]
+    for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max")):
+        below = np.asarray(floor_summary[metric])[floor_of]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = out[metric] / below
+        out[name] = np.where(floor_diverged, np.nan, ratio)
+    out["floor_diverged"] = floor_diverged
+    out["start_failed"] = start_failed(config, values, out)
+    extra_summary = None
+    if extra_floor is not None:
+        j = inverse[size]
+        extra_summary = {k: np.asarray(v)[j] for k, v in floor_summary.items()}
+    for key in ("compile_seconds", "run_seconds"):
+        timings[key] = timings[key] + floor_timings[key]
+    timings["form_floor"] = {"model_type": config.model_type.name,
+                             "floors": len(unique),
+                             **{k: floor_timings[k] for k in ("compile_seconds", "run_seconds")}}
+    return out, timings, extra_summary
+
+
+def _with_plant_keys(config: Config, values: Mapping, size: int) -> dict:
+    """``values`` with every plant parameter not in it at the config's value (size points)."""
+    out = {f"plant.{n}": np.full(size, float(config.plant[n])) for n in config.plant_type.params}
+    out.update({k: np.asarray(v, float) for k, v in values.items()})
+    return out
