@@ -16,7 +16,7 @@ def form_problem(plant, model) -> str | None:
         return (f"it has {model.inputs} input(s) and output(s), plant.type {plant.name!r} "
                 f"has {plant.inputs}")
     if model.order != plant.order:
-        return (f"its relative order is {model.order}, plant.type {plant.name!r}'s is "
+        return (f"its relative order is {model.order}, that of plant.type {plant.name!r} is "
                 f"{plant.order}")
     missing = [s for s in model.states if s not in plant.states]
     if missing:

@@ -203,3 +203,48 @@ def test_markdown_has_a_row_per_parameter_with_its_band(paper):
     assert len(lines) == 2 + len(paper.rows)
     m1 = next(line for line in lines if line.startswith("| m1 |"))
     assert m1.endswith("| moderate |") and "0.571" in m1
+
+
+# --- model forms beside the parameters (SPEC §8.1, §9.2) --------------------------------
+
+ARM2_SHORT = {"plant": {"type": "arm2"}, "simulation": {"t_end": 2.0}}
+
+
+@pytest.fixture(scope="module")
+def arm2_forms():
+    return fpijax.rank(ARM2_SHORT, forms=["arm2_no_coriolis", "arm2_no_coriolis"])
+
+
+def test_a_form_error_ranks_beside_the_parameters(arm2_forms):
+    keys = [r.key for r in arm2_forms.rows]
+    assert keys.count("model.type=arm2_no_coriolis") == 1  # one row, one floor per form
+    assert {"plant.m1", "plant.m2", "plant.a1"} <= set(keys)
+    form = row(arm2_forms, "model.type=arm2_no_coriolis")
+    assert form.form and form.E10 == form.E50
+    assert "model.type=arm2_no_coriolis" in arm2_forms.table()
+    assert arm2_forms.to_dict()["rows"][keys.index(form.key)]["form"] is True
+
+
+def test_a_form_errors_E_is_its_excess_over_the_form_controlling_itself(arm2_forms):
+    form = row(arm2_forms, "model.type=arm2_no_coriolis")
+    alone = fpijax.run(ARM2_SHORT, **{"model.type": "arm2_no_coriolis"}).summary
+    floor = fpijax.run(ARM2_SHORT, **{"plant.type": "arm2_no_coriolis"}).summary
+    np.testing.assert_allclose(form.E10, alone["mismatch_rel"] - floor["mismatch_rel"],
+                               rtol=1e-9)
+    np.testing.assert_allclose(form.ratio[STEPS[0]],
+                               alone["sigma_d_max"] / floor["sigma_d_max"], rtol=1e-12)
+    expected = ("identify precisely" if form.E10 >= 1 else
+                "can stay rough" if form.E10 < 0.1 else "moderate")
+    assert form.band == expected
+    fixed = fpijax.run(ARM2_SHORT, **{"model.type": "arm2_no_coriolis",
+                                      "controller.adaptive": False}).summary
+    np.testing.assert_allclose(form.error_fixed, fixed["error_max"], rtol=1e-12)
+
+
+def test_rank_refuses_a_form_that_cannot_model_the_plant():
+    from fpijax.io._config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"model\.type: got 'duffing'"):
+        fpijax.rank(ARM2_SHORT, forms=["duffing"])
+    with pytest.raises(ConfigError, match=r"rank steps the plant's own parameters"):
+        fpijax.rank({**ARM2_SHORT, "model": {"type": "arm2_no_coriolis"}})

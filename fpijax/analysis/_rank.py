@@ -31,6 +31,14 @@ measured steps give E. A step that cannot start, diverged or overflowed caps the
 needs evidence. Where the nominal demands no response (y_N^(r) ≡ 0, a constant setpoint),
 mismatch_rel is NaN and the band falls back on the ratio (≥ 10 at ±10 %: precise; < 3 at
 ±50 %: rough), with that caveat in the table.
+
+**Model forms beside the parameters** (``forms=["arm2_no_coriolis"]``, SPEC §9.2). Each named
+plant type is a row ``model.type=<name>``: the exact plant at the model's values, controlled
+through that model form (its parameters at the config's model values where the names match,
+else at the form's defaults). A form error has no relative step: its E is the excess itself,
+E = mismatch_rel(form) − mismatch_rel(the form controlling itself), the same number in E10 and
+E50, with the same bands. Its ratio is over that floor too. Each distinct form is one more
+pair of compiled programs (the form and its floor), run once however many steps there are.
 """
 
 from __future__ import annotations
@@ -92,6 +100,7 @@ class RankRow:
     fixed_diverged: bool
     band: str
     basis: str  # what the band rests on, in words
+    form: bool = False  # a model-form row (model.type=<name>): one measurement, no steps
 
     @property
     def score(self) -> float:
@@ -163,12 +172,13 @@ class RankResult:
         ]
         lines = []
         for r in self.rows:
-            cells = [_cell(r.ratio[s], r.status[s]) for s in STEPS]
+            cells = _cells(r)
             fixed = "diverged" if r.fixed_diverged else _num(r.error_fixed, ".2e")
             lines.append(
                 [
                     r.key.removeprefix("plant."),
                     r.unit or "-",
+                    "form" if r.form else
                     f"{r.model_value:g}" + (" (abs. steps)" if r.absolute else ""),
                     *cells,
                     _num(r.E10, ".3g"),
@@ -196,6 +206,11 @@ class RankResult:
             f"bands: identify precisely if {lead[0]}; can stay rough if {lead[1]}, a ±50 % step "
             f"was measured and no step {', '.join(BROKEN)}; moderate between",
         ]
+        if any(r.form for r in self.rows):
+            legend.append(
+                "model.type=<form>: a model-form error, no step: its ratio is over the form "
+                "controlling itself, and E10 = E50 = its mismatch_rel excess over that floor"
+            )
         notes = []
         for status in STATUSES[1:]:
             where = [f"{r.key.removeprefix('plant.')} {_step_label(s)}"
@@ -216,7 +231,7 @@ class RankResult:
         for r in self.rows:
             fixed = "diverged" if r.fixed_diverged else _num(r.error_fixed, ".2e")
             cells = [r.key.removeprefix("plant."), r.unit or "—", _num(r.E10, ".3g"),
-                     _num(r.E50, ".3g"), *[_cell(r.ratio[s], r.status[s]) for s in STEPS],
+                     _num(r.E50, ".3g"), *_cells(r),
                      f"{_num(r.error_adaptive, '.2e')} / {fixed}", r.band]
             lines.append("| " + " | ".join(cells) + " |")
         return "\n".join(lines)
@@ -254,6 +269,7 @@ class RankResult:
                         "fixed_diverged": r.fixed_diverged,
                         "band": r.band,
                         "basis": r.basis,
+                        "form": r.form,
                     }
                     for r in self.rows
                 ],
@@ -393,6 +409,13 @@ def _num(x: float, spec: str) -> str:
     return format(x, spec) if np.isfinite(x) else "-"
 
 
+def _cells(r: RankRow) -> list[str]:
+    """The per-step cells of a row; a form row has one measurement, shown once."""
+    if r.form:
+        return [_cell(r.ratio[STEPS[0]], r.status[STEPS[0]]) + " (form)"] + [""] * (len(STEPS) - 1)
+    return [_cell(r.ratio[s], r.status[s]) for s in STEPS]
+
+
 def _cell(ratio: float, status: str) -> str:
     if status == "measured":
         return f"{ratio:.3g}"
@@ -401,11 +424,12 @@ def _cell(ratio: float, status: str) -> str:
     return MARKS[status]
 
 
-def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
+def rank(config=None, *, batch_size: int = 4096, forms=(), **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
     **Arguments:** ``config``: a YAML path, a mapping or a Config; keyword overrides use
-    ``section__key`` as in :func:`fpijax.run`; ``batch_size``: points per compiled call.
+    ``section__key`` as in :func:`fpijax.run`; ``batch_size``: points per compiled call;
+    ``forms``: plant types to rank as model forms beside the parameters (module docstring).
 
     **Returns:** a :class:`RankResult` (``table()``, ``to_dict()``, ``csv()``, ``plot()``,
     ``save(out)``). The module docstring gives the steps, statuses and bands.
@@ -414,6 +438,7 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
 
     start = time.perf_counter()
     cfg = load_config(config, normalize_overrides(overrides))
+    forms = _form_names(cfg, forms)
     plant = cfg.plant_type
     names = plant.model_params
     floor = {f"plant.{k}": model_value(cfg, f"plant.{k}") for k in plant.params}
@@ -487,6 +512,8 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
                 basis=basis,
             )
         )
+    for name in forms:
+        rows.append(_form_row(cfg, name, floor, batch_size, by_ratio, timings))
     order = {b: i for i, b in enumerate(BANDS)}
     rows.sort(key=lambda r: (order[r.band], -r.score if np.isfinite(r.score) else np.inf))
     info = {
@@ -498,3 +525,54 @@ def rank(config=None, *, batch_size: int = 4096, **overrides) -> RankResult:
         "run_seconds": timings["run_seconds"],
     }
     return RankResult(cfg, rows, info)
+
+
+def _form_names(cfg: Config, forms) -> list[str]:
+    """The distinct form names, each checked as a ``model.type`` of the config's plant."""
+    from fpijax.io._config import ConfigError
+
+    if cfg.model_type is not cfg.plant_type:
+        raise ConfigError(
+            f"model.type: got {cfg.model_type.name!r}; rank steps the plant's own parameters "
+            f"with model.type = plant.type ({cfg.plant_type.name!r}); rank a form with "
+            f"forms=[{cfg.model_type.name!r}]"
+        )
+    if isinstance(forms, str) or not all(isinstance(f, str) for f in forms):
+        raise ConfigError(f"forms: got {forms!r}; allowed: a list of plant type names")
+    names = list(dict.fromkeys(forms))  # one row, and one floor, per distinct form
+    for name in names:
+        cfg.replace({"model.type": name})  # refused here, naming it, if it cannot be a model
+    return names
+
+
+def _form_row(cfg: Config, name: str, floor: dict, batch_size: int, by_ratio: bool,
+              timings: dict) -> RankRow:
+    """The row of the model form ``name``: the exact plant at the model's values, controlled
+    through the form, adaptive and not; E is the excess over the form's own floor."""
+    from fpijax.batch._sweep import evaluate_with_floors
+
+    form = cfg.replace({"model.type": name}).model_type
+    shared = {f"model.{k}": cfg.model[k] for k in form.model_params if k in cfg.model}
+    form_cfg = cfg.replace({**floor, "model.type": name, **shared})
+    summary, form_timings, form_floor = evaluate_with_floors(
+        form_cfg, {"controller.adaptive": np.array([1.0, 0.0])}, batch_size,
+        extra_floor={"controller.adaptive": np.array([1.0])}, progress=False,
+    )
+    for key in ("compile_seconds", "run_seconds"):
+        timings[key] = timings[key] + form_timings[key]
+    status = _status(bool(summary["floor_diverged"][0]), bool(summary["start_failed"][0]),
+                     bool(summary["diverged"][0]), int(summary["overflow"][0]))
+    ratio = float(summary["sigma_d_ratio"][0])
+    rel = float(summary["mismatch_rel"][0])
+    excess = ratio if by_ratio else rel - float(form_floor["mismatch_rel"])
+    e = excess if status == "measured" else float("nan")
+    band, basis = _band(dict.fromkeys(STEPS, status), e, e, by_ratio)
+    basis = basis.replace("E10 = ", "E = ").replace("E50 = ", "E = ")
+    return RankRow(
+        key=f"model.type={name}", unit="", model_value=float("nan"), absolute=False,
+        values=dict.fromkeys(STEPS, float("nan")), status=dict.fromkeys(STEPS, status),
+        ratio=dict.fromkeys(STEPS, ratio), mismatch_rel=dict.fromkeys(STEPS, rel),
+        elasticity=dict.fromkeys(STEPS, e), E10=e, E50=e, worst=None,
+        error_adaptive=float(summary["error_max"][0]), error_fixed=float(summary["error_max"][1]),
+        fixed_diverged=bool(summary["diverged"][1]), band=band, basis=basis, form=True,
+    )
