@@ -6,4 +6,4 @@ description: >
 plant: {type: bergman}
 model: {type: bergman_linear}
 sweep:
-  initial.M: {start: 0.0, stop: 6.0, num: 7}   # the meal: glucose appearance at t = 0
+  nominal.target: {start: 60.0, stop: 130.0, num: 8}   # mg/dL, from 140 (the basal Gb)

@@ -147,17 +147,18 @@ def test_a_sweep_runs_one_form_floor_per_distinct_model():
     base = {"plant": {"type": "arm2"}, "model": {"type": "arm2_no_coriolis"},
             "simulation": {"t_end": 0.2}}
     cfg = load_config(base)
-    m2 = np.array([0.8, 1.0, 1.3])
+    m2 = np.linspace(0.8, 1.3, 3)
     _, timings, _ = evaluate_with_floors(cfg, {"plant.m2": m2}, progress=False)
     assert timings["form_floor"]["floors"] == 1
     out, timings, _ = evaluate_with_floors(cfg, {"model.m2": m2}, progress=False)
     assert timings["form_floor"]["floors"] == 3
     # Each point's ratio is over its own model's floor: that model controlling itself.
-    at = fpijax.run({**base, "plant": {"type": "arm2_no_coriolis", "m2": 1.3}}).summary
+    at = fpijax.run({**base, "plant": {"type": "arm2_no_coriolis", "m2": 1.3},
+                     "model": {"type": "arm2_no_coriolis", "m2": 1.3}}).summary
     alone = fpijax.run({**base, "model": {"type": "arm2_no_coriolis", "m2": 1.3}}).summary
     np.testing.assert_allclose(out["sigma_d_ratio"][2], alone["sigma_d_max"] / at["sigma_d_max"],
                                rtol=1e-12)
     np.testing.assert_allclose(out["sigma_d_max"][2], alone["sigma_d_max"], rtol=1e-12)
     # Through fpijax.sweep, the same points.
-    swept = fpijax.sweep({**base, "sweep": {"model.m2": m2.tolist()}})
+    swept = fpijax.sweep({**base, "sweep": {"model.m2": {"start": 0.8, "stop": 1.3, "num": 3}}})
     np.testing.assert_allclose(swept.summary["sigma_d_ratio"], out["sigma_d_ratio"], rtol=1e-12)
