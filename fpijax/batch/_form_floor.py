@@ -26,7 +26,8 @@ def form_floor_config(config: Config) -> Config:
     model = config.model_type
     raw = config.to_dict()
     values = {k: v for k, v in raw["model"].items() if k != "type"}
-    raw["plant"] = {"type": model.name, **values}
+    only = {k: 0.0 for k, v in model.params.items() if v.plant_only}  # SPEC §8: at 0
+    raw["plant"] = {"type": model.name, **only, **values}
     raw["model"] = {"type": model.name, **values}
     raw["initial"] = {k: v for k, v in raw["initial"].items() if k in model.states}
     return from_dict(raw)
