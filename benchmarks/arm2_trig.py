@@ -1,6 +1,7 @@
 """arm2's cycles/s through the public API, with XLA's sine and cosine against the vectorised
-ones of fpijax/_fastmath.py (and duffing for scale), in one run (issue 18 item 6): ``fpijax.sweep`` over plant.m2 =
-linspace(0.5, 2, N) at t_end 1 s on one device, best of 3 after a warm-up. Prints JSON.
+ones of fpijax/_fastmath.py (and duffing for scale), in one run (issue 18 item 6):
+``fpijax.sweep`` over plant.m2 = linspace(0.5, 2, N) at t_end 1 s on one device, best of 3
+after a warm-up. Prints JSON.
 
     PYTHONPATH=. python benchmarks/arm2_trig.py [N]
 """
