@@ -8,7 +8,6 @@ and rad/s; q1 from the horizontal, q2 relative to link 1.
 
 from __future__ import annotations
 
-from fpijax._fastmath import sincos
 from fpijax._jnp import jnp
 from fpijax._plant import Param, Plant
 
@@ -16,6 +15,8 @@ from fpijax._plant import Param, Plant
 def _trig(q1, q2):
     """cos q1, sin q2, cos q2, cos(q1 + q2) from two vectorised reductions (XLA's CPU sine
     and cosine are calls it cannot vectorise: arm2 ran 34× slower than duffing, issue 18)."""
+    from fpijax._fastmath import sincos  # imports JAX: declaring the plant must not
+
     sin1, cos1 = sincos(q1)
     sin2, cos2 = sincos(q2)
     return cos1, sin2, cos2, cos1 * cos2 - sin1 * sin2
