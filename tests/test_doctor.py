@@ -298,6 +298,9 @@ def test_every_shipped_plant_passes_the_doctor_at_its_defaults(name):
         "duffing": lambda: 1.0 / p["m"],
         "arm2": lambda: _arm2_inverse_mass(s["q2"], p),
         "bergman": lambda: -s["G"] * p["p3"] / p["VI"],
+        # The model forms (SPEC §9.2): M(q) is kept; X·G linearised to X·Gb.
+        "arm2_no_coriolis": lambda: _arm2_inverse_mass(s["q2"], p),
+        "bergman_linear": lambda: -p["Gb"] * p["p3"] / p["VI"],
     }[name]()
     np.testing.assert_allclose(B, expected, rtol=1e-8)
     lines = d.lines()
