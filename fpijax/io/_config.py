@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Any
 
 from fpijax._filekind import file_kind
+from fpijax._form import form_problem
 from fpijax._kinematic import DEFAULT as DEFAULT_KINEMATIC
 from fpijax._kinematic import Kinematic, get_kinematic, kinematic_names
 from fpijax._law import Law, get_law, law_names
@@ -260,18 +261,23 @@ def _declared_keys(decl, section: str, units, overrides) -> dict[str, KeySpec]:
 
 
 def schema(plant: Plant, nominal_kind: str | Nominal, law: Law | None = None,
-           kinematic: Kinematic | None = None) -> dict[str, KeySpec]:
-    """Every key of a config of this plant type, nominal kind, law and kinematic design
-    (by default the default ones), with its default."""
+           kinematic: Kinematic | None = None, model: Plant | None = None) -> dict[str, KeySpec]:
+    """Every key of a config of this plant type, nominal kind, law, kinematic design and model
+    type (by default the default ones; the model's: the plant type), with its default."""
     law = get_law(DEFAULT_LAW) if law is None else law
     kinematic = get_kinematic(DEFAULT_KINEMATIC) if kinematic is None else kinematic
+    model = plant if model is None else model
     out: dict[str, KeySpec] = {}
     units = _units(plant)
     out["plant.type"] = KeySpec(
         "plant.type", plant.name, "str", _choice(*plant_types()), "", "plant type"
     )
-    for section in ("plant", "model"):
-        for name, param in plant.params.items():
+    out["model.type"] = KeySpec(
+        "model.type", plant.name, "str", _choice(*plant_types()), "",
+        "the plant declaration the controller's model uses (a model form)",
+    )
+    for section, owner in (("plant", plant), ("model", model)):
+        for name, param in owner.params.items():
             if section == "model" and param.plant_only:
                 continue
             out[f"{section}.{name}"] = KeySpec(
@@ -398,6 +404,11 @@ class Config:
     def plant_type(self) -> Plant:
         """The :class:`~fpijax.Plant` declaration named by ``plant.type``."""
         return get_plant(self.plant["type"])
+
+    @property
+    def model_type(self) -> Plant:
+        """The declaration named by ``model.type`` (SPEC §9.2; default ``plant.type``)."""
+        return get_plant(self.model.get("type", self.plant["type"]))
 
     @property
     def law(self) -> Law:
@@ -618,23 +629,39 @@ def _section_mapping(name: str, raw: Any) -> Mapping:
     return raw
 
 
-def _resolve_plant(raw_plant: Mapping) -> Plant:
+def _resolve_plant(raw_plant: Mapping, key: str = "plant.type") -> Plant:
     name = raw_plant.get("type", DEFAULT_PLANT)
     if isinstance(name, Plant):  # the Python API may pass a declaration itself
         try:
             return register(name)
         except ValueError as exc:
-            raise ConfigError(f"plant.type: {exc}") from None
+            raise ConfigError(f"{key}: {exc}") from None
     if not isinstance(name, str):
-        raise ConfigError(f"plant.type: got {describe(name)}; allowed: a string naming a plant")
+        raise ConfigError(f"{key}: got {describe(name)}; allowed: a string naming a plant")
     try:
         return get_plant(name)
     except KeyError:
         raise ConfigError(
-            f"plant.type: got {describe(name)}; allowed: one of "
+            f"{key}: got {describe(name)}; allowed: one of "
             + ", ".join(repr(t) for t in plant_types())
             + " (installed packages add plants under the entry-point group 'fpijax.plants')"
         ) from None
+
+
+def _resolve_model(plant: Plant, raw_model: Mapping) -> Plant:
+    """The ``model.type`` declaration, refused (naming it) where it cannot model ``plant``."""
+    name = raw_model.get("type", plant.name)
+    if name == plant.name or name is plant:
+        return plant
+    model = _resolve_plant({"type": name}, key="model.type")
+    problem = form_problem(plant, model)
+    if problem:
+        raise ConfigError(
+            f"model.type: got {describe(model.name)}; it cannot be the model of plant.type "
+            f"{plant.name!r}: {problem}; allowed: a plant type with the same input and output "
+            "count, the same relative order and states the plant has"
+        )
+    return model
 
 
 def _resolve_declaration(controller: dict, key: str, default: str, cls: type, get, names,
@@ -699,8 +726,9 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
             raise ConfigError(
                 f"{_key(dotted)}: unknown key (value {describe(value)})"
                 f"{_owner(key, raw) if name == 'controller' else ''}"
-                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for plant.type "
-                f"{plant.name!r}: {', '.join(allowed)}"
+                f"{_did_you_mean(key, allowed)}; allowed keys in '{name}' for "
+                f"{'model' if name == 'model' else 'plant'}.type {plant.name!r}: "
+                f"{', '.join(allowed)}"
             )
         values[key] = coerce(keys[dotted], value)
     out = {}
@@ -810,8 +838,12 @@ def from_dict(raw: Mapping | None) -> Config:
             f"under controller.kinematic {kinematic.name!r} (a list of r + 1 poles is "
             "backstepping's)"
         )
-    keys = schema(plant, kind, law, kinematic)
-    built = {name: _build_section(name, sections[name], keys, plant) for name in SECTIONS}
+    model = _resolve_model(plant, sections["model"])
+    if "type" in sections["model"] and not isinstance(sections["model"]["type"], str):
+        sections["model"] = {**sections["model"], "type": model.name}
+    keys = schema(plant, kind, law, kinematic, model)
+    built = {name: _build_section(name, sections[name], keys, model if name == "model" else plant)
+             for name in SECTIONS}
     reserved = {}
     for section in RESERVED:
         if raw.get(section) is not None:
@@ -1221,6 +1253,8 @@ def _resolved_raw(config: Config, overrides: Mapping[str, Any]) -> dict:
     if new_type != config.plant["type"]:
         raw = {k: v for k, v in raw.items() if k not in SECTIONS}
         return raw
+    if overrides.get("model.type", raw["model"]["type"]) != raw["model"]["type"]:
+        raw["model"] = {}  # the old model type's resolved values must not stick to the new
     # A law or kinematic design of its own: the old one's keys go with it.
     for key, decl in (("law", config.law), ("kinematic", config.kinematic)):
         new = overrides.get(f"controller.{key}", decl.name)

@@ -12,20 +12,39 @@ from fpijax._jnp import jnp
 from fpijax._plant import Param, Plant
 
 
-def vector_field(s, u, p):
+def _trig(q1, q2):
+    """cos q1, sin q2, cos q2, cos(q1 + q2) from two vectorised reductions (XLA's CPU sine
+    and cosine are calls it cannot vectorise: arm2 ran 34× slower than duffing, issue 18)."""
+    from fpijax._fastmath import sincos  # imports JAX: declaring the plant must not
+
+    sin1, cos1 = sincos(q1)
+    sin2, cos2 = sincos(q2)
+    return cos1, sin2, cos2, cos1 * cos2 - sin1 * sin2
+
+
+def dynamics(s, u, p, coriolis: bool = True):
+    """(q1', q2', w1', w2'); without ``coriolis`` the velocity-product vector c is dropped
+    (the arm2_no_coriolis form)."""
     q1, q2, w1, w2 = s
-    cos2, sin2 = jnp.cos(q2), jnp.sin(q2)
+    cos1, sin2, cos2, c12 = _trig(q1, q2)
     m11 = (p.m1 + p.m2) * p.a1**2 + p.m2 * p.a2**2 + 2.0 * p.m2 * p.a1 * p.a2 * cos2
     m12 = p.m2 * p.a2**2 + p.m2 * p.a1 * p.a2 * cos2
     m22 = p.m2 * p.a2**2
     h = p.m2 * p.a1 * p.a2 * sin2
-    c12 = jnp.cos(q1 + q2)
-    g1 = (p.m1 + p.m2) * p.g * p.a1 * jnp.cos(q1) + p.m2 * p.g * p.a2 * c12
+    g1 = (p.m1 + p.m2) * p.g * p.a1 * cos1 + p.m2 * p.g * p.a2 * c12
     g2 = p.m2 * p.g * p.a2 * c12
-    rhs1 = u[0] + h * (2.0 * w1 * w2 + w2 * w2) - g1 - p.b1 * w1
-    rhs2 = u[1] - h * w1 * w1 - g2 - p.b2 * w2
+    if coriolis:
+        rhs1 = u[0] + h * (2.0 * w1 * w2 + w2 * w2) - g1 - p.b1 * w1
+        rhs2 = u[1] - h * w1 * w1 - g2 - p.b2 * w2
+    else:
+        rhs1 = u[0] - g1 - p.b1 * w1
+        rhs2 = u[1] - g2 - p.b2 * w2
     det = m11 * m22 - m12 * m12
     return (w1, w2, (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det)
+
+
+def vector_field(s, u, p):
+    return dynamics(s, u, p)
 
 
 PLANT = Plant(
