@@ -1,5 +1,5 @@
 """arm2's cycles/s through the public API, with XLA's sine and cosine against the vectorised
-ones of fpijax/_fastmath.py (and duffing for scale), in one run (issue 18 item 6):
+ones of fpijax/_fastmath.py (and duffing over plant.m for scale), in one run (issue 18 item 6):
 ``fpijax.sweep`` over plant.m2 = linspace(0.5, 2, N) at t_end 1 s on one device, best of 3
 after a warm-up. Prints JSON.
 
@@ -37,9 +37,9 @@ XLA_ARM2 = fpijax.register(dataclasses.replace(arm2.PLANT, name="bench_arm2_xla_
                                                vector_field=xla_field))
 
 
-def rate(plant_type: str) -> dict:
+def rate(plant_type: str, key: str = "plant.m2") -> dict:
     cfg = {"plant": {"type": plant_type}, "simulation": {"t_end": 1.0},
-           "sweep": {"plant.m2": {"start": 0.5, "stop": 2.0, "num": N}}}
+           "sweep": {key: {"start": 0.5, "stop": 2.0, "num": N}}}
     fpijax.sweep(cfg, devices=1)  # warm-up: compile
     best = None
     for _ in range(3):
@@ -48,10 +48,10 @@ def rate(plant_type: str) -> dict:
         wall = time.perf_counter() - t0
         best = wall if best is None else min(best, wall)
     return {"best_wall_s": best, "cycles_per_s": N * 1000 / best,
-            "sigma_d_max_at_m2_2": float(res.summary["sigma_d_max"][-1])}
+            "sigma_d_max_last": float(res.summary["sigma_d_max"][-1])}
 
 
-before, after, duffing = rate(XLA_ARM2.name), rate("arm2"), rate("duffing")
+before, after, duffing = rate(XLA_ARM2.name), rate("arm2"), rate("duffing", "plant.m")
 print(json.dumps({"points": N, "cycles_per_point": 1000, "devices": 1,
                   "cpu": platform.processor() or platform.machine(),
                   "xla_sin_cos": before, "fastmath_sincos": after, "duffing": duffing,
