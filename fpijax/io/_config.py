@@ -678,7 +678,11 @@ def _resolve_declaration(controller: dict, key: str, default: str, cls: type, ge
     value = controller.get(key, default)
     if isinstance(value, cls):
         try:
-            decl = register_declaration(value)
+            known = get(value.name)
+        except KeyError:
+            known = None
+        try:  # a shipped or known object stays what it is; a new one is registered
+            decl = value if known is value else register_declaration(value)
         except ValueError as exc:
             raise ConfigError(f"controller.{key}: {exc}") from None
         controller[key] = decl.name
