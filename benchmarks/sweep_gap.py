@@ -4,8 +4,10 @@
 partitioned kernel call alone, built as ``benchmarks/throughput.py`` builds it
 (``timing_worker.prepare``: only ``plant.m2`` batched, sharded over all devices, N rounded up
 to a multiple of the device count). Each is
-best of ``--repeats`` after a warm-up; the sweep's wall time is the whole public call, its
-``run`` the manifest's run seconds (the compiled calls and the host work between them).
+best of ``--repeats`` after a warm-up, the two interleaved; the sweep's wall time is the whole
+public call (a second call in the process reuses its compiled programs), its ``run`` the
+manifest's run seconds (the compiled calls and the host work between them); the CPU seconds
+of the process are reported too, as the steadier measure on a shared machine.
 
     PYTHONPATH=. python benchmarks/sweep_gap.py [--points 4095 4096 5000] [--repeats 3]
 
@@ -66,16 +68,21 @@ def main(argv=None) -> int:
             -(-n // devices) * devices, devices,
         )
         jax.block_until_ready(prep.compiled(prep.params))  # warm-up
-        kernel = min(timing_worker.time_runs(prep, args.repeats))
         fpijax.sweep(config)  # warm-up (compiles)
-        walls, runs, compiles = [], [], []
+        # Interleaved, so that a load change on a shared machine hits both alike.
+        kernels, kernel_cpu, walls, cpus, runs, compiles = [], [], [], [], [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            (wall, cpu), = timing_worker.timed_runs(prep, 1)
+            kernels.append(wall)
+            kernel_cpu.append(cpu)
+            c0, t0 = time.process_time(), time.perf_counter()
             res = fpijax.sweep(config)
             walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
             runs.append(res.manifest["run_seconds"])
             compiles.append(res.manifest["compile_seconds"])
         best = int(np.argmin(walls))
+        kernel = min(kernels)
         rows.append({
             "points": n,
             "sweep_wall_s": walls[best],
@@ -84,21 +91,28 @@ def main(argv=None) -> int:
             "kernel_s": kernel,
             "ratio_wall": walls[best] / kernel,
             "ratio_run": min(runs) / kernel,
+            # CPU seconds of this process (all threads): steadier than wall on a shared machine
+            "sweep_cpu_s": min(cpus),
+            "kernel_cpu_s": min(kernel_cpu),
+            "ratio_cpu": min(cpus) / min(kernel_cpu),
             "chunks": res.manifest["chunks"],
             "batch_size": res.manifest["batch_size"],
+            "lanes": res.manifest.get("lanes"),
         })
         print(json.dumps(rows[-1]), flush=True)
     base = next((r for r in rows if r["points"] == 4095), None)
     print(f"\nCPU: {platform.processor() or platform.machine()}, {isa()}, "
           f"{len(jax.devices())} devices, t_end {args.t_end} s, best of {args.repeats}")
     print("| N | sweep s (whole call) | of it compile s | sweep run s | kernel s | "
-          "sweep/kernel | run/kernel | vs 4095 |")
-    print("|---|---|---|---|---|---|---|---|")
+          "sweep/kernel | run/kernel | CPU s sweep/kernel | lanes | vs 4095 (wall, CPU) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        rel = f"{r['sweep_wall_s'] / base['sweep_wall_s']:.2f}" if base else "-"
+        rel = (f"{r['sweep_wall_s'] / base['sweep_wall_s']:.2f}, "
+               f"{r['sweep_cpu_s'] / base['sweep_cpu_s']:.2f}") if base else "-"
         print(f"| {r['points']} | {r['sweep_wall_s']:.3f} | {r['sweep_compile_s']:.3f} | "
               f"{r['sweep_run_s']:.3f} | {r['kernel_s']:.3f} | {r['ratio_wall']:.2f} | "
-              f"{r['ratio_run']:.2f} | {rel} |")
+              f"{r['ratio_run']:.2f} | {r['sweep_cpu_s']:.2f}/{r['kernel_cpu_s']:.2f} = "
+              f"{r['ratio_cpu']:.2f} | {r['lanes']} | {rel} |")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
     return 0

@@ -189,11 +189,16 @@ def evaluate_points(
     # A key with one value for every point is a shared leaf: the program batches only what
     # varies (as the kernel benchmark does), and depends on the points, never on the chunks.
     varying, shared = split_shared(values)
+    if not varying:
+        # One configuration (a run at its floor): every key batched, as in a sweep over them,
+        # so that it matches such a sweep's point to 1e-12 (XLA computes a shared leaf's
+        # terms in scalar code, rounded otherwise).
+        varying, shared = {k: np.full(total, v) for k, v in shared.items()}, {}
     for key, value in shared.items():
         base = replace_dotted(base, key, value)
     if not varying:  # vmap needs one batched leaf
-        key = min(values) if values else f"plant.{next(iter(config.plant_type.params))}"
-        varying = {key: np.full(total, shared[key] if key in shared else _base_value(config, key))}
+        key = f"plant.{next(iter(config.plant_type.params))}"
+        varying = {key: np.full(total, _base_value(config, key))}
     chunk = chunk_points(total, batch_size, mesh.size)
 
     def layout():
