@@ -467,3 +467,17 @@ def test_sel_says_what_it_chose_and_refuses_outside_the_grid(sweep_result):
         sweep_result.sel(m3=1.0)
     assert sweep_result.sel(m2=1.62).selected == {"plant.m2": 1.6}  # within half a step
     assert sweep_result.sel(m2=5.0, strict=False).selected == {"plant.m2": 1.6}
+
+
+def test_a_result_written_before_laws_were_declarations_still_loads(tmp_path, run_result):
+    # Such a config.yaml holds lam and rfpt_K/B/A whichever law ran (the old fixed section).
+    import yaml
+
+    run_result.save(tmp_path / "r")
+    path = tmp_path / "r" / "config.yaml"
+    raw = yaml.safe_load(path.read_text())
+    raw["controller"].update({"rfpt_K": -1.0e4, "rfpt_B": 1.0, "rfpt_A": 5.0e-5})
+    path.write_text(yaml.safe_dump(raw))
+    back = fpijax.load(tmp_path / "r")
+    assert back.summary == run_result.summary
+    assert "rfpt_K" not in back.config.controller and back.config.controller.lam == 0.5

@@ -356,9 +356,27 @@ def _config(path: Path, raw: Any, where: str = "config.yaml") -> Config:
             "mapping fpijax writes there; fpijax never opens a file that a result names"
         )
     try:
-        return load_config(raw)
+        return load_config(_without_fixed_law_keys(raw))
     except ConfigError as exc:
         raise ResultsError(f"{path}/{where}: its config is not valid ({exc})") from None
+
+
+# Before laws were declarations, every config.yaml held both shipped laws' keys, whichever
+# law ran; a law's keys now exist only while it is selected.
+_FIXED_LAW_KEYS = {"lam": "rotation", "rfpt_K": "rfpt", "rfpt_B": "rfpt", "rfpt_A": "rfpt"}
+
+
+def _without_fixed_law_keys(raw: Mapping) -> Mapping:
+    """``raw`` without the shipped laws' keys that a result written by an older fpijax holds
+    for a law it did not run (they were written for every run, and meant nothing there)."""
+    controller = raw.get("controller")
+    if not isinstance(controller, Mapping):
+        return raw
+    law = controller.get("law", "rotation")
+    if law not in ("rotation", "rfpt"):  # no older fpijax wrote any other law
+        return raw
+    kept = {k: v for k, v in controller.items() if _FIXED_LAW_KEYS.get(k, law) == law}
+    return {**raw, "controller": kept} if len(kept) != len(controller) else raw
 
 
 # ---------------------------------------------------------------------------------------
