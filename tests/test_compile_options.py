@@ -33,7 +33,7 @@ def test_this_host_gets_what_its_flags_say():
 
 
 def fake_avx512(monkeypatch):
-    monkeypatch.setattr(executables, "cpu_flags", lambda: AVX512)
+    monkeypatch.setattr(co, "cpu_flags", lambda: AVX512)
     monkeypatch.setattr(co.platform, "machine", lambda: "x86_64")
 
 

@@ -16,10 +16,24 @@ from __future__ import annotations
 
 import json
 import platform
+from functools import lru_cache
+from pathlib import Path
 
 # The option and value that make XLA's CPU code use 512-bit vectors.
 AVX512_OPTIONS = {"xla_cpu_prefer_vector_width": 512}
 _X86 = ("x86_64", "amd64", "i386", "i686")
+
+
+@lru_cache(maxsize=1)
+def cpu_flags() -> str:
+    """The /proc/cpuinfo line of this CPU's flags (the instruction sets a binary may use)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("flags", "Features")):
+                return line
+    except OSError:
+        pass
+    return platform.processor()
 
 
 def choose(flags: str, machine: str = "x86_64") -> dict[str, int]:
@@ -36,8 +50,6 @@ def compile_options(platform_name: str = "cpu") -> dict[str, int]:
     (CPU options only for CPU devices: another backend would refuse them)."""
     if platform_name != "cpu":
         return {}
-    from fpijax.batch._executables import cpu_flags
-
     return choose(cpu_flags(), platform.machine())
 
 

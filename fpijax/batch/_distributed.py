@@ -718,7 +718,8 @@ def preflight_facts(config) -> dict[str, str]:
     """What the processes of a sweep compare before starting (:data:`_FACTS`)."""
     import platform
 
-    from fpijax.batch._executables import build_settings, cpu_flags
+    from fpijax.batch._compile_options import cpu_flags
+    from fpijax.batch._executables import build_settings
     from fpijax.batch._resume import config_hash
 
     return {

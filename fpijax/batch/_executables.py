@@ -61,17 +61,6 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
-@lru_cache(maxsize=1)
-def cpu_flags() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith(("flags", "Features")):
-                return line
-    except OSError:
-        pass
-    return platform.processor()
-
-
 # JAX_* variables that say where things are, not what a program computes.
 _PLACES = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_", "JAX_PLATFORMS", "JAX_COORD")
 
@@ -99,6 +88,8 @@ def build_settings() -> dict[str, str]:
 
 def cpu_digest() -> str:
     """sha256 of the machine type and its CPU flags (the instruction sets a binary may use)."""
+    from fpijax.batch._compile_options import cpu_flags
+
     return hashlib.sha256(f"{platform.machine()} {cpu_flags()}".encode()).hexdigest()
 
 

@@ -55,12 +55,15 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
     """:func:`fpijax.batch._sweep.evaluate_with_floors` for a model-form config: the points
     in the plant's program, their distinct floors in the model's own (same returns)."""
     size = len(next(iter(values.values()))) if values else 1
-    # Every plant parameter is batched, as evaluate_with_floors batches them: one program
-    # shape for a run and a sweep, so that they agree bitwise at a point.
+    # Every plant parameter given: the doctor and start_failed read them (evaluate_points
+    # batches only those that vary).
     points = _with_plant_keys(config, values, size)
+    from fpijax._params import from_config
+
+    prepared = from_config(config)
     if doctor:
-        check_plant(config, values, points, floor_values(config, values), size)
-    out, timings = evaluate_points(config, points, batch_size, **kwargs)
+        check_plant(prepared, values, points, floor_values(config, values), size)
+    out, timings = evaluate_points(config, points, batch_size, prepared=prepared, **kwargs)
     floor_cfg = form_floor_config(config)
     floors = form_floor_values(config, values)
     if extra_floor is not None:
@@ -86,7 +89,7 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
             ratio = out[metric] / below
         out[name] = np.where(floor_diverged, np.nan, ratio)
     out["floor_diverged"] = floor_diverged
-    out["start_failed"] = start_failed(config, values, out)
+    out["start_failed"] = start_failed(prepared, points, out)
     extra_summary = None
     if extra_floor is not None:
         j = inverse[size]
