@@ -11,7 +11,34 @@ asks to replace it. This module imports no JAX.
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Callable
+
+_SCANNED: tuple = (None, None)  # (what sys.path looked like, its entry points)
+
+
+def _path_state() -> tuple:
+    """sys.path with each folder's mtime: installing a distribution changes a folder's."""
+    state = []
+    for entry in sys.path:
+        try:
+            state.append((entry, os.stat(entry or ".").st_mtime_ns))
+        except OSError:
+            state.append((entry, None))
+    return tuple(state)
+
+
+def installed_entry_points():
+    """Every installed entry point, scanned once while sys.path and its folders stay as they
+    are (a scan reads every distribution's metadata: 20 ms a group, five groups a config)."""
+    global _SCANNED
+    state = _path_state()
+    if _SCANNED[0] != state:
+        from importlib.metadata import entry_points
+
+        _SCANNED = (state, entry_points())
+    return _SCANNED[1]
 
 
 class Registry:
@@ -44,9 +71,7 @@ class Registry:
     def _entry_points(self):
         if self.group is None:
             return ()
-        from importlib.metadata import entry_points
-
-        return entry_points(group=self.group)
+        return installed_entry_points().select(group=self.group)
 
     def _installed(self, name: str):
         """(object, where) of the installed entry point ``name``, or (None, None)."""

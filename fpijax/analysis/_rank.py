@@ -424,18 +424,19 @@ def _cell(ratio: float, status: str) -> str:
     return MARKS[status]
 
 
-def rank(config=None, *, batch_size: int = 4096, forms=(), **overrides) -> RankResult:
+def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
     **Arguments:** ``config``: a YAML path, a mapping or a Config; keyword overrides use
-    ``section__key`` as in :func:`fpijax.run`; ``batch_size``: points per compiled call;
+    ``section__key`` as in :func:`fpijax.run`; ``batch_size``: points per compiled call (default the sweep's);
     ``forms``: plant types to rank as model forms beside the parameters (module docstring).
 
     **Returns:** a :class:`RankResult` (``table()``, ``to_dict()``, ``csv()``, ``plot()``,
     ``save(out)``). The module docstring gives the steps, statuses and bands.
     """
-    from fpijax.batch._sweep import evaluate_with_floors, model_value
+    from fpijax.batch._sweep import DEFAULT_BATCH, evaluate_with_floors, model_value
 
+    batch_size = DEFAULT_BATCH if batch_size is None else batch_size
     start = time.perf_counter()
     cfg = load_config(config, normalize_overrides(overrides))
     forms = _form_names(cfg, forms)

@@ -34,7 +34,9 @@ from fpijax.io._config import (
 )
 from fpijax.io._results import SweepResult, summary_to_python
 
-DEFAULT_BATCH = 4096
+# Measured (benchmarks/sweep_gap.py, 2 CPU devices, AVX2): 5000 points in one chunk of 5056
+# lanes ran 0.99x the kernel's one call, in two chunks of 2560 (batch 4096) 1.15x.
+DEFAULT_BATCH = 8192
 # Points per device share are padded to a multiple of this (see evaluate_points).
 LANES = 32
 

@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="N",
-        help="grid points per vmapped chunk (default 4096)",
+        help="grid points per vmapped chunk (default 8192)",
     )
     p.add_argument(
         "--devices",
