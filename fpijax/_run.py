@@ -51,8 +51,8 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     diagnose_params(params, static, exact="raise")  # before simulating: refuse, don't diverge
     start = time.perf_counter()
     # The summary comes from the sweep's own batched program (with the exact-model floor in
-    # the same call), so that a run and a sweep agree bitwise at the same point; the traced
-    # program, fused differently, supplies the traces.
+    # the same call), so that a run and a sweep agree at the same point (to a few ulp: each
+    # batches only the keys that vary in it); the traced program supplies the traces.
     batched, _, _ = evaluate_with_floors(cfg, {}, progress=False, doctor=False)
     options = compile_options(jax.devices()[0].platform)
     if options:  # the sweep's XLA options (AVX-512) for the traced program too

@@ -126,7 +126,8 @@ def test_friction_diverges_without_adaptation_and_is_tracked_with_it():
     n = int(round(s["t_diverged"] / 1e-3))
     tr = plain.traces
     assert np.all(np.isnan(tr["error"][n:])) and np.all(np.isfinite(tr["error"][:n]))
-    assert s["error_max"] == np.max(np.abs(tr["error"][:n]))
+    # The summary is the sweep's batched program, the traces the traced one: a few ulp apart.
+    assert s["error_max"] == pytest.approx(np.max(np.abs(tr["error"][:n])), rel=1e-12)
     assert s["error_max"] <= 1.0
 
 

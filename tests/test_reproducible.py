@@ -1,11 +1,18 @@
-"""Bitwise reproducibility: a point's summaries do not depend on the layout (devices, batch
-size) that computed it, and equal ``fpijax run`` at that point."""
+"""Reproducibility: a point's summaries do not depend on the layout (devices, batch size)
+that computed it, bit for bit, and equal ``fpijax run`` at that point to 1e-10.
+
+A sweep batches only the keys that vary across its points (issue 18: batching all eleven
+two_mass parameters cost 1.26x); a run batches those that differ between it and its floor.
+XLA rounds a shared scalar's terms differently from a batched lane's, so the two programs
+agree to a few ulp (measured: 2e-14 relative for sigma_d_max, 1.2e-12 for a ratio over a
+floor of tiny angles), not bit for bit."""
 
 import json
 import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import fpijax
 from fpijax._names import RESULT_NAMES
@@ -48,7 +55,7 @@ def test_layouts_give_bitwise_equal_summaries():
             ), (layout, name)
 
 
-def test_run_equals_the_sweep_at_the_same_point_bitwise():
+def test_run_equals_the_sweep_at_the_same_point():
     sweep = fpijax.sweep(CONFIG)
     for i, m2 in enumerate(sweep.axes[0].values[::3]):
         for j, b1 in enumerate(sweep.axes[1].values):
@@ -57,5 +64,7 @@ def test_run_equals_the_sweep_at_the_same_point_bitwise():
                 got, want = run[name], sweep.summary[name][3 * i, j]
                 if name == "t_diverged" and got is None:
                     assert np.isnan(want)
+                elif isinstance(got, float):
+                    assert got == pytest.approx(want, rel=1e-10, abs=1e-300), (m2, b1, name)
                 else:
                     assert got == want, (m2, b1, name, got, want)
