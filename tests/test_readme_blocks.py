@@ -20,9 +20,12 @@ import numpy as np
 short = {"plant": {"m2": 1.5}, "simulation": {"t_end": 2.0}}
 plain = fpijax.run(short)
 k1 = fpijax.run({**short, "controller": {"law": RAMPED, "ramp_K": 1.0}})
+def same(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
 report(
-    bitwise=all(np.array_equal(k1.summary[k], plain.summary[k], equal_nan=True)
-                for k in plain.summary),
+    bitwise=all(same(k1.summary[k], plain.summary[k]) for k in plain.summary
+                if k != "wall_seconds"),  # a timing, not a result
     traces=all(np.array_equal(k1.traces[k], plain.traces[k]) for k in ("r_def", "sigma_d")),
     rotation=float(plain.summary["sigma_d_max"]),
     swept=[float(v) for v in ramped.summary["sigma_d_max"]],
