@@ -275,7 +275,11 @@ def test_of_writers_started_at_once_exactly_one_proceeds(tmp_path):
     assert sorted(rc for rc, _ in results) == [0, 2, 2, 2], results
     for rc, text in results:
         if rc == 2:
-            assert "is being written by pid" in text and "fpijax sweep" in text
+            # The holder is named once it has written its details; a writer refused in the
+            # instant before that is told so (both race outcomes are correct refusals).
+            named = "is being written by pid" in text and "fpijax sweep" in text
+            starting = "is being written by another fpijax process (it is starting" in text
+            assert named or starting, text
 
 
 def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path):
