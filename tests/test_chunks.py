@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import fpijax
+from fpijax.batch._floors import distinct_rows
 from fpijax.batch._sweep import (
     LANES,
     SUMMARY_NAMES,
-    _distinct_rows,
     chunk_points,
     evaluate_points,
     split_shared,
@@ -53,7 +53,7 @@ def test_4097_points_take_4160_lanes_not_8192():
 
 def test_distinct_rows_keep_first_appearances_in_order():
     rows = np.array([[1.0, 2.0], [3.0, 4.0], [1.0, 2.0], [0.0, 0.0], [-0.0, 0.0], [3.0, 4.0]])
-    distinct, where = _distinct_rows(rows)
+    distinct, where = distinct_rows(rows)
     # Reference: a dict of the rows' bytes, filled in order.
     seen: dict = {}
     for r in rows:

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fpijax._names import RATIO_NAMES
+from fpijax.batch._floors import add_floor_ratios, distinct_rows
 from fpijax.io._config import Config, from_dict
 
 
@@ -72,23 +72,14 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
     n = size + (extra_floor is not None)
     floors = _with_plant_keys(floor_cfg, floors, n)
     keys = sorted(floors)
-    unique, inverse = np.unique(np.stack([floors[k] for k in keys], axis=1), axis=0,
-                                return_inverse=True)
-    inverse = inverse.reshape(-1)
+    unique, inverse = distinct_rows(np.stack([floors[k] for k in keys], axis=1))
     unique_values = {k: unique[:, i] for i, k in enumerate(keys)}
     floor_kwargs = {k: v for k, v in kwargs.items() if k == "devices"}
     floor_summary, floor_timings = evaluate_points(
         floor_cfg, unique_values, batch_size, progress=False, label="form floor",
         **floor_kwargs,
     )
-    floor_of = inverse[:size]
-    floor_diverged = np.asarray(floor_summary["diverged"])[floor_of]
-    for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max")):
-        below = np.asarray(floor_summary[metric])[floor_of]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = out[metric] / below
-        out[name] = np.where(floor_diverged, np.nan, ratio)
-    out["floor_diverged"] = floor_diverged
+    add_floor_ratios(out, floor_summary, inverse[:size])
     out["start_failed"] = start_failed(prepared, points, out)
     extra_summary = None
     if extra_floor is not None:

@@ -20,9 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from fpijax import _checks as checks
-from fpijax._names import RATIO_NAMES, RESULT_NAMES, SUMMARY_NAMES
+from fpijax._names import RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
 from fpijax.batch._devices import points_mesh, request_cpu_devices
+from fpijax.batch._floors import add_floor_ratios, distinct_rows
 from fpijax.batch._grid import Grid, parse_grid
 from fpijax.batch._progress import Progress
 from fpijax.io._config import (
@@ -493,36 +494,18 @@ def evaluate_with_floors(
         np.stack([np.asarray(points[k], float) for k in keys], axis=1),
         np.stack([np.asarray(floors[k], float) for k in keys], axis=1),
     ])
-    run, where = _distinct_rows(rows)
+    run, where = distinct_rows(rows)
     batch = {k: run[:, i] for i, k in enumerate(keys)}
     summaries, timings = evaluate_points(config, batch, batch_size, prepared=prepared, **kwargs)
     out = {k: v[where[:size]] for k, v in summaries.items()}
     floor_of = where[size:]
-    floor_diverged = summaries["diverged"][floor_of[:size]]
-    for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max")):
-        below = summaries[metric][floor_of[:size]]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = out[metric] / below
-        out[name] = np.where(floor_diverged, np.nan, ratio)
-    out["floor_diverged"] = floor_diverged
+    add_floor_ratios(out, summaries, floor_of[:size])
     out["start_failed"] = _start_failed(prepared, points, out)
     extra_summary = None
     if extra_floor is not None:
         j = floor_of[size]
         extra_summary = {k: v[j] for k, v in summaries.items()}
     return out, timings, extra_summary
-
-
-def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(distinct, where): the distinct rows of ``rows`` (bit for bit) in order of first
-    appearance, and for every row its index in ``distinct``."""
-    rows = np.ascontiguousarray(rows, dtype=np.float64)
-    bits = rows.view(np.dtype((np.void, rows.itemsize * rows.shape[1]))).reshape(-1)
-    _, first, inverse = np.unique(bits, return_index=True, return_inverse=True)
-    order = np.argsort(first)  # first appearances, in row order
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    return rows[first[order]], rank[inverse.reshape(-1)]
 
 
 def _check_plant(prepared, values, points, floors, size: int) -> None:
