@@ -1,7 +1,7 @@
 """Small shared helpers for the tests."""
 
-from fpijax.io._config import load_config
 from fpijax._params import from_config
+from fpijax.io._config import load_config
 
 
 def params_for(**overrides):
@@ -11,3 +11,14 @@ def params_for(**overrides):
 
 def rel(a, b):
     return abs(a - b) / max(abs(b), 1e-300)
+
+
+def fake_distribution(site, module: str, source: str, entry_points: str) -> None:
+    """Lay out an installed distribution in folder ``site``: ``module``.py holding ``source``
+    and a ``.dist-info`` whose entry_points.txt is ``entry_points`` (what pip would write)."""
+    (site / f"{module}.py").write_text(source)
+    info = site / f"{module}-0.1.dist-info"
+    info.mkdir()
+    name = module.replace("_", "-")
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(entry_points)

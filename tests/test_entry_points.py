@@ -13,6 +13,7 @@ import sys
 import textwrap
 
 import pytest
+from helpers import fake_distribution
 
 import fpijax
 from fpijax import _plant
@@ -56,13 +57,8 @@ def _pythonpath(site) -> str:
 
 
 def install_fake_distribution(root):
-    (root / "ep_plants.py").write_text(PLANT_MODULE)
-    info = root / "ep_plants-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-plants\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        "[fpijax.plants]\nep_oscillator = ep_plants:OSCILLATOR\n"
-    )
+    fake_distribution(root, "ep_plants", PLANT_MODULE,
+                      "[fpijax.plants]\nep_oscillator = ep_plants:OSCILLATOR\n")
 
 
 def test_an_installed_plant_is_found_by_plant_type_from_the_cli(tmp_path):
@@ -110,13 +106,8 @@ def fresh_registry(monkeypatch, tmp_path):
     declares ``ep_oscillator`` (module ``ep_order_plants``)."""
     site = tmp_path / "site"
     site.mkdir()
-    (site / "ep_order_plants.py").write_text(PLANT_MODULE)
-    info = site / "ep_order_plants-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-order-plants\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        "[fpijax.plants]\nep_oscillator = ep_order_plants:OSCILLATOR\n"
-    )
+    fake_distribution(site, "ep_order_plants", PLANT_MODULE,
+                      "[fpijax.plants]\nep_oscillator = ep_order_plants:OSCILLATOR\n")
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.delitem(sys.modules, "ep_order_plants", raising=False)
     registry = Registry("plant", fpijax.Plant, _plant.SHIPPED, _plant._shipped_plant,
@@ -221,11 +212,8 @@ BROKEN_MODULE = textwrap.dedent(
 def test_an_installed_broken_plant_is_refused_by_the_cli_without_a_traceback(tmp_path):
     site = tmp_path / "site"
     site.mkdir()
-    (site / "ep_broken_plants.py").write_text(BROKEN_MODULE)
-    info = site / "ep_broken_plants-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-broken-plants\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[fpijax.plants]\nep_broken = ep_broken_plants:BROKEN\n")
+    fake_distribution(site, "ep_broken_plants", BROKEN_MODULE,
+                      "[fpijax.plants]\nep_broken = ep_broken_plants:BROKEN\n")
     config = tmp_path / "broken.yaml"
     config.write_text("plant:\n  type: ep_broken\n")
     env = {**os.environ, "PYTHONPATH": _pythonpath(site)}

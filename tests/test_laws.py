@@ -11,6 +11,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import fake_distribution
 
 import fpijax
 from fpijax._law import get_law
@@ -142,7 +143,8 @@ def test_a_redefined_law_is_refused_and_a_replaced_one_gives_its_own_numbers():
 
 
 def test_register_dispatches_on_the_declaration_s_class():
-    with pytest.raises(TypeError, match="fpijax.Plant, fpijax.Law, fpijax.Kinematic or fpijax.Nominal"):
+    with pytest.raises(TypeError,
+                       match="fpijax.Plant, fpijax.Law, fpijax.Kinematic or fpijax.Nominal"):
         fpijax.register(object())
     from fpijax._kinematic import get_kinematic
 
@@ -191,14 +193,9 @@ def test_an_installed_law_and_kinematic_are_selected_and_swept_from_yaml(tmp_pat
                                                                         monkeypatch):
     site = tmp_path / "site"
     site.mkdir()
-    (site / "ep_controllers.py").write_text(EP_MODULE)
-    info = site / "ep_controllers-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-controllers\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        "[fpijax.laws]\nep_scaled = ep_controllers:SCALED\n"
-        "[fpijax.kinematics]\nep_pd = ep_controllers:PD\n"
-    )
+    fake_distribution(site, "ep_controllers", EP_MODULE,
+                      "[fpijax.laws]\nep_scaled = ep_controllers:SCALED\n"
+                      "[fpijax.kinematics]\nep_pd = ep_controllers:PD\n")
     config = tmp_path / "ep.yaml"
     config.write_text(
         "plant: {type: duffing, k3: 15.0}\n"

@@ -13,6 +13,7 @@ import sys
 import textwrap
 
 import numpy as np
+from helpers import fake_distribution
 
 NOMINAL_MODULE = textwrap.dedent(
     """
@@ -34,11 +35,8 @@ NOMINAL_MODULE = textwrap.dedent(
 
 
 def install(root):
-    (root / "ep_nominals.py").write_text(NOMINAL_MODULE)
-    info = root / "ep_nominals-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: ep-nominals\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[fpijax.nominals]\nep_chirp = ep_nominals:CHIRP\n")
+    fake_distribution(root, "ep_nominals", NOMINAL_MODULE,
+                      "[fpijax.nominals]\nep_chirp = ep_nominals:CHIRP\n")
 
 
 def test_an_installed_nominal_is_selected_from_yaml_by_the_cli(tmp_path):
