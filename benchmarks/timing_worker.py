@@ -77,7 +77,10 @@ def package() -> SimpleNamespace:
         from fpijax import _precision as precision
         from fpijax.batch import _devices as devices
         from fpijax.batch import _sweep as sweep
-        from fpijax.io import _config as config
+        try:
+            from fpijax import config  # a package of its own since the restructure
+        except ImportError:
+            from fpijax.io import _config as config
 
         layout = "redesign"
     else:  # the pre-redesign flat layout; fpijax.sweep there is also a function's name

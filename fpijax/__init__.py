@@ -16,10 +16,11 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 
 __version__ = "0.1.0"
 
-from fpijax._doctor import NominalError as NominalError
-from fpijax._doctor import OrderWarning as OrderWarning
-from fpijax._doctor import PlantError as PlantError
 from fpijax._doctor import diagnose as diagnose
+from fpijax._errors import ConfigError as ConfigError
+from fpijax._errors import NominalError as NominalError
+from fpijax._errors import OrderWarning as OrderWarning
+from fpijax._errors import PlantError as PlantError
 from fpijax._kinematic import Kinematic as Kinematic
 from fpijax._kinematic import kinematic_names as kinematic_names
 from fpijax._law import Law as Law
@@ -41,9 +42,8 @@ from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._sensitivity import SensitivityResult as SensitivityResult
 from fpijax.analysis._sensitivity import sensitivity as sensitivity
 from fpijax.batch._sweep import sweep as sweep
-from fpijax.io._config import Config as Config
-from fpijax.io._config import ConfigError as ConfigError
-from fpijax.io._config import load_config as load_config
+from fpijax.config._config import Config as Config
+from fpijax.config._load import load_config as load_config
 from fpijax.io._results import RunResult as RunResult
 from fpijax.io._results import SweepResult as SweepResult
 from fpijax.io._results import load as load

@@ -25,8 +25,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from fpijax._errors import ConfigError, describe
 from fpijax._filekind import file_kind
-from fpijax.io._config import Config, ConfigError, describe
+from fpijax.config._config import Config
 
 _PATH_KINDS = "a YAML path (str or pathlib.Path), a mapping, a fpijax.Config or None"
 

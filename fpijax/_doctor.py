@@ -37,26 +37,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from fpijax._errors import NominalError, OrderWarning, PlantError
 from fpijax._jnp import jnp
-from fpijax.io._config import ConfigError
 
 # Absent input: a scaled gain below this fraction of the output's largest. Autodiff gives
 # exact zeros where the input is structurally absent; 1e-9 leaves 7 digits for rounding.
 ORDER_RTOL = 1e-9
 # A gain matrix worse conditioned than this leaves under 4 significant digits in B⁻¹.
 COND_MAX = 1e12
-
-
-class PlantError(ConfigError):
-    """A plant declaration, or a plant at its parameters, that fpijax cannot simulate."""
-
-
-class NominalError(ConfigError):
-    """A nominal made from a function that is not C^r over the run (a kink, a jump)."""
-
-
-class OrderWarning(UserWarning):
-    """The exact plant's true relative order differs from the declared (model's) one."""
 
 
 # ---------------------------------------------------------------------------------------

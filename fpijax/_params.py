@@ -1,4 +1,4 @@
-"""Parameter pytrees for one run, built from a validated :class:`~fpijax.io._config.Config`.
+"""Parameter pytrees for one run, built from a validated :class:`~fpijax.config.Config`.
 
 Arrays (anything a sweep may vary) live in :class:`RunParams`; the few shape- or
 program-determining settings live in the hashable :class:`Static`, a static argument of the

@@ -10,14 +10,16 @@ import numpy as np
 
 from fpijax._checks import check_xla_flags, config_source
 from fpijax._precision import enable_x64
-from fpijax.io._config import Config, check_resources, load_config, normalize_overrides
+from fpijax.config._config import Config
+from fpijax.config._load import load_config, normalize_overrides
+from fpijax.config._resources import check_resources
 from fpijax.io._results import RunResult, summary_to_python
 
 
 def run(config: str | Path | Mapping | Config | None = None, **overrides) -> RunResult:
     """Simulate one closed loop.
 
-    ``config`` is a YAML path, a mapping or a :class:`~fpijax.io._config.Config`; keyword
+    ``config`` is a YAML path, a mapping or a :class:`~fpijax.config.Config`; keyword
     overrides use ``section__key`` (``fpijax.run("sweeps/exact.yaml", plant__m2=2.0)``), or
     pass dotted keys with ``**{"plant.m2": 2.0}``. The ``sweep`` section is ignored.
 

@@ -1,7 +1,7 @@
 """Small shared helpers for the tests."""
 
 from fpijax._params import from_config
-from fpijax.io._config import load_config
+from fpijax.config._load import load_config
 
 
 def params_for(**overrides):

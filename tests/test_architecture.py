@@ -96,7 +96,7 @@ def test_plots_never_import_the_engine():
 
 def test_declarations_config_and_help_import_no_jax():
     code = (
-        "import sys, fpijax.cli, fpijax.io._config as c, fpijax._plant as p;"
+        "import sys, fpijax.cli, fpijax.config as c, fpijax._plant as p;"
         "[p.get_plant(t) for t in p.plant_types()];"
         "c.load_config({'plant': {'type': 'arm2'}}); c.describe_keys('bergman');"
         "print('jax' in sys.modules)"

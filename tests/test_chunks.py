@@ -15,7 +15,7 @@ from fpijax.batch._sweep import (
     evaluate_points,
     split_shared,
 )
-from fpijax.io._config import load_config
+from fpijax.config._load import load_config
 
 SHORT = {"simulation": {"t_end": 0.05}}
 

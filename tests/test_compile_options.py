@@ -55,7 +55,7 @@ def test_a_resume_refuses_chunks_of_other_compile_options(tmp_path, monkeypatch)
     from test_trust import interrupted
 
     from fpijax.batch._resume import ChunkStore
-    from fpijax.io._config import load_config
+    from fpijax.config._load import load_config
     from fpijax.io._results import ResultsError
 
     cfg = load_config("sweeps/m2.yaml", {"simulation.t_end": 0.2})

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.io._config import ConfigError, load_config, parse_set, parse_yaml
+from fpijax._errors import ConfigError
+from fpijax.config._load import load_config, parse_set, parse_yaml
 
 SPEC_PLANT = dict(
     m1=1.0,
@@ -177,22 +178,21 @@ def test_check_and_help_answer_fast():
 
 
 # ---------------------------------------------------------------------------------------
-# The hardened YAML loader (fpijax/io/_yaml.py) and complete, early validation (issue 11).
+# The hardened YAML loader (fpijax/_yaml.py) and complete, early validation (issue 11).
 # ---------------------------------------------------------------------------------------
 
-from fpijax.io._config import (  # noqa: E402
-    MAX_CYCLES,
-    REQUIRED,
-    check_point,
-    check_points,
+from fpijax._errors import YamlError, describe
+from fpijax._yaml import MAX_DEPTH, dumps, loads
+from fpijax.config._schema import REQUIRED
+from fpijax.config._load import read_raw
+from fpijax.config._points import check_point, check_points
+from fpijax.config._resources import (
     check_resources,
-    describe,
     estimate_disk,
     estimate_memory,
-    read_raw,
     trace_values_per_cycle,
 )
-from fpijax.io._yaml import MAX_DEPTH, YamlError, dumps, loads  # noqa: E402
+from fpijax.config._schema import MAX_CYCLES
 
 BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
@@ -407,7 +407,7 @@ def test_every_numeric_key_has_a_finite_range():
     for plant in ("two_mass", "duffing", "arm2", "bergman"):
         for kind in ("vdp", "sine", "approach"):
             from fpijax._plant import get_plant
-            from fpijax.io._config import schema
+            from fpijax.config._schema import schema
 
             for key, spec in schema(get_plant(plant), kind).items():
                 if spec.numeric or spec.kind == "optional":
@@ -435,7 +435,7 @@ def test_numpy_numbers_are_numbers():
 
 
 def test_keys_lists_every_range():
-    from fpijax.io._config import describe_keys
+    from fpijax.config._keys_table import describe_keys
 
     text = describe_keys("duffing")
     assert "(0, 1e+06] kg" in text and "[1e-09, 1e+12]" in text and "[0, 1e+09]" in text
@@ -531,7 +531,7 @@ def test_check_resources_refuses_before_computing():
 
 
 def test_any_config_error_is_capped_whoever_raises_it():
-    from fpijax.io._config import MESSAGE_LIMIT
+    from fpijax._errors import MESSAGE_LIMIT
 
     error = ConfigError("gsa.x: got [" + "1, " * 10**6 + "]; allowed: two numbers")
     text = str(error)

@@ -47,7 +47,7 @@ import jax
 from fpijax._params import from_config
 from fpijax.batch import _executables as executables
 from fpijax.batch._sweep import LANES, batch_params, batched_summaries
-from fpijax.io._config import load_config
+from fpijax.config._load import load_config
 
 base, static = from_config(load_config({"plant": {"type": "arm2"}, "simulation": {"t_end": 0.2}}))
 params, axes = batch_params(base, {"plant.m2": np.linspace(0.2, 5.0, LANES)}, LANES)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fpijax._errors import ConfigError
 from fpijax.batch._distributed import (
     DEFAULT_PEER_TIMEOUT,
     PEER_TIMEOUT_ENV,
@@ -22,7 +23,6 @@ from fpijax.batch._distributed import (
     jax_timeouts,
     resolve_peer_timeout,
 )
-from fpijax.io._config import ConfigError
 
 REPO = Path(__file__).resolve().parents[1]
 SWEEP = [

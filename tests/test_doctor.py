@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax._doctor import ORDER_RTOL, OrderWarning, PlantError, diagnose
+from fpijax._doctor import ORDER_RTOL, diagnose
+from fpijax._errors import ConfigError, OrderWarning, PlantError
 from fpijax.cli import main
-from fpijax.io._config import ConfigError, load_config
+from fpijax.config._load import load_config
 from fpijax.plants import SHIPPED
 
 QUICK = {"simulation": {"t_end": 0.05}}

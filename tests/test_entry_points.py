@@ -17,8 +17,9 @@ from helpers import fake_distribution
 
 import fpijax
 from fpijax import _plant
+from fpijax._errors import ConfigError
 from fpijax._registry import Registry
-from fpijax.io._config import ConfigError, load_config
+from fpijax.config._load import load_config
 
 PLANT_MODULE = textwrap.dedent(
     """

@@ -9,8 +9,9 @@ import pytest
 from helpers import rel
 
 import fpijax
+from fpijax._errors import ConfigError
 from fpijax._plant import Param, Plant
-from fpijax.io._config import ConfigError, load_config
+from fpijax.config._load import load_config
 from fpijax.plants import duffing
 
 # SPEC §9.3, the three form rows: sigma_d_max, error_max, mismatch_max, mismatch_rel.

@@ -24,9 +24,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from fpijax._yaml import dumps
 from fpijax.cli import main
-from fpijax.io._config import load_config
-from fpijax.io._yaml import dumps
+from fpijax.config._load import load_config
 
 PLANTS = ("two_mass", "duffing", "arm2", "bergman")
 KIND_BASES = {  # a valid nominal section for each kind (any plant)

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import fpijax.cli
+from fpijax._errors import ConfigError
 from fpijax.analysis._gsa import gsa, oat_lines, parse_gsa
-from fpijax.io._config import ConfigError, load_config, read_raw
+from fpijax.config._load import load_config, read_raw
 
 PM30 = {"relative": [0.7, 1.3]}
 PARAMS = {

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import fpijax.cli
+from fpijax._errors import ConfigError
 from fpijax.analysis._identify import identify, loss_doc, parse_identify
-from fpijax.io._config import ConfigError, load_config
+from fpijax.config._load import load_config
 
 # The default preset's plant (m2 = 1 kg, kc = 100 N/m); the model starts 30 % off in both.
 FIT = {

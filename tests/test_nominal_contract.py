@@ -24,7 +24,7 @@ from user_nominal_example import example
 import fpijax
 from fpijax._nominal import derivative_mismatch, get_nominal, is_shipped_nominal, nominal_kinds
 from fpijax._params import from_config
-from fpijax.io._config import load_config
+from fpijax.config._load import load_config
 
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent

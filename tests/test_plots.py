@@ -11,7 +11,7 @@ import pytest
 import fpijax
 from fpijax import plots
 from fpijax.batch._grid import Axis
-from fpijax.io._config import load_config
+from fpijax.config._load import load_config
 from fpijax.io._results import SweepResult
 
 PLOTS = Path(plots.__file__).parent

@@ -242,7 +242,7 @@ def test_a_form_errors_E_is_its_excess_over_the_form_controlling_itself(arm2_for
 
 
 def test_rank_refuses_a_form_that_cannot_model_the_plant():
-    from fpijax.io._config import ConfigError
+    from fpijax._errors import ConfigError
 
     with pytest.raises(ConfigError, match=r"model\.type: got 'duffing'"):
         fpijax.rank(ARM2_SHORT, forms=["duffing"])

@@ -14,16 +14,10 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.batch._resume import (
-    CHUNKS_DIR,
-    PLAN_FILE,
-    ChunkStore,
-    ChunkWarning,
-    config_hash,
-    plan_checksum,
-)
+from fpijax._errors import ChunkWarning
+from fpijax.batch._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, config_hash, plan_checksum
 from fpijax.batch._sweep import SUMMARY_NAMES
-from fpijax.io._config import load_config
+from fpijax.config._load import load_config
 from fpijax.io._results import LISTING, ResultsError
 
 # 41 grid points + the floor point in chunks of 2: 21 chunk files, each a few tens of ms.
@@ -260,7 +254,7 @@ def test_a_deleted_plan_keeps_the_chunks_and_can_be_rebuilt(killed, tmp_path, en
 
 
 def _sets(args):
-    from fpijax.io._config import parse_set
+    from fpijax.config._load import parse_set
 
     values = [args[i + 1] for i, a in enumerate(args) if a == "--set"]
     return parse_set(values).items()

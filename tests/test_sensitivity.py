@@ -10,8 +10,9 @@ import pytest
 
 import fpijax
 import fpijax.cli
+from fpijax._errors import ConfigError
 from fpijax.batch._sweep import evaluate_points
-from fpijax.io._config import ConfigError, load_config
+from fpijax.config._load import load_config
 
 # The package re-exports the function `fpijax.analysis._sensitivity`, which shadows the module name.
 S = importlib.import_module("fpijax.analysis._sensitivity")

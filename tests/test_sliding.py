@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.io._config import ConfigError, describe_keys, load_config
+from fpijax._errors import ConfigError
+from fpijax.config._keys_table import describe_keys
+from fpijax.config._load import load_config
 
 # SPEC §9.3: sigma_d_max, error_max, mismatch_max, mismatch_rel.
 ROWS = [

@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.io._config import ConfigError, load_config
+from fpijax._errors import ConfigError
 from fpijax.batch._grid import parse_grid
 from fpijax.batch._sweep import SUMMARY_NAMES
+from fpijax.config._load import load_config
 
 SHORT = {"simulation": {"t_end": 0.5}}
 

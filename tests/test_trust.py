@@ -164,7 +164,7 @@ def test_resume_refuses_another_source_or_xla_flags(tmp_path, monkeypatch):
     import pytest
 
     from fpijax.batch._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
-    from fpijax.io._config import load_config
+    from fpijax.config._load import load_config
     from fpijax.io._results import ResultsError
 
     monkeypatch.delenv("XLA_FLAGS", raising=False)
@@ -193,7 +193,7 @@ def test_resume_refuses_another_source_or_xla_flags(tmp_path, monkeypatch):
 
 
 def test_resume_on_the_command_line_names_the_changed_xla_flags(tmp_path):
-    from fpijax.io._config import load_config
+    from fpijax.config._load import load_config
 
     cfg = load_config("sweeps/m2.yaml", {"simulation.t_end": 0.2})
     out = tmp_path / "out"

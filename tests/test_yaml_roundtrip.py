@@ -1,7 +1,7 @@
 """config.yaml is written in the dialect it is read in: what is saved loads back equal.
 
 PyYAML's own writer speaks YAML 1.1: it leaves '1e3', '0o17' or '1e-4' unquoted, which
-the loader (YAML 1.2 core schema, fpijax/io/_yaml.py) reads back as numbers, so a saved
+the loader (YAML 1.2 core schema, fpijax/_yaml.py) reads back as numbers, so a saved
 run's name '1e3' came back as '1000.0'. These tests write with the results writer and read
 with the config loader, over strings chosen to be mistaken for something else.
 """
@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fpijax.io._config import load_config
+from fpijax._yaml import loads
+from fpijax.config._load import load_config
 from fpijax.io._files import write_yaml
-from fpijax.io._yaml import loads
 
 HOSTILE = [
     "1e3", "1e-4", "0o17", "0x1F", "010", "1_000", "1:30", ".5", "1.", "+1", "-0",

@@ -52,17 +52,14 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._errors import ConfigError
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._names import RATIO_NAMES, REAL_SUMMARIES
 from fpijax.batch._grid import varied_key
-from fpijax.io._config import (
-    Config,
-    ConfigError,
-    check_value,
-    load_config,
-    normalize_overrides,
-    refuse_unknown_keys,
-)
+from fpijax.config._build import refuse_unknown_keys
+from fpijax.config._config import Config
+from fpijax.config._load import load_config, normalize_overrides
+from fpijax.config._points import check_value
 from fpijax.io._units import summary_unit
 
 METHODS = ("sobol", "morris")

@@ -51,16 +51,13 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._errors import ConfigError
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
-from fpijax.io._config import (
-    Config,
-    ConfigError,
-    field_of,
-    load_config,
-    normalize_overrides,
-    refuse_unknown_keys,
-)
+from fpijax.config._build import refuse_unknown_keys
+from fpijax.config._config import Config
+from fpijax.config._load import load_config, normalize_overrides
+from fpijax.config._points import field_of
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
 _LOSS_SYMBOL = {"sigma_d": "σ_d", "sigma_q": "σ_q", "error": "e0"}

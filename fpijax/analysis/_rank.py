@@ -53,7 +53,8 @@ from typing import Any
 import numpy as np
 
 from fpijax._jsonio import close_figure, json_ready
-from fpijax.io._config import Config, load_config, normalize_overrides
+from fpijax.config._config import Config
+from fpijax.config._load import load_config, normalize_overrides
 
 STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where it is 0)
 SMALL, LARGE = (-0.1, 0.1), (-0.5, 0.5)
@@ -530,7 +531,7 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -
 
 def _form_names(cfg: Config, forms) -> list[str]:
     """The distinct form names, each checked as a ``model.type`` of the config's plant."""
-    from fpijax.io._config import ConfigError
+    from fpijax._errors import ConfigError
 
     if cfg.model_type is not cfg.plant_type:
         raise ConfigError(
@@ -542,7 +543,7 @@ def _form_names(cfg: Config, forms) -> list[str]:
         raise ConfigError(f"forms: got {forms!r}; allowed: a list of plant type names")
     names = list(dict.fromkeys(forms))  # one row, and one floor, per distinct form
     for name in names:
-        cfg.replace({"model.type": name})  # refused here, naming it, if it cannot be a model
+        load_config(cfg, {"model.type": name})  # refused here, naming it, if it cannot be a model
     return names
 
 
@@ -552,9 +553,9 @@ def _form_row(cfg: Config, name: str, floor: dict, batch_size: int, by_ratio: bo
     through the form, adaptive and not; E is the excess over the form's own floor."""
     from fpijax.batch._sweep import evaluate_with_floors
 
-    form = cfg.replace({"model.type": name}).model_type
+    form = load_config(cfg, {"model.type": name}).model_type
     shared = {f"model.{k}": cfg.model[k] for k in form.model_params if k in cfg.model}
-    form_cfg = cfg.replace({**floor, "model.type": name, **shared})
+    form_cfg = load_config(cfg, {**floor, "model.type": name, **shared})
     summary, form_timings, form_floor = evaluate_with_floors(
         form_cfg, {"controller.adaptive": np.array([1.0, 0.0])}, batch_size,
         extra_floor={"controller.adaptive": np.array([1.0])}, progress=False,

@@ -62,10 +62,12 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._errors import ConfigError
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
 from fpijax.batch._grid import varied_key
-from fpijax.io._config import Config, ConfigError, load_config, normalize_overrides
+from fpijax.config._config import Config
+from fpijax.config._load import load_config, normalize_overrides
 from fpijax.io._units import summary_unit
 
 
@@ -138,7 +140,8 @@ def floor_config(config: Config) -> Config:
     """The exact-model floor run of docs/method.md: every plant parameter at the model's value
     (a plant-only one, which the model form lacks, at 0); the rest as the config has it."""
     model = config.model
-    return config.replace(
+    return load_config(
+        config,
         {
             f"plant.{name}": float(model[name]) if name in model else 0.0
             for name in config.plant_type.params

@@ -73,7 +73,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from fpijax.io._config import ConfigError
+from fpijax._errors import ConfigError, DistributedError, PreflightError, clip
 
 # How long one process waits for another at a share/gather point (s). Processes reach these
 # points together (the chunks run in lockstep), so a long wait means a peer has died.
@@ -86,10 +86,6 @@ _RESUME_HINT = (
     "Finished chunks are kept in the result directory: start every process again with the "
     "same command and --resume to continue"
 )
-
-
-class DistributedError(RuntimeError):
-    """The multi-process runtime could not start, or a peer did not answer in time."""
 
 
 def cluster_environment() -> str | None:
@@ -247,7 +243,7 @@ def initialize(
 def _first_line(exc: BaseException, limit: int = 300) -> str:
     text = str(exc).strip()
     line = text.splitlines()[0] if text else type(exc).__name__
-    return line if len(line) <= limit else line[:limit] + "…"
+    return clip(line, limit)
 
 
 # ---------------------------------------------------------------------------------------
@@ -708,10 +704,6 @@ _FACTS = {
     "cpu": "the CPU (machine type and instruction-set flags: run on one kind of machine)",
     "compile options": "the XLA options fpijax chose for its CPU (run on one kind of machine)",
 }
-
-
-class PreflightError(ConfigError):
-    """The processes of one sweep were not started alike (see :func:`preflight`): exit 2."""
 
 
 def preflight_facts(config) -> dict[str, str]:

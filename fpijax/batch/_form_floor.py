@@ -13,7 +13,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from fpijax.batch._floors import add_floor_ratios, distinct_rows
-from fpijax.io._config import Config, from_dict
+from fpijax.config._build import from_dict
+from fpijax.config._config import Config
 
 
 def is_form(config: Config) -> bool:

@@ -21,14 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from fpijax.io._config import (
-    Config,
-    ConfigError,
-    check_points,
-    check_value,
-    describe,
-    field_of,
-)
+from fpijax._errors import ConfigError, describe
+from fpijax.config._config import Config
+from fpijax.config._points import check_points, check_value, field_of
 
 SWEEPABLE_SECTIONS = ("plant", "model", "nominal", "controller", "simulation")
 # These set the number of cycles or the unrolled substeps: they shape the compiled program.

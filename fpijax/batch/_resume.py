@@ -61,10 +61,9 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._errors import ChunkWarning, LinkError, ResultsError
 from fpijax.io._files import (
     BOOKKEEPING,
-    LinkError,
-    ResultsError,
     entry_kind,
     list_folder,
     owned,
@@ -97,10 +96,6 @@ _KIND_TEXT = {int: "an integer", str: "a string", dict: "an object"}
 # plan.json and chunk records are a few kB; a manifest holds the axes (a few MB at most).
 _MAX_PLAN_BYTES = 1 << 20
 _MAX_MANIFEST_BYTES = 256 << 20
-
-
-class ChunkWarning(UserWarning):
-    """A finished chunk failed its check and is computed again."""
 
 
 def config_hash(config) -> str:

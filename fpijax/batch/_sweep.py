@@ -20,19 +20,16 @@ from pathlib import Path
 import numpy as np
 
 from fpijax import _checks as checks
+from fpijax._errors import ConfigError
 from fpijax._names import RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
 from fpijax.batch._devices import points_mesh, request_cpu_devices
 from fpijax.batch._floors import add_floor_ratios, distinct_rows
 from fpijax.batch._grid import Grid, parse_grid
 from fpijax.batch._progress import Progress
-from fpijax.io._config import (
-    Config,
-    ConfigError,
-    check_resources,
-    load_config,
-    normalize_overrides,
-)
+from fpijax.config._config import Config
+from fpijax.config._load import load_config, normalize_overrides
+from fpijax.config._resources import check_resources
 from fpijax.io._results import SweepResult, summary_to_python
 
 # Measured (benchmarks/sweep_gap.py, 2 CPU devices, AVX2): 5000 points in one chunk of 5056

@@ -23,8 +23,9 @@ import sys
 import warnings
 from pathlib import Path
 
+from fpijax._errors import ConfigError
 from fpijax.cli._args import add_config_arguments, add_output_arguments, use_agg
-from fpijax.io._config import ConfigError, load_config, parse_set
+from fpijax.config._load import load_config, parse_set
 
 # Throughput measured on the development machine (2 CPU cores, 2 devices; sweeps at batch
 # 4096 from benchmarks/throughput_result.json, runs from a second ``fpijax.run`` of each
@@ -265,7 +266,7 @@ def cmd_run(args) -> int:
 
 def _parse_trace_points(items, grid):
     """'plant.m2=0.5,plant.kc=1e4' → {axis name: value} for each item."""
-    from fpijax.io._config import parse_yaml
+    from fpijax.config._load import parse_yaml
 
     names = {a.name for a in grid.axes}
     points = []
@@ -330,7 +331,8 @@ def cmd_sweep(args) -> int:
         devices=args.devices,
         processes=args.num_processes or 1,
     )
-    from fpijax.batch._distributed import DistributedError, cluster_environment
+    from fpijax._errors import DistributedError
+    from fpijax.batch._distributed import cluster_environment
 
     produces = ("summary.npz", "summary.csv", "manifest.json", "chunks")
     produces += ("points",) if trace_points else ()
@@ -577,8 +579,8 @@ def _rates(config, devices: int | None = None, processes: int = 1) -> tuple[floa
 def estimate(config, devices: int | None = None, processes: int = 1) -> dict:
     """What ``run`` and ``sweep`` of ``config`` will take, estimated without computing:
     points, cycles, seconds (compilation not included), bytes of memory and of disk
-    (:func:`fpijax.io._config.estimate_memory` and ``estimate_disk``)."""
-    from fpijax.io._config import estimate_disk, estimate_memory
+    (:func:`fpijax.config.estimate_memory` and ``estimate_disk``)."""
+    from fpijax.config._resources import estimate_disk, estimate_memory
 
     sweep_rate, run_rate, measured = _rates(config, devices, processes)
     cycles = config.n_cycles
@@ -614,8 +616,8 @@ def _guard(
     config, out, max_hours, sweep: bool, trace_points: int = 0, devices=None, processes: int = 1
 ) -> None:
     """The resource guard, before computing: memory and disk
-    (:func:`fpijax.io._config.check_resources`) and the estimated time against --max-hours."""
-    from fpijax.io._config import check_resources
+    (:func:`fpijax.config.check_resources`) and the estimated time against --max-hours."""
+    from fpijax.config._resources import check_resources
     from fpijax.io._results import check_target
 
     if out is not None:
@@ -681,7 +683,7 @@ def cmd_check(args) -> int:
         _warn_swept_overrides(config, overrides)
     _print_doctor(config)
     e = estimate(config)
-    from fpijax.io._config import available_memory
+    from fpijax.config._resources import available_memory
 
     basis = (
         f"from throughput measured for {config.plant_type.name} on a 2-core machine"
@@ -731,7 +733,7 @@ def _print_doctor(config) -> None:
 
 
 def cmd_keys(args) -> int:
-    from fpijax.io._config import describe_keys
+    from fpijax.config._keys_table import describe_keys
 
     print(describe_keys(args.plant))
     return 0

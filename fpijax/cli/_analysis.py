@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 from fpijax.cli._args import add_config_arguments, use_agg
-from fpijax.io._config import load_config, parse_set
+from fpijax.config._load import load_config, parse_set
 
 # The shipped config each command's help names as its example.
 EXAMPLES = {

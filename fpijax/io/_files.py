@@ -62,26 +62,9 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._errors import DirectoryWarning, FiguresWarning, LinkError, ResultsError, clip, describe
 from fpijax._filekind import file_kind
-from fpijax.io._yaml import dumps
-
-
-class ResultsError(RuntimeError):
-    """A result directory that cannot be written or read as asked."""
-
-
-class LinkError(ResultsError):
-    """A symbolic link, FIFO, device or socket (or a lock or listing with other hard links)
-    where fpijax expects its own file or folder: refused, never followed or removed."""
-
-
-class FiguresWarning(UserWarning):
-    """Figures could not be drawn or written; the results themselves are complete."""
-
-
-class DirectoryWarning(UserWarning):
-    """A note on a result directory: a lock taken over, files of the user's left in place."""
-
+from fpijax._yaml import dumps
 
 # ---------------------------------------------------------------------------------------
 # Descriptor-relative access: below a result directory's root, no link is followed
@@ -440,8 +423,7 @@ def write_figures(out: Path, make: Callable[[], Mapping[str, Any]]) -> list[str]
 
 
 def short_message(exc: BaseException, limit: int = 300) -> str:
-    text = str(exc).replace("\n", " ")
-    return text if len(text) <= limit else text[:limit] + "…"
+    return clip(str(exc).replace("\n", " "), limit)
 
 
 # ---------------------------------------------------------------------------------------
@@ -676,17 +658,11 @@ def checked_path(value: Any, what: str) -> str | Path:
             raise ResultsError(f"{what}: got {os.fspath(value)[:200]!r}; allowed: a directory path")
         return value
     raise ResultsError(
-        f"{what}: got {type(value).__name__} {_short_repr(value)}; allowed: a directory path "
+        f"{what}: got {type(value).__name__} {describe(value)}; allowed: a directory path "
         "(str or pathlib.Path)"
     )
 
 
-def _short_repr(value: Any) -> str:
-    try:
-        text = repr(value)
-    except Exception:  # noqa: BLE001 - a foreign object whose repr fails
-        text = f"<{type(value).__name__} object>"
-    return text if len(text) <= 100 else text[:100] + "…"
 
 
 def _find_claim(path: Path) -> tuple[_Claim, str] | None:
@@ -1289,7 +1265,7 @@ def prepare_directory(
     exit releases it). On a refusal the claim is released here.
     """
     if not isinstance(force, (bool, np.bool_)):
-        raise ResultsError(f"force: got {_short_repr(force)}; allowed: True or False")
+        raise ResultsError(f"force: got {describe(force)}; allowed: True or False")
     root = claim(out, command)
     c = _CLAIMS[os.path.realpath(root)]
     command = command or c.command

@@ -19,18 +19,19 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._errors import DirectoryWarning as DirectoryWarning
+from fpijax._errors import FiguresWarning as FiguresWarning
+from fpijax._errors import LinkError as LinkError
+from fpijax._errors import ResultsError as ResultsError
+from fpijax._errors import clip
 from fpijax._jsonio import json_ready
 from fpijax._names import RESULT_NAMES
-from fpijax.io._config import Config
+from fpijax.config._config import Config
 from fpijax.io._files import BOOKKEEPING as BOOKKEEPING
 from fpijax.io._files import LISTING as LISTING
 from fpijax.io._files import LOCK as LOCK
 from fpijax.io._files import RUN_FILES as RUN_FILES
 from fpijax.io._files import SWEEP_FILES as SWEEP_FILES
-from fpijax.io._files import DirectoryWarning as DirectoryWarning
-from fpijax.io._files import FiguresWarning as FiguresWarning
-from fpijax.io._files import LinkError as LinkError
-from fpijax.io._files import ResultsError as ResultsError
 from fpijax.io._files import adopt_sweep as adopt_sweep
 from fpijax.io._files import atomic_open as atomic_open
 from fpijax.io._files import check_target as check_target
@@ -335,7 +336,8 @@ def _npz(path: Path, name: str) -> dict[str, np.ndarray]:
 
 
 def _yaml_mapping(path: Path, name: str) -> dict:
-    from fpijax.io._yaml import YamlError, decode, loads
+    from fpijax._errors import YamlError
+    from fpijax._yaml import decode, loads
 
     try:
         raw = loads(decode(_read(path, name)))
@@ -348,7 +350,8 @@ def _yaml_mapping(path: Path, name: str) -> dict:
 
 def _config(path: Path, raw: Any, where: str = "config.yaml") -> Config:
     """The config of a result directory, from the mapping it holds (never from a path)."""
-    from fpijax.io._config import ConfigError, load_config
+    from fpijax._errors import ConfigError
+    from fpijax.config._load import load_config
 
     if not isinstance(raw, Mapping):
         raise ResultsError(
@@ -665,7 +668,7 @@ def load_sweep(path: Path):
 
 def _short(value: Any) -> str:
     text = json.dumps(value) if isinstance(value, (list, int, float, str)) else type(value).__name__
-    return text if len(text) <= 60 else text[:60] + "…"
+    return clip(text, 60)
 
 
 def _list(manifest: dict, key: str, where: str) -> list:

@@ -9,7 +9,7 @@ Angles (σ_d, σ_q, φ) are in rad, the tracking error in the plant's output uni
 
 from __future__ import annotations
 
-from fpijax.io._config import Config
+from fpijax.config._config import Config
 
 LONG_NAMES = {
     "sigma_d_max": "maximum of the derivative-based significance metric sigma_d",

@@ -37,22 +37,13 @@ from typing import Any
 
 import yaml
 
+from fpijax._errors import YamlError, clip
+
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 32
 MAX_ALIASES = 10_000
 MAX_ALIAS_NODES = 100_000
 MAX_INT_DIGITS = 400
-ECHO = 200
-
-
-class YamlError(ValueError):
-    """Text that the config loader refuses (not UTF-8, not YAML, or over a limit)."""
-
-
-def clip(text: str, limit: int = ECHO) -> str:
-    """``text`` cut to ``limit`` characters, saying how long it was."""
-    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
-
 
 # --- scalars (YAML 1.2 core schema) ---------------------------------------------------------
 
@@ -359,6 +350,9 @@ def load_bytes(data: bytes) -> Any:
 # --- writing ---------------------------------------------------------------------------------
 
 
+_BREAKS = "\x85\u2028\u2029"
+
+
 class _Dumper(yaml.SafeDumper):
     """Quotes every string that :func:`resolve_plain` would read as something else."""
 
@@ -371,6 +365,9 @@ def _represent_str(dumper, value: str):
         plain = None
     if not isinstance(plain, str) or plain != value:
         style = "'"
+    # Single quotes fold YAML's line breaks (NEL, LS, PS among them): escape those instead.
+    if not value.isprintable() or any(c in value for c in _BREAKS):
+        style = '"'
     return dumper.represent_scalar(f"{_TAG}str", value, style=style)
 
 
