@@ -8,16 +8,22 @@ Prints one JSON object on stdout (progress on stderr)::
 
 The work is the user's: ``plant.m2 = linspace(0.5, 2, N)`` at t_end 1 s (1000 cycles) with
 the shipped defaults, N = 61 (the m2 preset), 4096, 5000 and 65536, through the public API
-on 1 device (the whole process pinned to one core) and on all devices (``devices=``).
+on 1 device and on all devices (``devices=``). Every one-core row (1 device, C's 1 thread, the
+diagnostic's and the plants' 1-device rows) comes from a worker process (this script with
+``--one-core-worker``) whose CPU affinity is one core from its start, before JAX is imported,
+as ``taskset -c 0 fpijax sweep ...`` runs: JAX and XLA's thread pool see one core. The
+all-devices rows run in this process.
 cycles/s = N × cycles / seconds: N is the user's points (the sweep also runs the exact-model
 floor and pads its chunks; that is part of the cost).
 
 - ``sweep``: ``fpijax.sweep(...)``, first call (compile included where the executable is
-  not already in this process's cache; a fresh persistent cache is used) and best of
+  not already in this process's cache; ``first_call_compile_cache`` says whether the
+  persistent cache, a fresh one shared by both processes, was on and hit) and best of
   ``--repeats`` calls after it.
 - ``c_peer``: the hand-vectorised C loop (``peers/c_reference.c``) on the same grid and
-  horizon, 1 thread and all cores; its runs are interleaved with the API's, round by round
-  (the order reversed every round), so a shared machine's load falls on both alike.
+  horizon, 1 thread and all cores; its runs are interleaved with the API's of the same
+  process (1 thread with 1 device in the worker, all with all here), round by round (the
+  order reversed every round), so a shared machine's load falls on both alike.
 - ``ratios``: fpijax / C, best against best (1 device against 1 thread, all against all),
   and the median of the per-round ratios.
 - ``cli``: ``fpijax sweep`` as a subprocess on a temporary YAML preset, output to a temporary
@@ -32,7 +38,6 @@ floor and pads its chunks; that is part of the cost).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import functools
 import json
 import os
@@ -69,6 +74,12 @@ PLANTS = {
 }
 PLANT_POINTS = 4096
 DIAGNOSTIC_POINTS = 4096
+#: (API label, C label): the one-core rows (the worker) and the all-cores rows (this process)
+ONE_CORE = ("api_1_device", "c_1_thread")
+ALL_CORES = ("api_all_devices", "c_all_threads")
+DIAGNOSTIC_LABEL = (
+    "DIAGNOSTIC: the compiled call alone (no floor, chunks, transfers or summaries' host side)"
+)
 
 
 def log(msg: str) -> None:
@@ -109,27 +120,31 @@ def machine() -> dict:
     }
 
 
-@contextlib.contextmanager
-def pinned(cpus: set[int] | None):
-    """Every thread of this process on ``cpus`` (None: unchanged), restored after.
+def one_core_command(cpu: int, cmd: list[str]) -> list[str]:
+    """``cmd`` run with CPU affinity ``{cpu}`` from its start: a launcher sets it, then execs."""
+    # A launcher, not a preexec_fn: that would fork this multithreaded process.
+    return [
+        sys.executable,
+        "-c",
+        f"import os, sys; os.sched_setaffinity(0, {{{cpu}}}); os.execv(sys.argv[1], sys.argv[1:])",
+        *cmd,
+    ]
 
-    ``os.sched_setaffinity(0)`` moves the calling thread only; XLA's pool threads are set one by
-    one (threads started meanwhile inherit the pinned mask and are restored with the rest)."""
-    if cpus is None:
-        yield
-        return
-    full = os.sched_getaffinity(0)
 
-    def set_all(mask):
-        for tid in os.listdir("/proc/self/task"):
-            with contextlib.suppress(OSError):
-                os.sched_setaffinity(int(tid), mask)
+def start_jax(devices: int) -> None:
+    """This tree's fpijax, ``devices`` CPU devices (fixed before anything starts JAX), float64."""
+    timing_worker.isolate(str(ROOT))  # measure this tree's fpijax, not an editable install's
+    import jax
 
-    set_all(cpus)
-    try:
-        yield
-    finally:
-        set_all(full)
+    jax.config.update("jax_num_cpu_devices", devices)
+    jax.config.update("jax_enable_x64", True)
+    jax.devices()
+
+
+def tag(rows, process: str) -> None:
+    """Mark each row with the process that measured it and that process's CPU affinity."""
+    for row in rows:
+        row.update(process=process, affinity=sorted(os.sched_getaffinity(0)))
 
 
 def timed(fn) -> tuple[float, float, object]:
@@ -146,70 +161,47 @@ def m2_config(points: int, t_end: float = T_END) -> dict:
     }
 
 
-class Runner:
-    """The measured callables for one N, by label; each returns once its work is done."""
+def sweep_group(points: int, devices: int, labels: tuple[str, str], repeats: int) -> dict:
+    """The API on ``devices`` devices and the C peer on as many threads at N = ``points``:
+    first calls, then interleaved rounds."""
+    import fpijax
 
-    def __init__(self, points: int, cores: int, one_cpu: set[int]):
-        import fpijax
-
-        self.points = points
-        self.cycles = int(round(T_END / 1e-3))
-        cfg = m2_config(points)
-        grid = {"m2": np.linspace(*M2_GRID, points)}
-        self.calls = {
-            "api_1_device": (one_cpu, lambda: fpijax.sweep(cfg, devices=1)),
-            "api_all_devices": (None, lambda: fpijax.sweep(cfg, devices=cores)),
-        }
-        if not c_reference.unavailable():
-            self.calls["c_1_thread"] = (
-                one_cpu,
-                lambda: c_reference.simulate(grid, T_END, threads=1),
-            )
-            self.calls["c_all_threads"] = (
-                None,
-                lambda: c_reference.simulate(grid, T_END, threads=cores),
-            )
-
-    def run(self, label):
-        cpus, fn = self.calls[label]
-        with pinned(cpus):
-            return timed(fn)
-
-
-def sweep_group(points: int, cores: int, one_cpu: set[int], repeats: int) -> dict:
-    """The API and the C peer at N = ``points``: first calls, then interleaved rounds."""
-    r = Runner(points, cores, one_cpu)
-    labels = list(r.calls)
+    cycles = int(round(T_END / 1e-3))
+    cfg = m2_config(points)
+    grid = {"m2": np.linspace(*M2_GRID, points)}
+    api, c = labels
+    calls = {api: lambda: fpijax.sweep(cfg, devices=devices)}
+    if not c_reference.unavailable():
+        calls[c] = lambda: c_reference.simulate(grid, T_END, threads=devices)
     out = {
-        label: {"first_call_seconds": None, "run_seconds": [], "cpu_seconds": []}
-        for label in labels
+        label: {"first_call_seconds": None, "run_seconds": [], "cpu_seconds": []} for label in calls
     }
-    for label in labels:
-        wall, _, value = r.run(label)
+    for label, fn in calls.items():
+        wall, _, value = timed(fn)
         out[label]["first_call_seconds"] = wall
-        if label.startswith("api"):
+        if label == api:
+            out[label]["first_call_compile_cache"] = value.manifest.get("compile_cache")
             out[label]["cycles"] = int(value.config.n_cycles)
             out[label]["diverged_points"] = int(np.sum(np.asarray(value.summary["diverged"])))
     for k in range(repeats):
-        order = labels if k % 2 == 0 else labels[::-1]
+        order = list(calls) if k % 2 == 0 else list(calls)[::-1]
         for label in order:
-            wall, cpu, _ = r.run(label)
+            wall, cpu, _ = timed(calls[label])
             out[label]["run_seconds"].append(wall)
             out[label]["cpu_seconds"].append(cpu)
     for row in out.values():
         best = min(row["run_seconds"])
-        row["cycles_per_second"] = points * r.cycles / best
+        row["cycles_per_second"] = points * cycles / best
         row["cores_used"] = statistics.median(
             c / w for c, w in zip(row["cpu_seconds"], row["run_seconds"])
         )
     ratios = {}
-    for api, c in (("api_1_device", "c_1_thread"), ("api_all_devices", "c_all_threads")):
-        if c in out:
-            per_round = [a / b for a, b in zip(out[c]["run_seconds"], out[api]["run_seconds"])]
-            ratios[f"{api}/{c}"] = {
-                "best": out[api]["cycles_per_second"] / out[c]["cycles_per_second"],
-                "median_of_rounds": statistics.median(per_round),
-            }
+    if c in out:
+        per_round = [a / b for a, b in zip(out[c]["run_seconds"], out[api]["run_seconds"])]
+        ratios[f"{api}/{c}"] = {
+            "best": out[api]["cycles_per_second"] / out[c]["cycles_per_second"],
+            "median_of_rounds": statistics.median(per_round),
+        }
     log(
         f"N={points:6d}: "
         + ", ".join(f"{k} {v['cycles_per_second'] / 1e6:.2f} M/s" for k, v in out.items())
@@ -218,14 +210,28 @@ def sweep_group(points: int, cores: int, one_cpu: set[int], repeats: int) -> dic
     )
     return {
         "points": points,
-        "cycles": r.cycles,
+        "cycles": cycles,
         "rows": out,
         "ratios": ratios,
         "load_average": list(os.getloadavg()),
     }
 
 
-def cli_runs(points: int, devices: int, one_cpu: set[int], scratch: Path) -> dict:
+def merge_groups(one: dict, full: dict) -> dict:
+    """One N's worker group and this process's in the layout of one process's group."""
+    order = (ONE_CORE[0], ALL_CORES[0], ONE_CORE[1], ALL_CORES[1])
+    rows = {**one["rows"], **full["rows"]}
+    return {
+        "points": full["points"],
+        "cycles": full["cycles"],
+        "rows": {label: rows[label] for label in order if label in rows},
+        "ratios": {**one["ratios"], **full["ratios"]},
+        "load_average": full["load_average"],
+        "load_average_one_core_worker": one["load_average"],
+    }
+
+
+def cli_runs(points: int, devices: int, cpu: int, scratch: Path) -> dict:
     """``fpijax sweep`` on a temporary preset: a cold run (empty cache), then a warm one."""
     import yaml
 
@@ -239,15 +245,9 @@ def cli_runs(points: int, devices: int, one_cpu: set[int], scratch: Path) -> dic
         ),
         "FPIJAX_CACHE_DIR": str(work / "cache"),
     }
-    # Pinned by a launcher that execs the CLI: a preexec_fn would fork this multithreaded process.
     launch = [sys.executable, "-m", "fpijax.cli"]
     if devices == 1:
-        launch = [
-            sys.executable,
-            "-c",
-            f"import os, sys; os.sched_setaffinity(0, {sorted(one_cpu)}); "
-            "os.execv(sys.executable, [sys.executable, '-m', 'fpijax.cli', *sys.argv[1:]])",
-        ]
+        launch = one_core_command(cpu, launch)
     out = {"points": points, "devices": devices}
     for run in ("cold", "warm"):
         cmd = [
@@ -282,19 +282,16 @@ def cli_runs(points: int, devices: int, one_cpu: set[int], scratch: Path) -> dic
     return out
 
 
-def diagnostic(cores: int, one_cpu: set[int], repeats: int) -> dict:
-    """The compiled batched loop alone (fpijax internals, via timing_worker.prepare)."""
-    label = (
-        "DIAGNOSTIC: the compiled call alone (no floor, chunks, transfers or summaries' host side)"
-    )
+def diagnostic(devices: dict[str, int], repeats: int) -> dict:
+    """The compiled batched loop alone (fpijax internals, via timing_worker.prepare), one row
+    per name in ``devices`` (name -> device count)."""
     try:
         pkg = timing_worker.package()
         cfg = {"simulation": {"t_end": T_END}}
         rows = {}
-        for name, d, cpus in (("1_device", 1, one_cpu), ("all_devices", cores, None)):
+        for name, d in devices.items():
             prep = timing_worker.prepare(pkg, cfg, "plant.m2", M2_GRID, DIAGNOSTIC_POINTS, d)
-            with pinned(cpus):
-                runs = timing_worker.timed_runs(prep, repeats)
+            runs = timing_worker.timed_runs(prep, repeats)
             best = min(w for w, _ in runs)
             rows[name] = {
                 "devices": prep.devices,
@@ -306,15 +303,24 @@ def diagnostic(cores: int, one_cpu: set[int], repeats: int) -> dict:
             "diagnostic: "
             + ", ".join(f"{k} {v['cycles_per_second'] / 1e6:.2f} M/s" for k, v in rows.items())
         )
-        return {"label": label, "points": DIAGNOSTIC_POINTS, "rows": rows}
-    except (
-        Exception
-    ) as exc:  # internals move under others' edits; the headline rows do not use them
-        return {"label": label, "unavailable": f"{type(exc).__name__}: {exc}"}
+        return {"label": DIAGNOSTIC_LABEL, "points": DIAGNOSTIC_POINTS, "rows": rows}
+    # Internals move under others' edits; the headline rows do not use them.
+    except Exception as exc:
+        return {"label": DIAGNOSTIC_LABEL, "unavailable": f"{type(exc).__name__}: {exc}"}
 
 
-def plant_rows(plants, cores: int, one_cpu: set[int], repeats: int, scale: float) -> list[dict]:
-    """Every plant end to end: fpijax.sweep over 4096 points of one parameter, 1 and all devices."""
+def merge_diagnostics(one: dict, full: dict) -> dict:
+    """The worker's 1_device row and this process's all_devices row in one diagnostic."""
+    if "unavailable" in one or "unavailable" in full:
+        return {
+            "label": DIAGNOSTIC_LABEL,
+            "unavailable": one.get("unavailable") or full["unavailable"],
+        }
+    return {**full, "rows": {**one["rows"], **full["rows"]}}
+
+
+def plant_rows(plants, devices: int, repeats: int, scale: float) -> list[dict]:
+    """Every plant end to end: fpijax.sweep over 4096 points of one parameter on ``devices``."""
     import fpijax
 
     rows = []
@@ -325,33 +331,68 @@ def plant_rows(plants, cores: int, one_cpu: set[int], repeats: int, scale: float
             "simulation": {"t_end": t_end * scale},
             "sweep": {key: {"start": grid[0], "stop": grid[1], "num": PLANT_POINTS}},
         }
-        for d, cpus in ((1, one_cpu), (cores, None)):
-            call = functools.partial(fpijax.sweep, cfg, devices=d)
-            with pinned(cpus):
-                first, _, res = timed(call)
-                runs = [timed(call) for _ in range(repeats)]
-            cycles = int(res.config.n_cycles)
-            best = min(w for w, _, _ in runs)
-            row = {
-                "plant": plant,
-                "key": key,
-                "grid": list(grid),
-                "points": PLANT_POINTS,
-                "devices": d,
-                "t_end": t_end * scale,
-                "cycles": cycles,
-                "first_call_seconds": first,
-                "run_seconds": [w for w, _, _ in runs],
-                "cores_used": statistics.median(c / w for w, c, _ in runs),
-                "cycles_per_second": PLANT_POINTS * cycles / best,
-                "diverged_points": int(np.sum(np.asarray(res.summary["diverged"]))),
-            }
-            rows.append(row)
-            log(
-                f"{plant:9s} devices {d}: {row['cycles_per_second'] / 1e6:7.3f} M cycles/s, run "
-                f"{best:.2f} s, first call {first:.1f} s, {cycles} cycles"
-            )
+        call = functools.partial(fpijax.sweep, cfg, devices=devices)
+        first, _, res = timed(call)
+        runs = [timed(call) for _ in range(repeats)]
+        cycles = int(res.config.n_cycles)
+        best = min(w for w, _, _ in runs)
+        row = {
+            "plant": plant,
+            "key": key,
+            "grid": list(grid),
+            "points": PLANT_POINTS,
+            "devices": devices,
+            "t_end": t_end * scale,
+            "cycles": cycles,
+            "first_call_seconds": first,
+            "first_call_compile_cache": res.manifest.get("compile_cache"),
+            "run_seconds": [w for w, _, _ in runs],
+            "cores_used": statistics.median(c / w for w, c, _ in runs),
+            "cycles_per_second": PLANT_POINTS * cycles / best,
+            "diverged_points": int(np.sum(np.asarray(res.summary["diverged"]))),
+        }
+        rows.append(row)
+        log(
+            f"{plant:9s} devices {devices}: {row['cycles_per_second'] / 1e6:7.3f} M cycles/s, run "
+            f"{best:.2f} s, first call {first:.1f} s, {cycles} cycles"
+        )
     return rows
+
+
+def one_core_worker(spec: dict) -> int:
+    """The one-core rows, printed as one JSON line; run by :func:`one_core_rows`."""
+    start_jax(1)
+    import jax
+
+    out = {
+        "affinity": sorted(os.sched_getaffinity(0)),
+        "jax_devices": jax.device_count(),
+        "sweep": [sweep_group(n, 1, ONE_CORE, spec["repeats"]) for n in spec["points"]],
+    }
+    if spec["diagnostic"]:
+        out["diagnostic"] = diagnostic({"1_device": 1}, spec["repeats"])
+    out["plants"] = plant_rows(spec["plants"], 1, spec["repeats"], spec["scale"])
+    for group in out["sweep"]:
+        tag(group["rows"].values(), "one-core worker")
+    tag(out.get("diagnostic", {}).get("rows", {}).values(), "one-core worker")
+    tag(out["plants"], "one-core worker")
+    print(json.dumps(out))
+    return 0
+
+
+def one_core_rows(cpu: int, spec: dict) -> dict:
+    """This script as a worker whose affinity is ``{cpu}`` from its start (JAX sees one core, as
+    under ``taskset -c CPU``); its progress goes to this stderr, its rows come back as JSON."""
+    cmd = one_core_command(
+        cpu, [sys.executable, str(Path(__file__).resolve()), "--one-core-worker", json.dumps(spec)]
+    )
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, text=True)  # FPIJAX_CACHE_DIR inherited
+    if proc.returncode:
+        raise RuntimeError(f"the one-core worker failed ({proc.returncode}): {' '.join(cmd)}")
+    out = json.loads(proc.stdout.splitlines()[-1])
+    out["wall_seconds"] = time.perf_counter() - t0
+    return out
 
 
 def main(argv=None) -> int:
@@ -369,7 +410,10 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--out", type=Path, help="also write the JSON here (e.g. benchmarks/result.json)"
     )
+    parser.add_argument("--one-core-worker", metavar="SPEC", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.one_core_worker:
+        return one_core_worker(json.loads(args.one_core_worker))
     points = args.points or ((61, 4096) if args.quick else POINTS)
     plants = list(PLANTS) if args.plants is None else args.plants
     repeats = args.repeats or (2 if args.quick else 3)
@@ -377,17 +421,11 @@ def main(argv=None) -> int:
 
     started = time.perf_counter()
     scratch = Path(tempfile.mkdtemp(prefix="fpijax-bench-"))
-    # A fresh compile cache: a first call compiles, as on a user's first sweep.
+    # A fresh compile cache, shared with the one-core worker (inherited through the environment).
     os.environ["FPIJAX_CACHE_DIR"] = str(scratch / "cache")
-    timing_worker.isolate(str(ROOT))  # measure this tree's fpijax, not an editable install's
     cores = len(os.sched_getaffinity(0))
-    import jax
-
-    # One CPU device per core, fixed before anything starts JAX with fewer.
-    jax.config.update("jax_num_cpu_devices", cores)
-    jax.config.update("jax_enable_x64", True)
-    jax.devices()
-    one_cpu = {min(os.sched_getaffinity(0))}
+    start_jax(cores)  # one CPU device per core
+    cpu = min(os.sched_getaffinity(0))
 
     out = {
         "command": "python benchmarks/throughput.py "
@@ -399,7 +437,10 @@ def main(argv=None) -> int:
             "cycles_per_second": "N x cycles / seconds (N: the user's points; the floor and "
             "the chunks' padding are part of the cost)",
             "repeats": repeats,
-            "one_device": f"the whole process pinned to CPU {min(one_cpu)}",
+            "one_device": f"a worker process started with affinity {{{cpu}}}: JAX sees one core "
+            "(jax_num_cpu_devices 1); api_1_device, c_1_thread, the diagnostic's 1_device row "
+            "and the plants' devices 1 rows come from it, the all-devices rows from the main "
+            "process",
         },
         "c_peer": {"unavailable": c_reference.unavailable()}
         if c_reference.unavailable()
@@ -409,11 +450,27 @@ def main(argv=None) -> int:
         f"{out['machine']['cpu_model']} ({out['machine']['vector_isa']}), {cores} cores, "
         f"fpijax {out['machine']['fpijax_file']}"
     )
-    out["sweep"] = [sweep_group(n, cores, one_cpu, repeats) for n in points]
+    log(f"one-core worker (affinity {{{cpu}}}):")
+    spec = {
+        "points": list(points),
+        "plants": plants,
+        "repeats": repeats,
+        "scale": scale,
+        "diagnostic": not args.skip_diagnostic,
+    }
+    one = one_core_rows(cpu, spec)
+    out["one_core_worker"] = {k: one[k] for k in ("affinity", "jax_devices", "wall_seconds")}
+    log(f"main process ({cores} cores):")
+    full = [sweep_group(n, cores, ALL_CORES, repeats) for n in points]
+    for group in full:
+        tag(group["rows"].values(), "main")
+    out["sweep"] = [merge_groups(a, b) for a, b in zip(one["sweep"], full)]
     if not args.skip_diagnostic:
-        out["diagnostic_compiled_call"] = diagnostic(cores, one_cpu, repeats)
+        diag = diagnostic({"all_devices": cores}, repeats)
+        tag(diag.get("rows", {}).values(), "main")
+        out["diagnostic_compiled_call"] = merge_diagnostics(one["diagnostic"], diag)
     if not args.skip_cli:
-        out["cli"] = [cli_runs(n, d, one_cpu, scratch) for n in points for d in (1, cores)]
+        out["cli"] = [cli_runs(n, d, cpu, scratch) for n in points for d in (1, cores)]
         c_best = {
             g["points"]: {k: v["cycles_per_second"] for k, v in g["rows"].items()}
             for g in out["sweep"]
@@ -421,7 +478,10 @@ def main(argv=None) -> int:
         for row in out["cli"]:
             c = c_best[row["points"]].get("c_1_thread" if row["devices"] == 1 else "c_all_threads")
             row["ratio_warm_vs_c"] = row["cycles_per_second_warm"] / c if c else None
-    out["plants"] = plant_rows(plants, cores, one_cpu, repeats, scale)
+    plants_full = plant_rows(plants, cores, repeats, scale)
+    tag(plants_full, "main")
+    # Per plant its 1-device row, then its all-devices row, as one process wrote them.
+    out["plants"] = [row for pair in zip(one["plants"], plants_full) for row in pair]
     out["machine"]["load_average_end"] = list(os.getloadavg())
     out["wall_seconds"] = time.perf_counter() - started
     shutil.rmtree(scratch, ignore_errors=True)
