@@ -23,8 +23,6 @@ from typing import NamedTuple
 
 from fpijax._law import check_declaration, type_name
 from fpijax._plant import Param
-from fpijax._registry import Registry
-from fpijax.kinematics import SHIPPED
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,28 +72,3 @@ class Kinematic:
 
     def __repr__(self) -> str:
         return f"Kinematic({self.name!r})"
-
-
-ENTRY_POINT_GROUP = "fpijax.kinematics"
-DEFAULT = "backstepping"
-
-
-def _shipped_kinematic(name: str) -> Kinematic:
-    import importlib
-
-    return importlib.import_module(f"fpijax.kinematics.{name}").KINEMATIC
-
-
-KINEMATICS = Registry(
-    "kinematic design", Kinematic, SHIPPED, _shipped_kinematic, ENTRY_POINT_GROUP
-)
-
-
-def get_kinematic(name: str) -> Kinematic:
-    """The Kinematic registered as ``name`` (KeyError otherwise)."""
-    return KINEMATICS.get(name)
-
-
-def kinematic_names() -> tuple[str, ...]:
-    """Every selectable ``controller.kinematic``: shipped, registered and installed."""
-    return KINEMATICS.names()

@@ -27,8 +27,6 @@ from types import MappingProxyType
 from typing import NamedTuple
 
 from fpijax._plant import Param
-from fpijax._registry import Registry
-from fpijax.laws import SHIPPED
 
 # Shared controller keys a law or kinematic design may read (``uses``), by the field of
 # ControllerParams that holds each.
@@ -119,25 +117,3 @@ class Law:
 
     def __repr__(self) -> str:
         return f"Law({self.name!r})"
-
-
-ENTRY_POINT_GROUP = "fpijax.laws"
-
-
-def _shipped_law(name: str) -> Law:
-    import importlib
-
-    return importlib.import_module(f"fpijax.laws.{name}").LAW
-
-
-LAWS = Registry("law", Law, SHIPPED, _shipped_law, ENTRY_POINT_GROUP)
-
-
-def get_law(name: str) -> Law:
-    """The Law registered as ``name`` (KeyError otherwise)."""
-    return LAWS.get(name)
-
-
-def law_names() -> tuple[str, ...]:
-    """Every selectable ``controller.law``: shipped, registered and installed."""
-    return LAWS.names()

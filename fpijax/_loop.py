@@ -30,7 +30,6 @@ from jax import lax
 
 from fpijax._cycle import Controller, ControllerMemory, control_cycle, initial_memory
 from fpijax._form import model_plant, state_picker
-from fpijax._kinematic import DEFAULT, get_kinematic
 from fpijax._law import bind
 from fpijax._lie import derivations
 from fpijax._metrics import safe_norm
@@ -224,7 +223,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     plant = static.plant
     kind = static.nominal
     law = static.law
-    kinematic = static.kinematic if static.kinematic is not None else get_kinematic(DEFAULT)
+    kinematic = static.kinematic
     ops = derivations(plant, static.closed_form)
     model = model_plant(static)
     if model is not plant:  # a model form (SPEC §9.2): Q̂ from its declaration, states by name

@@ -28,8 +28,6 @@ from typing import Any, NamedTuple
 
 from fpijax._jnp import jnp
 from fpijax._plant import Param
-from fpijax._registry import Registry
-from fpijax.nominals import SHIPPED
 
 # Sample intervals of [0, t_end] for the C^r check: the step h = t_end / SAMPLES.
 SAMPLES = 2000
@@ -390,41 +388,3 @@ def smoothness_problem(nominal: Nominal, p, order: int, t_end: float, t_unit: st
         "returns one side and misses the impulse): smooth the profile (a logistic, or a "
         f"smoothstep of degree {2 * order + 1})"
     )
-
-
-# ---------------------------------------------------------------------------------------
-# The registry: shipped nominals load on first use; installed packages add theirs under the
-# entry-point group ``fpijax.nominals``; one name means one declaration (fpijax/_registry.py).
-# ---------------------------------------------------------------------------------------
-
-ENTRY_POINT_GROUP = "fpijax.nominals"
-
-
-def _shipped_nominal(name: str) -> Nominal:
-    import importlib
-
-    return importlib.import_module(f"fpijax.nominals.{name}").NOMINAL
-
-
-NOMINALS = Registry("nominal", Nominal, SHIPPED, _shipped_nominal, ENTRY_POINT_GROUP)
-
-
-def register_nominal(nominal: Nominal, *, replace: bool = False) -> Nominal:
-    """Make ``nominal`` selectable as ``nominal.kind: <nominal.name>``; returns it. A name
-    already meaning a different declaration is refused (ValueError) unless ``replace``."""
-    return NOMINALS.register(nominal, replace=replace)
-
-
-def is_shipped_nominal(nominal: Nominal) -> bool:
-    """Whether ``nominal`` is one of fpijax's own declarations."""
-    return NOMINALS.is_builtin(nominal)
-
-
-def nominal_kinds() -> tuple[str, ...]:
-    """Every selectable ``nominal.kind``: shipped, registered and installed."""
-    return NOMINALS.names()
-
-
-def get_nominal(name: str) -> Nominal:
-    """The Nominal registered as ``name`` (KeyError otherwise)."""
-    return NOMINALS.get(name)

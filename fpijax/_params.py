@@ -50,8 +50,8 @@ class Static(NamedTuple):
     law: Any  # the Law declaration (hashed by identity)
     plant: Any  # the Plant declaration (hashed by identity)
     nominal: Any  # the Nominal declaration (hashed by identity)
+    kinematic: Any  # the Kinematic declaration (hashed by identity)
     closed_form: bool = True  # use the plant's closed forms where it has them
-    kinematic: Any = None  # the Kinematic declaration (hashed by identity)
     model: Any = None  # the model's Plant declaration where model.type differs (SPEC §9.2)
 
 
@@ -87,7 +87,7 @@ def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
     initial = _f([np.nan if config.initial[k] is None else config.initial[k]
                   for k in plant_type.states])
     static = Static(config.n_cycles, si.substeps, co.response, config.law, plant_type, kind,
-                    closed_form, kinematic=config.kinematic,
+                    config.kinematic, closed_form,
                     model=None if model_type is plant_type else model_type)
     return RunParams(plant, model, nominal, controller, simulation, initial), static
 

@@ -24,9 +24,6 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, NamedTuple
 
-from fpijax._registry import Registry
-from fpijax.plants import SHIPPED
-
 
 @dataclass(frozen=True)
 class Param:
@@ -177,48 +174,3 @@ class ClosedForm(NamedTuple):
 
 def _camel(name: str) -> str:
     return "".join(part.capitalize() for part in name.replace("-", "_").split("_")) or "Plant"
-
-
-# ---------------------------------------------------------------------------------------
-# The registry. Shipped plants register on first use; installed packages add theirs under
-# the entry-point group ``fpijax.plants`` (each entry point names a Plant object). A YAML
-# file never imports code: it only names a registered type. One rule binds each name to
-# one declaration, whichever source names it first (fpijax/_registry.py).
-# ---------------------------------------------------------------------------------------
-
-ENTRY_POINT_GROUP = "fpijax.plants"
-
-
-def _shipped_plant(name: str) -> Plant:
-    """The declaration of shipped plant ``name`` (its module's ``PLANT``)."""
-    import importlib
-
-    return importlib.import_module(f"fpijax.plants.{name}").PLANT
-
-
-_PLANTS = Registry("plant", Plant, SHIPPED, _shipped_plant, ENTRY_POINT_GROUP)
-
-
-def register(plant: Plant, *, replace: bool = False) -> Plant:
-    """Make ``plant`` selectable as ``plant.type: <plant.name>``; returns it.
-
-    A name means one declaration: a name already shipped, installed (entry point) or
-    registered with a different Plant object is refused (ValueError) whichever came first,
-    unless ``replace`` (then ``plant`` is used instead, in this process).
-    """
-    return _PLANTS.register(plant, replace=replace)
-
-
-def is_shipped(plant: Plant) -> bool:
-    """Whether ``plant`` is one of fpijax's own declarations (not a user's plant or a copy)."""
-    return _PLANTS.is_builtin(plant)
-
-
-def plant_types() -> tuple[str, ...]:
-    """Every selectable ``plant.type``: shipped, registered and installed."""
-    return _PLANTS.names()
-
-
-def get_plant(name: str) -> Plant:
-    """The Plant registered as ``name`` (KeyError naming the known types otherwise)."""
-    return _PLANTS.get(name)

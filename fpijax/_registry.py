@@ -41,6 +41,18 @@ def installed_entry_points():
     return _SCANNED[1]
 
 
+def module_attribute(package: str, attr: str) -> Callable[[str], object]:
+    """``name → <package>.<name>.<attr>``: a shipped declaration, its module imported on first
+    use (so that ``fpijax keys`` or one plant's config imports no other plant's module)."""
+
+    def load(name: str):
+        import importlib
+
+        return getattr(importlib.import_module(f"{package}.{name}"), attr)
+
+    return load
+
+
 class Registry:
     """Names → declarations of one kind.
 
@@ -48,7 +60,8 @@ class Registry:
         kind: what a declaration is called in messages ("plant").
         cls: the declaration's class (objects of any other class are refused).
         builtin: the names fpijax ships, in listing order.
-        load_builtin: ``name → object`` for a shipped name (imported on first use).
+        load_builtin: ``name → object`` for a shipped name, called on its first use
+            (:func:`module_attribute`).
         group: the entry-point group installed packages declare theirs under, or None.
 
     Every declaration has a ``name`` attribute, the name it is selected by.

@@ -27,9 +27,9 @@ def _hold():
 
 def main(where: str, argv: list[str]) -> int:
     if where == "run":
-        import fpijax._run
+        import fpijax.batch._run
 
-        fpijax._run.run = lambda *a, **k: _hold()  # cmd_run imports it at call time
+        fpijax.batch._run.run = lambda *a, **k: _hold()  # cmd_run imports it at call time
     elif where.startswith("chunks="):
         from fpijax.batch._progress import Progress
 

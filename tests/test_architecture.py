@@ -88,7 +88,7 @@ def test_the_cycle_finder_finds_a_planted_cycle():
 def test_plots_never_import_the_engine():
     edges, _ = import_graph()
     engine = ("fpijax._loop", "fpijax._cycle", "fpijax._lie", "fpijax._params", "fpijax.batch",
-              "fpijax.laws", "fpijax._run", "fpijax.analysis")
+              "fpijax.laws", "fpijax.batch._run", "fpijax.analysis")
     for mod, targets in edges.items():
         if mod.startswith("fpijax.plots"):
             assert not [t for t in targets if t.startswith(engine)], mod
@@ -96,7 +96,7 @@ def test_plots_never_import_the_engine():
 
 def test_declarations_config_and_help_import_no_jax():
     code = (
-        "import sys, fpijax.cli, fpijax.config as c, fpijax._plant as p;"
+        "import sys, fpijax.cli, fpijax.config as c, fpijax.plants as p;"
         "[p.get_plant(t) for t in p.plant_types()];"
         "c.load_config({'plant': {'type': 'arm2'}}); c.describe_keys('bergman');"
         "print('jax' in sys.modules)"

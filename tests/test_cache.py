@@ -117,11 +117,11 @@ def test_a_damaged_executable_entry_is_compiled_around(tmp_path):
 def test_only_shipped_plants_use_executable_entries():
     import dataclasses
 
-    from fpijax._plant import get_plant, is_shipped
+    from fpijax.plants import PLANTS, get_plant
 
     two_mass = get_plant("two_mass")
-    assert is_shipped(two_mass)
-    assert not is_shipped(dataclasses.replace(two_mass, doc="a user's copy"))
+    assert PLANTS.is_builtin(two_mass)
+    assert not PLANTS.is_builtin(dataclasses.replace(two_mass, doc="a user's copy"))
 
 
 STALE_DIGEST = (

@@ -183,7 +183,6 @@ def test_check_and_help_answer_fast():
 
 from fpijax._errors import YamlError, describe
 from fpijax._yaml import MAX_DEPTH, dumps, loads
-from fpijax.config._schema import REQUIRED
 from fpijax.config._load import read_raw
 from fpijax.config._points import check_point, check_points
 from fpijax.config._resources import (
@@ -192,7 +191,7 @@ from fpijax.config._resources import (
     estimate_memory,
     trace_values_per_cycle,
 )
-from fpijax.config._schema import MAX_CYCLES
+from fpijax.config._schema import MAX_CYCLES, REQUIRED
 
 BOMB = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
     f"{c}: &{c} [*{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}, *{p}]\n"
@@ -406,8 +405,8 @@ def test_absurd_magnitudes_are_refused_naming_the_range(raw, words):
 def test_every_numeric_key_has_a_finite_range():
     for plant in ("two_mass", "duffing", "arm2", "bergman"):
         for kind in ("vdp", "sine", "approach"):
-            from fpijax._plant import get_plant
             from fpijax.config._schema import schema
+            from fpijax.plants import get_plant
 
             for key, spec in schema(get_plant(plant), kind).items():
                 if spec.numeric or spec.kind == "optional":

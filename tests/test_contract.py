@@ -17,9 +17,9 @@ from readme_example import example_plant
 
 import fpijax
 from fpijax._lie import derivations, force_need, output_derivatives
-from fpijax._plant import get_plant
 from fpijax._rk4 import rk4
 from fpijax.config._load import load_config
+from fpijax.plants import get_plant
 
 # An error of one significant parameter per plant, where the paper's claim is tested (for
 # two_mass the paper's m2 = 2 kg over 10 s: at 1.5 kg over 3 s the gain is only 3.8×).

@@ -16,10 +16,10 @@ import pytest
 from helpers import fake_distribution
 
 import fpijax
-from fpijax import _plant
 from fpijax._errors import ConfigError
 from fpijax._registry import Registry
 from fpijax.config._load import load_config
+from fpijax.plants import PLANTS, get_plant
 
 PLANT_MODULE = textwrap.dedent(
     """
@@ -111,10 +111,8 @@ def fresh_registry(monkeypatch, tmp_path):
                       "[fpijax.plants]\nep_oscillator = ep_order_plants:OSCILLATOR\n")
     monkeypatch.syspath_prepend(str(site))
     monkeypatch.delitem(sys.modules, "ep_order_plants", raising=False)
-    registry = Registry("plant", fpijax.Plant, _plant.SHIPPED, _plant._shipped_plant,
-                        _plant.ENTRY_POINT_GROUP)
-    monkeypatch.setattr(_plant, "_PLANTS", registry)
-    yield registry
+    monkeypatch.setattr(PLANTS, "_entries", {})  # nothing loaded or registered yet
+    yield PLANTS
     sys.modules.pop("ep_order_plants", None)
 
 
@@ -137,7 +135,7 @@ def test_a_users_plant_named_like_an_installed_one_is_refused_whether_it_comes_f
     first = _refusal(mine)  # before the installed plant was ever asked for
     entry = "'ep_oscillator = ep_order_plants:OSCILLATOR'"
     assert f"already installed by the entry point {entry}" in first
-    assert fpijax._plant.get_plant("ep_oscillator") is _installed()  # not replaced
+    assert get_plant("ep_oscillator") is _installed()  # not replaced
     second = _refusal(mine)  # after it was loaded
     assert second == first
 
@@ -145,10 +143,10 @@ def test_a_users_plant_named_like_an_installed_one_is_refused_whether_it_comes_f
 def test_a_users_plant_named_like_a_shipped_one_is_refused_whether_it_comes_first(
     fresh_registry,
 ):
-    copy = dataclasses.replace(_plant._shipped_plant("duffing"), doc="a user's copy")
+    copy = dataclasses.replace(PLANTS._load_builtin("duffing"), doc="a user's copy")
     first = _refusal(copy)  # duffing not loaded yet in this registry
     assert "plant.type: a plant named 'duffing' is already shipped with fpijax" in first
-    assert fpijax._plant.get_plant("duffing") is _plant._shipped_plant("duffing")
+    assert get_plant("duffing") is PLANTS._load_builtin("duffing")
     assert _refusal(copy) == first
 
 
@@ -161,12 +159,12 @@ def test_two_users_plants_of_one_name_are_refused_and_the_same_object_is_not(fre
     with pytest.raises(ValueError, match="already registered"):
         fpijax.register(b)
     assert fpijax.register(b, replace=True) is b  # asked for: replaced in this process
-    assert fpijax._plant.get_plant("mine") is b
+    assert get_plant("mine") is b
 
 
 def test_the_installed_plant_itself_may_be_passed(fresh_registry):
     assert load_config({"plant": {"type": _installed()}}).plant_type is _installed()
-    assert fpijax._plant.get_plant("ep_oscillator") is _installed()
+    assert get_plant("ep_oscillator") is _installed()
 
 
 def test_one_rule_for_any_kind_of_declaration():

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax._kinematic import get_kinematic
-from fpijax._law import get_law
+from fpijax.kinematics import get_kinematic
+from fpijax.laws import get_law
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs" / "examples"))

@@ -14,9 +14,9 @@ import pytest
 from helpers import fake_distribution
 
 import fpijax
-from fpijax._law import get_law
 from fpijax._metrics import augment
 from fpijax._names import REAL_SUMMARIES
+from fpijax.laws import get_law
 from fpijax.laws.rotation import rotate_in_plane
 
 
@@ -102,9 +102,9 @@ def test_rfpt_keys_take_the_spec_defaults_and_follow_a_replaced_law():
     cfg = fpijax.load_config({"controller": {"law": "rfpt"}})
     assert (cfg.controller.rfpt_K, cfg.controller.rfpt_B, cfg.controller.rfpt_A) == (
         -1.0e4, 1.0, 5.0e-5)  # SPEC §7.2
-    back = cfg.replace({"controller.law": "rotation"})
+    back = fpijax.load_config(cfg, {"controller.law": "rotation"})
     assert "rfpt_K" not in back.controller and back.controller.lam == 0.5
-    assert "lam" not in back.replace({"controller.law": "rfpt"}).controller
+    assert "lam" not in fpijax.load_config(back, {"controller.law": "rfpt"}).controller
 
 
 @pytest.mark.parametrize("preset", sorted(p.name for p in (ROOT / "sweeps").glob("*.yaml")))
@@ -146,7 +146,7 @@ def test_register_dispatches_on_the_declaration_s_class():
     with pytest.raises(TypeError,
                        match="fpijax.Plant, fpijax.Law, fpijax.Kinematic or fpijax.Nominal"):
         fpijax.register(object())
-    from fpijax._kinematic import get_kinematic
+    from fpijax.kinematics import get_kinematic
 
     with pytest.raises(ValueError, match="kinematic design named 'sliding' is already shipped"):
         fpijax.register(dataclasses.replace(get_kinematic("sliding")))

@@ -12,11 +12,12 @@ from test_contract import fd_derivatives
 import fpijax
 from fpijax._errors import ConfigError
 from fpijax._lie import lie_chain
-from fpijax._nominal import derivative_mismatch, get_nominal
+from fpijax._nominal import derivative_mismatch
 from fpijax._params import from_config
 from fpijax._rk4 import rk4
 from fpijax.config._keys_table import describe_keys
 from fpijax.config._load import load_config
+from fpijax.nominals import get_nominal
 from fpijax.nominals.vdp import vdp_closed_chain, vdp_field
 
 

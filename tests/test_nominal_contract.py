@@ -22,9 +22,10 @@ from test_layout import differing, load
 from user_nominal_example import example
 
 import fpijax
-from fpijax._nominal import derivative_mismatch, get_nominal, is_shipped_nominal, nominal_kinds
+from fpijax._nominal import derivative_mismatch
 from fpijax._params import from_config
 from fpijax.config._load import load_config
+from fpijax.nominals import NOMINALS, get_nominal, nominal_kinds
 
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
@@ -198,5 +199,5 @@ def test_a_sweep_gives_the_same_bits_on_1_and_2_devices(layouts, case):
 def test_every_shipped_nominal_is_registered_and_has_a_case():
     assert {"vdp", "sine", "approach"} <= set(nominal_kinds())
     for name in ("vdp", "sine", "approach"):
-        assert is_shipped_nominal(get_nominal(name)) and name in CASES
-    assert not is_shipped_nominal(example()["TARGET"])
+        assert NOMINALS.is_builtin(get_nominal(name)) and name in CASES
+    assert not NOMINALS.is_builtin(example()["TARGET"])

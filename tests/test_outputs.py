@@ -412,7 +412,7 @@ def test_csv_header_and_manifest_carry_units(tmp_path, sweep_result):
     ],
 )
 def test_summary_units_follow_the_plant(plant, units):
-    from fpijax._plant import get_plant
+    from fpijax.plants import get_plant
 
     decl = get_plant(plant)
     for name, unit in units.items():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from helpers import params_for
 
-from fpijax._plant import get_plant
 from fpijax._rk4 import rk4
+from fpijax.plants import get_plant
 from fpijax.plants.two_mass import elongations, smooth_min0, spring1_force, vector_field
 
 

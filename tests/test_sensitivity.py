@@ -128,7 +128,7 @@ def test_sigma_reads_in_floors_of_a_separate_floor_run(point):
     move, so it is the raw derivative over the floor run's value (that of a separate run
     with plant = model)."""
     config, result, _ = point
-    floor_run = fpijax.run(config.replace({"plant.m2": config.model.m2}))
+    floor_run = fpijax.run(fpijax.load_config(config, {"plant.m2": config.model.m2}))
     for name in ("sigma_d_rms", "sigma_q_rms"):
         assert result.floor[name] == pytest.approx(floor_run.summary[name], rel=1e-9)
         for key in result.keys:

@@ -584,7 +584,7 @@ def gsa(
     config: str | Path | Mapping | Config | None = None, *, progress: bool = False, **overrides
 ) -> GSAResult:
     """Run the config's ``gsa:`` analysis. Keyword overrides use ``section__key`` as in
-    :func:`fpijax._run`; ``gsa__samples=256`` changes the sample count."""
+    :func:`fpijax.batch._run`; ``gsa__samples=256`` changes the sample count."""
     cfg = load_config(config, normalize_overrides(overrides))
     spec = parse_gsa(cfg)
     require_salib()

@@ -133,7 +133,7 @@ def entry_key(args, static, axes) -> Key | None:
 
     if not cache_state()["enabled"]:
         return None
-    from fpijax._register import declarations, is_builtin
+    from fpijax.config._register import is_builtin
 
     decls = declarations(static)
     if not all(is_builtin(d) for d in decls.values()):  # only code the cache hashed
@@ -357,3 +357,11 @@ def save(key: Key | None, binary, args) -> bool:
         return True
     except Exception:  # a full disk, a read-only cache: the run goes on uncached
         return False
+
+
+def declarations(static) -> dict:
+    """field → declaration of a Static-like NamedTuple: every field holding an object with a
+    ``name`` (a Plant, Law, Kinematic, …), not a plain value."""
+    plain = (str, bytes, int, float, bool, type(None))
+    return {k: v for k, v in static._asdict().items()
+            if not isinstance(v, plain) and isinstance(getattr(v, "name", None), str)}

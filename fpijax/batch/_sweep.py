@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpijax import _checks as checks
+from fpijax.config import _arguments as checks
 from fpijax._errors import ConfigError
 from fpijax._names import RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
@@ -385,7 +385,7 @@ def sweep(
 ) -> SweepResult:
     """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
 
-    Keyword overrides use ``section__key`` like :func:`fpijax._run`. ``devices`` is the number
+    Keyword overrides use ``section__key`` like :func:`fpijax.batch._run`. ``devices`` is the number
     of devices to shard each chunk over (default: all local devices; on CPU one per core).
     ``store`` (:meth:`fpijax.batch._resume.ChunkStore.open`) makes the sweep resumable: each chunk
     is written to the result directory as it finishes, and finished ones are not redone.

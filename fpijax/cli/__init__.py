@@ -246,7 +246,7 @@ def cmd_run(args) -> int:
         "run; compiling and simulating...",
         flush=True,
     )
-    from fpijax._run import run
+    from fpijax.batch._run import run
 
     result = run(config)
     save_run(result, out, force=True)  # the directory was checked (and cleared) above
@@ -525,7 +525,7 @@ def _print_sweep_table(result, summary_unit) -> None:
 
 
 def _write_trace_point(result, point, out: Path) -> None:
-    from fpijax._run import run
+    from fpijax.batch._run import run
 
     index = {
         a.name: int(abs(a.values - point[a.name]).argmin()) for a in result.axes if a.name in point
@@ -778,7 +778,7 @@ def _check_arguments(args) -> None:
     """The checks every command shares, before its handler runs: the config is a regular
     file (a FIFO or device is refused unopened), --devices is a count this machine can
     have, and XLA accepts XLA_FLAGS (XLA would otherwise end the process later, lock held)."""
-    from fpijax import _checks as checks
+    from fpijax.config import _arguments as checks
 
     if isinstance(getattr(args, "config", None), str):
         checks.config_path(args.config)

@@ -11,15 +11,14 @@ from typing import Any
 
 from fpijax._errors import ConfigError, describe, key_text
 from fpijax._form import form_problem
-from fpijax._kinematic import DEFAULT as DEFAULT_KINEMATIC
-from fpijax._kinematic import Kinematic, get_kinematic, kinematic_names
-from fpijax._law import Law, get_law, law_names
-from fpijax._nominal import Nominal, get_nominal, nominal_kinds, register_nominal
-from fpijax._plant import Plant, get_plant, plant_types, register
-from fpijax._register import register as register_declaration
+from fpijax._kinematic import Kinematic
+from fpijax._law import Law
+from fpijax._nominal import Nominal
+from fpijax._plant import Plant
 from fpijax.config._coerce import coerce
 from fpijax.config._config import Config, Section, plain
 from fpijax.config._points import check_consistency
+from fpijax.config._register import register as register_declaration
 from fpijax.config._schema import (
     DEFAULT_LAW,
     DEFAULT_PLANT,
@@ -30,6 +29,11 @@ from fpijax.config._schema import (
     KeySpec,
     schema,
 )
+from fpijax.kinematics import DEFAULT as DEFAULT_KINEMATIC
+from fpijax.kinematics import get_kinematic, kinematic_names
+from fpijax.laws import get_law, law_names
+from fpijax.nominals import NOMINALS, get_nominal, nominal_kinds
+from fpijax.plants import PLANTS, get_plant, plant_types
 
 
 def _section_mapping(name: str, raw: Any) -> Mapping:
@@ -44,7 +48,7 @@ def resolve_plant(raw_plant: Mapping, key: str = "plant.type") -> Plant:
     name = raw_plant.get("type", DEFAULT_PLANT)
     if isinstance(name, Plant):  # the Python API may pass a declaration itself
         try:
-            return register(name)
+            return PLANTS.register(name)
         except ValueError as exc:
             raise ConfigError(f"{key}: {exc}") from None
     if not isinstance(name, str):
@@ -110,7 +114,7 @@ def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> Nominal:
     kind = raw_nominal.get("kind", plant.defaults.get("nominal", {}).get("kind", "vdp"))
     if isinstance(kind, Nominal):  # the Python API may pass a declaration itself
         try:
-            return register_nominal(kind)
+            return NOMINALS.register(kind)
         except ValueError as exc:
             raise ConfigError(f"nominal.kind: {exc}") from None
     if isinstance(kind, str):

@@ -8,12 +8,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from fpijax._errors import ConfigError
-from fpijax._kinematic import Kinematic, get_kinematic
-from fpijax._law import Law, get_law
-from fpijax._nominal import Nominal, get_nominal
-from fpijax._plant import Plant, get_plant
+from fpijax._kinematic import Kinematic
+from fpijax._law import Law
+from fpijax._nominal import Nominal
+from fpijax._plant import Plant
 from fpijax._yaml import MAX_DEPTH
 from fpijax.config._schema import RESERVED, SECTIONS, KeySpec
+from fpijax.kinematics import get_kinematic
+from fpijax.laws import get_law
+from fpijax.nominals import get_nominal
+from fpijax.plants import get_plant
 
 # --------------------------------------------------------------------------------------
 # Sections and the Config.

@@ -3,12 +3,12 @@
 
 from __future__ import annotations
 
-from fpijax._kinematic import get_kinematic, kinematic_names
-from fpijax._law import get_law, law_names
-from fpijax._nominal import nominal_kinds
-from fpijax._plant import plant_types
 from fpijax.config._build import resolve_plant
 from fpijax.config._schema import DEFAULT_PLANT, MAX_CYCLES, schema
+from fpijax.kinematics import get_kinematic, kinematic_names
+from fpijax.laws import get_law, law_names
+from fpijax.nominals import nominal_kinds
+from fpijax.plants import plant_types
 
 
 def _default_text(value) -> str:

@@ -15,11 +15,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from fpijax._kinematic import DEFAULT as DEFAULT_KINEMATIC
-from fpijax._kinematic import Kinematic, get_kinematic, kinematic_names
-from fpijax._law import Law, get_law, law_names
-from fpijax._nominal import Nominal, get_nominal, nominal_kinds
-from fpijax._plant import Plant, plant_types
+from fpijax._kinematic import Kinematic
+from fpijax._law import Law
+from fpijax._nominal import Nominal
+from fpijax._plant import Plant
+from fpijax.kinematics import DEFAULT as DEFAULT_KINEMATIC
+from fpijax.kinematics import get_kinematic, kinematic_names
+from fpijax.laws import get_law, law_names
+from fpijax.nominals import get_nominal, nominal_kinds
+from fpijax.plants import plant_types
 
 # --------------------------------------------------------------------------------------
 # Keys.  A KeySpec says what one dotted key accepts; the schema of a config is a dict of

@@ -62,7 +62,7 @@ def plant_of(result):
         return config.plant_type
     traces = _traces(result)
     from fpijax._names import trace_names
-    from fpijax._plant import get_plant, plant_types
+    from fpijax.plants import get_plant, plant_types
 
     names = set(traces)
     for name in plant_types():

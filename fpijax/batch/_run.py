@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fpijax._checks import check_xla_flags, config_source
+from fpijax.config._arguments import check_xla_flags, config_source
 from fpijax._precision import enable_x64
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides

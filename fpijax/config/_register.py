@@ -3,18 +3,16 @@ design, nominal trajectory), dispatched on the declaration's class. This module 
 
 from __future__ import annotations
 
+from fpijax.kinematics import KINEMATICS
+from fpijax.laws import LAWS
+from fpijax.nominals import NOMINALS
+from fpijax.plants import PLANTS
+
 
 def _registry_of(decl):
     """(register, is_builtin) of the registry of ``decl``'s class."""
-    from fpijax import _plant
-    from fpijax._kinematic import KINEMATICS, Kinematic
-    from fpijax._law import LAWS, Law
-    from fpijax._nominal import NOMINALS, Nominal
-
-    if isinstance(decl, _plant.Plant):
-        return _plant.register, _plant.is_shipped
-    for cls, registry in ((Law, LAWS), (Kinematic, KINEMATICS), (Nominal, NOMINALS)):
-        if isinstance(decl, cls):
+    for registry in (PLANTS, LAWS, KINEMATICS, NOMINALS):
+        if isinstance(decl, registry.cls):
             return registry.register, registry.is_builtin
     raise TypeError(
         "register expects a fpijax.Plant, fpijax.Law, fpijax.Kinematic or fpijax.Nominal, got "
@@ -47,11 +45,3 @@ def is_builtin(decl) -> bool:
     except TypeError:
         return False
     return check(decl)
-
-
-def declarations(static) -> dict:
-    """field → declaration of a Static-like NamedTuple: every field holding an object with a
-    ``name`` (a Plant, Law, Kinematic, …), not a plain value."""
-    plain = (str, bytes, int, float, bool, type(None))
-    return {k: v for k, v in static._asdict().items()
-            if not isinstance(v, plain) and isinstance(getattr(v, "name", None), str)}

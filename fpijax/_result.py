@@ -1,0 +1,62 @@
+"""The protocol every result of fpijax follows: a run, a sweep and each analysis.
+
+    result.table()         the findings as text (what the CLI prints)
+    result.to_dict()       plain Python data (JSON-able: numbers, strings, lists, dicts)
+    result.plot(**opts)    its figure (matplotlib), drawn by :mod:`fpijax.plots`
+    result.save(out)       its files in a result directory, written by :mod:`fpijax.io`
+
+The layers that make results (batch, analysis) sit below plots and io and never import them,
+so ``plot`` and ``save`` dispatch on the result's class through :func:`draw` and
+:func:`write`, which those layers extend (``@draw.register(SweepResult)``) when they are
+imported. The package's ``__init__`` imports both, so every ``import fpijax...`` has them.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+
+@functools.singledispatch
+def draw(result, **options):
+    """The figure of ``result`` (extended by fpijax.plots for each result class)."""
+    raise TypeError(f"no figure is registered for a {type(result).__name__}")
+
+
+@functools.singledispatch
+def write(result, out: Path, *, force: bool = False) -> Path:
+    """Write ``result``'s files under ``out``; returns ``out`` (extended by fpijax.io)."""
+    raise TypeError(f"no writer is registered for a {type(result).__name__}")
+
+
+class Result:
+    """Base of every result: ``table`` and ``to_dict`` are the subclass's own; ``plot`` and
+    ``save`` go through :func:`draw` and :func:`write`."""
+
+    def table(self) -> str:
+        """The findings as text."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict:
+        """Plain Python data: what ``save`` writes as JSON."""
+        raise NotImplementedError
+
+    def plot(self, **options):
+        """Draw the result (matplotlib); returns what :mod:`fpijax.plots` returns for it.
+
+        Arguments:
+            **options: passed to the figure function of this result's class (``ax=``, ...).
+        """
+        return draw(self, **options)
+
+    def save(self, out: str | Path, force: bool = False) -> Path:
+        """Write the result's files to the directory ``out``.
+
+        Arguments:
+            out: the result directory (created; refused if it holds foreign files).
+            force: replace the files of an earlier result there.
+
+        Returns:
+            ``out`` as a Path.
+        """
+        return write(self, Path(out), force=force)
