@@ -14,8 +14,9 @@ def module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def import_graph():
-    """module → set of fpijax modules it imports (anywhere in it), and private names taken."""
+def import_graph(ancestors: bool = False):
+    """module → set of fpijax modules it imports (anywhere in it), and private names taken.
+    Imports of a module's own ancestor packages are left out unless ``ancestors``."""
     files = {module_name(p): p for p in PACKAGE.rglob("*.py")}
     edges, private = {m: set() for m in files}, []
     for mod, path in files.items():
@@ -40,7 +41,8 @@ def import_graph():
                 edges[mod].update(a.name for a in node.names if a.name in files)
     # A package's __init__ re-exporting its children is not a cycle of design.
     for mod in edges:
-        edges[mod] = {t for t in edges[mod] if t != mod and not mod.startswith(t + ".")}
+        edges[mod] = {t for t in edges[mod]
+                      if t != mod and (ancestors or not mod.startswith(t + "."))}
     return edges, private
 
 
@@ -79,6 +81,74 @@ def test_no_import_cycles_and_no_private_cross_imports():
     edges, private = import_graph()
     assert cycles(edges) == []
     assert private == []
+
+
+#: The layers, lowest first: a module imports only from its own layer or a lower one
+#: (imports inside functions count, and so do another subpackage's private modules).
+#: config sits between the plug-ins (whose Params give its keys) and batch (which runs a
+#: Config); the package __init__ is the facade above every layer, which only the CLI (a
+#: user of the public API) imports.
+LAYERS = (
+    ("core",),
+    ("plants", "laws", "kinematics", "nominals"),
+    ("config",),
+    ("batch",),
+    ("io",),
+    ("analysis",),
+    ("plots",),
+    ("cli",),
+)
+RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
+
+
+def layer_of(module: str) -> str:
+    """fpijax.<sub>... → <sub> for a subpackage; a top-level module is "core"; the package
+    itself is "facade"."""
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "facade"
+    return parts[1] if parts[1] in RANK else "core"
+
+
+def upward_imports(edges) -> list[str]:
+    """Every import of a higher layer (or of the facade) by a lower one."""
+    found = []
+    for mod, targets in edges.items():
+        here = layer_of(mod)
+        for target in sorted(targets):
+            there = layer_of(target)
+            if here == "facade" or there == here or (there == "facade" and here == "cli"):
+                continue
+            if there == "facade" or RANK[there] > RANK[here]:
+                found.append(f"{mod} ({here}) imports {target} ({there})")
+    return sorted(found)
+
+
+def test_every_import_goes_down_the_layers():
+    edges, _ = import_graph(ancestors=True)  # fpijax.batch._sweep → fpijax counts
+    assert upward_imports(edges) == []
+
+
+def test_every_module_has_a_layer():
+    edges, _ = import_graph()
+    assert {layer_of(m) for m in edges} <= set(RANK) | {"facade"}
+
+
+def test_the_layer_check_finds_planted_upward_imports():
+    planted = {
+        "fpijax._loop": {"fpijax.laws.rotation"},  # core → plug-in
+        "fpijax.batch._sweep": {"fpijax.io._results", "fpijax.config._config"},  # → io: up
+        "fpijax.io._results": {"fpijax.plots"},  # io → plots
+        "fpijax.analysis._rank": {"fpijax"},  # → the facade
+        "fpijax.plots._run": {"fpijax.io._units"},  # down: fine
+        "fpijax.cli._commands": {"fpijax"},  # the CLI uses the public API: fine
+    }
+    assert upward_imports(planted) == [
+        "fpijax._loop (core) imports fpijax.laws.rotation (laws)",
+        "fpijax.analysis._rank (analysis) imports fpijax (facade)",
+        "fpijax.batch._sweep (batch) imports fpijax.io._results (io)",
+        "fpijax.io._results (io) imports fpijax.plots (plots)",
+    ]
 
 
 def test_the_cycle_finder_finds_a_planted_cycle():
