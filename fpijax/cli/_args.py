@@ -1,9 +1,16 @@
-"""Arguments and settings shared by every ``fpijax`` subcommand (no JAX import)."""
+"""Arguments and settings shared by every ``fpijax`` subcommand, and what they load (no JAX
+import)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from fpijax.cli._messages import warn
+from fpijax.config._load import load_config, parse_set
+
+#: hours of estimated work beyond which run and sweep refuse to start (``--max-hours``)
+DEFAULT_MAX_HOURS = 24.0
 
 
 def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.yaml") -> None:
@@ -34,6 +41,51 @@ def add_output_arguments(p: argparse.ArgumentParser, default: str) -> None:
         help="replace the result in --out: removes only the files fpijax wrote there "
         "(listed in its fpijax-files.jsonl), never others",
     )
+
+
+def add_max_hours_argument(p: argparse.ArgumentParser) -> None:
+    """--max-hours, the time guard of the commands that simulate."""
+    p.add_argument(
+        "--max-hours",
+        type=float,
+        default=DEFAULT_MAX_HOURS,
+        metavar="H",
+        help="refuse, before computing, work estimated to take longer than H hours "
+        f"(default {DEFAULT_MAX_HOURS:g}; the estimate is fpijax check's)",
+    )
+
+
+def load_arguments(args: argparse.Namespace):
+    """(the validated Config, the --set overrides as a dict) from CONFIG and --set."""
+    overrides = parse_set(args.overrides)
+    return load_config(args.config, overrides), overrides
+
+
+def sweep_grid(config):
+    """The config's parsed sweep grid, or None without a sweep: section."""
+    if config.sweep is None:
+        return None
+    from fpijax.batch._grid import parse_grid
+
+    return parse_grid(config)
+
+
+def swept_keys(config) -> dict[str, str]:
+    """Dotted key → the sweep axis that sets it."""
+    grid = sweep_grid(config)
+    return {} if grid is None else {k: a.name for a in grid.axes for k in a.keys}
+
+
+def warn_swept_overrides(config, overrides: dict) -> None:
+    """Warn of each --set override that a sweep axis sets at every grid point."""
+    swept = swept_keys(config)
+    for key, value in overrides.items():
+        if key in swept:
+            warn(
+                f"--set {key}={value!r} is not used: {key} is set at every grid point by the "
+                f"sweep axis {swept[key]}; change the axis instead, e.g. "
+                f"--set 'sweep.{key}={{values: [...]}}'"
+            )
 
 
 def use_agg() -> None:
