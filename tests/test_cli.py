@@ -251,6 +251,31 @@ def test_check_estimates_run_time_and_memory(capsys):
     assert "plant.kc: 17 values from 2000 to 50000 N/m" in out
 
 
+def test_check_and_the_refusals_use_one_byte_unit(capsys):
+    args = [str(REPO / "sweeps/exact.yaml"), "--set", "simulation.t_end=1e5"]
+    assert main(["check", *args]) == 0
+    captured = capsys.readouterr()
+    need = captured.err.split("need about ")[1].split(" of memory")[0]
+    assert need.endswith(" GiB") and f"memory about {need} (traces)" in captured.out
+    assert " GB" not in captured.out and " kB" not in captured.out
+
+
+def test_the_cost_model_estimates_and_refuses_without_jax():
+    from fpijax.config import load_config
+    from fpijax.config._cost import check_duration, duration_text, estimate_cost
+
+    config = load_config({"simulation": {"t_end": 100.0}})
+    cost = estimate_cost(config)
+    assert cost["cycles"] == 100_000 and "points" not in cost and cost["measured"]
+    assert cost["run_seconds"] == 2 * 100_000 / cost["run_rate"]
+    check_duration(cost, 1.0, sweep=False)
+    with pytest.raises(fpijax.ConfigError, match="more than --max-hours 1e-05"):
+        check_duration(cost, 1e-5, sweep=False)
+    assert [duration_text(s) for s in (1e-3, 6.7, 90, 6660, float("inf"))] == [
+        "under 0.01 s", "6.7 s", "1.5 min", "1.85 h", "forever"
+    ]
+
+
 def test_set_on_a_swept_key_is_warned(capsys):
     args = [str(REPO / "sweeps/m2_kc.yaml"), "--set", "plant.m2=3"]
     assert main(["check", *args]) == 0
