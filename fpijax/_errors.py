@@ -7,7 +7,7 @@ allowed; the CLI prints it and exits with code 2.
 from __future__ import annotations
 
 import reprlib
-from typing import Any
+from typing import Any, NoReturn
 
 #: characters of a value echoed in a message (:func:`clip`)
 ECHO = 200
@@ -78,6 +78,12 @@ def describe(value: Any) -> str:
 
 
 
+
+
+def refuse(key: Any, value: Any, allowed: str) -> NoReturn:
+    """Raise the one refusal shape, "<key>: got <value>; allowed: <allowed>" (ConfigError;
+    the key and the value capped by :func:`key_text` and :func:`describe`)."""
+    raise ConfigError(f"{key_text(key)}: got {describe(value)}; allowed: {allowed}")
 
 
 def key_text(key: Any) -> str:

@@ -35,6 +35,8 @@ from fpijax._errors import ConfigError as ConfigError
 from fpijax.config._build import from_dict as from_dict
 from fpijax.config._config import Config as Config
 from fpijax.config._config import Section as Section
+from fpijax.config._cost import check_duration as check_duration
+from fpijax.config._cost import estimate_cost as estimate_cost
 from fpijax.config._keys_table import describe_keys as describe_keys
 from fpijax.config._load import load_config as load_config
 from fpijax.config._load import normalize_overrides as normalize_overrides

@@ -12,9 +12,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from fpijax._errors import ConfigError, YamlError, describe, key_text
+from fpijax._errors import ConfigError, YamlError, clip, describe, key_text
 from fpijax._filekind import file_kind
-from fpijax._yaml import MAX_BYTES, clip, decode, loads
+from fpijax._yaml import MAX_BYTES, decode, loads
 from fpijax.config._build import did_you_mean, from_dict
 from fpijax.config._config import Config, plain
 from fpijax.config._schema import RESERVED, SECTIONS

@@ -7,8 +7,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from fpijax._errors import ConfigError, describe, key_text
-from fpijax._yaml import clip
+from fpijax._errors import ConfigError, clip, describe, key_text
 from fpijax.config._coerce import coerce, is_number
 from fpijax.config._config import Config
 from fpijax.config._schema import MAX_CYCLES, KeySpec

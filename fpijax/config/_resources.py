@@ -9,9 +9,8 @@ import shutil
 from collections.abc import Mapping
 from pathlib import Path
 
-from fpijax._errors import ConfigError
+from fpijax._errors import ConfigError, clip
 from fpijax._names import RESULT_NAMES, SIGNAL_TRACES, trace_names
-from fpijax._yaml import clip
 from fpijax.config._config import Config
 
 # --------------------------------------------------------------------------------------
