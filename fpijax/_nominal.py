@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 
 from fpijax._jnp import jnp
 from fpijax._plant import Param
+from fpijax._registry import is_shipped_object
 
 # Sample intervals of [0, t_end] for the C^r check: the step h = t_end / SAMPLES.
 SAMPLES = 2000
@@ -114,7 +115,7 @@ class Nominal:
     def __repr__(self) -> str:
         # The on-disk executable cache digests Static's repr: a user's declaration names its
         # object too, so a redefinition under the same name never loads the old program.
-        if NOMINALS.is_builtin(self):
+        if is_shipped_object(self, "fpijax.nominals", "NOMINAL"):
             return f"Nominal({self.name!r})"
         return f"Nominal({self.name!r}, id={id(self):#x})"
 

@@ -41,6 +41,14 @@ def installed_entry_points():
     return _SCANNED[1]
 
 
+def is_shipped_object(obj, package: str, attr: str) -> bool:
+    """Whether ``obj`` is the shipped declaration ``<package>.<obj.name>.<attr>``, looked up
+    among the imported modules only (a shipped object exists only once its module is
+    imported), so that a core class can tell without importing the plug-in package."""
+    module = sys.modules.get(f"{package}.{obj.name}")
+    return module is not None and getattr(module, attr, None) is obj
+
+
 def module_attribute(package: str, attr: str) -> Callable[[str], object]:
     """``name → <package>.<name>.<attr>``: a shipped declaration, its module imported on first
     use (so that ``fpijax keys`` or one plant's config imports no other plant's module)."""
