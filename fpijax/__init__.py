@@ -47,3 +47,4 @@ from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names
 from fpijax.nominals import nominal_kinds as nominal_kinds
 from fpijax.plants import plant_types as plant_types
+from fpijax._simulate import simulate as simulate
