@@ -380,8 +380,8 @@ def _declared(argument: str, given, params: Mapping, presets: Mapping, owner: st
         elif key in presets:
             value = presets[key]
         elif key in required or (_is_number(param.default) and math.isnan(param.default)):
-            raise ConfigError(f"{where}: missing; {owner} declares no default for it (the scale "
-                              "is the plant's): give it")
+            raise ConfigError(f"{where}: missing; {owner} has no default for it with this plant "
+                              "(the scale is the plant's): give it")
         else:
             value = param.default
         values = list(value) if _sequence(value) and length > 1 else [value]
