@@ -288,6 +288,7 @@ def build(plant, nominal, *, law, kinematic, model=None, plant_params=None, mode
 def _ratios(summary: dict, params, static, traces: bool) -> dict:
     """sigma_d_ratio, sigma_q_ratio and floor_diverged over the run's exact-model floor."""
     import jax
+    import jax.numpy as jnp
     import numpy as np
 
     from fpijax._loop import closed_loop_jit
@@ -300,12 +301,9 @@ def _ratios(summary: dict, params, static, traces: bool) -> dict:
     else:  # the same program (traces or not) at the model's values: nothing compiles again
         floor = closed_loop_jit(params._replace(plant=params.model), static, traces=traces)[0]
     diverged = floor["diverged"]
-    out = {}
-    for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max")):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out[name] = np.where(diverged, np.nan, np.asarray(summary[metric])
-                                 / np.asarray(floor[metric]))
-    out["floor_diverged"] = np.asarray(diverged)
+    out = {name: jnp.where(diverged, jnp.nan, summary[metric] / floor[metric])
+           for name, metric in zip(RATIO_NAMES, ("sigma_d_max", "sigma_q_max"))}
+    out["floor_diverged"] = jnp.asarray(diverged)
     return out
 
 

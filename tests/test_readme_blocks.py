@@ -87,3 +87,14 @@ report(E10=row.E10, E50=row.E50, band=row.band, form=row.form)
     assert got["form"] and got["band"] == "identify precisely"
     np.testing.assert_allclose([got["E10"], got["E50"]], excess, rtol=1e-5)
     assert f"{excess:.3g}" == "1.53" and "model.type=arm2_no_coriolis" in printed
+
+
+def test_the_simulate_block_prints_its_numbers_equal_to_run():
+    printed, got = run_block("simulate", """
+run = fpijax.run({"plant": {"m2": 1.5}, "simulation": {"t_end": 2.0}})
+report(same=all(abs(float(sim.summary[k]) / run.summary[k] - 1) < 1e-12  # run: a few ulp
+                for k in ("sigma_d_max", "error_max")),
+       dtype=str(sim.summary["sigma_d_max"].dtype))
+""")
+    assert printed_numbers(printed) == promised("simulate")
+    assert got["same"] and got["dtype"] == "float64"
