@@ -134,3 +134,7 @@ class DistributedError(RuntimeError):
 
 class PreflightError(ConfigError):
     """The processes of one sweep were not started alike (see :func:`preflight`): exit 2."""
+
+
+class PrecisionWarning(UserWarning):
+    """fpijax switched on ``jax_enable_x64`` for the process (the caller had not)."""

@@ -14,7 +14,8 @@ expects it of a library:
   computing call, and says so once in a :class:`PrecisionWarning` that points at the
   caller's line: from then on every JAX array the process creates defaults to 64 bits, the
   caller's own included. Set the flag yourself first to silence the note.
-- **The ``fpijax`` command** owns its process: it switches x64 on without a note.
+- **The ``fpijax`` command** owns its process: it calls :func:`without_note` first, and
+  x64 is switched on without a note.
 
 Why not a scoped ``with jax.enable_x64(True):`` inside each call: the arrays a call returns
 (traces, summaries) would be float64 arrays loose in a float32 process, and JAX documents the
@@ -28,6 +29,8 @@ import os
 import sys
 import warnings
 
+from fpijax._errors import PrecisionWarning
+
 _PACKAGE = os.path.dirname(os.path.realpath(__file__)) + os.sep
 
 NOTE = (
@@ -38,8 +41,12 @@ NOTE = (
 )
 
 
-class PrecisionWarning(UserWarning):
-    """fpijax switched on ``jax_enable_x64`` for the process (the caller had not)."""
+_NOTE_WANTED = [True]  # False once the fpijax command has said it owns the process
+
+
+def without_note() -> None:
+    """For the ``fpijax`` command, which owns its process: switch x64 on without a note."""
+    _NOTE_WANTED[0] = False
 
 
 def enable_x64() -> None:
@@ -53,21 +60,17 @@ def enable_x64() -> None:
     if jax.config.jax_enable_x64:
         return
     jax.config.update("jax_enable_x64", True)
-    level, by_command = _caller()
-    if not by_command:
-        warnings.warn(NOTE, PrecisionWarning, stacklevel=level)
+    if _NOTE_WANTED[0]:
+        warnings.warn(NOTE, PrecisionWarning, stacklevel=_caller_level())
 
 
-def _caller() -> tuple[int, bool]:
-    """(the ``stacklevel`` of the first frame outside fpijax, as seen from enable_x64;
-    whether the ``fpijax`` command is on the stack)."""
+def _caller_level() -> int:
+    """The ``stacklevel`` of the first frame outside fpijax, as seen from enable_x64 (so
+    that the note points at the user's line)."""
     frames, frame = [], sys._getframe(1)  # enable_x64's frame: stacklevel 1
     while frame is not None:
         frames.append(frame)
         frame = frame.f_back
-    by_command = any(str(f.f_globals.get("__name__", "")).startswith("fpijax.cli")
-                     for f in frames)
-    level = next((i + 1 for i, f in enumerate(frames)
-                  if not os.path.realpath(f.f_code.co_filename).startswith(_PACKAGE)),
-                 len(frames))
-    return level, by_command
+    return next((i + 1 for i, f in enumerate(frames)
+                 if not os.path.realpath(f.f_code.co_filename).startswith(_PACKAGE)),
+                len(frames))

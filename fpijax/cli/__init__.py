@@ -26,6 +26,7 @@ import sys
 import warnings
 
 from fpijax._errors import ConfigError
+from fpijax._precision import without_note
 from fpijax.cli._commands import COMMANDS
 from fpijax.cli._guard import check_arguments
 from fpijax.cli._messages import error, os_error_text, show_warning
@@ -47,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     whatever happens, marked complete only on 0.
     """
     args = build_parser().parse_args(argv)
+    without_note()  # the command owns this process: float64 without a note
     from fpijax.io._results import ResultsError, release_all, set_default_command
 
     set_default_command(args.command)
