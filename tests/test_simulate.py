@@ -14,8 +14,7 @@ import pytest
 
 import fpijax
 from fpijax._params import from_config
-from fpijax._simulate import CONTROLLER_DEFAULTS, SIMULATION_DEFAULTS, build
-from fpijax.config._schema import schema
+from fpijax._simulate import build
 from fpijax.kinematics import backstepping, sliding
 from fpijax.laws import rfpt, rotation
 from fpijax.nominals import approach, sine, vdp
@@ -137,18 +136,6 @@ def test_its_defaults_are_the_config_defaults(raw):
     want_params, want_static = from_config(config)
     same_tree(params, want_params)
     assert static == want_static
-
-
-def test_the_common_defaults_are_the_schema_ones():
-    bare = fpijax.Plant(name="simulate_test_bare", states=("x", "v"), order=2,
-                        params={"k": fpijax.Param(1.0, "", 0.0, 10.0)},
-                        vector_field=lambda s, u, p: (s[1], u - p.k * s[0]),
-                        output=lambda s, p: s[0])
-    keys = schema(bare, vdp.NOMINAL, rotation.LAW, backstepping.KINEMATIC)
-    for section, table in (("controller", CONTROLLER_DEFAULTS),
-                           ("simulation", SIMULATION_DEFAULTS)):
-        for name, value in table.items():
-            assert keys[f"{section}.{name}"].default == value, (section, name)
 
 
 BASE = dict(plant=two_mass.PLANT, nominal=vdp.NOMINAL, law=rotation.LAW,

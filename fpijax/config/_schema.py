@@ -19,6 +19,7 @@ from fpijax._kinematic import Kinematic
 from fpijax._law import Law
 from fpijax._nominal import Nominal
 from fpijax._plant import Plant
+from fpijax._simulate import CONTROLLER_DEFAULTS, SIMULATION_DEFAULTS
 from fpijax.kinematics import DEFAULT as DEFAULT_KINEMATIC
 from fpijax.kinematics import get_kinematic, kinematic_names
 from fpijax.laws import get_law, law_names
@@ -145,14 +146,16 @@ class KeySpec:
 # override the defaults. Units: {t} time, {y} output, {u} input, {r} the output's r-th
 # derivative (the units of Λ^r y).
 _CONTROLLER = (
-    ("Lambda", 20.0, "vector", (0.0, 1e6, True), "1/{t}",
+    ("Lambda", CONTROLLER_DEFAULTS["Lambda"], "vector", (0.0, 1e6, True), "1/{t}",
      "backstepping pole Λ, or a list of r + 1"),
-    ("adaptive", True, "bool", None, "", "apply the adaptive law"),
-    ("start", 1, "int", (0, MAX_CYCLES), "cycles",
+    ("adaptive", CONTROLLER_DEFAULTS["adaptive"], "bool", None, "", "apply the adaptive law"),
+    ("start", CONTROLLER_DEFAULTS["start"], "int", (0, MAX_CYCLES), "cycles",
      "first adaptive cycle (past the last cycle: never adapts)"),
-    ("D", 1.0e4, "float", (1e-9, 1e12, False), "{r}", "augmentation norm for r (and σ_d)"),
-    ("D_q", 1.0e3, "float", (1e-9, 1e12, False), "{u}", "augmentation norm for Q in σ_q"),
-    ("response", "average", "str", _choice("average", "start"), "",
+    ("D", CONTROLLER_DEFAULTS["D"], "float", (1e-9, 1e12, False), "{r}",
+     "augmentation norm for r (and σ_d)"),
+    ("D_q", CONTROLLER_DEFAULTS["D_q"], "float", (1e-9, 1e12, False), "{u}",
+     "augmentation norm for Q in σ_q"),
+    ("response", CONTROLLER_DEFAULTS["response"], "str", _choice("average", "start"), "",
      "'average': cycle average of y^(r); 'start': y^(r)(s_n, Q_n)"),
     ("kinematic", DEFAULT_KINEMATIC, "str", None, "",
      "kinematic design: backstepping or sliding (its keys follow it)"),
@@ -160,13 +163,13 @@ _CONTROLLER = (
 )
 DEFAULT_LAW = "rotation"
 _SIMULATION = (
-    ("dt", 1.0e-3, "float", (1e-9, 1e4, False), "{t}",
+    ("dt", SIMULATION_DEFAULTS["dt"], "float", (1e-9, 1e4, False), "{t}",
      "control cycle τ (t_end / dt at most 1e9 cycles)"),
-    ("t_end", 10.0, "float", (1e-9, 1e9, False), "{t}", "horizon"),
-    ("substeps", 4, "int", (1, 1000), "", "RK4 substeps per cycle"),
-    ("t_skip", 0.0, "float", (0.0, 1e9, False), "{t}",
+    ("t_end", SIMULATION_DEFAULTS["t_end"], "float", (1e-9, 1e9, False), "{t}", "horizon"),
+    ("substeps", SIMULATION_DEFAULTS["substeps"], "int", (1, 1000), "", "RK4 substeps per cycle"),
+    ("t_skip", SIMULATION_DEFAULTS["t_skip"], "float", (0.0, 1e9, False), "{t}",
      "summaries cover cycles with t_n >= t_skip (at most the last cycle's time)"),
-    ("error_limit", 1.0, "float", (0.0, 1e12, True), "{y}",
+    ("error_limit", SIMULATION_DEFAULTS["error_limit"], "float", (0.0, 1e12, True), "{y}",
      "max |e0| above this is divergence"),
 )
 # initial.* (any state, in its unit), or null for "from the nominal".
