@@ -311,8 +311,7 @@ def probe_key(static) -> ProbeKey:
     return ProbeKey(static.plant, static.nominal, static.closed_form)
 
 
-# The probe runs once per command on scalars: its speed is irrelevant, its compile time is
-# not (about 25 % less without LLVM's optimisation passes).
+# One probe a command: its compile time counts, not its speed (see docs/notes/perf.md, _doctor.py).
 _FAST_COMPILE = {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
 
 

@@ -1,19 +1,14 @@
 """Vectorisable float64 arcsin, sine and cosine.
 
-XLA's CPU arcsin costs about 10 ns per element in float64 (it is lowered through atan2), as
-much as some fifty multiplications; the control cycle needs five of them per grid point,
-27 % of the cycle in benchmarks/profile_cycle.py. This one is a polynomial after one range
+XLA's CPU arcsin is lowered through atan2, and its sine is a call it cannot vectorise; the
+control cycle evaluates both for every grid point. These are polynomials after one range
 reduction, all multiply-adds that XLA vectorises, accurate to a few ulp (the tests compare
-it with NumPy's arcsin). Measured at batch 4096: 16.1M against 13.5-13.8M cycles/s on two
-CPU devices, 8.2M against 6.0-6.3M on one. The polynomial sine then gave 18.6-18.9M
-against 16.5M on two devices.
+them with NumPy's).
 
 Both polynomials are Chebyshev interpolants (13 and 9 coefficients, fitted in 60-digit
 arithmetic by benchmarks/fit_fastmath.py) in place of the Taylor series (26 and 12 terms),
 evaluated by Estrin's scheme: half the multiply-adds, and a dependency chain of depth 4
-instead of 25. In XLA's CPU kernels the Horner chain was latency-bound (about 19 clock
-cycles per point for a kernel holding two arcsin polynomials; benchmarks/README.md).
-Largest difference from NumPy: 4.2e-16 relative (arcsin), 2.2e-16 absolute (sine).
+instead of 25 (see docs/notes/perf.md, _fastmath.py).
 
 :func:`sincos` serves angles of any size a plant reaches (arm2's joints): a Cody–Waite
 reduction by multiples of π/2, then fdlibm's kernels on [−π/4, π/4]; its derivative is
@@ -102,8 +97,7 @@ def sin(x):
     half_pi = 0.5 * math.pi
     y = jnp.where(x > half_pi, math.pi - x, jnp.where(x < -half_pi, -math.pi - x, x))
     z = y * y
-    # The first coefficient by one Horner step: with XLA's FMA contraction the plain Estrin
-    # tree is 1.5 ulp off near |y| = 1, this 1 ulp.
+    # One Horner step first: more accurate under FMA (see docs/notes/perf.md, _fastmath.py).
     return computed_once(y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:]))))
 
 

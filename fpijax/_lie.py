@@ -58,8 +58,7 @@ def force_need(plant, s, model) -> tuple:
     A = top(zero)
     B = jax.jacfwd(top)(zero)
     if m == 2:
-        # Cramer's rule: elementwise over the batch, where jnp.linalg.inv is a batched LAPACK
-        # call (getrf and two trsm) per cycle; 1.19x on arm2 (benchmarks/README.md, "inv2x2").
+        # Cramer's rule: elementwise, not a LAPACK call (see docs/notes/perf.md, _lie.py, inv2x2).
         det = B[0, 0] * B[1, 1] - B[0, 1] * B[1, 0]
         gain = jnp.stack([jnp.stack([B[1, 1], -B[0, 1]]), jnp.stack([-B[1, 0], B[0, 0]])]) / det
     else:

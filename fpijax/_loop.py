@@ -9,14 +9,12 @@ freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on. W
 is everything an output reads: the accumulators (``counted`` is False from cycle n on,
 ``diverged`` latches, ``t_diverged`` is set once) and the traces (masked). The controller and
 plant memory of a diverged point is left to run on: nothing reads it any more, so a freezing
-select of each of its components would change no output, yet it cost 13 of the cycle's 127
-kernels (dropping it: 1.03-1.12x in the A/B runs, benchmarks/README.md, "no_freeze"). Forward-mode
-tangents (sensitivity, identify) stay clean: the accumulators' ``where`` selects tangents too.
-For scalar signals (m = 1) the test checks the end state and Q only: Q = a + b·r_def is not
-finite whenever r_def is not (a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too
-changes no outcome; it only cost another copy of the deformation's polynomials in the
-compiled cycle (150 of 2,351 XLA flops per point-cycle, 4-5 % of the run time;
-benchmarks/README.md, A/B "finite_q").
+select of each of its components would change no output and only cost kernels (see
+docs/notes/perf.md, _loop.py, no_freeze). Forward-mode tangents (sensitivity, identify) stay
+clean: the accumulators' ``where`` selects tangents too. For scalar signals (m = 1) the test
+checks the end state and Q only: Q = a + b·r_def is not finite whenever r_def is not
+(a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too would change no outcome and
+only cost a copy of the deformation's polynomials (see docs/notes/perf.md, _loop.py, finite_q).
 """
 
 from __future__ import annotations
@@ -90,8 +88,8 @@ def _batched_like(params, tree):
     """``tree``, unchanged in value, batched under vmap wherever any leaf of ``params`` is.
 
     ``select(flag, x, x)`` is x whatever the flag, but carries the flag's batch axis; the
-    flag gathers every leaf's (p ≠ p). Written in lax: per leaf, jnp's ==, where and all
-    traced in 0.07 s more for the m2 preset (trace 0.28 s against 0.21 s)."""
+    flag gathers every leaf's (p ≠ p). Written in lax, which traces faster than jnp here
+    (see docs/notes/perf.md, _loop.py)."""
     flag = None
     for p in jax.tree.leaves(params):  # an unbatched leaf adds scalar ops only
         p = jnp.asarray(p)
@@ -275,10 +273,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         return LoopCarry(memory, next_nominal, acc), out
 
     memory0 = initial_memory(s0, zero_signal, params, ops, law)
-    # Under vmap the memory and the accumulators are batched after one cycle whenever any
-    # parameter is; starting them batched spares lax.scan's batching rule a second pass over
-    # the whole cycle (it retraces the body until the carry's batching is stable): the m2
-    # preset's trace took 0.87 s before, 0.21 s now.
+    # Batched from the start, or lax.scan traces the cycle twice (see docs/notes/perf.md, _loop.py).
     memory0, acc0 = _batched_like(params, (memory0, _zero_acc(dtype)))
     carry0 = LoopCarry(memory0, nominal_carry0, acc0)
     carry, out = jax.lax.scan(step, carry0, jnp.arange(static.n_cycles))

@@ -6,7 +6,7 @@ consumer kernel re-evaluates the cheap chain back to the nearest expensive value
 value with several consumers and a long cheap chain (the arcsin polynomial, read by the
 adaptive law, σ_d's sum and its maximum) that is several evaluations per cycle. Dividing by
 a divisor that XLA cannot prove to be 1 ends the chain: the value is computed and stored
-once, and its consumers read it (benchmarks/README.md, A/B "once_poly").
+once, and its consumers read it (see docs/notes/perf.md, _once.py, once_poly).
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ def _path_state() -> tuple:
 
 def installed_entry_points():
     """Every installed entry point, scanned once while sys.path and its folders stay as they
-    are (a scan reads every distribution's metadata: 20 ms a group, five groups a config)."""
+    are: a scan reads every distribution's metadata (see docs/notes/perf.md, _registry.py)."""
     global _SCANNED
     state = _path_state()
     if _SCANNED[0] != state:

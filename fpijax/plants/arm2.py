@@ -14,7 +14,7 @@ from fpijax._plant import Param, Plant
 
 def _trig(q1, q2):
     """cos q1, sin q2, cos q2, cos(q1 + q2) from two vectorised reductions (XLA's CPU sine
-    and cosine are calls it cannot vectorise: arm2 ran 34× slower than duffing, issue 18)."""
+    and cosine are calls it cannot vectorise, issue 18; see docs/notes/perf.md, plants/arm2.py)."""
     from fpijax._fastmath import sincos  # imports JAX: declaring the plant must not
 
     sin1, cos1 = sincos(q1)
