@@ -70,13 +70,21 @@ class Examination:
 
     @property
     def finite(self) -> bool:
+        """Whether every component of the initial state is finite."""
         return all(math.isfinite(v) for v in self.state.values())
 
 
 @dataclass(frozen=True)
 class Diagnosis:
-    """What :func:`diagnose` checked: the model's examination, the exact plant's, and the
-    first cycle's force Q_0 (units of u; an array for m > 1) at the exact plant's start."""
+    """What :func:`diagnose` found.
+
+    - ``plant``: the Plant declaration checked.
+    - ``model``, ``exact``: the :class:`Examination` of the model (at the model's
+      parameters, from its own initial state) and of the exact plant (where it starts).
+    - ``force``: the first cycle's force Q_0 at the exact plant's start (input unit; shape
+      (m,) for m > 1).
+    - ``exact_can_start``: whether the exact plant's initial state and Q_0 are finite.
+    """
 
     plant: Any  # the Plant declaration
     model: Examination
@@ -134,13 +142,35 @@ class Diagnosis:
 
 
 def diagnose(config, *, exact: str = "raise") -> Diagnosis:
-    """Check ``config``'s plant declaration at its initial state (module docstring).
+    """Check a configuration's plant declaration at its initial state, before a run.
 
-    ``exact``: ``"raise"`` refuses an exact plant that cannot start (a single run);
-    ``"report"`` only records it (``Diagnosis.exact_can_start``), for a sweep, whose points
-    are marked one by one (their ``start_failed`` result). Either way a difference between
-    the exact plant's true order and the declared one is an :class:`OrderWarning`.
-    Raises :class:`PlantError` for anything the model fails.
+    What is checked is in the module docstring (and docs/method.md, "The plant doctor"):
+    the model's structure, relative order, gain and initial state; the exact plant's start;
+    a function nominal's C^r check. One small jitted call, float64 switched on.
+
+    **Arguments:**
+
+    - `config`: a validated :class:`~fpijax.Config` (from :func:`fpijax.load_config`).
+    - `exact`: ``"raise"`` (default) refuses an exact plant that cannot start, as a single
+        run does; ``"report"`` only records it in ``Diagnosis.exact_can_start``, as a sweep
+        does (its points are then marked ``start_failed`` one by one).
+
+    **Returns:**
+
+    A :class:`Diagnosis`: the model's and the exact plant's :class:`Examination` (initial
+    state, gains ∂y^(j)/∂u, true orders, condition number of B) and the first cycle's force
+    Q_0 (input unit); ``Diagnosis.lines()`` is what ``fpijax check`` prints.
+
+    **Raises:**
+
+    - :class:`~fpijax.PlantError` for anything the model fails, and where the exact plant
+        cannot start with ``exact="raise"``; the message names the plant, what is wrong and
+        what to check.
+    - :class:`~fpijax.NominalError` for a nominal made from a function that is not C^r.
+    - `ValueError` for an `exact` other than ``"raise"`` and ``"report"``.
+
+    Warns :class:`~fpijax.OrderWarning` where the exact plant's true relative order differs
+    from the declared one (a model-form error, never a refusal).
     """
     from fpijax._params import from_config
 
@@ -149,7 +179,18 @@ def diagnose(config, *, exact: str = "raise") -> Diagnosis:
 
 
 def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
-    """:func:`diagnose` for a :class:`~fpijax._params.RunParams` of one point."""
+    """:func:`diagnose` for one point given as its parameter pytrees.
+
+    **Arguments:**
+
+    - `params`: the point's :class:`~fpijax._params.RunParams` (unbatched).
+    - `static`: its :class:`~fpijax._params.Static`.
+    - `exact`: as for :func:`diagnose`.
+
+    **Returns:**
+
+    A :class:`Diagnosis`, raising and warning as :func:`diagnose` does.
+    """
     from fpijax._precision import enable_x64
 
     if exact not in ("raise", "report"):
@@ -308,6 +349,7 @@ class ProbeKey(NamedTuple):
 
 
 def probe_key(static) -> ProbeKey:
+    """The part of a :class:`~fpijax._params.Static` the probe's program depends on."""
     return ProbeKey(static.plant, static.nominal, static.closed_form)
 
 
@@ -490,7 +532,7 @@ def _gains(plant, ops, s, p, u0):
 
 
 def _poly_coefficients(lambdas: np.ndarray) -> np.ndarray:
-    """(c_r, …, c_0) of Π_i (s + Λ_i) over the last axis (as fpijax._kinematic, in NumPy)."""
+    """(c_r, …, c_0) of Π_i (s + Λ_i) over the last axis (as backstepping's, in NumPy)."""
     poly = np.ones(lambdas.shape[:-1] + (1,))
     for i in range(lambdas.shape[-1]):
         zero = np.zeros(poly.shape[:-1] + (1,))
@@ -500,9 +542,23 @@ def _poly_coefficients(lambdas: np.ndarray) -> np.ndarray:
 
 
 def first_force(raw: dict, lambdas, m: int) -> np.ndarray:
-    """Q_0 = Q̂(s_0, r_des,0) from a probe's outputs, on the host, for any leading batch
-    shape: the model's force need for the kinematic block's first desired response (E_0 = 0;
-    r_def,0 = r_des,0, as in every cycle before ``controller.start``). Units of u."""
+    """The first cycle's force Q_0 = Q̂(s_0, r_des,0), on the host.
+
+    The model's force need for the backstepping block's first desired response (E_0 = 0;
+    r_def,0 = r_des,0, as in every cycle before ``controller.start``).
+
+    **Arguments:**
+
+    - `raw`: a probe's outputs (``nominal``, ``values``, ``need_offset``, ``need_gain``),
+        NumPy arrays with any leading batch shape.
+    - `lambdas`: the kinematic poles Λ (1/time unit), shape (…, r + 1).
+    - `m`: the number of inputs.
+
+    **Returns:**
+
+    Q_0 in the input unit: shape (…) for m = 1, (…, m) otherwise; NaN where a point cannot
+    start.
+    """
     coeffs = _poly_coefficients(np.asarray(lambdas, float))
     nominal, values = raw["nominal"], raw["values"]  # (…, r + 1[, m]), (…, r[, m])
     if m == 1:
@@ -564,8 +620,18 @@ def _extended_gains(params, key):
 
 
 def start_ok(params, static, axes) -> np.ndarray:
-    """Per point of a batched :class:`~fpijax._params.RunParams` (vmap ``axes``), whether
-    its exact plant can start: s_0 and the first force Q_0 finite. Bools of shape (P,)."""
+    """Whether each point of a batch can start: its exact plant's s_0 and Q_0 finite.
+
+    **Arguments:**
+
+    - `params`: a batched :class:`~fpijax._params.RunParams` of P points.
+    - `static`: the batch's :class:`~fpijax._params.Static`.
+    - `axes`: the vmap ``in_axes`` of `params` (a RunParams-shaped tree; None: shared).
+
+    **Returns:**
+
+    A NumPy bool array of shape (P,).
+    """
     from fpijax._precision import enable_x64
 
     enable_x64()

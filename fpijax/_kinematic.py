@@ -27,29 +27,40 @@ from fpijax._plant import Param
 
 @dataclass(frozen=True, eq=False)
 class Kinematic:
-    """A kinematic design. Hashable by identity, so it can be a static argument of ``jax.jit``.
+    """A kinematic design: the tracking errors → the desired response r_des.
 
-    Arguments:
-        name: the ``controller.kinematic`` that selects it.
-        prepare: ``prepare(p, r) -> aux``, any pytree, computed once per run from the
-            parameters ``p`` and the relative order ``r`` (an int).
-        desired: ``desired(top, errors, E, aux, n, tau) -> r_des``: ``top`` is y_N^(r) at
-            t_n, ``errors`` the tuple (e_0, …, e_{r−1}) of e_j = y_N^(j) − y^(j), ``E`` the
-            integrated error τ·Σ_{i<n} e0_i, ``n`` the cycle index, ``tau`` the control cycle.
-            Every signal is a scalar for m = 1 and of shape (m,) otherwise; r_des is in the
-            unit of y^(r).
-        params: its own parameters, name → :class:`~fpijax.Param`, each the key
-            ``controller.<name>`` while this design is selected (placeholders ``{y}``,
-            ``{u}``, ``{t}``, ``{r}`` in units; a NaN default: the plant or the config must
-            give it).
-        uses: shared controller keys ``p`` also holds; ``"Lambda"`` is ``controller.Lambda``
-            as an array of r + 1 poles (one given value fills every level).
-        lambda_list: whether ``controller.Lambda`` may be a list of r + 1 (else one number).
-        doc: one line on what it is (``fpijax keys``).
+    Hashable by identity, so it can be a static argument of ``jax.jit``: the compiled
+    program is keyed on the object, never on its name. Selected by ``controller.kinematic``
+    once registered, or passed as the object in a Python config.
 
-    Returns:
-        The declaration; ``param_type`` is the NamedTuple type of ``p`` (its ``params``, then
-        its ``uses``), ``values_type`` that of its own values alone.
+    **Arguments:**
+
+    - `name`: the ``controller.kinematic`` that selects it.
+    - `prepare`: ``prepare(p, r) -> aux``, any pytree, computed once per run from the
+        parameters ``p`` and the relative order ``r`` (an int).
+    - `desired`: ``desired(top, errors, E, aux, n, tau) -> r_des``: ``top`` is y_N^(r) at
+        t_n, ``errors`` the tuple (e_0, …, e_{r−1}) of e_j = y_N^(j) − y^(j), ``E`` the
+        integrated error τ·Σ_{i<n} e0_i, ``n`` the cycle index (int), ``tau`` the control
+        cycle (time unit). Every signal is a scalar for m = 1 and of shape (m,) otherwise;
+        r_des is in the unit of y^(r).
+    - `params`: its own parameters, name → :class:`~fpijax.Param`, each the key
+        ``controller.<name>`` while this design is selected (placeholders ``{y}``, ``{u}``,
+        ``{t}``, ``{r}``, ``{s}`` in units; a NaN default: the plant or the config must
+        give it).
+    - `uses`: the shared controller keys ``p`` also holds (default ``("Lambda",)``);
+        ``"Lambda"`` is ``controller.Lambda`` as an array of r + 1 poles (1/time unit; one
+        given value fills every level).
+    - `lambda_list`: whether ``controller.Lambda`` may be a list of r + 1 (else one number).
+    - `doc`: one line on what it is (``fpijax keys``).
+
+    In both functions ``p`` is a `param_type`: its `params`, then its `uses`, as
+    ``p.<name>``. Derived at construction: `param_type`, and `values_type`, the NamedTuple
+    type of its own values alone.
+
+    **Raises:**
+
+    - `ValueError` if `name` is empty, a parameter is no :class:`~fpijax.Param` or its name
+        is no identifier or a shared controller key, or `uses` names an unknown key.
     """
 
     name: str

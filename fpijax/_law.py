@@ -34,7 +34,24 @@ SHARED = {"Lambda": "lambdas", "D": "D", "D_q": "D_q", "adaptive": "adaptive", "
 
 
 def check_declaration(what: str, name: str, params: Mapping, uses: tuple) -> MappingProxyType:
-    """The frozen ``params`` of a law or kinematic declaration (ValueError where malformed)."""
+    """Check a law's or kinematic design's ``params`` and ``uses``.
+
+    **Arguments:**
+
+    - `what`: the kind of declaration, for messages (``"law"``, ``"kinematic"``).
+    - `name`: its name; must be a non-empty string.
+    - `params`: name → :class:`~fpijax.Param`; each name an identifier and not a shared
+        controller key.
+    - `uses`: the shared controller keys it reads (those of ``SHARED``).
+
+    **Returns:**
+
+    ``params``, frozen (a read-only mapping).
+
+    **Raises:**
+
+    - `ValueError` naming the declaration and what is malformed.
+    """
     if not isinstance(name, str) or not name:
         raise ValueError(f"a {what} needs a non-empty name, got {name!r}")
     for key, param in params.items():
@@ -54,46 +71,68 @@ def check_declaration(what: str, name: str, params: Mapping, uses: tuple) -> Map
 
 
 def bind(decl, own: Mapping, ctrl):
-    """The ``p`` a declaration's functions receive: its own values (``own``, its
-    ``values_type``) and the shared controller values it ``uses``, from ControllerParams."""
+    """The ``p`` a law's or kinematic design's functions receive.
+
+    **Arguments:**
+
+    - `decl`: the :class:`Law` or :class:`~fpijax.Kinematic`.
+    - `own`: its own values, a ``decl.values_type``.
+    - `ctrl`: the run's ``ControllerParams`` (fpijax/_params.py), which holds the shared
+        values it ``uses``.
+
+    **Returns:**
+
+    A ``decl.param_type``: its own values, then the shared ones.
+    """
     shared = (getattr(ctrl, SHARED[u]) for u in decl.uses)
     return decl.param_type(*own, *shared)
 
 
 def type_name(name: str, suffix: str) -> str:
+    """A CamelCase type name from a declaration's name: ``("my-law", "LawP") → "MyLawLawP"``."""
     parts = "".join(c if c.isalnum() else "_" for c in name).split("_")
     return "".join(p.capitalize() for p in parts) + suffix
 
 
 @dataclass(frozen=True, eq=False)
 class Law:
-    """An adaptive law. Hashable by identity, so it can be a static argument of ``jax.jit``.
+    """An adaptive law: r_des → r_def, over a small state (module docstring).
 
-    Arguments:
-        name: the ``controller.law`` that selects it.
-        init: ``init(zero) -> state``, a NamedTuple (or any pytree) of arrays; ``zero`` is a
-            0 of the signal's shape (a scalar for m = 1, shape (m,) otherwise).
-        update: ``update(state, r_des, p, n, tau) -> (r_def, phi, overflow)``: the deformed
-            response (the shape of r_des, unit of y^(r)), the law's adaptation angle (rad, a
-            scalar; 0 for laws without one) and whether an input was clipped (bool). ``n`` is
-            the cycle index (int), ``tau`` the control cycle (time unit).
-        observe: ``observe(state, r_real, r_def, p) -> state`` after the plant responded.
-        params: its own parameters, name → :class:`~fpijax.Param`: each is the key
-            ``controller.<name>`` while this law is selected (and only then). A unit may hold
-            the placeholders ``{y}``, ``{u}``, ``{t}``, ``{r}`` (the plant's output, input,
-            time and y^(r) units). A default of NaN means no global default: the plant's
-            ``defaults["controller"]`` or the config must give it.
-        uses: shared controller keys ``p`` also holds (``"D"``, ``"D_q"``, ``"Lambda"``,
-            ``"adaptive"``, ``"start"``).
-        sigma_d: optional ``sigma_d(state, r_real, r_def, p) -> σ_d`` (rad), called with the
-            state after ``observe``: a cheaper σ_d = ∠_D(r_real, r_def) from what the state
-            already holds. It must equal the metric; the contract tests hold it to that.
-        doc: one line on what it is (``fpijax keys``).
+    Hashable by identity, so it can be a static argument of ``jax.jit``: the compiled
+    program is keyed on the object, never on its name. Selected by ``controller.law`` once
+    registered, or passed as the object in a Python config.
 
-    Returns:
-        The declaration; ``param_type`` is the NamedTuple type of ``p`` (its ``params``, then
-        its ``uses``), ``values_type`` that of its own values alone (a field of the run's
-        controller parameters).
+    **Arguments:**
+
+    - `name`: the ``controller.law`` that selects it.
+    - `init`: ``init(zero) -> state``, a NamedTuple (or any pytree) of arrays; ``zero`` is a
+        0 of the signal's shape (a scalar for m = 1, shape (m,) otherwise).
+    - `update`: ``update(state, r_des, p, n, tau) -> (r_def, phi, overflow)``: the deformed
+        response (the shape of r_des, unit of y^(r)), the law's adaptation angle (rad, a
+        scalar; 0 for laws without one) and whether an input was clipped (bool). ``n`` is
+        the cycle index (int), ``tau`` the control cycle (time unit).
+    - `observe`: ``observe(state, r_real, r_def, p) -> state``, after the plant responded,
+        with the r_def the cycle actually used.
+    - `params`: its own parameters, name → :class:`~fpijax.Param`: each is the key
+        ``controller.<name>`` while this law is selected (and only then). A unit may hold
+        the placeholders ``{y}``, ``{u}``, ``{t}``, ``{r}``, ``{s}`` (the plant's output,
+        input, time, y^(r) and y^(r−1) units). A default of NaN means no global default:
+        the plant's ``defaults["controller"]`` or the config must give it.
+    - `uses`: the shared controller keys ``p`` also holds (``"D"``, ``"D_q"``,
+        ``"Lambda"``, ``"adaptive"``, ``"start"``).
+    - `sigma_d`: optional ``sigma_d(state, r_real, r_def, p) -> σ_d`` (rad), called with the
+        state after ``observe``: a cheaper σ_d = ∠_D(r_real, r_def) from what the state
+        already holds. It must equal the metric; the contract tests hold it to that.
+    - `doc`: one line on what it is (``fpijax keys``).
+
+    In every function ``p`` is a `param_type`: its `params`, then its `uses`, as
+    ``p.<name>``. Derived at construction: `param_type`, and `values_type`, the NamedTuple
+    type of its own values alone (a field of the run's controller parameters).
+
+    **Raises:**
+
+    - `ValueError` if `name` is empty, a parameter is no :class:`~fpijax.Param` or its name
+        is no identifier or a shared controller key, or `uses` names an unknown key.
     """
 
     name: str

@@ -47,31 +47,43 @@ def _placeholders(unit: str) -> set[str]:
 
 @dataclass(frozen=True, eq=False)
 class Nominal:
-    """A nominal trajectory kind. Hashable by identity, so it can be a static argument of
-    ``jax.jit`` (the compiled program is keyed on the object, never on its name).
+    """A nominal trajectory kind: y_N(t) and its exact derivatives up to the plant's order.
 
-    Arguments:
-        name: the ``nominal.kind`` that selects it.
-        params: key → :class:`~fpijax.Param` (its ``nominal.<key>``). A unit may hold the
-            placeholders ``{y}`` and ``{t}``, formatted with the plant's output and time units.
-        chain: ``(carry, t, p, order, offset) -> (y_N, y_N', …, y_N^(order))`` at time t, with
-            ``p`` the parameters as ``p.<key>`` and ``offset`` the plant's output offset (0
-            unless ``uses_plant_offset``). Each value is a scalar, or shape (m,) for m > 1.
-        init: ``p -> carry`` at t = 0 (default: the empty carry ``()``).
-        advance: ``(carry, p, dt, substeps) -> carry`` over one control cycle dt (default: the
-            carry unchanged; a nominal that is a function of t needs no carry).
-        vector_keys: whether a key may be a list of m values (one per output) when m > 1.
-        required: keys a config must give whatever their Param default (the default then
-            only documents a typical value).
-        uses_plant_offset: the chain adds the plant's ``vdp_offset(p)`` (two_mass: l2), so
-            y_N is measured from the plant's rest position.
-        units: optional ``(y unit, t unit) -> {key: unit}`` for units no placeholder spells
-            (vdp's coefficients read kg, N/m in metres and seconds); overrides Param units.
-        smooth_check: check C^r against finite differences before a run (``from_function``
-            sets it: its derivatives come from autodiff of user code).
-        doc: one line on what the trajectory is.
+    Hashable by identity, so it can be a static argument of ``jax.jit``: the compiled
+    program is keyed on the object, never on its name. Selected by ``nominal.kind`` once
+    registered, or passed as the object in a Python config (``nominal: {kind: it}``).
 
-    Derived at construction: ``param_type``, the NamedTuple of the keys (``p`` above).
+    **Arguments:**
+
+    - `name`: the ``nominal.kind`` that selects it.
+    - `params`: key → :class:`~fpijax.Param` (its ``nominal.<key>``). A unit may hold the
+        placeholders ``{y}`` and ``{t}``, formatted with the plant's output and time units.
+    - `chain`: ``chain(carry, t, p, order, offset) -> (y_N, y_N', …, y_N^(order))`` at time
+        t (time unit), with ``p`` the parameters as ``p.<key>`` and ``offset`` the plant's
+        output offset (0 unless `uses_plant_offset`). Each value is a scalar, or shape (m,)
+        for m > 1, in the output unit per time unit to the power of its order.
+    - `init`: ``init(p) -> carry`` at t = 0 (default: the empty carry ``()``).
+    - `advance`: ``advance(carry, p, dt, substeps) -> carry`` over one control cycle dt
+        (default: the carry unchanged; a nominal that is a function of t needs no carry).
+    - `vector_keys`: whether a key may be a list of m values (one per output) when m > 1.
+    - `required`: keys a config must give whatever their Param default (the default then
+        only documents a typical value).
+    - `uses_plant_offset`: the chain adds the plant's ``vdp_offset(p)`` (two_mass: l2), so
+        y_N is measured from the plant's rest position.
+    - `units`: optional ``units(y_unit, t_unit) -> {key: unit}`` for units no placeholder
+        spells (vdp's coefficients read kg, N/m in metres and seconds); overrides Param
+        units.
+    - `smooth_check`: check C^r against finite differences before a run
+        (:meth:`from_function` sets it: its derivatives come from autodiff of user code).
+    - `doc`: one line on what the trajectory is (``fpijax keys``).
+
+    Derived at construction: `param_type`, the NamedTuple type of ``p`` (one field per key).
+
+    **Raises:**
+
+    - `ValueError` if `name` is empty, a unit names a placeholder other than ``{y}`` and
+        ``{t}``, `required` names a key not in `params`, or a key is ``kind``.
+    - `TypeError` if a parameter is no :class:`~fpijax.Param`.
     """
 
     name: str
@@ -154,23 +166,37 @@ class Nominal:
         vector_keys: bool = True,
         required: tuple[str, ...] = (),
     ) -> Nominal:
-        """A nominal y_N = fn(t, p), its derivatives up to the plant's order r by nested
-        forward-mode autodiff (``jax.jvp`` in t).
+        """A nominal y_N = fn(t, p) from a Python function of t.
 
-        Arguments:
-            name: the ``nominal.kind`` that selects it.
-            fn: ``fn(t, p) -> y``, pure JAX, with t a float64 scalar (time unit of the plant)
-                and ``p.<key>`` the parameters; returns a scalar, or shape (m,) for a plant
-                with m outputs. It must be C^r on [0, t_end] (checked before each run, see
-                the module docstring) and defined a step t_end/2000 either side.
-            params: key → :class:`~fpijax.Param` (the ``nominal.<key>`` config keys).
-            doc: one line on what the profile is.
-            vector_keys: whether a key may be a list of m values when m > 1.
-            required: keys a config must give.
+        Its derivatives up to the plant's order r come from nested forward-mode autodiff
+        (``jax.jvp`` in t), exact to rounding where ``fn`` is smooth.
 
-        Returns:
-            A :class:`Nominal`; pass it as ``nominal: {kind: it}`` in a Python config, or
-            register it with ``fpijax.register`` to select it by name.
+        **Arguments:**
+
+        - `name`: the ``nominal.kind`` that selects it.
+        - `fn`: ``fn(t, p) -> y``, pure JAX, with t a float64 scalar (the plant's time unit)
+            and ``p.<key>`` the parameters; returns a scalar, or shape (m,) for a plant with
+            m outputs, in the plant's output unit. It must be C^r on [0, t_end] and defined
+            a step t_end/2000 either side.
+        - `params`: key → :class:`~fpijax.Param` (the ``nominal.<key>`` config keys);
+            default none.
+        - `doc`: one line on what the profile is.
+        - `vector_keys`: whether a key may be a list of m values when m > 1.
+        - `required`: keys a config must give.
+
+        **Returns:**
+
+        A :class:`Nominal` that offers the C^r check; pass it as ``nominal: {kind: it}`` in
+        a Python config, or register it with ``fpijax.register`` to select it by name.
+
+        **Raises:**
+
+        - `TypeError` if `fn` is not callable (and what :class:`Nominal` raises for
+            `name` and `params`).
+
+        Before each run the plant doctor checks ``fn`` C^r over [0, t_end] and raises
+        :class:`~fpijax.NominalError` at a kink, naming the derivative order and the time
+        (the module docstring says why it refuses rather than warns).
         """
         if not callable(fn):
             raise TypeError(f"Nominal.from_function: fn must be callable, got {type(fn).__name__}")
@@ -184,7 +210,18 @@ class Nominal:
 
 
 def jvp_chain(f: Callable, t, order: int) -> tuple:
-    """(f(t), f'(t), …, f^(order)(t)) by nested jvp in t (exact to rounding)."""
+    """The derivatives of a function of t by nested forward-mode autodiff.
+
+    **Arguments:**
+
+    - `f`: ``f(t) -> y``, pure JAX, a scalar or an array per t.
+    - `t`: the time, a float scalar (a tracer under jit).
+    - `order`: the highest derivative, an int ≥ 0.
+
+    **Returns:**
+
+    The tuple (f(t), f'(t), …, f^(order)(t)), each shaped like f(t); exact to rounding.
+    """
     import jax
 
     out, g = [f(t)], f
@@ -362,8 +399,22 @@ def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.
 
 def smoothness_problem(nominal: Nominal, p, order: int, t_end: float, t_unit: str = "",
                        y_unit: str = "", offset=0.0) -> str | None:
-    """None if ``nominal`` is C^order over [0, t_end] (:func:`derivative_mismatch`), else what
-    is wrong, naming the derivative order and the time."""
+    """The C^r check of a nominal, as a refusal's text (:func:`derivative_mismatch`).
+
+    **Arguments:**
+
+    - `nominal`: the :class:`Nominal`.
+    - `p`: its parameters, a ``nominal.param_type``.
+    - `order`: r, the plant's relative order: derivatives 0..r must be continuous.
+    - `t_end`: the end of the checked interval [0, t_end] (time unit).
+    - `t_unit`, `y_unit`: the plant's time and output units, for the message.
+    - `offset`: the plant's output offset the chain adds (0 unless it uses one).
+
+    **Returns:**
+
+    None if ``nominal`` is C^order over [0, t_end], else what is wrong, naming the
+    derivative order, the time and the autodiff values either side.
+    """
     found = derivative_mismatch(nominal, p, order, t_end, offset)
     if found is None:
         return None

@@ -27,11 +27,31 @@ from typing import Any, NamedTuple
 
 @dataclass(frozen=True)
 class Param:
-    """One plant parameter.
+    """One declared parameter: its default, unit and allowed range.
 
-    ``low``/``high`` bound the allowed values (inclusive; ``low`` exclusive when
-    ``positive``). ``plant_only`` parameters exist in the exact plant alone: the model form
-    lacks them (it holds them at 0), as two_mass's friction.
+    The parameters of a plant, an adaptive law, a kinematic design and a nominal are each a
+    `Param`. From it fpijax derives the config key's validation (a refusal names the key,
+    the value and this range), its unit in outputs and on plot axes, its sweep axis and its
+    `fpijax keys` row.
+
+    **Arguments:**
+
+    - `default`: the value a config that leaves the key out gets, in `unit`. In a law's or
+        kinematic design's parameter, NaN means no global default: the plant's section
+        defaults or the config must give it.
+    - `unit`: the unit as text (`"kg"`, `"N/m^3"`; `""` for a pure number). A law's,
+        kinematic design's or nominal's unit may hold placeholders for the plant's units:
+        `{y}` (output), `{u}` (input), `{t}` (time), `{r}` (y^(r)), `{s}` (y^(r−1)); a
+        nominal's only `{y}` and `{t}`.
+    - `low`, `high`: the allowed range, inclusive, both finite, `low < high`.
+    - `doc`: one line on what the parameter is (`fpijax keys`).
+    - `positive`: `low` is exclusive (a mass, a length: `low = 0` excluded).
+    - `plant_only`: the parameter exists in the exact plant alone; the model lacks it and
+        holds it at 0, as two_mass's friction `b1`, `b2`.
+
+    **Raises:**
+
+    - `ValueError` if the range is not finite with `low < high`, or `default` lies outside it.
     """
 
     default: float
@@ -50,11 +70,17 @@ class Param:
 
     @property
     def range_text(self) -> str:
+        """The allowed range as an interval, ``[low, high]`` or ``(low, high]``."""
         left = "(" if self.positive else "["
         return f"{left}{self.low:g}, {self.high:g}]"
 
     def problem(self, value: float) -> str | None:
-        """None if ``value`` is allowed, else what is allowed."""
+        """Whether ``value`` (in the parameter's unit) is allowed.
+
+        **Returns:**
+
+        None if it is allowed, else the text of what is (``"a number in [0, 1e4] kg"``).
+        """
         too_low = value <= self.low if self.positive else value < self.low
         if too_low or value > self.high:
             return f"a number in {self.range_text} {self.unit}".rstrip()
@@ -76,31 +102,52 @@ def _default_initial(plant: Plant):
 
 @dataclass(frozen=True, eq=False)
 class Plant:
-    """A plant type. Hashable by identity, so it can be a static argument of ``jax.jit``.
+    """A plant type: the exact plant's equations, and the model's (docs/method.md).
 
-    Attributes:
-        name: the ``plant.type`` that selects it.
-        states: state names (also the ``initial.*`` keys and the trace names).
-        order: relative order r of every output in the input (r >= 1).
-        params: parameter name → :class:`Param`.
-        vector_field: ``f(s, u, p) -> tuple`` of state derivatives (per time unit).
-        output: ``h(s, p) -> y``, a scalar for m = 1, shape (m,) otherwise.
-        inputs: m, the number of inputs and of outputs (square systems).
-        outputs: names of the output components (trace names ``<name>_nominal``).
-        initial_state: ``(nominal, p) -> tuple`` of states, where ``nominal`` is
-            (y_N, y_N', …, y_N^(r)) at t = 0 and ``p`` holds the **exact plant's** parameters
-            (the plant starts where it really is; ``initial.*`` overrides components).
-            Default: (y_N, …, y_N^(r−1)) component-wise, for plants whose states are the
-            output and its derivatives.
-        units: units of the states, output, input and time: keys ``state names``,
-            ``"y"``, ``"u"``, ``"t"``.
-        defaults: per-plant defaults of other sections: ``{"nominal": {"kind": ..., ...},
-            "controller": {...}, "simulation": {...}}``.
-        vdp_offset: ``p -> offset`` added to a van der Pol nominal (two_mass: l2).
-        traces: extra trace name → ``fn(s, p)`` (two_mass: spring1_elongation).
-        closed_form: optional hand-derived derivations (:class:`ClosedForm`), used instead of
-            autodiff where present and tested equal to it.
-        doc: one line on what the plant is.
+    Hashable by identity, so it can be a static argument of ``jax.jit``: the compiled
+    program is keyed on the object, never on its name. Selected by ``plant.type`` once
+    registered (``fpijax.register``, or the entry-point group ``fpijax.plants``).
+
+    **Arguments:**
+
+    - `name`: the ``plant.type`` that selects it.
+    - `states`: the state names, in the order of the state tuple (also the ``initial.*``
+        keys and the trace names).
+    - `order`: the relative order r of every output in the input (r ≥ 1): the input first
+        appears in y^(r).
+    - `params`: parameter name → :class:`Param`: the ``plant.*`` and ``model.*`` keys.
+    - `vector_field`: ``f(s, u, p) -> tuple``, the state derivatives (state unit per time
+        unit), with ``s`` a tuple of scalars (one per state), ``u`` a scalar for m = 1 or
+        shape (m,) otherwise, and ``p`` the parameters as ``p.<name>``.
+    - `output`: ``h(s, p) -> y``, a scalar for m = 1, shape (m,) otherwise (output unit).
+    - `inputs`: m, the number of inputs and of outputs (square systems); default 1.
+    - `outputs`: the names of the m output components (trace names ``<name>_nominal``);
+        default ``("y",)``.
+    - `initial_state`: ``(nominal, p) -> tuple`` of states, where ``nominal`` is
+        (y_N, y_N', …, y_N^(r)) at t = 0 and ``p`` holds the **exact plant's** parameters
+        (the plant starts where it really is; ``initial.*`` overrides components).
+        Default: (y_N, …, y_N^(r−1)) component-wise, for plants whose states are the
+        output and its derivatives.
+    - `units`: the units of the states, output, input and time: keys the state names,
+        ``"y"``, ``"u"`` and ``"t"`` (undeclared ones read as ``""``).
+    - `defaults`: the plant's defaults of the other sections: ``{"nominal": {"kind": ...,
+        ...}, "controller": {...}, "simulation": {...}}``.
+    - `vdp_offset`: optional ``p -> offset`` (output unit) added to a nominal that uses the
+        plant's offset, so that y_N is measured from the rest position (two_mass: l2).
+    - `traces`: extra trace name → ``fn(s, p)``, a scalar per cycle (two_mass:
+        spring1_elongation); the names must not be state names.
+    - `closed_form`: optional hand-derived derivations (:class:`ClosedForm`), used instead
+        of autodiff where present; the contract tests hold them equal to it.
+    - `doc`: one line on what the plant is (``fpijax keys``).
+
+    Derived at construction: `param_type`, the NamedTuple type of ``p`` (one field per
+    parameter, in declaration order).
+
+    **Raises:**
+
+    - `ValueError` if `order` or `inputs` is below 1, `outputs` does not name m components,
+        a trace name is a state name, or `initial_state` is left out while the states are
+        not the m outputs and their first r − 1 derivatives.
     """
 
     name: str
@@ -153,17 +200,29 @@ class Plant:
         return tuple(o for o in self.outputs if o not in self.states and o not in self.traces)
 
     def unit(self, what: str) -> str:
-        """Unit of a state name, ``"y"``, ``"u"`` or ``"t"`` ('' if undeclared)."""
+        """The unit of a state name, ``"y"``, ``"u"`` or ``"t"`` (``""`` if undeclared)."""
         return self.units.get(what, "")
 
 
 class ClosedForm(NamedTuple):
-    """Hand-derived derivations that replace the autodiff ones (tested equal to them).
+    """Hand-derived derivations of a plant, used instead of the autodiff ones.
 
-    - ``output_chain(s, u, p)``: (y, y', …, y^(r−1)) under the held input;
-    - ``output_top(s, u, p)``: y^(r);
-    - ``force_need(s, p)``: (a, b) with Q̂(s, r) = a + b·r for the model parameters p;
-    - ``chain_slope(p)``: ∂y^(r−1)/∂u, a constant: y^(r−1) is affine in u.
+    The cycle otherwise derives these from the plant's `vector_field` and `output` by
+    nested ``jax.jvp`` (fpijax/_lie.py); a closed form is welcome for speed, and the
+    contract tests hold the shipped ones equal to the derived ones. In every function ``s``
+    is the state tuple, ``u`` the held input (a scalar for m = 1, shape (m,) otherwise) and
+    ``p`` the parameters as ``p.<name>``.
+
+    **Arguments:**
+
+    - `output_chain`: ``output_chain(s, u, p) -> (y, y', …, y^(r−1))`` under the held input.
+    - `output_top`: ``output_top(s, u, p) -> y^(r)``.
+    - `force_need`: ``force_need(s, p) -> (a, b)`` with Q̂(s, r) = a + b·r the model's force
+        need at the model parameters ``p``: ``a`` in the input unit, ``b`` in input unit per
+        unit of y^(r); for m > 1, ``a`` has shape (m,) and ``b`` shape (m, m).
+    - `chain_slope`: ``chain_slope(p) -> ∂y^(r−1)/∂u``, where y^(r−1) is affine in u with a
+        slope that depends on ``p`` alone (two_mass: b1/(m1·m2)); or None, and the cycle
+        evaluates y^(r−1)(s_n, Q_n) afresh.
     """
 
     output_chain: Callable

@@ -18,7 +18,17 @@ from fpijax._kinematic import Kinematic
 
 
 def coefficients(lambdas):
-    """(c_r, …, c_1, c_0) of Π_i (s + Λ_i), highest power first, for Λ of shape (r + 1,)."""
+    """The coefficients of the closed loop's characteristic polynomial.
+
+    **Arguments:**
+
+    - `lambdas`: the poles' magnitudes Λ_i (1/time unit), shape (r + 1,).
+
+    **Returns:**
+
+    (c_r, …, c_1, c_0) of Π_i (s + Λ_i) = s^(r+1) + c_r·s^r + … + c_0, highest power first,
+    shape (r + 1,); c_j in 1/time unit^(r+1−j).
+    """
     poly = jnp.ones((1,), dtype=jnp.result_type(lambdas, float))
     for i in range(lambdas.shape[0]):
         # (poly · s) + (poly · Λ_i), coefficients highest power first.
@@ -29,9 +39,20 @@ def coefficients(lambdas):
 
 
 def desired_response(nominal_top, errors, integrated_error, coeffs):
-    """r_des from y_N^(r), the errors (e_0, …, e_{r−1}) and E = ∫e_0 dt.
+    """The backstepping block's desired response (module docstring).
 
-    ``coeffs`` is (c_r, …, c_0) from :func:`coefficients`.
+    **Arguments:**
+
+    - `nominal_top`: y_N^(r) at t_n (unit of y^(r)).
+    - `errors`: (e_0, …, e_{r−1}), e_j = y_N^(j) − y^(j).
+    - `integrated_error`: E = τ·Σ_{i<n} e_0,i (output unit × time unit).
+    - `coeffs`: (c_r, …, c_0) from :func:`coefficients`.
+
+    Each signal is a scalar for m = 1, shape (m,) otherwise.
+
+    **Returns:**
+
+    r_des = y_N^(r) + c_r·e_{r−1} + … + c_1·e_0 + c_0·E (unit of y^(r)).
     """
     r = len(errors)
     out = nominal_top

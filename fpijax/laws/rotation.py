@@ -27,13 +27,24 @@ PARALLEL = 1e-13
 
 
 def rotate_in_plane(u, w, alpha, z):
-    """R(α)·z: rotate z by α (rad) in the plane of unit vectors u and w, from u toward w.
+    """Rotate z in the plane of two unit vectors (a generalised Rodrigues formula).
 
         R(α)z = z + (cos α − 1)[(u·z)u + (v̂·z)v̂] + sin α [(u·z)v̂ − (v̂·z)u],
         v = w − (u·w)u,  v̂ = v/|v|.
 
     R(φ) maps u onto w when φ = ∠(u, w). Where u ∥ w the plane is undefined and R is the
-    identity (see PARALLEL). Shapes: u, w, z (..., m); alpha (...).
+    identity (see PARALLEL).
+
+    **Arguments:**
+
+    - `u`, `w`: unit vectors of shape (..., m) spanning the plane; the rotation goes from u
+        toward w.
+    - `alpha`: the angle α (rad), shape (...).
+    - `z`: the vector to rotate, shape (..., m).
+
+    **Returns:**
+
+    R(α)·z, shape (..., m).
     """
     # Gram–Schmidt twice: after one pass, rounding leaves a component along u of relative
     # size 1e-16/|v|, which for nearly parallel u, w would make R visibly non-orthogonal.
@@ -54,10 +65,20 @@ def rotate_in_plane(u, w, alpha, z):
 
 
 def deform(r_real_prev, r_des, r_def_prev, lam, D):
-    """One rotational deformation for signals of shape (..., m).
+    """One rotational deformation, the general form for signals of any length m.
 
-    Returns (r_def, full_angle, overflowed): the new deformed input, the full angle
-    ∠_D(r_real_prev, r_des) in rad (before λ), and whether any input was clipped.
+    **Arguments:**
+
+    - `r_real_prev`: r_real,n−1, shape (..., m) (unit of y^(r)).
+    - `r_des`: r_des,n, shape (..., m).
+    - `r_def_prev`: r_def,n−1, shape (..., m).
+    - `lam`: the fraction λ of the full angle, in [0, 1].
+    - `D`: the augmentation norm (unit of y^(r)).
+
+    **Returns:**
+
+    (r_def, full_angle, overflowed): r_def,n (shape (..., m)), the full angle
+    ∠_D(r_real_prev, r_des) in rad before λ, and whether any input was clipped at D.
     """
     from fpijax._metrics import angle_between, augment  # JAX-importing: on first trace
 
@@ -71,10 +92,22 @@ def deform(r_real_prev, r_des, r_def_prev, lam, D):
 
 
 def deform_scalar(theta_real_prev, theta_des, theta_def_prev, lam, D):
-    """r_def,n = D·sin(θ(r_def,n−1) + λ·(θ(r_des,n) − θ(r_real,n−1))).
+    """One rotational deformation for m = 1, in angle coordinates θ(x) = arcsin(x/D).
 
-    Each θ lies in [−π/2, π/2] and λ in [0, 1], so the angle stays within ±3π/2, the range
-    of :func:`fpijax._fastmath.sin`.
+    r_def,n = D·sin(θ(r_def,n−1) + λ·(θ(r_des,n) − θ(r_real,n−1))). Each θ lies in
+    [−π/2, π/2] and λ in [0, 1], so the angle stays within ±3π/2, the range of
+    :func:`fpijax._fastmath.sin`.
+
+    **Arguments:**
+
+    - `theta_real_prev`, `theta_des`, `theta_def_prev`: θ(r_real,n−1), θ(r_des,n),
+        θ(r_def,n−1) (rad, scalars).
+    - `lam`: the fraction λ of the full angle, in [0, 1].
+    - `D`: the augmentation norm (unit of y^(r)).
+
+    **Returns:**
+
+    r_def,n (unit of y^(r)).
     """
     from fpijax._fastmath import sin
 
@@ -92,10 +125,25 @@ class RotationState(NamedTuple):
 
 
 def init(zero) -> RotationState:
+    """The state before cycle 0: r_real,−1 = r_def,−1 = 0, nothing clipped (``Law.init``)."""
     return RotationState(zero, zero, jnp.zeros((), bool))
 
 
 def update(state: RotationState, r_des, p, n, tau):
+    """The rotation's deformation (``Law.update``).
+
+    **Arguments:**
+
+    - `state`: the :class:`RotationState` after the last cycle's :func:`observe`.
+    - `r_des`: r_des,n, a scalar or shape (m,) (unit of y^(r)).
+    - `p`: ``p.lam`` (λ) and ``p.D`` (unit of y^(r)).
+    - `n`, `tau`: the cycle index and the control cycle (unused).
+
+    **Returns:**
+
+    (r_def, phi, overflow): r_def,n (the shape of r_des), φ (rad, signed for m = 1,
+    unsigned for m > 1, before λ) and whether an input was clipped at D.
+    """
     from fpijax._metrics import angle_coordinate
 
     if jnp.ndim(r_des) == 0:
@@ -106,6 +154,19 @@ def update(state: RotationState, r_des, p, n, tau):
 
 
 def observe(state: RotationState, r_real, r_def, p) -> RotationState:
+    """The state for the next cycle (``Law.observe``).
+
+    **Arguments:**
+
+    - `state`: the current :class:`RotationState`.
+    - `r_real`, `r_def`: the cycle's realized and used deformed responses (unit of y^(r)).
+    - `p`: ``p.D``.
+
+    **Returns:**
+
+    A :class:`RotationState`: for m = 1 the angle coordinates of both (rad) and whether
+    either was clipped; for m > 1 the signals themselves.
+    """
     from fpijax._metrics import angle_coordinate
 
     if jnp.ndim(r_real) == 0:
@@ -118,10 +179,23 @@ def observe(state: RotationState, r_real, r_def, p) -> RotationState:
 
 
 def sigma_d(state: RotationState, r_real, r_def, p):
-    """σ_d = ∠_D(r_real, r_def). For m = 1 the state after :func:`observe` holds exactly the
-    metric's angle coordinates θ(r_real,n), θ(r_def,n) (the same clip, the same arcsin), so
-    σ_d is their difference: one copy of each arcsin polynomial in the compiled cycle instead
-    of two (XLA does not merge them)."""
+    """σ_d = ∠_D(r_real, r_def) from the state (``Law.sigma_d``).
+
+    For m = 1 the state after :func:`observe` holds exactly the metric's angle coordinates
+    θ(r_real,n), θ(r_def,n) (the same clip, the same arcsin), so σ_d is their difference:
+    one copy of each arcsin polynomial in the compiled cycle instead of two (XLA does not
+    merge them; see docs/notes/perf.md, laws/rotation.py).
+
+    **Arguments:**
+
+    - `state`: the :class:`RotationState` after :func:`observe`.
+    - `r_real`, `r_def`: the cycle's realized and deformed responses (unit of y^(r)).
+    - `p`: ``p.D``.
+
+    **Returns:**
+
+    σ_d (rad), a scalar.
+    """
     if jnp.ndim(r_real) == 0:
         return jnp.abs(state.real - state.deformed)
     from fpijax._metrics import significance

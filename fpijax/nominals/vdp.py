@@ -13,13 +13,34 @@ from fpijax._plant import Param
 
 
 def vdp_field(z, p):
-    """dz/dt for z = (x, x')."""
+    """The oscillator's vector field.
+
+    **Arguments:**
+
+    - `z`: the oscillator state (x, x') (output unit, output unit per time unit).
+    - `p`: the parameters (``m``, ``k``, ``a``, ``mu``).
+
+    **Returns:**
+
+    dz/dt = (x', x'').
+    """
     x, v = z
     return (v, -(p.mu * (x * x - p.a * p.a) * v + p.k * x) / p.m)
 
 
 def vdp_closed_chain(z, p):
-    """(x, x', x'', x''', x''''): the oscillator state z = (x, v) and its Lie derivatives."""
+    """The oscillator's output chain in closed form, up to order 4.
+
+    **Arguments:**
+
+    - `z`: the oscillator state (x, v).
+    - `p`: the parameters (``m``, ``k``, ``a``, ``mu``).
+
+    **Returns:**
+
+    (x, x', x'', x''', x'''') at z: the state and its Lie derivatives along
+    :func:`vdp_field` (tested equal to the nested-jvp chain).
+    """
     x, v = z
     gap = x * x - p.a * p.a
     acc = -(p.mu * gap * v + p.k * x) / p.m

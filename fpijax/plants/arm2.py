@@ -23,8 +23,20 @@ def _trig(q1, q2):
 
 
 def dynamics(s, u, p, coriolis: bool = True):
-    """(q1', q2', w1', w2'); without ``coriolis`` the velocity-product vector c is dropped
-    (the arm2_no_coriolis form)."""
+    """The arm's equations of motion, M(q)·q'' = u − c(q, q') − g(q) − (b1·w1, b2·w2).
+
+    **Arguments:**
+
+    - `s`: the state (q1, q2, w1, w2) (rad, rad/s).
+    - `u`: the joint torques, shape (2,) (N m).
+    - `p`: the parameters (``arm2``'s keys).
+    - `coriolis`: keep the velocity-product vector c; False drops it (the
+        arm2_no_coriolis form).
+
+    **Returns:**
+
+    (q1', q2', w1', w2') (rad/s, rad/s²).
+    """
     q1, q2, w1, w2 = s
     cos1, sin2, cos2, c12 = _trig(q1, q2)
     m11 = (p.m1 + p.m2) * p.a1**2 + p.m2 * p.a2**2 + 2.0 * p.m2 * p.a1 * p.a2 * cos2
@@ -44,6 +56,7 @@ def dynamics(s, u, p, coriolis: bool = True):
 
 
 def vector_field(s, u, p):
+    """arm2's vector field: :func:`dynamics` with the Coriolis and centrifugal terms."""
     return dynamics(s, u, p)
 
 

@@ -15,6 +15,7 @@ from fpijax.plants import arm2
 
 
 def vector_field(s, u, p):
+    """arm2's :func:`~fpijax.plants.arm2.dynamics` without c(q, q') (rad/s, rad/s²)."""
     return arm2.dynamics(s, u, p, coriolis=False)
 
 

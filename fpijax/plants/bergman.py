@@ -16,6 +16,18 @@ from fpijax._plant import Param, Plant
 
 
 def vector_field(s, u, p):
+    """The model's equations (module docstring).
+
+    **Arguments:**
+
+    - `s`: the state (G, X, I, M) (mg/dL, 1/min, µU/mL, mg/dL/min).
+    - `u`: the insulin infusion (µU/min).
+    - `p`: the parameters (``bergman``'s keys).
+
+    **Returns:**
+
+    (G', X', I', M'), per minute.
+    """
     G, X, I, M = s
     return (
         -p.p1 * (G - p.Gb) - X * G + p.w * M,
@@ -26,7 +38,17 @@ def vector_field(s, u, p):
 
 
 def initial_state(nominal, p):
-    """G = y_N(0), X = 0, I = Ib, M = 0 (a meal is ``initial.M``)."""
+    """The initial state: the patient at the nominal glucose, basal insulin, no meal.
+
+    **Arguments:**
+
+    - `nominal`: (y_N, y_N', …) at t = 0 (mg/dL, mg/dL/min, …).
+    - `p`: the exact plant's parameters.
+
+    **Returns:**
+
+    (G, X, I, M) = (y_N(0), 0, Ib, 0); a meal is ``initial.M``.
+    """
     zero = 0.0 * nominal[0]
     return (nominal[0], zero, zero + p.Ib, zero)
 

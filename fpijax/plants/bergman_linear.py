@@ -15,6 +15,7 @@ from fpijax.plants import bergman
 
 
 def vector_field(s, u, p):
+    """bergman's vector field with X·G replaced by X·Gb in G' (per minute)."""
     G, X, I, M = s
     return (-p.p1 * (G - p.Gb) - X * p.Gb + p.w * M, *bergman.vector_field(s, u, p)[1:])
 

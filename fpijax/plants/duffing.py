@@ -11,6 +11,18 @@ from fpijax._plant import Param, Plant
 
 
 def vector_field(s, u, p):
+    """The oscillator's equations.
+
+    **Arguments:**
+
+    - `s`: the state (x, v) (m, m/s).
+    - `u`: the force (N).
+    - `p`: the parameters (``m``, ``b``, ``k``, ``k3``).
+
+    **Returns:**
+
+    (x', v') = (v, (u − b·v − k·x − k3·x³)/m) (m/s, m/s²).
+    """
     x, v = s
     return (v, (u - p.b * v - p.k * x - p.k3 * x**3) / p.m)
 

@@ -19,39 +19,92 @@ from fpijax._plant import ClosedForm, Param, Plant
 
 
 def smooth_min0(d, eps):
-    """σ(Δ) = ½(Δ − √(Δ² + ε²)): a smooth min(Δ, 0), in m."""
+    """σ(Δ) = ½(Δ − √(Δ² + ε²)), a smooth min(Δ, 0).
+
+    **Arguments:**
+
+    - `d`: the elongation Δ (m).
+    - `eps`: the smoothing width ε (m), > 0.
+
+    **Returns:**
+
+    σ(Δ) (m): ≈ Δ for Δ ≪ −ε, ≈ 0 for Δ ≫ ε.
+    """
     return 0.5 * (d - jnp.sqrt(d * d + eps * eps))
 
 
 def spring1_force(d, p):
-    """Pulling force of the asymmetric spring 1 at elongation d (N)."""
+    """The pulling force of the asymmetric spring 1, F1(Δ) = k1·Δ + (kc − k1)·σ(Δ) − k6·σ(Δ)⁶.
+
+    **Arguments:**
+
+    - `d`: the elongation Δ1 (m).
+    - `p`: the parameters (``k1``, ``kc``, ``k6``, ``eps``).
+
+    **Returns:**
+
+    F1 (N).
+    """
     sig = smooth_min0(d, p.eps)
     return p.k1 * d + (p.kc - p.k1) * sig - p.k6 * sig**6
 
 
 def elongations(s, p):
-    """(Δ1, Δ2) = (q1 − q2 − l1, q2 − l2), in m."""
+    """The springs' elongations.
+
+    **Arguments:**
+
+    - `s`: the state (q1, q2, v1, v2) (m, m/s).
+    - `p`: the parameters (``l1``, ``l2``).
+
+    **Returns:**
+
+    (Δ1, Δ2) = (q1 − q2 − l1, q2 − l2) (m).
+    """
     return s[0] - s[1] - p.l1, s[1] - p.l2
 
 
 def vector_field(s, force, p):
-    """ds/dt for s = (q1, q2, v1, v2) under the held control force ``force`` (N)."""
+    """The plant's vector field.
+
+    **Arguments:**
+
+    - `s`: the state (q1, q2, v1, v2) (m, m/s).
+    - `force`: the held control force Q on m1 (N).
+    - `p`: the parameters (``two_mass``'s keys).
+
+    **Returns:**
+
+    ds/dt = (v1, v2, v1', v2') (m/s, m/s²).
+    """
     v1, v2 = s[2], s[3]
     d1, d2 = elongations(s, p)
-    # Computed once per RK4 stage: both accelerations read it (fpijax/_once.py).
+    # Computed once per RK4 stage: both accelerations read it (see docs/notes/perf.md, _once.py).
     f1 = computed_once(spring1_force(d1, p) + p.b1 * (v1 - v2))
     return (v1, v2, (force - f1) / p.m1, (f1 - p.k2 * d2 - p.b2 * v2) / p.m2)
 
 
 def output(s, p):
+    """y = q2 (m), the position of mass 2."""
     return s[1]
 
 
 def equilibrium_elongation(target_force, p, iterations: int = 60):
-    """Δ1* with F1(Δ1*) = target_force (N), by Newton's method from target/k1 (docs/method.md).
+    """Spring 1's elongation at which it pulls with a given force (docs/method.md).
 
-    F1 is strictly increasing, so Newton converges; a fixed count keeps it jit- and
-    vmap-friendly (it reaches rounding level within a handful of iterations).
+    Newton's method from target_force/k1: F1 is strictly increasing, so it converges; a
+    fixed count keeps it jit- and vmap-friendly (it reaches rounding level within a handful
+    of iterations).
+
+    **Arguments:**
+
+    - `target_force`: the force F1 must reach (N).
+    - `p`: the parameters (spring 1's ``k1``, ``kc``, ``k6``, ``eps``).
+    - `iterations`: the number of Newton steps (static).
+
+    **Returns:**
+
+    Δ1* (m) with F1(Δ1*) = target_force.
     """
     import jax
 
@@ -63,7 +116,18 @@ def equilibrium_elongation(target_force, p, iterations: int = 60):
 
 
 def initial_state(nominal, p):
-    """q2 = q2N(0), v1 = v2 = q2N'(0), q1 = q2 + l1 + Δ1* with F1(Δ1*) = F2(q2 − l2)."""
+    """The initial state on the nominal, at rest between the springs.
+
+    **Arguments:**
+
+    - `nominal`: (y_N, y_N', …) at t = 0 (m, m/s, …).
+    - `p`: the exact plant's parameters.
+
+    **Returns:**
+
+    (q1, q2, v1, v2) with q2 = y_N(0), v1 = v2 = y_N'(0) and q1 = q2 + l1 + Δ1*, where
+    spring 1's force balances spring 2's: F1(Δ1*) = k2·(q2 − l2).
+    """
     q2, v = nominal[0], nominal[1]
     d1 = equilibrium_elongation(p.k2 * (q2 - p.l2), p)
     return (q2 + p.l1 + d1, q2, v, v)
@@ -75,7 +139,17 @@ def initial_state(nominal, p):
 
 
 def spring1_derivatives(d, p):
-    """(F1, F1', F1'') at elongation d (N, N/m, N/m²)."""
+    """Spring 1's force and its first two derivatives in the elongation, with one √.
+
+    **Arguments:**
+
+    - `d`: the elongation Δ1 (m).
+    - `p`: the parameters (``k1``, ``kc``, ``k6``, ``eps``).
+
+    **Returns:**
+
+    (F1, F1', F1'') at Δ1 (N, N/m, N/m²).
+    """
     root = jnp.sqrt(d * d + p.eps * p.eps)
     sig = 0.5 * (d - root)
     dsig = 0.5 * (1.0 - d / root)
@@ -89,9 +163,18 @@ def spring1_derivatives(d, p):
 
 
 def output_chain(s, force, p):
-    """(y0, y1, y2, y3): q2 and its first three time derivatives under the held force.
+    """The closed form of the output chain (``ClosedForm.output_chain``).
 
-    y3 depends on the force only through friction: ∂y3/∂Q = b1/(m1·m2).
+    **Arguments:**
+
+    - `s`: the state (q1, q2, v1, v2) (m, m/s).
+    - `force`: the held control force Q (N).
+    - `p`: the parameters.
+
+    **Returns:**
+
+    (y0, y1, y2, y3): q2 and its first three time derivatives under the held force (m, m/s,
+    m/s², m/s³). y3 depends on the force only through friction: ∂y3/∂Q = b1/(m1·m2).
     """
     q1, q2, v1, v2 = s
     d1, d2, w = q1 - q2 - p.l1, q2 - p.l2, v1 - v2
@@ -103,7 +186,18 @@ def output_chain(s, force, p):
 
 
 def output_fourth(s, force, p):
-    """y4 = q2'''' under the held force (m/s⁴)."""
+    """The closed form of y^(r) (``ClosedForm.output_top``).
+
+    **Arguments:**
+
+    - `s`: the state (q1, q2, v1, v2) (m, m/s).
+    - `force`: the held control force Q (N).
+    - `p`: the parameters.
+
+    **Returns:**
+
+    y4 = q2'''' under the held force (m/s⁴).
+    """
     q1, q2, v1, v2 = s
     d1, d2, w = q1 - q2 - p.l1, q2 - p.l2, v1 - v2
     f, df, ddf = spring1_derivatives(d1, p)
@@ -116,9 +210,18 @@ def output_fourth(s, force, p):
 
 
 def force_need(s, model):
-    """(a, b) with Q̂(s, r) = a + b·r for the frictionless model (N, N s⁴/m).
+    """The closed form of the frictionless model's force need (``ClosedForm.force_need``).
 
     docs/method.md: Q̂ = F1 + m1·( q2'' + (m2·r − F1''·Δ1'² + k2·q2'') / F1' ), q2'' = (F1 − F2)/m2.
+
+    **Arguments:**
+
+    - `s`: the measured state (q1, q2, v1, v2) (m, m/s).
+    - `model`: the model's parameters (its friction, plant-only, is not read).
+
+    **Returns:**
+
+    (a, b) with Q̂(s, r) = a + b·r (N, N s⁴/m).
     """
     q1, q2, v1, v2 = s
     d1, d2, w = q1 - q2 - model.l1, q2 - model.l2, v1 - v2
@@ -129,7 +232,16 @@ def force_need(s, model):
 
 
 def chain_slope(p):
-    """∂y3/∂Q = b1/(m1·m2) (1/(kg s))."""
+    """The constant slope of y^(r−1) in the force (``ClosedForm.chain_slope``).
+
+    **Arguments:**
+
+    - `p`: the parameters (``b1``, ``m1``, ``m2``).
+
+    **Returns:**
+
+    ∂y3/∂Q = b1/(m1·m2) (1/(kg s)).
+    """
     return p.b1 / (p.m1 * p.m2)
 
 
