@@ -53,7 +53,17 @@ def _size(x):
 
 
 def apply_need(need, r):
-    """Q̂ = a + b·r (a matrix product for m > 1)."""
+    """The force Q̂ = a + b·r from a force need (a matrix product for m > 1).
+
+    **Arguments:**
+
+    - `need`: (a, b) from ``Derivations.force_need``.
+    - `r`: the response asked for (unit of y^(r)), a scalar or shape (m,).
+
+    **Returns:**
+
+    Q̂ (input unit), shaped like ``a``.
+    """
     a, b = need
     return a + (b * r if jnp.ndim(b) == 0 else b @ r)
 
@@ -68,6 +78,8 @@ class Controller(NamedTuple):
 
 
 def initial_memory(state, zero_signal, params, ops, law) -> ControllerMemory:
+    """The memory cycle 0 starts from: s_0, Q_{−1} = 0, its measurement, E_0 = 0 and the
+    law's initial state."""
     return ControllerMemory(
         state=state,
         force=zero_signal,
@@ -79,10 +91,22 @@ def initial_memory(state, zero_signal, params, ops, law) -> ControllerMemory:
 
 def control_cycle(memory: ControllerMemory, nominal, n, controller: Controller, params, static,
                   ops):
-    """Advance the closed loop by one control cycle.
+    """Advance the closed loop by one control cycle (the module docstring's steps).
 
-    ``nominal`` is (y_N, …, y_N^(r)) at t_n; ``controller`` the run's :class:`Controller`.
-    Returns (memory for cycle n + 1, CycleRecord of cycle n).
+    **Arguments:**
+
+    - `memory`: the :class:`ControllerMemory` carried into cycle n.
+    - `nominal`: (y_N, …, y_N^(r)) at t_n.
+    - `n`: the cycle index (an int array).
+    - `controller`: the run's :class:`Controller`.
+    - `params`: the run's :class:`~fpijax._params.RunParams`.
+    - `static`: its :class:`~fpijax._params.Static`.
+    - `ops`: the plant's :class:`~fpijax._lie.Derivations` (the model's force need where a
+        model form differs).
+
+    **Returns:**
+
+    (memory for cycle n + 1, :class:`CycleRecord` of cycle n).
     """
     law, p = controller.law, controller.p
     plant, ctrl, dt = params.plant, params.controller, params.simulation.dt

@@ -58,8 +58,20 @@ _SIN = (
 
 
 def estrin(z, coeffs):
-    """Σ_k coeffs[k]·z^k by Estrin's scheme: pairs c_i + c_{i+1}·z, then pairs of those
-    with z², z⁴, …; a tree of depth ⌈log2 len⌉ instead of Horner's chain of len − 1."""
+    """A polynomial by Estrin's scheme.
+
+    Pairs c_i + c_{i+1}·z, then pairs of those with z², z⁴, …: a tree of depth ⌈log2 len⌉
+    instead of Horner's chain of len − 1.
+
+    **Arguments:**
+
+    - `z`: the argument, any array.
+    - `coeffs`: the monomial coefficients, lowest power first (a sequence of floats).
+
+    **Returns:**
+
+    Σ_k coeffs[k]·z^k, shaped like z.
+    """
     terms = list(coeffs)
     power = z
     while len(terms) > 1:
@@ -73,10 +85,18 @@ def estrin(z, coeffs):
 
 
 def asin(x):
-    """arcsin(x) (rad) for x in [−1, 1].
+    """arcsin(x), a few ulp from NumPy's.
 
     |x| ≤ 1/2: the polynomial in x². |x| > 1/2: arcsin|x| = π/2 − 2·arcsin(√((1 − |x|)/2)),
     whose argument is again ≤ 1/2 (and 1 − |x| is exact there).
+
+    **Arguments:**
+
+    - `x`: any float64 array with values in [−1, 1].
+
+    **Returns:**
+
+    arcsin(x) (rad), shaped like x, through :func:`~fpijax._once.computed_once`.
     """
     a = jnp.abs(x)
     big = a > 0.5
@@ -89,10 +109,19 @@ def asin(x):
 
 
 def sin(x):
-    """sin(x) for |x| ≤ 3π/2 (the deformation's angles; larger |x| is not supported).
+    """sin(x) for the deformation's angles, a few ulp from NumPy's.
 
     Reflected into [−π/2, π/2] (sin x = sin(±π − x)), then a polynomial in x². XLA's CPU
     sine is a call it cannot vectorise, and it copies it into every consumer fusion.
+
+    **Arguments:**
+
+    - `x`: any float64 array with |x| ≤ 3π/2 (rad); larger |x| is not supported (no error:
+        the value is wrong).
+
+    **Returns:**
+
+    sin(x), shaped like x, through :func:`~fpijax._once.computed_once`.
     """
     half_pi = 0.5 * math.pi
     y = jnp.where(x > half_pi, math.pi - x, jnp.where(x < -half_pi, -math.pi - x, x))
@@ -147,10 +176,18 @@ def _sincos_values(x):
 
 @jax.custom_jvp
 def sincos(x):
-    """(sin x, cos x) for |x| ≤ :data:`SINCOS_LIMIT` (rad), NaN beyond; a few ulp.
+    """Sine and cosine of angles of any size a plant reaches, a few ulp from NumPy's.
 
     XLA's CPU sine and cosine are calls it cannot vectorise; this is multiply-adds and
-    selects. Its derivative is (cos x, −sin x)·ẋ, from itself.
+    selects. Its derivative is declared, (cos x, −sin x)·ẋ, from itself.
+
+    **Arguments:**
+
+    - `x`: any float64 array (rad).
+
+    **Returns:**
+
+    (sin x, cos x), each shaped like x; NaN where |x| > :data:`SINCOS_LIMIT`.
     """
     return _sincos_values(x)
 

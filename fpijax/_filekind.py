@@ -4,8 +4,17 @@ import stat
 
 
 def file_kind(mode: int) -> str:
-    """'a symbolic link', 'a folder', 'a FIFO (named pipe)', 'a socket', 'a device file' or
-    'a file' for an ``st_mode``."""
+    """What kind of file a mode describes, in words.
+
+    **Arguments:**
+
+    - `mode`: an ``st_mode`` (from ``os.lstat`` to see links).
+
+    **Returns:**
+
+    'a symbolic link', 'a folder', 'a FIFO (named pipe)', 'a socket', 'a device file' or
+    'a file'.
+    """
     if stat.S_ISLNK(mode):
         return "a symbolic link"
     if stat.S_ISDIR(mode):

@@ -9,7 +9,18 @@ from __future__ import annotations
 
 
 def form_problem(plant, model) -> str | None:
-    """None if ``model`` can be the controller's model of ``plant``, else what differs."""
+    """Whether one plant declaration can be the controller's model of another.
+
+    **Arguments:**
+
+    - `plant`: the exact plant's :class:`~fpijax.Plant`.
+    - `model`: the ``model.type``'s :class:`~fpijax.Plant`.
+
+    **Returns:**
+
+    None if it can (same inputs and outputs, same relative order, every model state a
+    plant state by name), else the text of what differs, naming it.
+    """
     if model is plant:
         return None
     if model.inputs != plant.inputs:
@@ -32,7 +43,17 @@ def model_plant(static):
 
 
 def state_picker(plant, model):
-    """s ↦ the model's state tuple, each component the plant state of the same name."""
+    """The map from the plant's state to the model's, by state name.
+
+    **Arguments:**
+
+    - `plant`, `model`: the two :class:`~fpijax.Plant` declarations
+        (:func:`form_problem` None).
+
+    **Returns:**
+
+    s ↦ the model's state tuple, each component the plant state of the same name.
+    """
     if model is plant or tuple(model.states) == tuple(plant.states):
         return lambda s: tuple(s)
     index = tuple(plant.states.index(name) for name in model.states)
@@ -40,8 +61,18 @@ def state_picker(plant, model):
 
 
 def floor_params(params, static):
-    """(params, static) of the model controlling itself (SPEC §9.2's floor of a form error):
-    plant := model, at the model's values; ``initial.*`` taken by state name."""
+    """The floor run of a form error: the model controlling itself (SPEC §9.2).
+
+    **Arguments:**
+
+    - `params`: the run's :class:`~fpijax._params.RunParams` (batched or not).
+    - `static`: its :class:`~fpijax._params.Static`.
+
+    **Returns:**
+
+    (params, static) with plant := model at the model's values, and ``initial.*`` taken
+    by state name.
+    """
     import numpy as np
 
     plant, model = static.plant, model_plant(static)

@@ -13,8 +13,17 @@ import numpy as np
 
 
 def json_ready(obj: Any) -> Any:
-    """``obj`` with NumPy scalars and arrays made Python values, tuples made lists and
-    NaN/±inf made None, recursively, so ``json.dumps(..., allow_nan=False)`` accepts it."""
+    """A value that ``json.dumps(..., allow_nan=False)`` accepts.
+
+    **Arguments:**
+
+    - `obj`: any nest of mappings, lists, tuples, NumPy arrays and scalars.
+
+    **Returns:**
+
+    ``obj`` with NumPy scalars and arrays made Python values, tuples made lists and
+    NaN/±inf made None, recursively.
+    """
     if isinstance(obj, Mapping):
         return {k: json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):

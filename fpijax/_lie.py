@@ -17,7 +17,17 @@ import jax.numpy as jnp
 
 
 def lie_derivative(h: Callable, f: Callable) -> Callable:
-    """s ↦ L_f h(s) = dh/ds · f(s)."""
+    """The Lie derivative of h along f.
+
+    **Arguments:**
+
+    - `h`: ``h(s)``, a function of the state pytree ``s``.
+    - `f`: ``f(s)``, the vector field, a pytree of the structure of ``s``.
+
+    **Returns:**
+
+    The function s ↦ L_f h(s) = dh/ds · f(s), by ``jax.jvp``.
+    """
 
     def lf_h(s):
         return jax.jvp(h, (s,), (f(s),))[1]
@@ -26,7 +36,18 @@ def lie_derivative(h: Callable, f: Callable) -> Callable:
 
 
 def lie_chain(h: Callable, f: Callable, s, order: int) -> tuple:
-    """(h(s), L_f h(s), …, L_f^order h(s)), a tuple of order + 1 values shaped like h(s)."""
+    """The Lie chain of h along f at s, by nested ``jax.jvp``.
+
+    **Arguments:**
+
+    - `h`, `f`: as for :func:`lie_derivative`.
+    - `s`: the state, a pytree.
+    - `order`: the highest derivative, an int ≥ 0.
+
+    **Returns:**
+
+    (h(s), L_f h(s), …, L_f^order h(s)), a tuple of order + 1 values shaped like h(s).
+    """
     funcs = [h]
     for _ in range(order):
         funcs.append(lie_derivative(funcs[-1], f))
@@ -34,16 +55,41 @@ def lie_chain(h: Callable, f: Callable, s, order: int) -> tuple:
 
 
 def output_derivatives(plant, s, u, p, order: int) -> tuple:
-    """(y, y', …, y^(order)) of ``plant`` at state s under the held input u, parameters p."""
+    """The output's time derivatives along the plant's flow, under a held input.
+
+    **Arguments:**
+
+    - `plant`: the :class:`~fpijax.Plant`.
+    - `s`: the state, a sequence of scalars (one per state).
+    - `u`: the held input, a scalar for m = 1, shape (m,) otherwise (input unit).
+    - `p`: the plant's parameters (its ``param_type``).
+    - `order`: the highest derivative.
+
+    **Returns:**
+
+    (y, y', …, y^(order)), each a scalar for m = 1, shape (m,) otherwise (output unit per
+    time unit to the power of the order).
+    """
     return lie_chain(
         lambda x: plant.output(x, p), lambda x: plant.vector_field(x, u, p), tuple(s), order
     )
 
 
 def force_need(plant, s, model) -> tuple:
-    """(a, b) with Q̂(s, r) = a + b·r: the input for which the model's y^(r) equals r.
+    """The model's force need, the input for which its y^(r) equals r, by autodiff.
 
-    For m = 1, a and b are scalars; for m > 1, b = B⁻¹ is (m, m) and a = −B⁻¹·A is (m,).
+    With y^(r) = A(s) + B(s)·u affine in u, Q̂(s, r) = B⁻¹·(r − A) = a + b·r.
+
+    **Arguments:**
+
+    - `plant`: the :class:`~fpijax.Plant` whose equations the model uses.
+    - `s`: the measured state, a sequence of scalars.
+    - `model`: the model's parameters (the plant's ``param_type``).
+
+    **Returns:**
+
+    (a, b): for m = 1 scalars (input unit, input unit per unit of y^(r)); for m > 1,
+    a = −B⁻¹·A of shape (m,) and b = B⁻¹ of shape (m, m).
     """
     m = plant.inputs
     dtype = jnp.result_type(s[0])
@@ -83,7 +129,19 @@ class Derivations(NamedTuple):
 
 
 def derivations(plant, closed_form: bool = True) -> Derivations:
-    """The plant's closed forms where it has them and ``closed_form`` is set, else autodiff."""
+    """What the cycle needs from a plant.
+
+    **Arguments:**
+
+    - `plant`: the :class:`~fpijax.Plant`.
+    - `closed_form`: use the plant's :class:`~fpijax.ClosedForm` where it has one (False:
+        autodiff always, as the tests compare).
+
+    **Returns:**
+
+    The :class:`Derivations`: the closed forms where present and asked for, else the
+    nested-jvp ones (``chain_slope`` None).
+    """
     if closed_form and plant.closed_form is not None:
         cf = plant.closed_form
         return Derivations(cf.output_chain, cf.output_top, cf.force_need, cf.chain_slope)

@@ -57,6 +57,8 @@ class Accumulators(NamedTuple):
 
 
 class LoopCarry(NamedTuple):
+    """What ``lax.scan`` carries from one cycle to the next."""
+
     memory: ControllerMemory
     nominal_state: Any  # the nominal's carry (van der Pol (x, x'); () otherwise)
     acc: Accumulators
@@ -140,7 +142,17 @@ def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) ->
 
 
 def finalize(acc: Accumulators) -> dict:
-    """Accumulators → the summary names of docs/method.md. Statistics over no cycles are NaN."""
+    """The run's summaries from its accumulators.
+
+    **Arguments:**
+
+    - `acc`: the :class:`Accumulators` after the last cycle.
+
+    **Returns:**
+
+    A dict from the summary names of docs/method.md (``SUMMARY_NAMES``) to scalars in their
+    units; statistics over no counted cycle are NaN.
+    """
     n = acc.count
     some = n > 0
     nf = jnp.where(some, n, 1).astype(acc.sigma_d_sq.dtype)
@@ -203,7 +215,19 @@ def _nominal_chain(kind, params: RunParams, static: Static):
 
 
 def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
-    """s_0 from the plant's rule (docs/method.md), with ``initial.*`` overrides applied."""
+    """The plant's initial state s_0.
+
+    **Arguments:**
+
+    - `params`: the run's :class:`~fpijax._params.RunParams`.
+    - `static`: its :class:`~fpijax._params.Static`.
+    - `nominal0`: (y_N, …, y_N^(r)) at t = 0.
+
+    **Returns:**
+
+    s_0 by the plant's ``initial_state`` rule (docs/method.md), with the ``initial.*``
+    overrides applied (NaN keeps a component): a tuple of scalars, one per state.
+    """
     default = static.plant.initial_state(nominal0, params.plant)
     given = params.initial
     return tuple(
@@ -212,11 +236,22 @@ def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
 
 
 def closed_loop(params: RunParams, static: Static, traces: bool = False):
-    """Run the closed loop for ``static.n_cycles`` cycles.
+    """Run the closed loop of one parameter set for ``static.n_cycles`` cycles.
 
-    Returns ``(summary, traces)``: summary maps docs/method.md's names to scalars; traces maps
-    :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles, or is None
-    when ``traces`` is False. Pure and unjitted: callers jit (and vmap) it.
+    Pure and unjitted: callers jit (and vmap) it.
+
+    **Arguments:**
+
+    - `params`: the :class:`~fpijax._params.RunParams` (arrays: what a sweep may vary).
+    - `static`: the :class:`~fpijax._params.Static` (hashable: the declarations, the cycle
+        and substep counts, the response mode).
+    - `traces`: also return the per-cycle signals (a Python bool: static).
+
+    **Returns:**
+
+    ``(summary, traces)``: summary maps docs/method.md's names to scalars; traces maps
+    :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles (NaN from
+    a divergence on), or is None when ``traces`` is False.
     """
     plant = static.plant
     kind = static.nominal
@@ -287,8 +322,18 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
 
 
 def free_motion(s0, params: RunParams, static: Static):
-    """The exact plant's motion under u ≡ 0 from s0, sampled at t_n (a tuple of arrays of
-    shape (n_cycles,), one per state)."""
+    """The exact plant's free motion (u ≡ 0), for the ``<state>_free`` traces.
+
+    **Arguments:**
+
+    - `s0`: the initial state, a tuple of scalars.
+    - `params`: the run's :class:`~fpijax._params.RunParams`.
+    - `static`: its :class:`~fpijax._params.Static`.
+
+    **Returns:**
+
+    The states at t_n, a tuple of arrays of shape (n_cycles,), one per state.
+    """
     m = static.plant.inputs
     dtype = params.simulation.dt.dtype
     zero = jnp.zeros((), dtype) if m == 1 else jnp.zeros((m,), dtype)

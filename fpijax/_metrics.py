@@ -22,16 +22,34 @@ CLIP = 1.0 - 1e-12
 
 
 def safe_norm(v):
-    """|v| over the last axis, with a zero (not NaN) gradient at v = 0."""
+    """The Euclidean norm with a zero (not NaN) gradient at v = 0.
+
+    **Arguments:**
+
+    - `v`: an array of shape (..., m).
+
+    **Returns:**
+
+    |v| over the last axis, shape (...).
+    """
     sq = jnp.sum(v * v, axis=-1)
     positive = sq > 0
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 
 
 def augment(x, D):
-    """A(x) = [x, √(D² − |x|²)] for x of shape (..., m); returns (A(x), overflowed).
+    """The augmentation A(x) = [x, √(D² − |x|²)], a vector of norm D.
 
-    Where |x| ≥ D, x is first clipped to CLIP·D in norm and ``overflowed`` is True.
+    Where |x| ≥ D, x is first clipped to CLIP·D in norm.
+
+    **Arguments:**
+
+    - `x`: the signal, shape (..., m) (unit of D).
+    - `D`: the augmentation norm, > 0.
+
+    **Returns:**
+
+    (A(x), overflowed): shape (..., m + 1), and whether x was clipped, shape (...).
     """
     x = jnp.asarray(x)
     norm = safe_norm(x)
@@ -45,17 +63,33 @@ def augment(x, D):
 
 
 def angle_between(u, w):
-    """Angle (rad) between vectors u and w of equal norm: 2·atan2(|u − w|, |u + w|).
+    """The angle between two vectors of equal norm, 2·atan2(|u − w|, |u + w|).
 
     Accurate for tiny angles, where arccos of the dot product loses all digits.
+
+    **Arguments:**
+
+    - `u`, `w`: arrays of shape (..., k) and equal norm.
+
+    **Returns:**
+
+    The angle (rad) in [0, π], shape (...).
     """
     return 2.0 * jnp.arctan2(safe_norm(u - w), safe_norm(u + w))
 
 
 def angle_metric(a, b, D):
-    """∠_D(a, b) (rad) between the augmentations of a and b, shape (..., m) each.
+    """The metric ∠_D(a, b): the angle between the augmentations of a and b.
 
-    Returns (angle, overflowed) where ``overflowed`` says whether either input was clipped.
+    **Arguments:**
+
+    - `a`, `b`: signals of shape (..., m) (unit of D).
+    - `D`: the augmentation norm, > 0.
+
+    **Returns:**
+
+    (angle, overflowed): ∠_D(a, b) (rad), shape (...), and whether either input was
+    clipped at D.
     """
     ua, oa = augment(a, D)
     ub, ob = augment(b, D)
@@ -63,14 +97,36 @@ def angle_metric(a, b, D):
 
 
 def angle_coordinate(x, D):
-    """θ(x) = arcsin(x/D) (rad) of a scalar signal, after the clip; returns (θ, overflowed)."""
+    """The angle coordinate of a scalar signal, θ(x) = arcsin(x/D), after the clip.
+
+    **Arguments:**
+
+    - `x`: a scalar signal (or an array of them) (unit of D).
+    - `D`: the augmentation norm, > 0.
+
+    **Returns:**
+
+    (θ, overflowed): θ (rad) in [−π/2, π/2], and whether |x| ≥ D was clipped to CLIP·D.
+    """
     overflowed = jnp.abs(x) >= D
     x = jnp.where(overflowed, jnp.sign(x) * CLIP * D, x)
     return asin(x / D), overflowed
 
 
 def significance(a, b, D):
-    """∠_D(a, b) (rad) for scalar signals or vectors of shape (m,). Clipping is not counted."""
+    """σ = ∠_D(a, b), the significance metric of a cycle (docs/method.md).
+
+    For scalars |θ(a) − θ(b)|, exactly the angle of the augmentations and more accurate.
+
+    **Arguments:**
+
+    - `a`, `b`: scalars, or vectors of shape (m,) (unit of D).
+    - `D`: the augmentation norm, > 0.
+
+    **Returns:**
+
+    ∠_D(a, b) (rad), a scalar. Clipping is applied but not counted.
+    """
     if jnp.ndim(a) == 0:
         return jnp.abs(angle_coordinate(a, D)[0] - angle_coordinate(b, D)[0])
     return angle_metric(a, b, D)[0]

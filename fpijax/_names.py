@@ -41,7 +41,18 @@ CLIP_TRACES = ("r_clipped", "q_clipped")
 
 
 def trace_names(plant) -> tuple[str, ...]:
-    """Every trace name of a run of ``plant`` (a :class:`fpijax.Plant`), in output order."""
+    """Every trace name of a run of a plant, in output order.
+
+    **Arguments:**
+
+    - `plant`: the :class:`fpijax.Plant`.
+
+    **Returns:**
+
+    ``t``, the states, the outputs that are no state, the nominal and its rate per output,
+    the cycle's signals, the clip flags, the plant's own traces and the free motion of each
+    state (docs/method.md, "What each output means").
+    """
     nominal = [f"{o}_nominal" for o in plant.outputs] + [f"{o}_nominal_rate" for o in plant.outputs]
     return (
         "t",

@@ -141,14 +141,35 @@ class Nominal:
         return {k: p.default for k, p in self.params.items() if k not in self.required}
 
     def plant_offset(self, plant, plant_params):
-        """The ``offset`` its chain gets: the plant's ``vdp_offset(p)`` (two_mass: l2) if
-        this nominal uses it and the plant has one, else 0."""
+        """The ``offset`` its chain gets for a plant (output unit).
+
+        **Arguments:**
+
+        - `plant`: the :class:`~fpijax.Plant`.
+        - `plant_params`: the exact plant's parameters.
+
+        **Returns:**
+
+        The plant's ``vdp_offset(plant_params)`` (two_mass: l2) if this nominal uses it and
+        the plant has one, else 0.
+        """
         if self.uses_plant_offset and plant.vdp_offset is not None:
             return plant.vdp_offset(plant_params)
         return 0.0
 
     def unit_of(self, key: str, y: str, t: str) -> str:
-        """The unit of ``key`` for a plant whose output is in ``y`` and time in ``t``."""
+        """The unit of one key for a plant.
+
+        **Arguments:**
+
+        - `key`: the nominal key.
+        - `y`, `t`: the plant's output and time units.
+
+        **Returns:**
+
+        The unit: from `units` where it gives one, else the Param unit with ``{y}`` and
+        ``{t}`` filled in.
+        """
         if self.units is not None:
             given = self.units(y, t)
             if key in given:
@@ -254,9 +275,26 @@ class Mismatch(NamedTuple):
 
 
 def sampled_chain(nominal: Nominal, p, order: int, h: float, n: int, offset=0.0, substeps=16):
-    """(y_N, …, y_N^(order)) at t = −h, 0, h, …, n·h: an array (n + 2, order + 1, m)
-    (m = 1 for a scalar output). A nominal with a carry is advanced from t = 0 (and its
-    value at −h extrapolated by the same advance backwards)."""
+    """A nominal's chain on a uniform time grid, on the host.
+
+    A nominal with a carry is advanced from t = 0 (and its value at −h extrapolated by the
+    same advance backwards).
+
+    **Arguments:**
+
+    - `nominal`: the :class:`Nominal`.
+    - `p`: its parameters, a ``nominal.param_type``.
+    - `order`: the highest derivative.
+    - `h`: the grid step (time unit).
+    - `n`: the last sample index.
+    - `offset`: the plant's output offset the chain adds.
+    - `substeps`: RK4 substeps per step of a carry's ``advance``.
+
+    **Returns:**
+
+    (y_N, …, y_N^(order)) at t = −h, 0, h, …, n·h: a NumPy array (n + 2, order + 1, m),
+    m = 1 for a scalar output.
+    """
     import jax
     import numpy as np
 
@@ -346,8 +384,7 @@ def _locate_jump(ts, y, order: int, scales):
 
 def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.0,
                         samples: int = SAMPLES, refine: int = 64) -> Mismatch | None:
-    """The lowest-order discontinuous derivative (up to ``order``) of ``nominal`` over
-    [0, t_end], at its earliest time, or None if it is C^order there.
+    """Where a nominal's derivatives up to ``order`` are not continuous over [0, t_end].
 
     Stage 1 screens the sample times t_i = i·h, h = t_end/samples: for j = 1..order, the
     autodiff y^(j)(t_i) against the central difference (y^(j−1)(t_i + h) − y^(j−1)(t_i − h))/(2h).
@@ -359,6 +396,21 @@ def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.
     100× finer around each, for the lowest order whose autodiff value jumps: it names the
     order and the time of the kink, and clears flags that were only curvature (or a chain
     whose higher derivatives belong to another order's function, as approach's).
+
+    **Arguments:**
+
+    - `nominal`: the :class:`Nominal`.
+    - `p`: its parameters, a ``nominal.param_type``.
+    - `order`: r: derivatives 0..r are checked.
+    - `t_end`: the end of the interval (time unit).
+    - `offset`: the plant's output offset the chain adds.
+    - `samples`: the number of sample intervals (h = t_end/samples).
+    - `refine`: how many of the worst flags stage 2 examines.
+
+    **Returns:**
+
+    The :class:`Mismatch` of the lowest-order discontinuous derivative at its earliest
+    time, or None if the nominal is C^order there.
     """
     import jax
     import numpy as np

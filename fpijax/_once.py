@@ -15,9 +15,17 @@ from fpijax._jnp import jnp
 
 
 def computed_once(x):
-    """x, bit for bit (x / 1; a NaN stays NaN), evaluated once by XLA:CPU.
+    """Mark a value to be evaluated once by XLA:CPU, not once per consumer kernel.
 
     The divisor is 1 for every x that is not NaN; XLA cannot fold it, so it keeps the
     division as the end of a kernel. Costs one division per element; its derivative is 1.
+
+    **Arguments:**
+
+    - `x`: any float array.
+
+    **Returns:**
+
+    x, bit for bit (x / 1; a NaN stays NaN).
     """
     return x / jnp.where(jnp.isnan(x), 2.0, 1.0)

@@ -15,6 +15,8 @@ import numpy as np
 
 
 class ControllerParams(NamedTuple):
+    """The controller's arrays: the shared keys and the selected declarations' own values."""
+
     lambdas: jnp.ndarray  # (r + 1,) 1/time, the kinematic design's poles Λ_i
     adaptive: jnp.ndarray  # bool
     start: jnp.ndarray  # int, first adaptive cycle
@@ -25,6 +27,8 @@ class ControllerParams(NamedTuple):
 
 
 class SimulationParams(NamedTuple):
+    """The simulation's arrays (time unit of the plant)."""
+
     dt: jnp.ndarray  # control cycle τ (time unit)
     t_skip: jnp.ndarray  # summaries cover t_n ≥ t_skip
     error_limit: jnp.ndarray  # max_i |e0,i| above it is divergence
@@ -60,7 +64,19 @@ def _f(x):
 
 
 def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
-    """Convert a validated config into (RunParams, Static)."""
+    """The parameter pytrees of one run.
+
+    **Arguments:**
+
+    - `config`: a validated :class:`~fpijax.Config`.
+    - `closed_form`: use the plants' closed forms where they have them.
+
+    **Returns:**
+
+    (RunParams, Static): the arrays (floats at JAX's default float dtype, float64 once x64
+    is on; Λ broadcast to (r + 1,), a vector nominal key to (m,) for m > 1), and the
+    hashable settings.
+    """
     plant_type, kind = config.plant_type, config.nominal_kind
     m, r = plant_type.inputs, plant_type.order
     names = plant_type.params
@@ -120,17 +136,45 @@ def _get_leaf(node, name: str):
 
 
 def mark_batched(axes: RunParams, key: str) -> RunParams:
-    """In a RunParams-shaped tree of vmap axes (None: shared), set ``key``'s leaf to 0."""
+    """Mark one dotted key as batched in a tree of vmap axes.
+
+    **Arguments:**
+
+    - `axes`: a RunParams-shaped tree of ``in_axes`` (None: shared).
+    - `key`: the dotted key (``plant.m2``, ``controller.lam``, …).
+
+    **Returns:**
+
+    ``axes`` with ``key``'s leaf set to 0.
+
+    **Raises:**
+
+    - `KeyError` for a ``controller.*`` key of neither the selected law nor kinematic design.
+    """
     section, name = _field(key)
     node = getattr(axes, section)
     return axes._replace(**{section: _set_leaf(node, name, 0)})
 
 
 def replace_dotted(params: RunParams, key: str, value, batched: bool = False) -> RunParams:
-    """Set one dotted key (``plant.m2``, ``controller.Lambda``, ...) to an array value.
+    """Set one dotted key to an array value.
 
-    With ``batched`` the value has one leading batch axis. A scalar per point fills every
-    component of a vector leaf (all r + 1 levels of Λ, all m outputs of a nominal key).
+    **Arguments:**
+
+    - `params`: the :class:`RunParams`.
+    - `key`: the dotted key (``plant.m2``, ``controller.Lambda``, ``controller.lam``, …).
+    - `value`: the value in the key's unit, cast to the leaf's dtype. A scalar per point
+        fills every component of a vector leaf (all r + 1 levels of Λ, all m outputs of a
+        nominal key).
+    - `batched`: ``value`` has one leading batch axis (one value per point).
+
+    **Returns:**
+
+    ``params`` with that leaf replaced.
+
+    **Raises:**
+
+    - `KeyError` for a ``controller.*`` key of neither the selected law nor kinematic design.
     """
     section, name = _field(key)
     node = getattr(params, section)

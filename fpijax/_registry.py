@@ -1,7 +1,7 @@
 """One naming rule for every kind of plug-in declaration: a name means one declaration.
 
-A :class:`Registry` holds the declarations of one kind (plants now; adaptive laws, kinematic
-designs and nominals can use the same class) from three sources: the ones fpijax ships
+A :class:`Registry` holds the declarations of one kind (plants, adaptive laws, kinematic
+designs, nominals: each plug-in package holds one) from three sources: the ones fpijax ships
 (imported on first use), the ones registered in this process (passed as objects or through
 ``fpijax.register``), and the ones installed packages declare under an entry-point group.
 Whichever source names it first, a name is bound to one object: registering a different
@@ -42,8 +42,19 @@ def installed_entry_points():
 
 
 def module_attribute(package: str, attr: str) -> Callable[[str], object]:
-    """``name → <package>.<name>.<attr>``: a shipped declaration, its module imported on first
-    use (so that ``fpijax keys`` or one plant's config imports no other plant's module)."""
+    """A loader of shipped declarations, one module each, imported on first use.
+
+    So ``fpijax keys`` or one plant's config imports no other plant's module.
+
+    **Arguments:**
+
+    - `package`: the plug-in package (``"fpijax.plants"``).
+    - `attr`: the attribute each module declares (``"PLANT"``).
+
+    **Returns:**
+
+    ``name → <package>.<name>.<attr>``, for :class:`Registry`'s ``load_builtin``.
+    """
 
     def load(name: str):
         import importlib
@@ -56,15 +67,16 @@ def module_attribute(package: str, attr: str) -> Callable[[str], object]:
 class Registry:
     """Names → declarations of one kind.
 
-    Arguments:
-        kind: what a declaration is called in messages ("plant").
-        cls: the declaration's class (objects of any other class are refused).
-        builtin: the names fpijax ships, in listing order.
-        load_builtin: ``name → object`` for a shipped name, called on its first use
-            (:func:`module_attribute`).
-        group: the entry-point group installed packages declare theirs under, or None.
-
     Every declaration has a ``name`` attribute, the name it is selected by.
+
+    **Arguments:**
+
+    - `kind`: what a declaration is called in messages (``"plant"``).
+    - `cls`: the declaration's class (objects of any other class are refused).
+    - `builtin`: the names fpijax ships, in listing order.
+    - `load_builtin`: ``name → object`` for a shipped name, called on its first use
+        (:func:`module_attribute`).
+    - `group`: the entry-point group installed packages declare theirs under, or None.
     """
 
     def __init__(
@@ -110,11 +122,23 @@ class Registry:
     # -- the rule ------------------------------------------------------------------------
 
     def register(self, obj, *, replace: bool = False):
-        """Bind ``obj.name`` to ``obj``; returns ``obj``.
+        """Bind a declaration's name to it in this process.
 
-        Raises TypeError for an object of another class, and ValueError where the name
-        already means a different object (shipped, installed or registered, whichever came
-        first), unless ``replace``: then ``obj`` wins in this process.
+        **Arguments:**
+
+        - `obj`: the declaration (of ``cls``).
+        - `replace`: let ``obj`` win over a different declaration of its name, in this
+            process.
+
+        **Returns:**
+
+        ``obj``.
+
+        **Raises:**
+
+        - `TypeError` for an object of another class.
+        - `ValueError` where the name already means a different object (shipped, installed
+            or registered, whichever came first), unless ``replace``.
         """
         if not isinstance(obj, self.cls):
             raise TypeError(
@@ -132,7 +156,21 @@ class Registry:
         return obj
 
     def get(self, name: str):
-        """The declaration ``name`` means (KeyError if no source has it)."""
+        """The declaration a name means, loading it on first use.
+
+        **Arguments:**
+
+        - `name`: the name it is selected by.
+
+        **Returns:**
+
+        The declaration.
+
+        **Raises:**
+
+        - `KeyError` if no source has the name.
+        - `TypeError` if an installed entry point of the name is not a ``cls``.
+        """
         known, where = self._holder(name)
         if known is None:
             raise KeyError(name)

@@ -8,11 +8,23 @@ import jax
 
 
 def rk4(f: Callable, x, dt, substeps: int):
-    """Integrate dx/dt = f(x) over ``dt`` seconds in ``substeps`` equal RK4 steps.
+    """Integrate an autonomous ODE over one interval by classical fourth-order Runge–Kutta.
 
-    ``x`` is any pytree (the plant's state is a tuple of scalars, so that a batch stays a
-    structure of arrays). ``substeps`` is static; short loops are unrolled so that XLA can
-    fuse the stages.
+    Short loops (``substeps`` ≤ 8) are unrolled so that XLA can fuse the stages (see
+    docs/notes/perf.md, _rk4.py).
+
+    **Arguments:**
+
+    - `f`: ``f(x) -> dx/dt``, a pytree of the structure of ``x``; an input held over the
+        interval is closed over.
+    - `x`: the start value, any pytree (the plant's state is a tuple of scalars, so that a
+        batch stays a structure of arrays).
+    - `dt`: the interval (time unit of ``f``).
+    - `substeps`: the number of equal RK4 steps (a Python int: static).
+
+    **Returns:**
+
+    x at the end of the interval, the structure of ``x``.
     """
     h = dt / substeps
     tmap = jax.tree.map
