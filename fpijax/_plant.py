@@ -105,8 +105,9 @@ class Plant:
     """A plant type: the exact plant's equations, and the model's (docs/method.md).
 
     Hashable by identity, so it can be a static argument of ``jax.jit``: the compiled
-    program is keyed on the object, never on its name. Selected by ``plant.type`` once
-    registered (``fpijax.register``, or the entry-point group ``fpijax.plants``).
+    program is keyed on the object, never on its name. Selected by ``plant.type``: by name
+    once registered (``fpijax.register``, or the entry-point group ``fpijax.plants``), or
+    passed as the object in a Python config.
 
     **Arguments:**
 
@@ -137,7 +138,7 @@ class Plant:
     - `traces`: extra trace name → ``fn(s, p)``, a scalar per cycle (two_mass:
         spring1_elongation); the names must not be state names.
     - `closed_form`: optional hand-derived derivations (:class:`ClosedForm`), used instead
-        of autodiff where present; the contract tests hold them equal to it.
+        of autodiff where present (the contract tests hold the shipped ones equal to it).
     - `doc`: one line on what the plant is (``fpijax keys``).
 
     Derived at construction: `param_type`, the NamedTuple type of ``p`` (one field per
