@@ -556,8 +556,8 @@ def first_force(raw: dict, lambdas, m: int) -> np.ndarray:
 
     **Returns:**
 
-    Q_0 in the input unit: shape (…) for m = 1, (…, m) otherwise; NaN where a point cannot
-    start.
+    Q_0 in the input unit: shape (…) for m = 1, (…, m) otherwise; not finite where a point
+    cannot start.
     """
     coeffs = _poly_coefficients(np.asarray(lambdas, float))
     nominal, values = raw["nominal"], raw["values"]  # (…, r + 1[, m]), (…, r[, m])
