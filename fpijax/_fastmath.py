@@ -1,19 +1,14 @@
 """Vectorisable float64 arcsin, sine and cosine.
 
-XLA's CPU arcsin costs about 10 ns per element in float64 (it is lowered through atan2), as
-much as some fifty multiplications; the control cycle needs five of them per grid point,
-27 % of the cycle in benchmarks/profile_cycle.py. This one is a polynomial after one range
+XLA's CPU arcsin is lowered through atan2, and its sine is a call it cannot vectorise; the
+control cycle evaluates both for every grid point. These are polynomials after one range
 reduction, all multiply-adds that XLA vectorises, accurate to a few ulp (the tests compare
-it with NumPy's arcsin). Measured at batch 4096: 16.1M against 13.5-13.8M cycles/s on two
-CPU devices, 8.2M against 6.0-6.3M on one. The polynomial sine then gave 18.6-18.9M
-against 16.5M on two devices.
+them with NumPy's).
 
 Both polynomials are Chebyshev interpolants (13 and 9 coefficients, fitted in 60-digit
 arithmetic by benchmarks/fit_fastmath.py) in place of the Taylor series (26 and 12 terms),
 evaluated by Estrin's scheme: half the multiply-adds, and a dependency chain of depth 4
-instead of 25. In XLA's CPU kernels the Horner chain was latency-bound (about 19 clock
-cycles per point for a kernel holding two arcsin polynomials; benchmarks/README.md).
-Largest difference from NumPy: 4.2e-16 relative (arcsin), 2.2e-16 absolute (sine).
+instead of 25 (see docs/notes/perf.md, _fastmath.py).
 
 :func:`sincos` serves angles of any size a plant reaches (arm2's joints): a Cody–Waite
 reduction by multiples of π/2, then fdlibm's kernels on [−π/4, π/4]; its derivative is
@@ -63,8 +58,20 @@ _SIN = (
 
 
 def estrin(z, coeffs):
-    """Σ_k coeffs[k]·z^k by Estrin's scheme: pairs c_i + c_{i+1}·z, then pairs of those
-    with z², z⁴, …; a tree of depth ⌈log2 len⌉ instead of Horner's chain of len − 1."""
+    """A polynomial by Estrin's scheme.
+
+    Pairs c_i + c_{i+1}·z, then pairs of those with z², z⁴, …: a tree of depth ⌈log2 len⌉
+    instead of Horner's chain of len − 1.
+
+    **Arguments:**
+
+    - `z`: the argument, any array.
+    - `coeffs`: the monomial coefficients, lowest power first (a sequence of floats).
+
+    **Returns:**
+
+    Σ_k coeffs[k]·z^k, shaped like z.
+    """
     terms = list(coeffs)
     power = z
     while len(terms) > 1:
@@ -78,10 +85,18 @@ def estrin(z, coeffs):
 
 
 def asin(x):
-    """arcsin(x) (rad) for x in [−1, 1].
+    """arcsin(x), a few ulp from NumPy's.
 
     |x| ≤ 1/2: the polynomial in x². |x| > 1/2: arcsin|x| = π/2 − 2·arcsin(√((1 − |x|)/2)),
     whose argument is again ≤ 1/2 (and 1 − |x| is exact there).
+
+    **Arguments:**
+
+    - `x`: any float64 array with values in [−1, 1].
+
+    **Returns:**
+
+    arcsin(x) (rad), shaped like x, through :func:`~fpijax._once.computed_once`.
     """
     a = jnp.abs(x)
     big = a > 0.5
@@ -94,16 +109,24 @@ def asin(x):
 
 
 def sin(x):
-    """sin(x) for |x| ≤ 3π/2 (the deformation's angles; larger |x| is not supported).
+    """sin(x) for the deformation's angles, a few ulp from NumPy's.
 
     Reflected into [−π/2, π/2] (sin x = sin(±π − x)), then a polynomial in x². XLA's CPU
     sine is a call it cannot vectorise, and it copies it into every consumer fusion.
+
+    **Arguments:**
+
+    - `x`: any float64 array with |x| ≤ 3π/2 (rad); larger |x| is not supported (no error:
+        the value is wrong).
+
+    **Returns:**
+
+    sin(x), shaped like x, through :func:`~fpijax._once.computed_once`.
     """
     half_pi = 0.5 * math.pi
     y = jnp.where(x > half_pi, math.pi - x, jnp.where(x < -half_pi, -math.pi - x, x))
     z = y * y
-    # The first coefficient by one Horner step: with XLA's FMA contraction the plain Estrin
-    # tree is 1.5 ulp off near |y| = 1, this 1 ulp.
+    # One Horner step first: more accurate under FMA (see docs/notes/perf.md, _fastmath.py).
     return computed_once(y + y * (z * (_SIN[0] + z * estrin(z, _SIN[1:]))))
 
 
@@ -153,10 +176,18 @@ def _sincos_values(x):
 
 @jax.custom_jvp
 def sincos(x):
-    """(sin x, cos x) for |x| ≤ :data:`SINCOS_LIMIT` (rad), NaN beyond; a few ulp.
+    """Sine and cosine of angles of any size a plant reaches, a few ulp from NumPy's.
 
     XLA's CPU sine and cosine are calls it cannot vectorise; this is multiply-adds and
-    selects. Its derivative is (cos x, −sin x)·ẋ, from itself.
+    selects. Its derivative is declared, (cos x, −sin x)·ẋ, from itself.
+
+    **Arguments:**
+
+    - `x`: any float64 array (rad).
+
+    **Returns:**
+
+    (sin x, cos x), each shaped like x; NaN where |x| > :data:`SINCOS_LIMIT`.
     """
     return _sincos_values(x)
 

@@ -9,14 +9,12 @@ freezes. Summaries cover the cycles before n; traces hold NaN from cycle n on. W
 is everything an output reads: the accumulators (``counted`` is False from cycle n on,
 ``diverged`` latches, ``t_diverged`` is set once) and the traces (masked). The controller and
 plant memory of a diverged point is left to run on: nothing reads it any more, so a freezing
-select of each of its components would change no output, yet it cost 13 of the cycle's 127
-kernels (dropping it: 1.03-1.12x in the A/B runs, benchmarks/README.md, "no_freeze"). Forward-mode
-tangents (sensitivity, identify) stay clean: the accumulators' ``where`` selects tangents too.
-For scalar signals (m = 1) the test checks the end state and Q only: Q = a + b·r_def is not
-finite whenever r_def is not (a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too
-changes no outcome; it only cost another copy of the deformation's polynomials in the
-compiled cycle (150 of 2,351 XLA flops per point-cycle, 4-5 % of the run time;
-benchmarks/README.md, A/B "finite_q").
+select of each of its components would change no output and only cost kernels (see
+docs/notes/perf.md, _loop.py, no_freeze). Forward-mode tangents (sensitivity, identify) stay
+clean: the accumulators' ``where`` selects tangents too. For scalar signals (m = 1) the test
+checks the end state and Q only: Q = a + b·r_def is not finite whenever r_def is not
+(a + b·±inf is ±inf or NaN, b·NaN is NaN), so testing r_def too would change no outcome and
+only cost a copy of the deformation's polynomials (see docs/notes/perf.md, _loop.py, finite_q).
 """
 
 from __future__ import annotations
@@ -59,6 +57,8 @@ class Accumulators(NamedTuple):
 
 
 class LoopCarry(NamedTuple):
+    """What ``lax.scan`` carries from one cycle to the next."""
+
     memory: ControllerMemory
     nominal_state: Any  # the nominal's carry (van der Pol (x, x'); () otherwise)
     acc: Accumulators
@@ -90,8 +90,8 @@ def _batched_like(params, tree):
     """``tree``, unchanged in value, batched under vmap wherever any leaf of ``params`` is.
 
     ``select(flag, x, x)`` is x whatever the flag, but carries the flag's batch axis; the
-    flag gathers every leaf's (p ≠ p). Written in lax: per leaf, jnp's ==, where and all
-    traced in 0.07 s more for the m2 preset (trace 0.28 s against 0.21 s)."""
+    flag gathers every leaf's (p ≠ p). Written in lax, which traces faster than jnp here
+    (see docs/notes/perf.md, _loop.py)."""
     flag = None
     for p in jax.tree.leaves(params):  # an unbatched leaf adds scalar ops only
         p = jnp.asarray(p)
@@ -142,7 +142,17 @@ def _accumulate(acc: Accumulators, rec, error, demand, counted, diverging, t) ->
 
 
 def finalize(acc: Accumulators) -> dict:
-    """Accumulators → the summary names of docs/method.md. Statistics over no cycles are NaN."""
+    """The run's summaries from its accumulators.
+
+    **Arguments:**
+
+    - `acc`: the :class:`Accumulators` after the last cycle.
+
+    **Returns:**
+
+    A dict from the summary names of docs/method.md (``SUMMARY_NAMES``) to scalars in their
+    units; statistics over no counted cycle are NaN.
+    """
     n = acc.count
     some = n > 0
     nf = jnp.where(some, n, 1).astype(acc.sigma_d_sq.dtype)
@@ -205,7 +215,19 @@ def _nominal_chain(kind, params: RunParams, static: Static):
 
 
 def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
-    """s_0 from the plant's rule (docs/method.md), with ``initial.*`` overrides applied."""
+    """The plant's initial state s_0.
+
+    **Arguments:**
+
+    - `params`: the run's :class:`~fpijax._params.RunParams`.
+    - `static`: its :class:`~fpijax._params.Static`.
+    - `nominal0`: (y_N, …, y_N^(r)) at t = 0.
+
+    **Returns:**
+
+    s_0 by the plant's ``initial_state`` rule (docs/method.md), with the ``initial.*``
+    overrides applied (NaN keeps a component): a tuple of scalars, one per state.
+    """
     default = static.plant.initial_state(nominal0, params.plant)
     given = params.initial
     return tuple(
@@ -214,11 +236,22 @@ def initial_state(params: RunParams, static: Static, nominal0) -> tuple:
 
 
 def closed_loop(params: RunParams, static: Static, traces: bool = False):
-    """Run the closed loop for ``static.n_cycles`` cycles.
+    """Run the closed loop of one parameter set for ``static.n_cycles`` cycles.
 
-    Returns ``(summary, traces)``: summary maps docs/method.md's names to scalars; traces maps
-    :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles, or is None
-    when ``traces`` is False. Pure and unjitted: callers jit (and vmap) it.
+    Pure and unjitted: callers jit (and vmap) it.
+
+    **Arguments:**
+
+    - `params`: the :class:`~fpijax._params.RunParams` (arrays: what a sweep may vary).
+    - `static`: the :class:`~fpijax._params.Static` (hashable: the declarations, the cycle
+        and substep counts, the response mode).
+    - `traces`: also return the per-cycle signals (a Python bool: static).
+
+    **Returns:**
+
+    ``(summary, traces)``: summary maps docs/method.md's names to scalars; traces maps
+    :func:`~fpijax._names.trace_names` to arrays with a leading axis of n_cycles (NaN from
+    a divergence on), or is None when ``traces`` is False.
     """
     plant = static.plant
     kind = static.nominal
@@ -275,10 +308,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
         return LoopCarry(memory, next_nominal, acc), out
 
     memory0 = initial_memory(s0, zero_signal, params, ops, law)
-    # Under vmap the memory and the accumulators are batched after one cycle whenever any
-    # parameter is; starting them batched spares lax.scan's batching rule a second pass over
-    # the whole cycle (it retraces the body until the carry's batching is stable): the m2
-    # preset's trace took 0.87 s before, 0.21 s now.
+    # Batched from the start, or lax.scan traces the cycle twice (see docs/notes/perf.md, _loop.py).
     memory0, acc0 = _batched_like(params, (memory0, _zero_acc(dtype)))
     carry0 = LoopCarry(memory0, nominal_carry0, acc0)
     carry, out = jax.lax.scan(step, carry0, jnp.arange(static.n_cycles))
@@ -292,8 +322,18 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
 
 
 def free_motion(s0, params: RunParams, static: Static):
-    """The exact plant's motion under u ≡ 0 from s0, sampled at t_n (a tuple of arrays of
-    shape (n_cycles,), one per state)."""
+    """The exact plant's free motion (u ≡ 0), for the ``<state>_free`` traces.
+
+    **Arguments:**
+
+    - `s0`: the initial state, a tuple of scalars.
+    - `params`: the run's :class:`~fpijax._params.RunParams`.
+    - `static`: its :class:`~fpijax._params.Static`.
+
+    **Returns:**
+
+    The states at t_n, a tuple of arrays of shape (n_cycles,), one per state.
+    """
     m = static.plant.inputs
     dtype = params.simulation.dt.dtype
     zero = jnp.zeros((), dtype) if m == 1 else jnp.zeros((m,), dtype)

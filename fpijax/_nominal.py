@@ -48,31 +48,43 @@ def _placeholders(unit: str) -> set[str]:
 
 @dataclass(frozen=True, eq=False)
 class Nominal:
-    """A nominal trajectory kind. Hashable by identity, so it can be a static argument of
-    ``jax.jit`` (the compiled program is keyed on the object, never on its name).
+    """A nominal trajectory kind: y_N(t) and its exact derivatives up to the plant's order.
 
-    Arguments:
-        name: the ``nominal.kind`` that selects it.
-        params: key → :class:`~fpijax.Param` (its ``nominal.<key>``). A unit may hold the
-            placeholders ``{y}`` and ``{t}``, formatted with the plant's output and time units.
-        chain: ``(carry, t, p, order, offset) -> (y_N, y_N', …, y_N^(order))`` at time t, with
-            ``p`` the parameters as ``p.<key>`` and ``offset`` the plant's output offset (0
-            unless ``uses_plant_offset``). Each value is a scalar, or shape (m,) for m > 1.
-        init: ``p -> carry`` at t = 0 (default: the empty carry ``()``).
-        advance: ``(carry, p, dt, substeps) -> carry`` over one control cycle dt (default: the
-            carry unchanged; a nominal that is a function of t needs no carry).
-        vector_keys: whether a key may be a list of m values (one per output) when m > 1.
-        required: keys a config must give whatever their Param default (the default then
-            only documents a typical value).
-        uses_plant_offset: the chain adds the plant's ``vdp_offset(p)`` (two_mass: l2), so
-            y_N is measured from the plant's rest position.
-        units: optional ``(y unit, t unit) -> {key: unit}`` for units no placeholder spells
-            (vdp's coefficients read kg, N/m in metres and seconds); overrides Param units.
-        smooth_check: check C^r against finite differences before a run (``from_function``
-            sets it: its derivatives come from autodiff of user code).
-        doc: one line on what the trajectory is.
+    Hashable by identity, so it can be a static argument of ``jax.jit``: the compiled
+    program is keyed on the object, never on its name. Selected by ``nominal.kind`` once
+    registered, or passed as the object in a Python config (``nominal: {kind: it}``).
 
-    Derived at construction: ``param_type``, the NamedTuple of the keys (``p`` above).
+    **Arguments:**
+
+    - `name`: the ``nominal.kind`` that selects it.
+    - `params`: key → :class:`~fpijax.Param` (its ``nominal.<key>``). A unit may hold the
+        placeholders ``{y}`` and ``{t}``, formatted with the plant's output and time units.
+    - `chain`: ``chain(carry, t, p, order, offset) -> (y_N, y_N', …, y_N^(order))`` at time
+        t (time unit), with ``p`` the parameters as ``p.<key>`` and ``offset`` the plant's
+        output offset (0 unless `uses_plant_offset`). Each value is a scalar, or shape (m,)
+        for m > 1, in the output unit per time unit to the power of its order.
+    - `init`: ``init(p) -> carry`` at t = 0 (default: the empty carry ``()``).
+    - `advance`: ``advance(carry, p, dt, substeps) -> carry`` over one control cycle dt
+        (default: the carry unchanged; a nominal that is a function of t needs no carry).
+    - `vector_keys`: whether a key may be a list of m values (one per output) when m > 1.
+    - `required`: keys a config must give whatever their Param default (the default then
+        only documents a typical value).
+    - `uses_plant_offset`: the chain adds the plant's ``vdp_offset(p)`` (two_mass: l2), so
+        y_N is measured from the plant's rest position.
+    - `units`: optional ``units(y_unit, t_unit) -> {key: unit}`` for units no placeholder
+        spells (vdp's coefficients read kg, N/m in metres and seconds); overrides Param
+        units.
+    - `smooth_check`: check C^r against finite differences before a run
+        (:meth:`from_function` sets it: its derivatives come from autodiff of user code).
+    - `doc`: one line on what the trajectory is (``fpijax keys``).
+
+    Derived at construction: `param_type`, the NamedTuple type of ``p`` (one field per key).
+
+    **Raises:**
+
+    - `ValueError` if `name` is empty, a unit names a placeholder other than ``{y}`` and
+        ``{t}``, `required` names a key not in `params`, or a key is ``kind``.
+    - `TypeError` if a parameter is no :class:`~fpijax.Param`.
     """
 
     name: str
@@ -130,14 +142,35 @@ class Nominal:
         return {k: p.default for k, p in self.params.items() if k not in self.required}
 
     def plant_offset(self, plant, plant_params):
-        """The ``offset`` its chain gets: the plant's ``vdp_offset(p)`` (two_mass: l2) if
-        this nominal uses it and the plant has one, else 0."""
+        """The ``offset`` its chain gets for a plant (output unit).
+
+        **Arguments:**
+
+        - `plant`: the :class:`~fpijax.Plant`.
+        - `plant_params`: the exact plant's parameters.
+
+        **Returns:**
+
+        The plant's ``vdp_offset(plant_params)`` (two_mass: l2) if this nominal uses it and
+        the plant has one, else 0.
+        """
         if self.uses_plant_offset and plant.vdp_offset is not None:
             return plant.vdp_offset(plant_params)
         return 0.0
 
     def unit_of(self, key: str, y: str, t: str) -> str:
-        """The unit of ``key`` for a plant whose output is in ``y`` and time in ``t``."""
+        """The unit of one key for a plant.
+
+        **Arguments:**
+
+        - `key`: the nominal key.
+        - `y`, `t`: the plant's output and time units.
+
+        **Returns:**
+
+        The unit: from `units` where it gives one, else the Param unit with ``{y}`` and
+        ``{t}`` filled in.
+        """
         if self.units is not None:
             given = self.units(y, t)
             if key in given:
@@ -155,23 +188,37 @@ class Nominal:
         vector_keys: bool = True,
         required: tuple[str, ...] = (),
     ) -> Nominal:
-        """A nominal y_N = fn(t, p), its derivatives up to the plant's order r by nested
-        forward-mode autodiff (``jax.jvp`` in t).
+        """A nominal y_N = fn(t, p) from a Python function of t.
 
-        Arguments:
-            name: the ``nominal.kind`` that selects it.
-            fn: ``fn(t, p) -> y``, pure JAX, with t a float64 scalar (time unit of the plant)
-                and ``p.<key>`` the parameters; returns a scalar, or shape (m,) for a plant
-                with m outputs. It must be C^r on [0, t_end] (checked before each run, see
-                the module docstring) and defined a step t_end/2000 either side.
-            params: key → :class:`~fpijax.Param` (the ``nominal.<key>`` config keys).
-            doc: one line on what the profile is.
-            vector_keys: whether a key may be a list of m values when m > 1.
-            required: keys a config must give.
+        Its derivatives up to the plant's order r come from nested forward-mode autodiff
+        (``jax.jvp`` in t), exact to rounding where ``fn`` is smooth.
 
-        Returns:
-            A :class:`Nominal`; pass it as ``nominal: {kind: it}`` in a Python config, or
-            register it with ``fpijax.register`` to select it by name.
+        **Arguments:**
+
+        - `name`: the ``nominal.kind`` that selects it.
+        - `fn`: ``fn(t, p) -> y``, pure JAX, with t a float64 scalar (the plant's time unit)
+            and ``p.<key>`` the parameters; returns a scalar, or shape (m,) for a plant with
+            m outputs, in the plant's output unit. It must be C^r on [0, t_end] and defined
+            a step t_end/2000 either side.
+        - `params`: key → :class:`~fpijax.Param` (the ``nominal.<key>`` config keys);
+            default none.
+        - `doc`: one line on what the profile is.
+        - `vector_keys`: whether a key may be a list of m values when m > 1.
+        - `required`: keys a config must give.
+
+        **Returns:**
+
+        A :class:`Nominal` that offers the C^r check; pass it as ``nominal: {kind: it}`` in
+        a Python config, or register it with ``fpijax.register`` to select it by name.
+
+        **Raises:**
+
+        - `TypeError` if `fn` is not callable (and what :class:`Nominal` raises for
+            `name` and `params`).
+
+        Before each run the plant doctor checks ``fn`` C^r over [0, t_end] and raises
+        :class:`~fpijax.NominalError` at a kink, naming the derivative order and the time
+        (the module docstring says why it refuses rather than warns).
         """
         if not callable(fn):
             raise TypeError(f"Nominal.from_function: fn must be callable, got {type(fn).__name__}")
@@ -185,7 +232,18 @@ class Nominal:
 
 
 def jvp_chain(f: Callable, t, order: int) -> tuple:
-    """(f(t), f'(t), …, f^(order)(t)) by nested jvp in t (exact to rounding)."""
+    """The derivatives of a function of t by nested forward-mode autodiff.
+
+    **Arguments:**
+
+    - `f`: ``f(t) -> y``, pure JAX, a scalar or an array per t.
+    - `t`: the time, a float scalar (a tracer under jit).
+    - `order`: the highest derivative, an int ≥ 0.
+
+    **Returns:**
+
+    The tuple (f(t), f'(t), …, f^(order)(t)), each shaped like f(t); exact to rounding.
+    """
     import jax
 
     out, g = [f(t)], f
@@ -218,9 +276,26 @@ class Mismatch(NamedTuple):
 
 
 def sampled_chain(nominal: Nominal, p, order: int, h: float, n: int, offset=0.0, substeps=16):
-    """(y_N, …, y_N^(order)) at t = −h, 0, h, …, n·h: an array (n + 2, order + 1, m)
-    (m = 1 for a scalar output). A nominal with a carry is advanced from t = 0 (and its
-    value at −h extrapolated by the same advance backwards)."""
+    """A nominal's chain on a uniform time grid, on the host.
+
+    A nominal with a carry is advanced from t = 0 (and its value at −h extrapolated by the
+    same advance backwards).
+
+    **Arguments:**
+
+    - `nominal`: the :class:`Nominal`.
+    - `p`: its parameters, a ``nominal.param_type``.
+    - `order`: the highest derivative.
+    - `h`: the grid step (time unit).
+    - `n`: the last sample index.
+    - `offset`: the plant's output offset the chain adds.
+    - `substeps`: RK4 substeps per step of a carry's ``advance``.
+
+    **Returns:**
+
+    (y_N, …, y_N^(order)) at t = −h, 0, h, …, n·h: a NumPy array (n + 2, order + 1, m),
+    m = 1 for a scalar output.
+    """
     import jax
     import numpy as np
 
@@ -310,8 +385,7 @@ def _locate_jump(ts, y, order: int, scales):
 
 def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.0,
                         samples: int = SAMPLES, refine: int = 64) -> Mismatch | None:
-    """The lowest-order discontinuous derivative (up to ``order``) of ``nominal`` over
-    [0, t_end], at its earliest time, or None if it is C^order there.
+    """Where a nominal's derivatives up to ``order`` are not continuous over [0, t_end].
 
     Stage 1 screens the sample times t_i = i·h, h = t_end/samples: for j = 1..order, the
     autodiff y^(j)(t_i) against the central difference (y^(j−1)(t_i + h) − y^(j−1)(t_i − h))/(2h).
@@ -323,6 +397,21 @@ def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.
     100× finer around each, for the lowest order whose autodiff value jumps: it names the
     order and the time of the kink, and clears flags that were only curvature (or a chain
     whose higher derivatives belong to another order's function, as approach's).
+
+    **Arguments:**
+
+    - `nominal`: the :class:`Nominal`.
+    - `p`: its parameters, a ``nominal.param_type``.
+    - `order`: r: derivatives 0..r are checked.
+    - `t_end`: the end of the interval (time unit).
+    - `offset`: the plant's output offset the chain adds.
+    - `samples`: the number of sample intervals (h = t_end/samples).
+    - `refine`: how many of the worst flags stage 2 examines.
+
+    **Returns:**
+
+    The :class:`Mismatch` of the lowest-order discontinuous derivative at its earliest
+    time, or None if the nominal is C^order there.
     """
     import jax
     import numpy as np
@@ -363,8 +452,22 @@ def derivative_mismatch(nominal: Nominal, p, order: int, t_end: float, offset=0.
 
 def smoothness_problem(nominal: Nominal, p, order: int, t_end: float, t_unit: str = "",
                        y_unit: str = "", offset=0.0) -> str | None:
-    """None if ``nominal`` is C^order over [0, t_end] (:func:`derivative_mismatch`), else what
-    is wrong, naming the derivative order and the time."""
+    """The C^r check of a nominal, as a refusal's text (:func:`derivative_mismatch`).
+
+    **Arguments:**
+
+    - `nominal`: the :class:`Nominal`.
+    - `p`: its parameters, a ``nominal.param_type``.
+    - `order`: r, the plant's relative order: derivatives 0..r must be continuous.
+    - `t_end`: the end of the checked interval [0, t_end] (time unit).
+    - `t_unit`, `y_unit`: the plant's time and output units, for the message.
+    - `offset`: the plant's output offset the chain adds (0 unless it uses one).
+
+    **Returns:**
+
+    None if ``nominal`` is C^order over [0, t_end], else what is wrong, naming the
+    derivative order, the time and the autodiff values either side.
+    """
     found = derivative_mismatch(nominal, p, order, t_end, offset)
     if found is None:
         return None
