@@ -14,8 +14,10 @@ ENTRY_POINT_GROUP = "fpijax.kinematics"
 
 #: Shipped (imported on first use), registered in this process (``fpijax.register``) and
 #: installed (entry points); one declaration a name, whichever source names it first.
-KINEMATICS = Registry("kinematic design", Kinematic, SHIPPED, module_attribute(__name__, "KINEMATIC"),
-    ENTRY_POINT_GROUP)
+KINEMATICS = Registry(
+    "kinematic design", Kinematic, SHIPPED, module_attribute(__name__, "KINEMATIC"),
+    ENTRY_POINT_GROUP,
+)
 DEFAULT = "backstepping"
 get_kinematic = KINEMATICS.get
 kinematic_names = KINEMATICS.names

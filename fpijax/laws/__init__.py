@@ -13,7 +13,8 @@ ENTRY_POINT_GROUP = "fpijax.laws"
 
 #: Shipped (imported on first use), registered in this process (``fpijax.register``) and
 #: installed (entry points); one declaration a name, whichever source names it first.
-LAWS = Registry("law", Law, SHIPPED, module_attribute(__name__, "LAW"),
-    ENTRY_POINT_GROUP)
+LAWS = Registry(
+    "law", Law, SHIPPED, module_attribute(__name__, "LAW"), ENTRY_POINT_GROUP
+)
 get_law = LAWS.get
 law_names = LAWS.names

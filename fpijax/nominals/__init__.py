@@ -13,7 +13,8 @@ ENTRY_POINT_GROUP = "fpijax.nominals"
 
 #: Shipped (imported on first use), registered in this process (``fpijax.register``) and
 #: installed (entry points); one declaration a name, whichever source names it first.
-NOMINALS = Registry("nominal", Nominal, SHIPPED, module_attribute(__name__, "NOMINAL"),
-    ENTRY_POINT_GROUP)
+NOMINALS = Registry(
+    "nominal", Nominal, SHIPPED, module_attribute(__name__, "NOMINAL"), ENTRY_POINT_GROUP
+)
 get_nominal = NOMINALS.get
 nominal_kinds = NOMINALS.names

@@ -14,7 +14,8 @@ ENTRY_POINT_GROUP = "fpijax.plants"
 
 #: Shipped (imported on first use), registered in this process (``fpijax.register``) and
 #: installed (entry points); one declaration a name, whichever source names it first.
-PLANTS = Registry("plant", Plant, SHIPPED, module_attribute(__name__, "PLANT"),
-    ENTRY_POINT_GROUP)
+PLANTS = Registry(
+    "plant", Plant, SHIPPED, module_attribute(__name__, "PLANT"), ENTRY_POINT_GROUP
+)
 get_plant = PLANTS.get
 plant_types = PLANTS.names
