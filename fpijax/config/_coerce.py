@@ -47,7 +47,9 @@ def coerce(spec: KeySpec, value: Any) -> Any:
     key = spec.key
 
     def refuse(allowed):
-        raise ConfigError(f"{key_text(key)}: got {describe(value)}; allowed: {allowed}{_hint(value)}")
+        raise ConfigError(
+            f"{key_text(key)}: got {describe(value)}; allowed: {allowed}{_hint(value)}"
+        )
 
     def number(v, what="a number"):
         if not is_number(v):

@@ -46,7 +46,9 @@ class Section(Mapping):
             raise AttributeError(name) from None
 
     def __setattr__(self, name, value):
-        raise AttributeError("config sections are immutable; use fpijax.load_config(config, {key: value})")
+        raise AttributeError(
+            "config sections are immutable; use fpijax.load_config(config, {key: value})"
+        )
 
     def __repr__(self) -> str:
         return f"Section({self._values!r})"

@@ -51,7 +51,8 @@ def _point_label(values: Mapping[str, Any]) -> str:
     parts = []
     for key, value in values.items():
         v = value.item() if hasattr(value, "item") and not isinstance(value, list) else value
-        parts.append(f"{key_text(key)}={v:.6g}" if is_number(v) else f"{key_text(key)}={describe(v)}")
+        shown = f"{v:.6g}" if is_number(v) else describe(v)
+        parts.append(f"{key_text(key)}={shown}")
     return clip(", ".join(parts), 300)
 
 
@@ -105,7 +106,9 @@ def check_points(config: Config, values: Mapping[str, Any]) -> None:
     for key, value in values.items():
         spec = field_of(key, config) if isinstance(key, str) else None
         if spec is None:
-            raise ConfigError(f"{key_text(key)}: unknown key for plant.type {config.plant['type']!r}")
+            raise ConfigError(
+                f"{key_text(key)}: unknown key for plant.type {config.plant['type']!r}"
+            )
         try:
             arrays[key] = np.asarray(value, dtype=float).ravel()
         except (TypeError, ValueError):
