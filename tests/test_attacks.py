@@ -25,16 +25,11 @@ import pytest
 import fpijax
 from fpijax.batch import _resume
 from fpijax.cli import main
-from fpijax.io._results import (
-    LISTING,
-    LOCK,
-    RUN_FILES,
-    LinkError,
-    ResultsError,
-    prepare_directory,
-    result_directory,
-    write_text,
-)
+from fpijax.io._atomic import write_text
+from fpijax.io._directories import RUN_FILES, prepare_directory, result_directory
+from fpijax.io._listing import LISTING
+from fpijax.io._lock import LOCK
+from fpijax.io._results import LinkError, ResultsError
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = "name: t\nsimulation: {t_end: 0.05}\nsweep:\n  plant.m2: {values: [0.6, 0.9, 1.2, 1.5]}\n"

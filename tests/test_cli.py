@@ -15,7 +15,10 @@ import pytest
 
 import fpijax
 from fpijax.cli import main
-from fpijax.io._results import LISTING, LOCK, claim, release, write_json
+from fpijax.io._atomic import write_json
+from fpijax.io._claim import claim, release
+from fpijax.io._listing import LISTING
+from fpijax.io._lock import LOCK
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = "simulation: {t_end: 0.05}\n"

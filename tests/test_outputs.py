@@ -15,23 +15,18 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.io._files import read_listing
+from fpijax.io._atomic import write_json, write_text
+from fpijax.io._claim import claim, release
+from fpijax.io._directories import prepare_directory, result_directory
+from fpijax.io._figures import write_figures
+from fpijax.io._listing import LISTING, read_listing
+from fpijax.io._lock import LOCK, lock_holder
 from fpijax.io._results import (
-    LISTING,
-    LOCK,
     DirectoryWarning,
     FiguresWarning,
     LinkError,
     ResultsError,
-    claim,
-    lock_holder,
-    prepare_directory,
-    release,
-    result_directory,
     summary_unit,
-    write_figures,
-    write_json,
-    write_text,
 )
 
 TINY = {"simulation": {"t_end": 0.05}}
@@ -127,7 +122,7 @@ def test_force_keeps_the_names_in_keep(tmp_path):
 
 KILLED_MID_WRITE = (
     "import os, signal, sys; from pathlib import Path\n"
-    "from fpijax.io._results import claim, write_text\n"
+    "from fpijax.io._atomic import write_text; from fpijax.io._claim import claim\n"
     "out = Path(sys.argv[1]); claim(out, 'run'); write_text(out / 'a.json', '{}')\n"
     "real, calls = os.fsync, []\n"
     "def fsync(fd):  # the listing's fsync, then the kill inside the file's own write\n"
@@ -233,7 +228,8 @@ def test_folders_made_for_a_refused_writer_are_removed(tmp_path):
     claim(blocker, "sweep")  # held by this process…
     try:
         code = (
-            "import sys; from fpijax.io._results import prepare_directory, ResultsError\n"
+            "import sys; from fpijax._errors import ResultsError\n"
+            "from fpijax.io._directories import prepare_directory\n"
             "try:\n    prepare_directory(sys.argv[1], False)\n"
             "except ResultsError as e:\n    print(e); sys.exit(2)\n"
         )
@@ -252,7 +248,8 @@ def test_folders_made_for_a_refused_writer_are_removed(tmp_path):
 # ---------------------------------------------------------------------------------------
 
 HOLD = (
-    "import sys, time; from fpijax.io._results import claim, ResultsError\n"
+    "import sys, time; from fpijax._errors import ResultsError\n"
+    "from fpijax.io._claim import claim\n"
     "try:\n    claim(sys.argv[1], 'sweep')\n"
     "except ResultsError as e:\n    print('refused:', e, flush=True); sys.exit(2)\n"
     "print('held', flush=True); time.sleep(float(sys.argv[2]))\n"

@@ -18,7 +18,8 @@ from fpijax._errors import ChunkWarning
 from fpijax.batch._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, config_hash, plan_checksum
 from fpijax.batch._sweep import SUMMARY_NAMES
 from fpijax.config._load import load_config
-from fpijax.io._results import LISTING, ResultsError
+from fpijax.io._listing import LISTING
+from fpijax.io._results import ResultsError
 
 # 41 grid points + the floor point in chunks of 2: 21 chunk files, each a few tens of ms.
 KILLABLE = [

@@ -209,7 +209,7 @@ def test_cli_sweep_writes_maps_tables_and_refuses_to_overwrite(tmp_path):
 
 def test_interrupted_write_leaves_no_complete_looking_summary(tmp_path, monkeypatch):
     result = fpijax.sweep(small({"plant.m2": {"values": [0.9, 1.1]}}))
-    import fpijax.io._files as results  # atomic writes live there
+    import fpijax.io._atomic as results  # atomic writes live there
 
     real_fsync = os.fsync
 

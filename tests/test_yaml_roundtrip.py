@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from fpijax._yaml import loads
 from fpijax.config._load import load_config
-from fpijax.io._files import write_yaml
+from fpijax.io._atomic import write_yaml
 
 HOSTILE = [
     "1e3", "1e-4", "0o17", "0x1F", "010", "1_000", "1:30", ".5", "1.", "+1", "-0",

@@ -504,7 +504,9 @@ class GSAResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``gsa.json``, ``gsa.png`` and ``samples.npz`` (X and the outputs)."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json, write_npz
+        from fpijax.io._atomic import write_json, write_npz
+        from fpijax.io._directories import prepare_directory
+        from fpijax.io._figures import write_figure
 
         out = Path(out)
         prepare_directory(out, force)

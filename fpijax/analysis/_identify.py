@@ -365,7 +365,9 @@ class IdentifyResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write ``identify.json`` and ``identify.png`` to ``out``."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json
+        from fpijax.io._atomic import write_json
+        from fpijax.io._directories import prepare_directory
+        from fpijax.io._figures import write_figure
 
         out = Path(out)
         prepare_directory(out, force)

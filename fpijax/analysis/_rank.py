@@ -390,7 +390,9 @@ class RankResult:
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write rank.json, rank.csv and rank.png to ``out``."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json, write_text
+        from fpijax.io._atomic import write_json, write_text
+        from fpijax.io._directories import prepare_directory
+        from fpijax.io._figures import write_figure
 
         out = Path(out)
         prepare_directory(out, force)

@@ -62,18 +62,11 @@ from typing import Any
 import numpy as np
 
 from fpijax._errors import ChunkWarning, LinkError, ResultsError
-from fpijax.io._files import (
-    BOOKKEEPING,
-    entry_kind,
-    list_folder,
-    owned,
-    prepare_directory,
-    read_file,
-    remove_files,
-    remove_written,
-    write_bytes,
-    write_json,
-)
+from fpijax.io._atomic import write_bytes, write_json
+from fpijax.io._directories import prepare_directory
+from fpijax.io._listing import BOOKKEEPING
+from fpijax.io._reading import entry_kind, list_folder, read_file
+from fpijax.io._removal import owned, remove_files, remove_written
 
 CHUNKS_DIR = "chunks"
 PLAN_FILE = "plan.json"

@@ -227,7 +227,8 @@ def _duration(seconds: float) -> str:
 
 
 def cmd_run(args) -> int:
-    from fpijax.io._results import RUN_FILES, prepare_directory, save_run
+    from fpijax.io._directories import RUN_FILES, prepare_directory
+    from fpijax.io._results import save_run
 
     config, _ = _load(args)
     if config.sweep is not None:
@@ -357,7 +358,8 @@ def cmd_sweep(args) -> int:
 def _open_store(args, config, out: Path, produces):
     """Take ``out`` (lock, refusals, --force clean-up) and open its chunk store."""
     from fpijax.batch._resume import ChunkStore
-    from fpijax.io._results import LISTING, adopt_sweep, is_empty, prepare_directory
+    from fpijax.io._directories import adopt_sweep, is_empty, prepare_directory
+    from fpijax.io._listing import LISTING
 
     prepare_directory(out, args.force, command="sweep", resume=args.resume, produces=produces)
     # The directory is now held by this process and ready: empty, cleared by --force, or
@@ -618,7 +620,7 @@ def _guard(
     """The resource guard, before computing: memory and disk
     (:func:`fpijax.config.check_resources`) and the estimated time against --max-hours."""
     from fpijax.config._resources import check_resources
-    from fpijax.io._results import check_target
+    from fpijax.io._targets import check_target
 
     if out is not None:
         check_target(out)  # a file in the way says so, not "no free space"
@@ -790,7 +792,8 @@ def _check_arguments(args) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from fpijax.io._results import ResultsError, release_all, set_default_command
+    from fpijax.io._claim import release_all, set_default_command
+    from fpijax.io._results import ResultsError
 
     set_default_command(args.command)
     code = 1

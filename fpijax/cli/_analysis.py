@@ -89,7 +89,7 @@ def _prepare(args, command: str):
 
 
 def _refuse_existing(out: Path, force: bool) -> None:
-    from fpijax.io._results import prepare_directory
+    from fpijax.io._directories import prepare_directory
 
     prepare_directory(out, force)  # refuse before computing, not after
 

@@ -27,31 +27,11 @@ from fpijax._errors import clip
 from fpijax._jsonio import json_ready
 from fpijax._names import RESULT_NAMES
 from fpijax.config._config import Config
-from fpijax.io._files import BOOKKEEPING as BOOKKEEPING
-from fpijax.io._files import LISTING as LISTING
-from fpijax.io._files import LOCK as LOCK
-from fpijax.io._files import RUN_FILES as RUN_FILES
-from fpijax.io._files import SWEEP_FILES as SWEEP_FILES
-from fpijax.io._files import adopt_sweep as adopt_sweep
-from fpijax.io._files import atomic_open as atomic_open
-from fpijax.io._files import check_target as check_target
-from fpijax.io._files import checked_path, entry_kind
-from fpijax.io._files import claim as claim
-from fpijax.io._files import is_empty as is_empty
-from fpijax.io._files import lock_holder as lock_holder
-from fpijax.io._files import prepare_directory as prepare_directory
-from fpijax.io._files import read_file as read_file
-from fpijax.io._files import release as release
-from fpijax.io._files import release_all as release_all
-from fpijax.io._files import result_directory as result_directory
-from fpijax.io._files import set_default_command as set_default_command
-from fpijax.io._files import write_bytes as write_bytes
-from fpijax.io._files import write_figure as write_figure
-from fpijax.io._files import write_figures as write_figures
-from fpijax.io._files import write_json as write_json
-from fpijax.io._files import write_npz as write_npz
-from fpijax.io._files import write_text as write_text
-from fpijax.io._files import write_yaml as write_yaml
+from fpijax.io._atomic import write_json, write_npz, write_text, write_yaml
+from fpijax.io._directories import RUN_FILES, SWEEP_FILES, result_directory
+from fpijax.io._figures import write_figures
+from fpijax.io._reading import entry_kind, read_file
+from fpijax.io._targets import checked_path
 from fpijax.io._units import LONG_NAMES as LONG_NAMES
 from fpijax.io._units import (
     cf_unit,
