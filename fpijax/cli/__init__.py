@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     """
     args = build_parser().parse_args(argv)
     without_note()  # the command owns this process: float64 without a note
-    from fpijax.io._results import ResultsError, release_all, set_default_command
+    from fpijax._errors import ResultsError
+    from fpijax.io._claim import release_all, set_default_command
 
     set_default_command(args.command)
     code = 1

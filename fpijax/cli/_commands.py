@@ -24,7 +24,8 @@ from fpijax.config._resources import size_text
 
 def cmd_run(args) -> int:
     """``fpijax run``: the config's point and its exact-model floor run, written to --out."""
-    from fpijax.io._results import RUN_FILES, prepare_directory, save_run, summary_table
+    from fpijax.io._directories import RUN_FILES, prepare_directory
+    from fpijax.io._results import save_run, summary_table
 
     config, _ = load_arguments(args)
     if config.sweep is not None:

@@ -34,7 +34,7 @@ def guard_resources(
     (:func:`fpijax.config._cost.check_duration`). Raises ConfigError or ResultsError."""
     from fpijax.config._cost import check_duration, estimate_cost
     from fpijax.config._resources import check_resources
-    from fpijax.io._results import check_target
+    from fpijax.io._targets import check_target
 
     if out is not None:
         check_target(out)  # a file in the way says so, not "no free space"
