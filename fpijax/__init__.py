@@ -14,8 +14,10 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     NominalError                     a nominal from a function that is not C^r (a kink)
 """
 
-__version__ = "0.1.0"
-
+# plots (this line) and io (fpijax.io._results, whence ``load``) register how results are drawn,
+# saved and read (fpijax._result), so every ``import fpijax...`` has them; neither imports
+# JAX or matplotlib until a result is drawn or computed.
+from fpijax import plots as plots
 from fpijax._doctor import diagnose as diagnose
 from fpijax._errors import ConfigError as ConfigError
 from fpijax._errors import NominalError as NominalError
@@ -27,7 +29,9 @@ from fpijax._nominal import Nominal as Nominal
 from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant
-from fpijax.batch._run import run as run
+from fpijax._run_result import RunResult as RunResult
+from fpijax._sweep_result import SweepResult as SweepResult
+from fpijax._version import __version__ as __version__
 from fpijax.analysis._gsa import GSAResult as GSAResult
 from fpijax.analysis._gsa import gsa as gsa
 from fpijax.analysis._identify import IdentifyResult as IdentifyResult
@@ -36,12 +40,11 @@ from fpijax.analysis._rank import RankResult as RankResult
 from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._sensitivity import SensitivityResult as SensitivityResult
 from fpijax.analysis._sensitivity import sensitivity as sensitivity
+from fpijax.batch._run import run as run
 from fpijax.batch._sweep import sweep as sweep
 from fpijax.config._config import Config as Config
 from fpijax.config._load import load_config as load_config
 from fpijax.config._register import register as register
-from fpijax.io._results import RunResult as RunResult
-from fpijax.io._results import SweepResult as SweepResult
 from fpijax.io._results import load as load
 from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names

@@ -4,6 +4,8 @@
     result.to_dict()       plain Python data (JSON-able: numbers, strings, lists, dicts)
     result.plot(**opts)    its figure (matplotlib), drawn by :mod:`fpijax.plots`
     result.save(out)       its files in a result directory, written by :mod:`fpijax.io`
+    figures(result)        the figures ``save`` writes, drawn by :mod:`fpijax.plots`
+    read(cls, path)        a result directory read back (``SweepResult.load``), by :mod:`fpijax.io`
 
 The layers that make results (batch, analysis) sit below plots and io and never import them,
 so ``plot`` and ``save`` dispatch on the result's class through :func:`draw` and
@@ -14,6 +16,7 @@ imported. The package's ``__init__`` imports both, so every ``import fpijax...``
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -27,6 +30,42 @@ def draw(result, **options):
 def write(result, out: Path, *, force: bool = False) -> Path:
     """Write ``result``'s files under ``out``; returns ``out`` (extended by fpijax.io)."""
     raise TypeError(f"no writer is registered for a {type(result).__name__}")
+
+
+@functools.singledispatch
+def figures(result) -> dict:
+    """The figures ``save`` writes for ``result``, {file stem: Figure} (extended by
+    fpijax.plots): io writes them without importing plots."""
+    raise TypeError(f"no figures are registered for a {type(result).__name__}")
+
+
+_readers: dict[type, Callable[[Path], object]] = {}
+
+
+def reader(cls: type):
+    """Decorator: register ``fn(path)`` as what reads a directory of ``cls`` (fpijax.io)."""
+
+    def register(fn):
+        _readers[cls] = fn
+        return fn
+
+    return register
+
+
+def read(cls: type, path: str | Path):
+    """A result of class ``cls`` read from its directory ``path``.
+
+    Arguments:
+        cls: the result class (a subclass's reader is looked up along its MRO).
+        path: the result directory.
+
+    Returns:
+        What the reader registered for ``cls`` returns.
+    """
+    for base in cls.__mro__:
+        if base in _readers:
+            return _readers[base](path)
+    raise TypeError(f"no reader is registered for a {cls.__name__}")
 
 
 class Result:

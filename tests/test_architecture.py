@@ -99,7 +99,19 @@ def test_declarations_config_and_help_import_no_jax():
         "import sys, fpijax.cli, fpijax.config as c, fpijax.plants as p;"
         "[p.get_plant(t) for t in p.plant_types()];"
         "c.load_config({'plant': {'type': 'arm2'}}); c.describe_keys('bergman');"
-        "print('jax' in sys.modules)"
+        "print('jax' in sys.modules, 'matplotlib' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "False False"
+
+
+def test_import_fpijax_registers_the_results_without_jax_or_matplotlib():
+    code = (
+        "import sys, fpijax; from fpijax import _result as r;"
+        "kinds = (fpijax.RunResult, fpijax.SweepResult);"
+        "print(all(f.dispatch(k) is not f.dispatch(object) for f in (r.draw, r.write, r.figures)"
+        " for k in kinds), all(k in r._readers for k in kinds),"
+        " 'jax' in sys.modules, 'matplotlib' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True True False False"

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.batch import _resume
+from fpijax.io import _resume
 from fpijax.cli import main
 from fpijax.io._results import (
     LISTING,

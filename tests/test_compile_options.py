@@ -46,7 +46,7 @@ def test_the_options_enter_the_cache_inputs_and_the_plan(monkeypatch):
     changed = {k for k in after_inputs if after_inputs[k] != before_inputs[k]}
     assert changed == {"compile options"}  # the cache key digests these inputs
 
-    from fpijax.batch._resume import versions
+    from fpijax.io._resume import versions
 
     assert json.loads(versions()["compile options"]) == co.AVX512_OPTIONS
 
@@ -54,7 +54,7 @@ def test_the_options_enter_the_cache_inputs_and_the_plan(monkeypatch):
 def test_a_resume_refuses_chunks_of_other_compile_options(tmp_path, monkeypatch):
     from test_trust import interrupted
 
-    from fpijax.batch._resume import ChunkStore
+    from fpijax.io._resume import ChunkStore
     from fpijax.config._load import load_config
     from fpijax.io._results import ResultsError
 

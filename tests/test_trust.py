@@ -152,7 +152,7 @@ def test_a_new_key_file_is_the_users_alone(tmp_path):
 
 
 def interrupted(out, cfg):
-    from fpijax.batch._resume import ChunkStore
+    from fpijax.io._resume import ChunkStore
     from fpijax.batch._sweep import SUMMARY_NAMES
 
     store = ChunkStore.open(out, cfg)
@@ -163,7 +163,7 @@ def interrupted(out, cfg):
 def test_resume_refuses_another_source_or_xla_flags(tmp_path, monkeypatch):
     import pytest
 
-    from fpijax.batch._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
+    from fpijax.io._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
     from fpijax.config._load import load_config
     from fpijax.io._results import ResultsError
 

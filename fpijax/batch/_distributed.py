@@ -40,7 +40,7 @@ Every process stops with a message and a non-zero exit code, within the *peer ti
 
 Such an exit is immediate (``os._exit``): nothing is waited for. The result directory stays
 resumable: a chunk file is written atomically and only after it is finished
-(:mod:`fpijax.batch._resume`), so the same command with ``--resume`` continues from the
+(:mod:`fpijax.io._resume`), so the same command with ``--resume`` continues from the
 finished chunks. Exit codes: 1 (a peer was lost, or this process's own error), 130 (Ctrl-C,
 SIGINT) and 143 (SIGTERM: JAX's preemption service, which would take it for a preemption
 notice and carry on, is switched off).
@@ -73,7 +73,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from fpijax._errors import ConfigError, DistributedError, PreflightError, clip
+from fpijax._errors import ConfigError, DistributedError, PreflightError, ResultsError, clip
 
 # How long one process waits for another at a share/gather point (s). Processes reach these
 # points together (the chunks run in lockstep), so a long wait means a peer has died.
@@ -646,8 +646,6 @@ def share(name: str, produce: Callable[[], Any], timeout_s: float = WAIT_SECONDS
     process (as a ResultsError on the others, naming process 0), so all of them stop with
     the same message. Single-process: just ``produce()``.
     """
-    from fpijax.io._results import ResultsError
-
     key = _key(name)
     if process_count() == 1:
         return produce()
@@ -712,7 +710,7 @@ def preflight_facts(config) -> dict[str, str]:
 
     from fpijax.batch._compile_options import cpu_flags
     from fpijax.batch._executables import build_settings
-    from fpijax.batch._resume import config_hash
+    from fpijax.config._hash import config_hash
 
     return {
         "config hash": config_hash(config),

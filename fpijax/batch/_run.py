@@ -13,7 +13,7 @@ from fpijax._precision import enable_x64
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._resources import check_resources
-from fpijax.io._results import RunResult, summary_to_python
+from fpijax._run_result import RunResult, summary_to_python
 
 
 def run(config: str | Path | Mapping | Config | None = None, **overrides) -> RunResult:

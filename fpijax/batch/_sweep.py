@@ -23,17 +23,19 @@ from fpijax.config import _arguments as checks
 from fpijax._errors import ConfigError
 from fpijax._names import RESULT_NAMES, SUMMARY_NAMES
 from fpijax._precision import enable_x64
+from fpijax._run_result import summary_to_python
+from fpijax._sweep_result import SweepResult
+from fpijax._version import __version__
 from fpijax.batch._devices import points_mesh, request_cpu_devices
 from fpijax.batch._floors import add_floor_ratios, distinct_rows
 from fpijax.batch._grid import Grid, parse_grid
 from fpijax.batch._progress import Progress
 from fpijax.config._config import Config
+from fpijax.config._hash import config_hash
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._resources import check_resources
-from fpijax.io._results import SweepResult, summary_to_python
 
-# Measured (benchmarks/sweep_gap.py, 2 CPU devices, AVX2): 5000 points in one chunk of 5056
-# lanes ran 0.99x the kernel's one call, in two chunks of 2560 (batch 4096) 1.15x.
+# Large enough that a typical grid runs as one chunk (docs/notes/perf.md: chunk size).
 DEFAULT_BATCH = 8192
 # Points per device share are padded to a multiple of this (see evaluate_points).
 LANES = 32
@@ -387,7 +389,7 @@ def sweep(
 
     Keyword overrides use ``section__key`` like :func:`fpijax.batch._run`. ``devices`` is the number
     of devices to shard each chunk over (default: all local devices; on CPU one per core).
-    ``store`` (:meth:`fpijax.batch._resume.ChunkStore.open`) makes the sweep resumable: each chunk
+    ``store`` (:meth:`fpijax.io._resume.ChunkStore.open`) makes the sweep resumable: each chunk
     is written to the result directory as it finishes, and finished ones are not redone.
 
     Under ``jax.distributed`` (:func:`fpijax.batch._distributed.initialize`, before any JAX work)
@@ -403,7 +405,7 @@ def sweep(
     checks.devices(devices)
     if store is not None and not all(hasattr(store, m) for m in ("begin", "load", "save")):
         raise ConfigError(
-            f"store: got {type(store).__name__}; allowed: a fpijax.batch._resume.ChunkStore "
+            f"store: got {type(store).__name__}; allowed: a fpijax.io._resume.ChunkStore "
             "or None"
         )
     cfg = load_config(config, normalize_overrides(overrides))
@@ -551,9 +553,7 @@ def _manifest(
 ) -> dict:
     import jax
 
-    import fpijax
     from fpijax.batch._compile_options import compile_options
-    from fpijax.batch._resume import config_hash
 
     points = grid.size
     cycles = cfg.n_cycles
@@ -574,7 +574,7 @@ def _manifest(
         ],
         "summary_names": list(RESULT_NAMES),
         "floor": floor,
-        "versions": {"fpijax": fpijax.__version__, "jax": jax.__version__, "numpy": np.__version__},
+        "versions": {"fpijax": __version__, "jax": jax.__version__, "numpy": np.__version__},
         "device": str(jax.devices()[0]),
         "device_count": timings["devices"],
         "points": points,

@@ -356,7 +356,7 @@ def cmd_sweep(args) -> int:
 
 def _open_store(args, config, out: Path, produces):
     """Take ``out`` (lock, refusals, --force clean-up) and open its chunk store."""
-    from fpijax.batch._resume import ChunkStore
+    from fpijax.io._resume import ChunkStore
     from fpijax.io._results import LISTING, adopt_sweep, is_empty, prepare_directory
 
     prepare_directory(out, args.force, command="sweep", resume=args.resume, produces=produces)

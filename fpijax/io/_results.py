@@ -1,18 +1,21 @@
-"""Result containers (:class:`RunResult`, :class:`SweepResult`) and their directories.
+"""The directories of a run and a sweep: writing them (``RunResult.save``,
+``SweepResult.save``) and reading them back (:func:`load`, ``SweepResult.load``).
 
+The containers live in the core (:mod:`fpijax._run_result`, :mod:`fpijax._sweep_result`);
+this module registers their writers (:func:`fpijax._result.write`) and readers
+(:func:`fpijax._result.read`). The figures a directory holds come from
+:func:`fpijax._result.figures` (registered by :mod:`fpijax.plots`, which io never imports).
 Writing goes through :mod:`fpijax.io._files` (atomic files, the directory lock and the
 listing of what fpijax wrote; see there); units and long names come from
-:mod:`fpijax.io._units`. ``summary.json``, the sweep's ``manifest.json``, the CSV header and
-the xarray Datasets carry them.
+:mod:`fpijax._units`. ``summary.json``, the sweep's ``manifest.json`` and the CSV header
+carry them.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -25,7 +28,16 @@ from fpijax._errors import LinkError as LinkError
 from fpijax._errors import ResultsError as ResultsError
 from fpijax._errors import clip
 from fpijax._jsonio import json_ready
-from fpijax._names import RESULT_NAMES
+from fpijax._result import figures, reader, write
+from fpijax._run_result import RunResult as RunResult
+from fpijax._run_result import summary_table as summary_table
+from fpijax._run_result import summary_to_python as summary_to_python
+from fpijax._sweep_result import SelectedPoint as SelectedPoint
+from fpijax._sweep_result import SweepResult as SweepResult
+from fpijax._units import LONG_NAMES as LONG_NAMES
+from fpijax._units import cf_unit, key_long_name, key_unit, long_name, summary_units, with_unit
+from fpijax._units import summary_unit as summary_unit
+from fpijax.batch._grid import Axis
 from fpijax.config._config import Config
 from fpijax.io._files import BOOKKEEPING as BOOKKEEPING
 from fpijax.io._files import LISTING as LISTING
@@ -52,153 +64,10 @@ from fpijax.io._files import write_json as write_json
 from fpijax.io._files import write_npz as write_npz
 from fpijax.io._files import write_text as write_text
 from fpijax.io._files import write_yaml as write_yaml
-from fpijax.io._units import LONG_NAMES as LONG_NAMES
-from fpijax.io._units import (
-    cf_unit,
-    key_long_name,
-    key_unit,
-    long_name,
-    summary_units,
-    trace_long_name,
-    trace_unit,
-    with_unit,
-)
-from fpijax.io._units import summary_unit as summary_unit
 
 # ---------------------------------------------------------------------------------------
 # Runs
 # ---------------------------------------------------------------------------------------
-
-
-@dataclass
-class RunResult:
-    """One run. ``summary`` holds SPEC §4's summary names, the ratios of §8 and
-    ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
-    to NumPy arrays of shape (cycles,), or (cycles, m) for a plant with m > 1 inputs."""
-
-    config: Config
-    summary: dict[str, Any]
-    traces: dict[str, np.ndarray] = field(repr=False)
-
-    def plot(self, which: str | None = None):
-        """Paper-style figures: a dict name → Figure, or one Figure if ``which`` is given."""
-        from fpijax import plots
-
-        return plots.run_figures(self, only=which)
-
-    def units(self) -> dict[str, str]:
-        """Summary name → unit ('' where dimensionless)."""
-        plant = self.config.plant_type
-        return {k: summary_unit(k, plant) for k in self.summary}
-
-    def table(self) -> str:
-        """The summary as an aligned text table with units."""
-        return summary_table(self.summary, self.config.plant_type)
-
-    def to_xarray(self):
-        """An ``xarray.Dataset`` (needs the ``xarray`` extra): every trace a data variable
-        over the dimension ``t`` (the cycle start times), with a ``component`` dimension
-        (the plant's output names) for the m-vector signals of a plant with m > 1; every
-        summary a 0-d variable. Each carries CF ``units`` and ``long_name`` attributes."""
-        xr = _xarray()
-        plant = self.config.plant_type
-        t = np.asarray(self.traces["t"])
-        coords = {
-            "t": (
-                "t",
-                t,
-                {"units": cf_unit(plant.unit("t")), "long_name": trace_long_name("t", plant)},
-            )
-        }
-        data = {}
-        for name, value in self.traces.items():
-            if name == "t":
-                continue
-            value = np.asarray(value)
-            attrs = {
-                "units": cf_unit(trace_unit(name, plant)),
-                "long_name": trace_long_name(name, plant),
-            }
-            if value.ndim == 1:
-                data[name] = (("t",), value, attrs)
-            elif value.ndim == 2:
-                if "component" not in coords:
-                    labels = (
-                        list(plant.outputs)
-                        if len(plant.outputs) == value.shape[1]
-                        else (list(range(value.shape[1])))
-                    )
-                    coords["component"] = (
-                        "component",
-                        labels,
-                        {"long_name": "output component (input i drives output i)"},
-                    )
-                data[name] = (("t", "component"), value, attrs)
-            else:
-                data[name] = (
-                    ("t", *(f"{name}_dim{i}" for i in range(1, value.ndim))),
-                    value,
-                    attrs,
-                )
-        for name, value in self.summary.items():
-            v = np.nan if value is None else value
-            data[name] = (
-                (),
-                np.asarray(v),
-                {"units": cf_unit(summary_unit(name, plant)), "long_name": long_name(name)},
-            )
-        attrs = {
-            "title": f"fpijax run '{self.config.name}'",
-            "plant_type": plant.name,
-            "config": json.dumps(json_ready(self.config.to_dict()), sort_keys=True),
-            "Conventions": "CF-1.8",
-        }
-        return xr.Dataset(data, coords=coords, attrs=attrs)
-
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write summary.json, traces.npz, config.yaml and the PNG figures to ``out``."""
-        return save_run(self, Path(checked_path(out, "out")), force=force)
-
-
-def _xarray():
-    try:
-        import xarray as xr
-    except ImportError:
-        raise ImportError('to_xarray needs xarray: pip install "fpijax[xarray]"') from None
-    return xr
-
-
-def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """Device scalars → JSON-ready Python values (t_diverged is None unless diverged)."""
-    out: dict[str, Any] = {}
-    for key in (k for k in RESULT_NAMES if k in summary):
-        value = np.asarray(summary[key])
-        if key in ("diverged", "floor_diverged", "start_failed"):
-            out[key] = bool(value)
-        elif key in ("overflow", "overflow_q"):
-            out[key] = int(value)
-        else:
-            v = float(value)
-            out[key] = None if (key == "t_diverged" and math.isnan(v)) else v
-    return out
-
-
-def format_value(value: Any) -> str:
-    if isinstance(value, bool) or value is None:
-        return str(value)
-    if isinstance(value, float):
-        return f"{value:.6e}"
-    return str(value)
-
-
-def summary_table(summary: Mapping[str, Any], plant, indent: str = "  ") -> str:
-    """``name  value  unit`` lines, aligned (the unit column is empty where dimensionless)."""
-    rows = [(k, format_value(v), summary_unit(k, plant)) for k, v in summary.items()]
-    if not rows:
-        return ""
-    w0 = max(len(r[0]) for r in rows)
-    w1 = max(len(r[1]) for r in rows)
-    return "\n".join(f"{indent}{k:<{w0}}  {v:>{w1}}  {u}".rstrip() for k, v, u in rows)
 
 
 def summary_document(summary: Mapping[str, Any], plant) -> dict[str, Any]:
@@ -225,14 +94,13 @@ def save_run(result, out: Path, force: bool = False) -> Path:
         write_json(out / "summary.json", summary_document(result.summary, plant))
         write_npz(out / "traces.npz", result.traces)
         write_yaml(out / "config.yaml", result.config.to_dict())
-        write_figures(out, partial(_run_figures, result))
+        write_figures(out, partial(figures, result))
     return out
 
 
-def _run_figures(result):
-    from fpijax import plots
-
-    return plots.run_figures(result)
+@write.register(RunResult)
+def _write_run(result, out, *, force: bool = False) -> Path:
+    return save_run(result, Path(checked_path(out, "out")), force=force)
 
 
 # What load() reads of a result directory, at most (a manifest holds the axes, a few MB).
@@ -250,12 +118,24 @@ def load(path: str | Path):
     instead is refused: nothing outside the directory is opened). A damaged or forged
     directory is a ResultsError that quotes no file's content.
     """
+    path = _directory(path)
+    if _kind(path, "manifest.json") is not None:
+        return load_sweep(path)
+    return load_run(path)
+
+
+def _directory(path: str | Path) -> Path:
     path = Path(os.fspath(checked_path(path, "load: path")))
     if not path.is_dir():
         what = "does not exist" if not path.exists() else "is not a directory"
         raise ResultsError(f"{path} {what}; allowed: a run or sweep result directory")
-    if _kind(path, "manifest.json") is not None:
-        return SweepResult.load(path)
+    return path
+
+
+@reader(RunResult)
+def load_run(path: str | Path) -> RunResult:
+    """A :class:`RunResult` from a run directory, checked against itself (see :func:`load`)."""
+    path = _directory(path)
     if _kind(path, "summary.json") is None:
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
     summary = _json_object(path, "summary.json")
@@ -410,165 +290,6 @@ def _csv(result) -> str:
     return "\n".join(lines) + "\n"
 
 
-class SelectedPoint(dict):
-    """The summaries of one grid point (a dict name → value), as :meth:`SweepResult.sel`
-    returns them; ``selected`` maps each axis to the grid value that was chosen."""
-
-    selected: dict[str, float]
-
-    def __init__(self, values: Mapping[str, Any], selected: Mapping[str, float]):
-        super().__init__(values)
-        self.selected = dict(selected)
-
-    def __repr__(self) -> str:
-        where = ", ".join(f"{k}={v:g}" for k, v in self.selected.items())
-        return f"SelectedPoint({where}: {dict.__repr__(self)})"
-
-
-@dataclass
-class SweepResult:
-    """A finished sweep. ``summary[name]`` is an array shaped like the grid (``shape``), with
-    axes in ``axes`` order; ``floor`` holds the exact-model (plant = model) summaries.
-    ``selected`` maps the axes a :meth:`sel` fixed to the grid values it chose."""
-
-    config: Config
-    axes: tuple  # of fpijax.batch._grid.Axis, in grid order
-    summary: dict[str, np.ndarray] = field(repr=False)
-    floor: dict[str, Any] = field(default_factory=dict)
-    manifest: dict[str, Any] = field(default_factory=dict, repr=False)
-    selected: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return tuple(a.values.size for a in self.axes)
-
-    @property
-    def coords(self) -> dict[str, np.ndarray]:
-        return {a.name: a.values for a in self.axes}
-
-    def units(self) -> dict[str, str]:
-        """Summary name and axis name → unit ('' where dimensionless)."""
-        plant = self.config.plant_type
-        out = {a.name: key_unit(self.config, a.keys[0]) for a in self.axes}
-        out.update({k: summary_unit(k, plant) for k in self.summary})
-        return out
-
-    def _axis_index(self, name: str) -> int:
-        name = name.replace("__", ".")
-        names = [a.name for a in self.axes]
-        if name in names:
-            return names.index(name)
-        short = [i for i, a in enumerate(self.axes) if a.name.split(".")[-1] == name]
-        if len(short) == 1:
-            return short[0]
-        if len(short) > 1:
-            raise KeyError(
-                f"axis {name!r} is ambiguous: {', '.join(names[i] for i in short)}; give the "
-                "dotted name (sel({'plant.m2': 1.0}) or sel(plant__m2=1.0))"
-            )
-        raise KeyError(f"no axis {name!r}; axes are {', '.join(names)}")
-
-    def sel(self, selection: Mapping[str, float] | None = None, strict: bool = True, **coords):
-        """Pick the grid point nearest to each given coordinate.
-
-        ``result.sel(m2=1.2)``, ``result.sel(plant__m2=1.2)`` or ``result.sel({"plant.m2": 1.2})``.
-        Returns a SweepResult over the remaining axes, or a :class:`SelectedPoint` (a dict of
-        scalars) when none remain. Either says which grid values were chosen in its
-        ``selected`` attribute (axis name → value). A coordinate outside the axis's range
-        (beyond half a grid step of its ends) is refused with ValueError, unless
-        ``strict=False`` (then the nearest end is taken: what a slice "at the model's
-        value" wants); one that is not a finite number always is; an unknown axis is a
-        KeyError.
-        """
-        wanted = {**(selection or {}), **coords}
-        index: list[Any] = [slice(None)] * len(self.axes)
-        chosen = dict(self.selected)
-        for name, value in wanted.items():
-            i = self._axis_index(name)
-            axis = self.axes[i]
-            values = np.asarray(axis.values, dtype=float)
-            try:
-                v = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"sel: {axis.name}: got {value!r}; allowed: a number") from None
-            if not math.isfinite(v):
-                raise ValueError(f"sel: {axis.name}: got {value!r}; allowed: a finite number")
-            lo, hi = float(np.min(values)), float(np.max(values))
-            step = float(np.min(np.diff(np.sort(values)))) if values.size > 1 else 0.0
-            slack = 0.5 * step + 1e-9 * max(abs(lo), abs(hi), 1e-300)
-            if strict and (v < lo - slack or v > hi + slack):
-                raise ValueError(
-                    f"sel: {axis.name} = {v:g} is outside the grid's range {lo:g} … {hi:g}"
-                    + (f" ({values.size} values)" if values.size > 1 else " (a single value)")
-                )
-            if isinstance(index[i], int):
-                raise ValueError(f"sel: {axis.name} given twice")
-            index[i] = int(np.argmin(np.abs(values - v)))
-            chosen[axis.name] = float(values[index[i]])
-        keep = [a for a, ix in zip(self.axes, index) if isinstance(ix, slice)]
-        picked = {k: v[tuple(index)] for k, v in self.summary.items()}
-        if not keep:
-            return SelectedPoint({k: v.item() for k, v in picked.items()}, chosen)
-        return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest, chosen)
-
-    def plot(self, name: str | None = None, ax=None):
-        """The map of one summary (1-D curve or 2-D heatmap), or the default maps' figure."""
-        from fpijax import plots
-
-        return plots.plot_sweep(self, name=name, ax=ax)
-
-    def to_xarray(self):
-        """An ``xarray.Dataset`` (needs the ``xarray`` extra); ``.to_netcdf()`` exports it.
-
-        One data variable per summary over the grid's axes (dimension names are the axis
-        names), each coordinate and variable with CF ``units`` and ``long_name``
-        attributes ('1' where dimensionless); the floor's summaries and ``selected`` are
-        Dataset attributes."""
-        xr = _xarray()
-        plant = self.config.plant_type
-        dims = [a.name for a in self.axes]
-        data = {
-            k: (
-                dims,
-                v,
-                {"units": cf_unit(summary_unit(k, plant)), "long_name": long_name(k)},
-            )
-            for k, v in self.summary.items()
-        }
-        coords = {}
-        for a in self.axes:
-            attrs = {
-                "units": cf_unit(key_unit(self.config, a.keys[0])),
-                "long_name": key_long_name(self.config, a.keys[0]),
-            }
-            if len(a.keys) > 1:
-                attrs["tied_keys"] = ", ".join(a.keys)
-            coords[a.name] = (a.name, a.values, attrs)
-        attrs = {
-            "title": f"fpijax sweep '{self.config.name}'",
-            "plant_type": plant.name,
-            "config": json.dumps(json_ready(self.config.to_dict()), sort_keys=True),
-            "tied_keys": json.dumps({a.name: list(a.keys) for a in self.axes}),
-            "Conventions": "CF-1.8",
-        }
-        for k, v in self.floor.items():
-            if isinstance(v, (bool, int, float)) and not isinstance(v, bool):
-                attrs[f"floor_{k}"] = v
-            elif isinstance(v, (bool, np.bool_)):
-                attrs[f"floor_{k}"] = int(v)
-        if self.selected:
-            attrs["selected"] = json.dumps(self.selected)
-        return xr.Dataset(data, coords=coords, attrs=attrs)
-
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write summary.npz, summary.csv, the maps and manifest.json to ``out``."""
-        return save_sweep(self, Path(checked_path(out, "out")), force=force)
-
-    @classmethod
-    def load(cls, path: str | Path) -> SweepResult:
-        return load_sweep(Path(path))
-
-
 def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = ()) -> Path:
     """Write summary.csv, summary.npz, the map PNGs and manifest.json, each atomically.
 
@@ -584,7 +305,7 @@ def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = (
             arrays[axis.name] = axis.values
         write_text(out / "summary.csv", _csv(result))
         write_npz(out / "summary.npz", arrays)
-        write_figures(out, partial(_sweep_figures, result))
+        write_figures(out, partial(figures, result))
         manifest = dict(result.manifest)
         manifest["floor"] = result.floor
         plant = result.config.plant_type
@@ -601,21 +322,20 @@ def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = (
     return out
 
 
-def _sweep_figures(result):
-    from fpijax import plots
+@write.register(SweepResult)
+def _write_sweep(result, out, *, force: bool = False) -> Path:
+    return save_sweep(result, Path(checked_path(out, "out")), force=force)
 
-    return plots.sweep_figures(result)
 
-
-def load_sweep(path: Path):
+@reader(SweepResult)
+def load_sweep(path: str | Path) -> SweepResult:
     """A :class:`SweepResult` from a sweep directory, checked against itself (see
     :func:`load`)."""
-    from fpijax.batch._grid import Axis
-
+    path = Path(path)
     manifest = _json_object(path, "manifest.json")
     where = f"{path}/manifest.json"
     arrays = _npz(path, "summary.npz")
-    axes = tuple(_axis(a, i, where, Axis) for i, a in enumerate(_list(manifest, "axes", where)))
+    axes = tuple(_axis(a, i, where) for i, a in enumerate(_list(manifest, "axes", where)))
     if not axes:
         raise ResultsError(f"{where}: no axes; not a sweep fpijax wrote")
     names = [a.name for a in axes]
@@ -678,7 +398,7 @@ def _list(manifest: dict, key: str, where: str) -> list:
     return value
 
 
-def _axis(a: Any, i: int, where: str, Axis):
+def _axis(a: Any, i: int, where: str) -> Axis:
     """One manifest axis, checked: a name, its keys, finite values and each key's values."""
     bad = f"{where}: axis {i + 1} "
     if not isinstance(a, dict):

@@ -45,14 +45,6 @@ def with_unit(label: str, unit: str) -> str:
     return f"{label} ({unit})" if unit else label
 
 
-def per_time(unit: str, time_unit: str, power: int = 1) -> str:
-    """The unit of a ``power``-th time derivative: ('m', 's', 4) → 'm/s^4'."""
-    if not time_unit:
-        return unit
-    denominator = time_unit if power == 1 else f"{time_unit}^{power}"
-    return f"{unit or '1'}/{denominator}"
-
-
 def clip_log_axis(ax, values) -> None:
     """Keep a log y axis to the decades that hold data (ignoring exact zeros and NaN)."""
     v = np.asarray(values, dtype=float).ravel()

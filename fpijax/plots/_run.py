@@ -22,12 +22,15 @@ from typing import Any
 
 import numpy as np
 
+from fpijax._result import draw
+from fpijax._result import figures as saved_figures
+from fpijax._run_result import RunResult
+from fpijax._units import per_time
 from fpijax.plots._common import (
     axes,
     clip_log_axis,
     legend,
     number,
-    per_time,
     pyplot,
     with_unit,
 )
@@ -510,3 +513,13 @@ def run_figures(result, only: str | None = None):
             raise ValueError(f"unknown figure {only!r}; choose from {', '.join(RUN_FIGURES)}")
         return _figure(RUN_FIGURES[only](result))
     return {name: _figure(fn(result)) for name, fn in RUN_FIGURES.items()}
+
+
+@draw.register(RunResult)
+def _draw_run(result, which: str | None = None):
+    return run_figures(result, only=which)
+
+
+@saved_figures.register(RunResult)
+def _run_files(result) -> dict:
+    return run_figures(result)

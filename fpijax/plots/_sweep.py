@@ -47,13 +47,16 @@ import math
 
 import numpy as np
 
+from fpijax._result import draw
+from fpijax._result import figures as saved_figures
+from fpijax._sweep_result import SweepResult
+from fpijax._units import per_time
 from fpijax.plots._common import (
     axes,
     legend,
     log_axis,
     log_ticks,
     number,
-    per_time,
     pretty_unit,
     pyplot,
     with_unit,
@@ -992,3 +995,13 @@ def sweep_figures(result) -> dict:
             names = "_".join(a.name.replace(".", "-") for a in sliced.axes)
             figures[f"map_{names}"] = plot_sweep(sliced)
     return figures
+
+
+@draw.register(SweepResult)
+def _draw_sweep(result, name: str | None = None, ax=None):
+    return plot_sweep(result, name=name, ax=ax)
+
+
+@saved_figures.register(SweepResult)
+def _sweep_files(result) -> dict:
+    return sweep_figures(result)

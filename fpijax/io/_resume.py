@@ -16,7 +16,7 @@ sha256 of all of that, so an edited plan is told from a written one.
 A chunk's record holds its range ``[lo, hi]``, the sha256 and size of the ``.npz`` bytes, the
 config hash and a copy of the plan; the ``.npz`` itself also holds its range
 (``chunk_range``). The record is written before the ``.npz`` and every file is written
-atomically (:mod:`fpijax.io._results`), so a sweep killed at any moment leaves only whole
+atomically (:mod:`fpijax.io._files`), so a sweep killed at any moment leaves only whole
 files, and a ``.npz`` is finished exactly when it is there.
 
 ``fpijax sweep ... --resume`` checks the plan against the config (a different config,
@@ -38,7 +38,7 @@ What ``--resume`` does with a damaged directory (it never discards finished work
   belongs to another plan, or that has no record, is computed again, with a
   :class:`ChunkWarning` naming the file and why;
 - a missing, unreadable or edited ``plan.json`` beside finished chunks is refused
-  (:class:`~fpijax.io._results.ResultsError`, exit 2), nothing removed. Every chunk record
+  (:class:`~fpijax._errors.ResultsError`, exit 2), nothing removed. Every chunk record
   holds a copy of the plan, so ``rebuild_plan=True`` (``--resume --rebuild-plan``) rebuilds
   it from them (after checking it against the config, like a plan on disk), with a
   warning; the refusal names that option;
@@ -62,6 +62,9 @@ from typing import Any
 import numpy as np
 
 from fpijax._errors import ChunkWarning, LinkError, ResultsError
+from fpijax._version import __version__
+from fpijax.batch._grid import parse_grid
+from fpijax.config._hash import config_hash
 from fpijax.io._files import (
     BOOKKEEPING,
     entry_kind,
@@ -98,21 +101,6 @@ _MAX_PLAN_BYTES = 1 << 20
 _MAX_MANIFEST_BYTES = 256 << 20
 
 
-def config_hash(config) -> str:
-    """sha256 (hex) of the resolved config: its ``to_dict()`` as JSON with sorted keys."""
-    raw = config.to_dict() if hasattr(config, "to_dict") else config
-    text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=_plain)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _plain(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
-
-
 def plan_checksum(plan: dict) -> str:
     """sha256 (hex) of a plan without its ``checksum`` field (JSON, sorted keys)."""
     body = {k: v for k, v in plan.items() if k != "checksum"}
@@ -124,7 +112,6 @@ def versions() -> dict[str, str]:
     match them): fpijax, jax, jaxlib, and :func:`~fpijax.batch._executables.build_settings`."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from fpijax import __version__
     from fpijax.batch._executables import build_settings
 
     out = {"fpijax": __version__}
@@ -139,7 +126,7 @@ def versions() -> dict[str, str]:
 class ChunkStore:
     """The chunk files of one sweep in ``out/chunks/``; used by process 0 only.
 
-    Make one with :meth:`open`; pass it to :func:`fpijax.batch._sweep` (``store=``), which calls
+    Make one with :meth:`open`; pass it to :func:`fpijax.sweep` (``store=``), which calls
     :meth:`begin`, then :meth:`load` or :meth:`save` for each chunk.
     """
 
@@ -195,8 +182,6 @@ class ChunkStore:
           ``--rebuild-plan``) and None (a library caller) both name that remedy in the
           refusal.
         """
-        from fpijax.batch._grid import parse_grid
-
         out = Path(out)
         digest = config_hash(config)
         grid_size = parse_grid(config).size
