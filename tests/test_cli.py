@@ -203,12 +203,16 @@ def held_lines(proc) -> list[str]:
 
 @pytest.mark.parametrize("command", ["run", "sweep"])
 def test_a_plotting_failure_is_a_warning_and_the_results_stay(cfg, capsys, monkeypatch, command):
-    from fpijax import plots
+    from fpijax.plots import _run, _sweep
 
     def broken(*a, **k):
         raise OverflowError("values of 1e308 on an axis")
 
-    monkeypatch.setattr(plots, "run_figures" if command == "run" else "sweep_figures", broken)
+    # what the figures registered for the results call
+    if command == "run":
+        monkeypatch.setattr(_run, "run_figures", broken)
+    else:
+        monkeypatch.setattr(_sweep, "sweep_figures", broken)
     assert main([command, cfg, "--out", "o"]) == 0
     err = capsys.readouterr().err
     assert "fpijax: warning: figures not drawn (OverflowError" in err and "complete" in err

@@ -334,12 +334,12 @@ def sweep_result():
 
 
 def test_figures_that_fail_are_warnings_and_the_results_stay(tmp_path, run_result, monkeypatch):
-    from fpijax import plots
+    from fpijax.plots import _run
 
     def broken(*a, **k):
         raise RuntimeError("plotting broke")
 
-    monkeypatch.setattr(plots, "run_figures", broken)
+    monkeypatch.setattr(_run, "run_figures", broken)  # what the registered figures call
     with pytest.warns(FiguresWarning, match="plotting broke.*complete"):
         run_result.save(tmp_path / "r")
     back = fpijax.load(tmp_path / "r")

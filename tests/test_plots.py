@@ -510,7 +510,12 @@ def test_pretty_unit():
 
 
 def test_plots_never_import_the_engine():
-    allowed = ("fpijax.plots", "fpijax._names", "fpijax._plant")
+    # The figures read results, declarations and units; the result protocol is how they
+    # are registered. Nothing that simulates.
+    allowed = (
+        "fpijax.plots", "fpijax._names", "fpijax._plant", "fpijax.plants", "fpijax._units",
+        "fpijax._result", "fpijax._run_result", "fpijax._sweep_result",
+    )
     for path in PLOTS.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
