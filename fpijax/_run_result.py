@@ -26,7 +26,16 @@ from fpijax._units import cf_unit, long_name, summary_unit, trace_long_name, tra
 
 
 def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """Device scalars → JSON-ready Python values (t_diverged is None unless diverged)."""
+    """A run's summaries as JSON-ready Python values.
+
+    Arguments:
+        summary: summary name → a device or NumPy scalar (names outside RESULT_NAMES are
+            left out).
+
+    Returns:
+        name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is None
+        unless the run diverged.
+    """
     out: dict[str, Any] = {}
     for key in (k for k in RESULT_NAMES if k in summary):
         value = np.asarray(summary[key])
@@ -41,6 +50,7 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def format_value(value: Any) -> str:
+    """A summary value as the tables print it (floats as ``1.234568e-03``)."""
     if isinstance(value, bool) or value is None:
         return str(value)
     if isinstance(value, float):
@@ -49,7 +59,16 @@ def format_value(value: Any) -> str:
 
 
 def summary_table(summary: Mapping[str, Any], plant, indent: str = "  ") -> str:
-    """``name  value  unit`` lines, aligned (the unit column is empty where dimensionless)."""
+    """A summary as an aligned text table.
+
+    Arguments:
+        summary: summary name → value.
+        plant: the plant declaration whose units label the values.
+        indent: what each line starts with.
+
+    Returns:
+        ``name  value  unit`` lines (the unit column is empty where dimensionless).
+    """
     rows = [(k, format_value(v), summary_unit(k, plant)) for k, v in summary.items()]
     if not rows:
         return ""

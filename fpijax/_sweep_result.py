@@ -21,26 +21,51 @@ import numpy as np
 
 from fpijax._jsonio import json_ready
 from fpijax._result import Result, draw, read, write
-from fpijax._run_result import import_xarray
+from fpijax._run_result import format_value, import_xarray, summary_table
 from fpijax._units import cf_unit, key_long_name, key_unit, long_name, summary_unit
 
 # How the sweep table names the counted flags that are not self-explaining.
 FLAG_WORDS = {"overflow": "overflow (clipped cycles)", "overflow_q": "sigma_q clipped at D_q"}
 
 
-class SelectedPoint(dict):
+class SelectedPoint(dict, Result):
     """The summaries of one grid point (a dict name → value), as :meth:`SweepResult.sel`
-    returns them; ``selected`` maps each axis to the grid value that was chosen."""
+    returns them; ``selected`` maps each axis to the grid value that was chosen, ``config``
+    is the sweep's (None where unknown). A point has a table, no figure of its own."""
 
     selected: dict[str, float]
 
-    def __init__(self, values: Mapping[str, Any], selected: Mapping[str, float]):
+    def __init__(
+        self, values: Mapping[str, Any], selected: Mapping[str, float], config: Any = None
+    ):
         super().__init__(values)
         self.selected = dict(selected)
+        self.config = config
+
+    def table(self) -> str:
+        """The chosen grid values, then the summaries with units (where the config is known)."""
+        where = ", ".join(f"{k} = {v:g}" for k, v in self.selected.items())
+        plant = getattr(self.config, "plant_type", None)
+        if plant is None:
+            rows = _unitless_table(self)
+        else:
+            rows = summary_table(self, plant)
+        return f"at {where}:\n{rows}" if where else rows
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain Python data: ``selected`` and the summaries (NaN as None)."""
+        return {"selected": dict(self.selected), "summary": json_ready(dict(self))}
 
     def __repr__(self) -> str:
         where = ", ".join(f"{k}={v:g}" for k, v in self.selected.items())
         return f"SelectedPoint({where}: {dict.__repr__(self)})"
+
+
+def _unitless_table(summary: Mapping[str, Any]) -> str:
+    """``name  value`` lines, aligned, for summaries whose plant is not known."""
+    rows = [(k, format_value(v)) for k, v in summary.items()]
+    w0 = max((len(k) for k, _ in rows), default=0)
+    return "\n".join(f"  {k:<{w0}}  {v}" for k, v in rows)
 
 
 @dataclass
@@ -126,7 +151,7 @@ class SweepResult(Result):
         keep = [a for a, ix in zip(self.axes, index) if isinstance(ix, slice)]
         picked = {k: v[tuple(index)] for k, v in self.summary.items()}
         if not keep:
-            return SelectedPoint({k: v.item() for k, v in picked.items()}, chosen)
+            return SelectedPoint({k: v.item() for k, v in picked.items()}, chosen, self.config)
         return SweepResult(self.config, tuple(keep), picked, self.floor, self.manifest, chosen)
 
     def plot(self, name: str | None = None, ax=None):
