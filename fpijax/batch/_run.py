@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fpijax.config._arguments import check_xla_flags, config_source
 from fpijax._precision import enable_x64
+from fpijax._run_result import RunResult, summary_to_python
+from fpijax.config._arguments import check_xla_flags, config_source
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._resources import check_resources
-from fpijax._run_result import RunResult, summary_to_python
 
 
 def run(config: str | Path | Mapping | Config | None = None, **overrides) -> RunResult:
