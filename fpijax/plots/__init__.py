@@ -3,7 +3,9 @@ returns what it drew.
 
 Run figures accept a :class:`~fpijax.RunResult` (or its ``traces`` dict); sweep maps a
 :class:`~fpijax.SweepResult`. Names, components and units come from the plant declaration
-and the config: this package never imports the simulation engine.
+and the config: this package never imports the simulation engine. Importing it registers
+the figures of a run and a sweep with the result protocol (``fpijax._result.draw`` for
+``plot``, ``figures`` for what ``save`` writes); matplotlib is imported only to draw.
 """
 
 from fpijax.plots._common import close as close
