@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.batch import _resume
+from fpijax.io import _resume
 from fpijax.cli import main
 from fpijax.io._atomic import write_text
 from fpijax.io._directories import RUN_FILES, prepare_directory, result_directory

@@ -9,7 +9,7 @@ cannot be written) comes before computing, as one
 
 Default result directories: ``results/<name>/`` for ``sweep``, ``results/<name>-run/`` for
 ``run`` and ``results/<name>-<command>/`` for the analyses, so no two commands of one config
-share one. See :mod:`fpijax.io._files` for the lock, the listing of what fpijax wrote
+share one. See :mod:`fpijax.io._claim` for the lock, the listing of what fpijax wrote
 (``fpijax-files.jsonl``) and what ``--force`` removes (only that).
 
 One concept per module: ``_parser`` (the subcommands and their flags), ``_args`` (the

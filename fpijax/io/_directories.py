@@ -39,7 +39,7 @@ from fpijax.io._temporaries import TEMPORARY
 RUN_FILES = ("summary.json", "traces.npz", "config.yaml")
 SWEEP_FILES = ("summary.npz", "summary.csv", "manifest.json")
 # What a sweep's --resume may adopt in a directory written without a listing, and the
-# names of the files of chunks/ (fpijax.batch._resume) it adopts.
+# names of the files of chunks/ (fpijax.io._resume) it adopts.
 _SWEEP_ENTRIES = ("chunks", *SWEEP_FILES)
 _CHUNK_NAMES = re.compile(r"^(?:plan\.json|\d+-\d+\.(?:npz|json))$")
 
