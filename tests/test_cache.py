@@ -126,8 +126,8 @@ def test_only_shipped_plants_use_executable_entries():
 
 STALE_DIGEST = (
     "import sys\n"
-    "from fpijax.batch import _executables\n"
-    "_executables._sources_digest = lambda: 'another fpijax'\n"
+    "from fpijax.batch import _program_key\n"
+    "_program_key._sources_digest = lambda: 'another fpijax'\n"
     "from fpijax.cli import main\n"
     "sys.exit(main(sys.argv[1:]))\n"
 )

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 import fpijax
-from fpijax.batch._floors import distinct_rows
-from fpijax.batch._sweep import (
+from fpijax._names import SUMMARY_NAMES
+from fpijax.batch._evaluate import (
     LANES,
-    SUMMARY_NAMES,
     chunk_points,
     evaluate_points,
     split_shared,
 )
+from fpijax.batch._floors import distinct_rows
 from fpijax.config._load import load_config
 
 SHORT = {"simulation": {"t_end": 0.05}}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fpijax.batch import _compile_options as co
-from fpijax.batch import _executables as executables
+from fpijax.batch import _program_key as program_key
 
 AVX2 = "flags\t\t: fpu vme de pse tsc msr pae mce cx8 sse sse2 ssse3 fma sse4_1 sse4_2 avx avx2"
 AVX512 = AVX2 + " avx512f avx512dq avx512cd avx512bw avx512vl"
@@ -38,9 +38,9 @@ def fake_avx512(monkeypatch):
 
 
 def test_the_options_enter_the_cache_inputs_and_the_plan(monkeypatch):
-    before_settings, before_inputs = executables.build_settings(), executables.build_inputs()
+    before_settings, before_inputs = program_key.build_settings(), program_key.build_inputs()
     monkeypatch.setattr(co, "compile_options", lambda platform_name="cpu": dict(co.AVX512_OPTIONS))
-    after_settings, after_inputs = executables.build_settings(), executables.build_inputs()
+    after_settings, after_inputs = program_key.build_settings(), program_key.build_inputs()
     assert json.loads(after_settings["compile options"]) == co.AVX512_OPTIONS
     assert after_settings["compile options"] != before_settings["compile options"]
     changed = {k for k in after_inputs if after_inputs[k] != before_inputs[k]}

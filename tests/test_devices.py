@@ -45,8 +45,9 @@ from fpijax._precision import enable_x64
 enable_x64()
 import jax
 from fpijax._params import from_config
-from fpijax.batch import _executables as executables
-from fpijax.batch._sweep import LANES, batch_params, batched_summaries
+from fpijax.batch._evaluate import LANES, batch_params
+from fpijax.batch._executable_store import serialized
+from fpijax.batch._programs import batched_summaries, on_devices
 from fpijax.config._load import load_config
 
 base, static = from_config(load_config({"plant": {"type": "arm2"}, "simulation": {"t_end": 0.2}}))
@@ -58,9 +59,7 @@ compiled = batched_summaries().lower(first, static, axes).compile()
 def refuse(device):
     raise AssertionError(f"compiled again for {device}: the binary did not load")
 
-programs = executables.on_devices(
-    [d0, d1], executables.serialized(compiled), compiled, refuse
-)
+programs = on_devices([d0, d1], serialized(compiled), compiled, refuse)
 want = programs[0](first)
 got = programs[1](jax.device_put(params, d1))
 for name in want:
@@ -78,10 +77,10 @@ def test_the_binary_loads_and_runs_on_another_device():
 
 JAX_CACHE = """
 import contextlib, sys, numpy as np, fpijax
-from fpijax.batch import _executables
+from fpijax.batch import _executable_store
 from fpijax.batch._cache import enable_compile_cache
 if sys.argv[2] == "older":  # as fpijax once did: JAX's cache stores the program too
-    _executables.instead_of_jax_cache = lambda key: contextlib.nullcontext()
+    _executable_store.instead_of_jax_cache = lambda key: contextlib.nullcontext()
 enable_compile_cache(sys.argv[1])
 r = fpijax.sweep({"simulation": {"t_end": 0.3},
                   "sweep": {"plant.m2": {"start": 0.5, "stop": 2.0, "num": 9}}}, devices=2)

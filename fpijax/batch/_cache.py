@@ -16,7 +16,7 @@ ssh requires of its keys: it is created 0700, and one that is not owned by the u
 writable by group or others (or sits below such a folder without the sticky bit), is refused
 with a warning; the run then goes on with no cache at all, JAX's included. JAX's entries
 cannot be authenticated, so that check is all that guards them; fpijax's own entries
-(:mod:`fpijax.batch._executables`) are also signed with :func:`signing_key`, a per-user key
+(:mod:`fpijax.batch._executable_store`) are also signed with :func:`signing_key`, a per-user key
 kept outside the cache directory, and are checked before anything in them is read::
 
     $FPIJAX_CACHE_KEY                      if set

@@ -8,7 +8,7 @@ AVX-512 Xeon). Elsewhere (AVX2, Arm) no option is set: the program is XLA's defa
 The options go to each compile of fpijax's own programs
 (``lowered.compile(compiler_options=...)``), never into ``XLA_FLAGS`` or any other
 process-wide setting. They are part of what a program depends on
-(:func:`fpijax.batch._executables.build_settings`): of the executable cache key, of the
+(:func:`fpijax.batch._program_key.build_settings`): of the executable cache key, of the
 resume plan and of the processes' pre-flight comparison.
 """
 

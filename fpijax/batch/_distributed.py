@@ -711,7 +711,7 @@ def preflight_facts(config) -> dict[str, str]:
     import platform
 
     from fpijax.batch._compile_options import cpu_flags
-    from fpijax.batch._executables import build_settings
+    from fpijax.batch._program_key import build_settings
     from fpijax.batch._resume import config_hash
 
     return {

@@ -12,6 +12,13 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from fpijax.batch._evaluate import (
+    check_plant,
+    evaluate_points,
+    floor_values,
+    start_failed,
+    with_plant_keys,
+)
 from fpijax.batch._floors import add_floor_ratios, distinct_rows
 from fpijax.config._build import from_dict
 from fpijax.config._config import Config
@@ -51,14 +58,30 @@ def form_floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict:
 
 
 def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=None, *,
-                              doctor=True, evaluate_points, check_plant, floor_values,
-                              start_failed, **kwargs):
+                              doctor=True, **kwargs):
     """:func:`fpijax.batch._sweep.evaluate_with_floors` for a model-form config: the points
-    in the plant's program, their distinct floors in the model's own (same returns)."""
+    in the plant's program, their distinct floors in the model's own.
+
+    **Arguments:**
+
+    - ``config``: a configuration whose model is another declaration than its plant.
+    - ``values``: the swept keys → values of shape (P,).
+    - ``batch_size``: points per compiled call.
+    - ``extra_floor``: one more floor point (key → values of shape (1,)), or None.
+    - ``doctor``: whether to check the plant declaration first.
+    - ``**kwargs``: passed to :func:`fpijax.batch._evaluate.evaluate_points` for the points
+      (only ``devices`` for the floors).
+
+    **Returns:**
+
+    ``(summaries, timings, extra floor)``, as
+    :func:`fpijax.batch._sweep.evaluate_with_floors` returns them; ``timings`` adds
+    ``form_floor`` (the model type, the floors run, their compile and run seconds).
+    """
     size = len(next(iter(values.values()))) if values else 1
     # Every plant parameter given: the doctor and start_failed read them (evaluate_points
     # batches only those that vary).
-    points = _with_plant_keys(config, values, size)
+    points = with_plant_keys(config, values, size)
     from fpijax._params import from_config
 
     prepared = from_config(config)
@@ -71,7 +94,7 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
         extra = form_floor_values(config, extra_floor)
         floors = {k: np.append(floors[k], extra[k]) for k in floors}
     n = size + (extra_floor is not None)
-    floors = _with_plant_keys(floor_cfg, floors, n)
+    floors = with_plant_keys(floor_cfg, floors, n)
     keys = sorted(floors)
     unique, inverse = distinct_rows(np.stack([floors[k] for k in keys], axis=1))
     unique_values = {k: unique[:, i] for i, k in enumerate(keys)}
@@ -93,9 +116,3 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
                              **{k: floor_timings[k] for k in ("compile_seconds", "run_seconds")}}
     return out, timings, extra_summary
 
-
-def _with_plant_keys(config: Config, values: Mapping, size: int) -> dict:
-    """``values`` with every plant parameter not in it at the config's value (size points)."""
-    out = {f"plant.{n}": np.full(size, float(config.plant[n])) for n in config.plant_type.params}
-    out.update({k: np.asarray(v, float) for k, v in values.items()})
-    return out

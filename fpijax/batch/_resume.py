@@ -125,7 +125,7 @@ def versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
     from fpijax import __version__
-    from fpijax.batch._executables import build_settings
+    from fpijax.batch._program_key import build_settings
 
     out = {"fpijax": __version__}
     for name in ("jax", "jaxlib"):
