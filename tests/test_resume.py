@@ -15,8 +15,8 @@ import pytest
 
 import fpijax
 from fpijax._errors import ChunkWarning
+from fpijax._names import SUMMARY_NAMES
 from fpijax.batch._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, config_hash, plan_checksum
-from fpijax.batch._sweep import SUMMARY_NAMES
 from fpijax.config._load import load_config
 from fpijax.io._results import LISTING, ResultsError
 

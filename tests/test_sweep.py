@@ -11,8 +11,8 @@ import pytest
 
 import fpijax
 from fpijax._errors import ConfigError
+from fpijax._names import SUMMARY_NAMES
 from fpijax.batch._grid import parse_grid
-from fpijax.batch._sweep import SUMMARY_NAMES
 from fpijax.config._load import load_config
 
 SHORT = {"simulation": {"t_end": 0.5}}

@@ -152,8 +152,8 @@ def test_a_new_key_file_is_the_users_alone(tmp_path):
 
 
 def interrupted(out, cfg):
+    from fpijax._names import SUMMARY_NAMES
     from fpijax.batch._resume import ChunkStore
-    from fpijax.batch._sweep import SUMMARY_NAMES
 
     store = ChunkStore.open(out, cfg)
     store.begin(6, 2, SUMMARY_NAMES)
