@@ -40,7 +40,13 @@ _HIT_EVENT = "/jax/compilation_cache/cache_hits"
 
 
 def cache_dir() -> Path:
-    """Where the compile cache lives (see the module docstring)."""
+    """Where the compile cache lives.
+
+    **Returns:**
+
+    ``$FPIJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/fpijax/jax-cache``, else
+    ``~/.cache/fpijax/jax-cache`` (module docstring).
+    """
     if os.environ.get("FPIJAX_CACHE_DIR"):
         return Path(os.environ["FPIJAX_CACHE_DIR"]).expanduser()
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
@@ -48,10 +54,19 @@ def cache_dir() -> Path:
 
 
 def enable_compile_cache(path: str | Path | None = None) -> Path | None:
-    """Point JAX's persistent compilation cache at ``path`` (default :func:`cache_dir`).
+    """Point JAX's persistent compilation cache at a directory of this user's alone.
 
-    Call before compiling. Returns the directory, or None (with a warning) when it cannot be
-    created, in which case the run goes on without a cache.
+    Call before compiling. This sets process-wide JAX options (``jax_compilation_cache_dir``
+    and the cache's minimum compile time and entry size).
+
+    **Arguments:**
+
+    - ``path``: the directory, created 0700 where missing (default :func:`cache_dir`).
+
+    **Returns:**
+
+    The directory, or None (with a warning) where it cannot be created or is not this
+    user's alone (:func:`untrusted_dir`): the run then goes on without a cache.
     """
     import jax
 
@@ -74,9 +89,20 @@ def enable_compile_cache(path: str | Path | None = None) -> Path | None:
 
 
 def untrusted_dir(where: Path) -> str | None:
-    """Why ``where`` (a directory) may hold entries written by someone else; None if it is
-    this user's alone: owned by the user and writable by no one else, as is every folder
-    above it (owned by the user or root, writable by others only with the sticky bit)."""
+    """Why a directory may hold entries written by someone else.
+
+    A directory is this user's alone where it is owned by the user and writable by no one
+    else, as is every folder above it (owned by the user or root, writable by others only
+    with the sticky bit). One readable by others is made 0700 on the way.
+
+    **Arguments:**
+
+    - ``where``: the directory.
+
+    **Returns:**
+
+    The reason, naming the folder and its owner or mode; None where it is the user's alone.
+    """
     uid = os.getuid()
     try:
         st = os.stat(where)
@@ -109,7 +135,13 @@ def untrusted_dir(where: Path) -> str | None:
 
 
 def key_path() -> Path:
-    """Where the per-user signing key of fpijax's cache entries lives (module docstring)."""
+    """Where the per-user signing key of fpijax's cache entries lives.
+
+    **Returns:**
+
+    ``$FPIJAX_CACHE_KEY``, else ``$XDG_CONFIG_HOME/fpijax/cache.key``, else
+    ``~/.config/fpijax/cache.key`` (module docstring).
+    """
     if os.environ.get("FPIJAX_CACHE_KEY"):
         return Path(os.environ["FPIJAX_CACHE_KEY"]).expanduser()
     base = os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config"
@@ -121,9 +153,14 @@ _keys: dict[str, bytes | None] = {}
 
 
 def signing_key() -> bytes | None:
-    """This user's key for signing cache entries (created 0600 on first use), or None, with a
+    """This user's key for signing cache entries, read once per process and path.
+
+    **Returns:**
+
+    The key's bytes (at :func:`key_path`, created 0600 on first use), or None, with a
     warning, where the key file is a link, not owned by the user, readable by group or
-    others, or cannot be made: fpijax's entries are then neither read nor written."""
+    others, or cannot be made: fpijax's entries are then neither read nor written.
+    """
     path = key_path()
     if str(path) in _keys:
         return _keys[str(path)]
@@ -181,7 +218,12 @@ def _read_or_make_key(path: Path) -> bytes:
 
 
 def cache_state() -> dict:
-    """{"enabled": bool, "dir": str | None}: whether compiles may use the persistent cache."""
+    """Whether compiles may use JAX's persistent cache, and where it is.
+
+    **Returns:**
+
+    ``{"enabled": bool, "dir": str | None}``.
+    """
     import jax
 
     where = jax.config.jax_compilation_cache_dir
@@ -191,8 +233,13 @@ def cache_state() -> dict:
 
 @contextmanager
 def count_cache_hits() -> Iterator[list]:
-    """Count persistent-cache hits during the block: ``with count_cache_hits() as hits:``;
-    ``len(hits)`` afterwards."""
+    """Count JAX's persistent-cache hits during the block.
+
+    **Returns:**
+
+    A context manager giving a list: ``with count_cache_hits() as hits:``, then
+    ``len(hits)`` is the number of hits in the block.
+    """
     import jax
 
     hits: list = []

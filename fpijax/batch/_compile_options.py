@@ -2,8 +2,8 @@
 
 On a CPU with AVX-512 (``avx512f`` among the flags of /proc/cpuinfo) XLA's CPU backend still
 prefers 256-bit vectors unless told otherwise; ``xla_cpu_prefer_vector_width`` 512 lets the
-loop fill 8 float64 lanes (issue 18: 1.016-1.038x on one device, 1.10x on two, measured on an
-AVX-512 Xeon). Elsewhere (AVX2, Arm) no option is set: the program is XLA's default.
+loop fill 8 float64 lanes (issue 18; the speed-up is in docs/notes/perf-exec.md). Elsewhere
+(AVX2, Arm) no option is set: the program is XLA's default.
 
 The options go to each compile of fpijax's own programs
 (``lowered.compile(compiler_options=...)``), never into ``XLA_FLAGS`` or any other
@@ -26,7 +26,13 @@ _X86 = ("x86_64", "amd64", "i386", "i686")
 
 @lru_cache(maxsize=1)
 def cpu_flags() -> str:
-    """The /proc/cpuinfo line of this CPU's flags (the instruction sets a binary may use)."""
+    """This CPU's flags: the instruction sets a binary may use.
+
+    **Returns:**
+
+    The ``flags`` (x86) or ``Features`` (Arm) line of /proc/cpuinfo; where there is none,
+    :func:`platform.processor`.
+    """
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith(("flags", "Features")):
@@ -37,8 +43,17 @@ def cpu_flags() -> str:
 
 
 def choose(flags: str, machine: str = "x86_64") -> dict[str, int]:
-    """The compile options for a CPU of ``machine`` type whose /proc/cpuinfo ``flags`` line
-    (or just its flag words) is ``flags``: :data:`AVX512_OPTIONS` with AVX-512F, else none."""
+    """The compile options for a CPU.
+
+    **Arguments:**
+
+    - ``flags``: its /proc/cpuinfo ``flags`` line, or just its flag words.
+    - ``machine``: its machine type, as :func:`platform.machine` names it.
+
+    **Returns:**
+
+    A copy of :data:`AVX512_OPTIONS` for an x86 CPU with AVX-512F; else ``{}``.
+    """
     words = set(flags.replace(":", " ").split())
     if machine.lower() in _X86 and "avx512f" in words:
         return dict(AVX512_OPTIONS)
@@ -46,13 +61,31 @@ def choose(flags: str, machine: str = "x86_64") -> dict[str, int]:
 
 
 def compile_options(platform_name: str = "cpu") -> dict[str, int]:
-    """The options fpijax compiles with on this host for devices of ``platform_name``
-    (CPU options only for CPU devices: another backend would refuse them)."""
+    """The options fpijax compiles its sweep programs with on this host.
+
+    **Arguments:**
+
+    - ``platform_name``: the devices' platform (``cpu``, ``gpu``, …).
+
+    **Returns:**
+
+    XLA option → value: :func:`choose` for this CPU on ``cpu``; ``{}`` on any other
+    platform, whose backend would refuse a CPU option.
+    """
     if platform_name != "cpu":
         return {}
     return choose(cpu_flags(), platform.machine())
 
 
 def describe(options: dict) -> str:
-    """The options as the resume plan, the cache key and the pre-flight record them."""
+    """The options as the resume plan, the cache key and the pre-flight record them.
+
+    **Arguments:**
+
+    - ``options``: XLA option → value.
+
+    **Returns:**
+
+    Their JSON, keys sorted.
+    """
     return json.dumps(options, sort_keys=True)

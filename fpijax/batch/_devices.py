@@ -1,13 +1,13 @@
 """Which devices a sweep splits its batch over.
 
-Each device runs the same single-device program on its share (:mod:`fpijax.batch._sweep`),
+Each device runs the same single-device program on its share (:mod:`fpijax.batch._programs`),
 never a partitioned one, so that a point's bits do not depend on the device count. On CPU,
 XLA runs one device's program on one thread, so a sweep on several cores needs as
 many CPU devices. Their count (``jax_num_cpu_devices``) must be set before JAX starts its
 backends; the entry points call :func:`request_cpu_devices` first thing.
 
-Measured on the 2-core development machine (benchmarks/README.md): two CPU devices run a
-4096-point sweep about 2.8× faster than one, so the default is one device per core.
+The default is one CPU device per core, the fastest count measured
+(docs/notes/perf-exec.md).
 
 Under ``jax.distributed`` (several processes) the count is per process, and the ``points``
 mesh spans the devices of all processes (:mod:`fpijax.batch._distributed`).
@@ -22,14 +22,19 @@ _REQUESTED: int | None = None
 
 
 def available_cores() -> int:
+    """The cores this process may run on (its affinity where the OS has one)."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def request_cpu_devices(count: int | None = None) -> None:
-    """Ask for ``count`` CPU devices (default: one per core) if JAX has not started yet.
+    """Ask for CPU devices, if JAX has not started yet (a process-wide JAX setting).
 
     Once JAX's backends run, the count is fixed: a different request then only warns, and
     the sweep uses the devices there are.
+
+    **Arguments:**
+
+    - ``count``: the number of CPU devices (default: :func:`available_cores`).
     """
     global _REQUESTED
     import jax
@@ -51,11 +56,19 @@ def request_cpu_devices(count: int | None = None) -> None:
 
 
 def points_mesh(count: int | None = None):
-    """A 1-D Mesh named ``points`` over ``count`` devices of each process (default: all).
+    """The devices a sweep's points are split over.
 
     Single-process, these are local devices. Under ``jax.distributed`` the mesh is global:
     the first ``count`` devices of every process, process 0's first, so a batch sharded
     over it gives each process a contiguous share.
+
+    **Arguments:**
+
+    - ``count``: devices per process (default: all).
+
+    **Returns:**
+
+    A 1-D :class:`jax.sharding.Mesh` with the one axis ``points``.
     """
     import jax
     import numpy as np
@@ -74,12 +87,22 @@ def points_mesh(count: int | None = None):
 
 
 def shard_points(tree, mesh, axes=None):
-    """Place the leaves of ``tree`` on ``mesh``: those with batch axis 0 in ``axes`` (all,
-    when ``axes`` is None) split along it, the others replicated. (For benchmarks of a
-    partitioned program; a sweep places each device's share itself.)
+    """Place a pytree on a mesh, batched leaves split and the others replicated. (For
+    benchmarks of a partitioned program; a sweep places each device's share itself.)
 
     Every process passes the same full values; on a mesh spanning processes each one places
     only the shards of its own devices.
+
+    **Arguments:**
+
+    - ``tree``: a pytree of arrays.
+    - ``mesh``: a :func:`points_mesh`.
+    - ``axes``: the vmap ``in_axes`` tree of ``tree`` (0 or None per leaf); None splits
+      every leaf along its first axis.
+
+    **Returns:**
+
+    ``tree`` with its leaves as global arrays on ``mesh``.
     """
     import jax
     import numpy as np

@@ -98,10 +98,21 @@ def _gather(mesh, outs: list, batch: int) -> dict:
 
 
 def chunk_points(total: int, batch_size: int, devices: int) -> int:
-    """Points per chunk for ``total`` points: ceil(total / cap) chunks of equal size (the last
-    one up to a few points smaller), cap being ``batch_size`` plus, where the batch spans at
-    least one lane group (``LANES`` × ``devices``), one lane group more. So 4097 points at
-    batch 4096 on 2 devices run as one chunk of 4160 lanes, not two of 4096."""
+    """Points per chunk: ceil(total / cap) chunks of equal size (the last one up to a few
+    points smaller), cap being ``batch_size`` plus, where the batch spans at least one lane
+    group (``LANES`` × ``devices``), one lane group more. So 4097 points at batch 4096 on 2
+    devices run as one chunk of 4160 lanes, not two of 4096.
+
+    **Arguments:**
+
+    - ``total``: the number of points.
+    - ``batch_size``: the points per compiled call asked for.
+    - ``devices``: the devices a chunk is split over.
+
+    **Returns:**
+
+    The points per chunk (at least 1).
+    """
     lanes = LANES * devices
     cap = batch_size + (lanes if batch_size >= lanes else 0)
     chunks = math.ceil(total / cap)
@@ -109,9 +120,19 @@ def chunk_points(total: int, batch_size: int, devices: int) -> int:
 
 
 def split_shared(values: Mapping[str, np.ndarray]) -> tuple[dict, dict]:
-    """(varying, shared): the keys whose values differ somewhere (bit for bit) over the
-    points, and the others with their one value. Shared keys become unbatched leaves, so
-    what depends only on them is computed once per chunk (and the program is the kernel's)."""
+    """The keys that vary over the points, and those that do not. Shared keys become
+    unbatched leaves, so what depends only on them is computed once per chunk (and the
+    program is the kernel's).
+
+    **Arguments:**
+
+    - ``values``: key → values of shape (P,).
+
+    **Returns:**
+
+    ``(varying, shared)``: key → values (flattened) for the keys whose values differ
+    somewhere, bit for bit; key → its one value for the others.
+    """
     varying, shared = {}, {}
     for key, vals in values.items():
         vals = np.asarray(vals).reshape(-1)
@@ -123,12 +144,22 @@ def split_shared(values: Mapping[str, np.ndarray]) -> tuple[dict, dict]:
 
 
 def batch_params(base, values: Mapping[str, np.ndarray], size: int):
-    """(params, axes): the swept keys set point by point from ``values`` (key → array of
-    shape (size,)), with a leading batch axis; every other leaf stays shared by all points.
+    """Parameters with the swept keys set point by point, along a leading batch axis.
 
-    ``axes`` is the matching vmap ``in_axes`` tree (0 or None). Shared leaves keep what
-    depends only on them unbatched: in a plant sweep the nominal trajectory is computed once
-    per chunk, not once per point.
+    Every other leaf stays shared by all points: what depends only on them stays unbatched
+    (in a plant sweep the nominal trajectory is computed once per chunk, not once per point).
+
+    **Arguments:**
+
+    - ``base``: the parameter pytree (``from_config(config)[0]``).
+    - ``values``: dotted key → values of shape (size,).
+    - ``size``: the number of points.
+
+    **Returns:**
+
+    ``(params, axes)``: the pytree, its leaves as JAX arrays, and the matching vmap
+    ``in_axes`` tree (0 for a batched leaf, None for a shared one). Raises ValueError on a
+    value array of another shape.
     """
     import jax
     import jax.numpy as jnp

@@ -25,12 +25,27 @@ from fpijax.config._config import Config
 
 
 def is_form(config: Config) -> bool:
-    """Whether the config's model is another declaration than its plant."""
+    """Whether the config's model is another declaration than its plant.
+
+    **Returns:**
+
+    True for a model-form config, whose floor is another program.
+    """
     return config.model_type is not config.plant_type
 
 
 def form_floor_config(config: Config) -> Config:
-    """The model controlling itself: plant.type := model.type, plant.* := model.*."""
+    """The model controlling itself.
+
+    **Arguments:**
+
+    - ``config``: a model-form config.
+
+    **Returns:**
+
+    A Config with plant.type := model.type, plant.* := model.* (plant-only parameters at
+    0, SPEC §8) and only the initial states the model has.
+    """
     model = config.model_type
     raw = config.to_dict()
     values = {k: v for k, v in raw["model"].items() if k != "type"}
@@ -42,9 +57,19 @@ def form_floor_config(config: Config) -> Config:
 
 
 def form_floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict:
-    """Each point's floor in :func:`form_floor_config`'s keys: a swept model.X sets plant.X
-    and model.X there; a swept plant.* is dropped (the floor's plant is the model); an
-    ``initial.*`` of a state the model lacks is dropped; any other key is kept."""
+    """Each point's floor in :func:`form_floor_config`'s keys.
+
+    **Arguments:**
+
+    - ``config``: a model-form config.
+    - ``values``: the swept keys → values of shape (P,).
+
+    **Returns:**
+
+    key → float values of shape (P,): a swept model.X sets plant.X and model.X; a swept
+    plant.* is dropped (the floor's plant is the model), as is an ``initial.*`` of a state
+    the model lacks; any other key is kept.
+    """
     model = config.model_type
     out = {}
     for key, v in values.items():

@@ -51,6 +51,8 @@ class Axis:
 
 @dataclass(frozen=True)
 class Grid:
+    """The Cartesian product of its ``axes``, the first varying slowest."""
+
     axes: tuple[Axis, ...]
 
     @property
@@ -62,7 +64,12 @@ class Grid:
         return int(math.prod(self.shape))
 
     def flat_values(self) -> dict[str, np.ndarray]:
-        """Each swept key → its value at every grid point, flattened in C order."""
+        """The grid's points, key by key.
+
+        **Returns:**
+
+        Each swept key → its value at every grid point, shape (size,), in C order.
+        """
         mesh = np.meshgrid(*[np.arange(n) for n in self.shape], indexing="ij")
         out = {}
         for axis, index in zip(self.axes, mesh):
@@ -77,8 +84,19 @@ def _refuse(name, spec, allowed):
 
 def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool", "vector")):
     """The one check of a key that a sweep, gsa or sensitivity varies: a key of the config's
-    schema, in a section that may vary, not shaping the compiled program, of one of ``kinds``
-    (KeySpec kinds). Returns its KeySpec; raises ConfigError naming ``what``."""
+    schema, in a section that may vary, not shaping the compiled program, of one of ``kinds``.
+
+    **Arguments:**
+
+    - ``key``: the key as given (a dotted key such as ``plant.m2``).
+    - ``config``: the configuration whose schema the key must be in.
+    - ``what``: where the key was given, for the refusal (``sweep.m2``, ``gsa.keys``, …).
+    - ``kinds``: the KeySpec kinds allowed.
+
+    **Returns:**
+
+    The key's KeySpec. Raises ConfigError naming ``what`` otherwise.
+    """
     if not isinstance(key, str) or "." not in key:
         raise ConfigError(f"{what}: got key {describe(key)}; allowed: a dotted key like plant.m2")
     if key in SHAPE_KEYS:
@@ -140,7 +158,18 @@ def _spaced(name, lo, hi, num, scale):
 
 
 def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
-    """One ``sweep:`` entry → an :class:`Axis`, validated against the keys' own ranges."""
+    """One ``sweep:`` entry as an axis, validated against the keys' own ranges.
+
+    **Arguments:**
+
+    - ``name``: the entry's name (its key, or an axis name with ``keys:``).
+    - ``spec``: the entry's mapping (module docstring).
+    - ``config``: the configuration (a ``relative`` axis multiplies its base value).
+
+    **Returns:**
+
+    An :class:`Axis`. Raises ConfigError naming the entry and the field.
+    """
     if not isinstance(spec, Mapping):
         _refuse(name, spec, "a mapping such as {start: 0.5, stop: 2.0, num: 31}")
     unknown = set(spec) - SPEC_KEYS
@@ -224,7 +253,17 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
 
 
 def parse_grid(config: Config) -> Grid:
-    """The config's ``sweep:`` section → a :class:`Grid` (refused with ConfigError)."""
+    """The config's ``sweep:`` section as a grid.
+
+    **Arguments:**
+
+    - ``config``: the configuration.
+
+    **Returns:**
+
+    A :class:`Grid`. Raises ConfigError on an empty section, too many points, a value out
+    of its key's range, or a key on two axes.
+    """
     spec = config.sweep
     if not spec:
         raise ConfigError(
