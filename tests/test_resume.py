@@ -15,12 +15,12 @@ import pytest
 
 import fpijax
 from fpijax._errors import ChunkWarning
+from fpijax._names import SUMMARY_NAMES
 from fpijax.config._hash import config_hash
-from fpijax.io._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
-from fpijax.batch._sweep import SUMMARY_NAMES
 from fpijax.config._load import load_config
 from fpijax.io._listing import LISTING
 from fpijax.io._results import ResultsError
+from fpijax.io._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
 
 # 41 grid points + the floor point in chunks of 2: 21 chunk files, each a few tens of ms.
 KILLABLE = [

@@ -152,8 +152,8 @@ def test_a_new_key_file_is_the_users_alone(tmp_path):
 
 
 def interrupted(out, cfg):
+    from fpijax._names import SUMMARY_NAMES
     from fpijax.io._resume import ChunkStore
-    from fpijax.batch._sweep import SUMMARY_NAMES
 
     store = ChunkStore.open(out, cfg)
     store.begin(6, 2, SUMMARY_NAMES)
@@ -163,9 +163,9 @@ def interrupted(out, cfg):
 def test_resume_refuses_another_source_or_xla_flags(tmp_path, monkeypatch):
     import pytest
 
-    from fpijax.io._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
     from fpijax.config._load import load_config
     from fpijax.io._results import ResultsError
+    from fpijax.io._resume import CHUNKS_DIR, PLAN_FILE, ChunkStore, plan_checksum
 
     monkeypatch.delenv("XLA_FLAGS", raising=False)
     cfg = load_config("sweeps/m2.yaml", {"simulation.t_end": 0.2})

@@ -12,18 +12,40 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from fpijax.batch._evaluate import (
+    check_plant,
+    evaluate_points,
+    floor_values,
+    start_failed,
+    with_plant_keys,
+)
 from fpijax.batch._floors import add_floor_ratios, distinct_rows
 from fpijax.config._build import from_dict
 from fpijax.config._config import Config
 
 
 def is_form(config: Config) -> bool:
-    """Whether the config's model is another declaration than its plant."""
+    """Whether the config's model is another declaration than its plant.
+
+    **Returns:**
+
+    True for a model-form config, whose floor is another program.
+    """
     return config.model_type is not config.plant_type
 
 
 def form_floor_config(config: Config) -> Config:
-    """The model controlling itself: plant.type := model.type, plant.* := model.*."""
+    """The model controlling itself.
+
+    **Arguments:**
+
+    - ``config``: a model-form config.
+
+    **Returns:**
+
+    A Config with plant.type := model.type, plant.* := model.* (plant-only parameters at
+    0, SPEC §8) and only the initial states the model has.
+    """
     model = config.model_type
     raw = config.to_dict()
     values = {k: v for k, v in raw["model"].items() if k != "type"}
@@ -35,9 +57,19 @@ def form_floor_config(config: Config) -> Config:
 
 
 def form_floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict:
-    """Each point's floor in :func:`form_floor_config`'s keys: a swept model.X sets plant.X
-    and model.X there; a swept plant.* is dropped (the floor's plant is the model); an
-    ``initial.*`` of a state the model lacks is dropped; any other key is kept."""
+    """Each point's floor in :func:`form_floor_config`'s keys.
+
+    **Arguments:**
+
+    - ``config``: a model-form config.
+    - ``values``: the swept keys → values of shape (P,).
+
+    **Returns:**
+
+    key → float values of shape (P,): a swept model.X sets plant.X and model.X; a swept
+    plant.* is dropped (the floor's plant is the model), as is an ``initial.*`` of a state
+    the model lacks; any other key is kept.
+    """
     model = config.model_type
     out = {}
     for key, v in values.items():
@@ -51,14 +83,30 @@ def form_floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict:
 
 
 def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=None, *,
-                              doctor=True, evaluate_points, check_plant, floor_values,
-                              start_failed, **kwargs):
+                              doctor=True, **kwargs):
     """:func:`fpijax.batch._sweep.evaluate_with_floors` for a model-form config: the points
-    in the plant's program, their distinct floors in the model's own (same returns)."""
+    in the plant's program, their distinct floors in the model's own.
+
+    **Arguments:**
+
+    - ``config``: a configuration whose model is another declaration than its plant.
+    - ``values``: the swept keys → values of shape (P,).
+    - ``batch_size``: points per compiled call.
+    - ``extra_floor``: one more floor point (key → values of shape (1,)), or None.
+    - ``doctor``: whether to check the plant declaration first.
+    - ``**kwargs``: passed to :func:`fpijax.batch._evaluate.evaluate_points` for the points
+      (only ``devices`` for the floors).
+
+    **Returns:**
+
+    ``(summaries, timings, extra floor)``, as
+    :func:`fpijax.batch._sweep.evaluate_with_floors` returns them; ``timings`` adds
+    ``form_floor`` (the model type, the floors run, their compile and run seconds).
+    """
     size = len(next(iter(values.values()))) if values else 1
     # Every plant parameter given: the doctor and start_failed read them (evaluate_points
     # batches only those that vary).
-    points = _with_plant_keys(config, values, size)
+    points = with_plant_keys(config, values, size)
     from fpijax._params import from_config
 
     prepared = from_config(config)
@@ -71,7 +119,7 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
         extra = form_floor_values(config, extra_floor)
         floors = {k: np.append(floors[k], extra[k]) for k in floors}
     n = size + (extra_floor is not None)
-    floors = _with_plant_keys(floor_cfg, floors, n)
+    floors = with_plant_keys(floor_cfg, floors, n)
     keys = sorted(floors)
     unique, inverse = distinct_rows(np.stack([floors[k] for k in keys], axis=1))
     unique_values = {k: unique[:, i] for i, k in enumerate(keys)}
@@ -93,9 +141,3 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
                              **{k: floor_timings[k] for k in ("compile_seconds", "run_seconds")}}
     return out, timings, extra_summary
 
-
-def _with_plant_keys(config: Config, values: Mapping, size: int) -> dict:
-    """``values`` with every plant parameter not in it at the config's value (size points)."""
-    out = {f"plant.{n}": np.full(size, float(config.plant[n])) for n in config.plant_type.params}
-    out.update({k: np.asarray(v, float) for k, v in values.items()})
-    return out

@@ -10,7 +10,7 @@ The flattened points are the sweep engine's batch in order (the grid in C order,
 floor points). ``plan.json`` holds ``config_hash`` (sha256 of the resolved config dict as
 JSON with sorted keys), ``grid_size``, ``points``, ``batch_size`` (points per chunk),
 ``chunks``, the fpijax/jax versions with the fpijax source hash, ``XLA_FLAGS`` and the
-``JAX_*`` settings (:func:`fpijax.batch._executables.build_settings`), and ``checksum``: the
+``JAX_*`` settings (:func:`fpijax.batch._program_key.build_settings`), and ``checksum``: the
 sha256 of all of that, so an edited plan is told from a written one.
 
 A chunk's record holds its range ``[lo, hi]``, the sha256 and size of the ``.npz`` bytes, the
@@ -102,10 +102,10 @@ def plan_checksum(plan: dict) -> str:
 
 def versions() -> dict[str, str]:
     """The versions and build settings a chunk's numbers depend on (a resumed sweep must
-    match them): fpijax, jax, jaxlib, and :func:`~fpijax.batch._executables.build_settings`."""
+    match them): fpijax, jax, jaxlib, and :func:`~fpijax.batch._program_key.build_settings`."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from fpijax.batch._executables import build_settings
+    from fpijax.batch._program_key import build_settings
 
     out = {"fpijax": __version__}
     for name in ("jax", "jaxlib"):
