@@ -76,7 +76,15 @@ def package() -> SimpleNamespace:
         from fpijax import _params as params
         from fpijax import _precision as precision
         from fpijax.batch import _devices as devices
-        from fpijax.batch import _sweep as sweep
+        try:  # since the restructure: the batched program and its inputs in their own modules
+            from fpijax.batch import _evaluate, _programs
+
+            sweep = SimpleNamespace(
+                batch_params=_evaluate.batch_params,
+                batched_summaries=_programs.batched_summaries,
+            )
+        except ImportError:
+            from fpijax.batch import _sweep as sweep
         try:
             from fpijax import config  # a package of its own since the restructure
         except ImportError:
