@@ -12,6 +12,16 @@ from typing import Any
 import numpy as np
 
 
+def json_default(obj: Any) -> Any:
+    """``json.dumps``'s ``default=``: a NumPy scalar as its Python value, an array as a list
+    (TypeError for anything else, as json would raise)."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
+
+
 def json_ready(obj: Any) -> Any:
     """A value that ``json.dumps(..., allow_nan=False)`` accepts.
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from fpijax._errors import ConfigError, describe
+from fpijax._errors import ConfigError, describe, refuse
 from fpijax.config._config import Config
 from fpijax.config._points import check_points, check_value, field_of
 
@@ -77,9 +77,6 @@ class Grid:
                 out[key] = axis.key_values[key][index.ravel()]
         return out
 
-
-def _refuse(name, spec, allowed):
-    raise ConfigError(f"sweep.{name}: got {describe(spec)}; allowed: {allowed}")
 
 
 def varied_key(key: Any, config: Config, what: str, kinds=("float", "int", "bool", "vector")):
@@ -171,7 +168,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
     An :class:`Axis`. Raises ConfigError naming the entry and the field.
     """
     if not isinstance(spec, Mapping):
-        _refuse(name, spec, "a mapping such as {start: 0.5, stop: 2.0, num: 31}")
+        refuse(f"sweep.{name}", spec, "a mapping such as {start: 0.5, stop: 2.0, num: 31}")
     unknown = set(spec) - SPEC_KEYS
     if unknown:
         raise ConfigError(
@@ -181,7 +178,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
     if "keys" in spec:
         keys = spec["keys"]
         if not isinstance(keys, list) or not keys:
-            _refuse(name, keys, "keys: a non-empty list of dotted keys")
+            refuse(f"sweep.{name}", keys, "keys: a non-empty list of dotted keys")
         keys = tuple(_check_key(name, k, config) for k in keys)
         if "." in str(name):
             raise ConfigError(f"sweep.{name}: a tied axis needs a plain name (like k), not a key")
@@ -189,7 +186,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
         keys = (_check_key(name, name, config),)
     scale = spec.get("scale", "linear")
     if scale not in ("linear", "log"):
-        _refuse(f"{name}.scale", scale, "linear or log")
+        refuse(f"sweep.{name}.scale", scale, "linear or log")
 
     if any(field_of(k, config).kind == "bool" for k in keys):
         raw = spec.get("values")
@@ -199,14 +196,14 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
             or not raw
             or not all(isinstance(v, bool) for v in raw)
         ):
-            _refuse(name, dict(spec), "values: a list of true/false for a boolean key")
+            refuse(f"sweep.{name}", dict(spec), "values: a list of true/false for a boolean key")
         flags = np.array(raw, dtype=float)
         return Axis(str(name), keys, flags, {k: flags for k in keys})
 
     forms = [f for f in ("values", "relative", "start") if f in spec]
     if len(forms) != 1:
-        _refuse(
-            name,
+        refuse(
+            f"sweep.{name}",
             dict(spec),
             "exactly one of values: [...], relative: [lo, hi] with num, or start/stop/num",
         )
@@ -214,15 +211,15 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
     if form == "values":
         raw = spec["values"]
         if not isinstance(raw, list) or not raw:
-            _refuse(f"{name}.values", raw, "a non-empty list of numbers")
+            refuse(f"sweep.{name}.values", raw, "a non-empty list of numbers")
         base = np.array([_number(name, "values", v) for v in raw])
         if len(set(spec) - {"values", "keys"}):
-            _refuse(name, dict(spec), "values: [...] alone (with keys: for a tied axis)")
+            refuse(f"sweep.{name}", dict(spec), "values: [...] alone (with keys: for a tied axis)")
         key_values = {k: base for k in keys}
     elif form == "relative":
         rel = spec["relative"]
         if not isinstance(rel, list) or len(rel) != 2:
-            _refuse(f"{name}.relative", rel, "[low factor, high factor]")
+            refuse(f"sweep.{name}.relative", rel, "[low factor, high factor]")
         lo, hi = (_number(name, "relative", v) for v in rel)
         factors = _spaced(name, lo, hi, _num(name, spec), scale)
         key_values = {}
@@ -233,7 +230,7 @@ def parse_axis(name: Any, spec: Any, config: Config) -> Axis:
             key_values[k] = factors * float(base_value)
     else:
         if "stop" not in spec:
-            _refuse(name, dict(spec), "start, stop and num together")
+            refuse(f"sweep.{name}", dict(spec), "start, stop and num together")
         lo = _number(name, "start", spec["start"])
         hi = _number(name, "stop", spec["stop"])
         grid = _spaced(name, lo, hi, _num(name, spec), scale)

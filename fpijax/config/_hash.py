@@ -6,7 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 
-import numpy as np
+from fpijax._jsonio import json_default
 
 
 def config_hash(config) -> str:
@@ -19,13 +19,6 @@ def config_hash(config) -> str:
         The hex digest of the dict as JSON with sorted keys (NumPy values as Python ones).
     """
     raw = config.to_dict() if hasattr(config, "to_dict") else config
-    text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=_plain)
+    text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=json_default)
     return hashlib.sha256(text.encode()).hexdigest()
 
-
-def _plain(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")

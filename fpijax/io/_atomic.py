@@ -27,6 +27,7 @@ import numpy as np
 
 from fpijax._errors import ResultsError
 from fpijax._filekind import file_kind
+from fpijax._jsonio import json_default
 from fpijax._yaml import dumps
 from fpijax.io._listing import BOOKKEEPING, append_records
 from fpijax.io._os_errors import write_failure
@@ -137,16 +138,9 @@ def write_text(path: Path, text: str, *, root: str | Path | None = None) -> None
 def write_json(path: Path, obj: Any, *, root: str | Path | None = None) -> None:
     """Write ``obj`` as indented JSON to ``path`` atomically (NumPy scalars and arrays as
     numbers and lists; NaN refused)."""
-    text = json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n"
+    text = json.dumps(obj, indent=2, allow_nan=False, default=json_default) + "\n"
     write_text(path, text, root=root)
 
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"not JSON serializable: {type(obj).__name__}")
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray], *, root: str | Path | None = None) -> None:
