@@ -47,3 +47,7 @@ from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names
 from fpijax.nominals import nominal_kinds as nominal_kinds
 from fpijax.plants import plant_types as plant_types
+
+# isort: split
+# The figures of every result: fpijax.plots registers them with fpijax._result.draw.
+import fpijax.plots  # noqa: F401

@@ -55,11 +55,13 @@ import numpy as np
 from fpijax._errors import ConfigError
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._names import RATIO_NAMES, REAL_SUMMARIES
+from fpijax._result import Result, draw, write
 from fpijax.batch._grid import varied_key
 from fpijax.config._build import refuse_unknown_keys
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._points import check_value
+from fpijax.io._results import prepare_directory, write_figure, write_json, write_npz
 from fpijax.io._units import summary_unit
 
 METHODS = ("sobol", "morris")
@@ -336,8 +338,12 @@ def rank(scores: Mapping[str, float]) -> list[str]:
 
 
 @dataclass
-class GSAResult:
+class GSAResult(Result):
     """A finished global sensitivity analysis.
+
+    The result protocol (:class:`fpijax._result.Result`): :meth:`table`, :meth:`to_dict`,
+    :meth:`plot` and ``save(out, force=False)``, which writes gsa.json, gsa.png and
+    samples.npz (:func:`write_gsa`).
 
     ``indices[output][key]`` holds the method's indices (Sobol: S1, S1_conf, ST, ST_conf;
     Morris: mu, mu_star, mu_star_conf, sigma); ``X`` (evaluations, D) the samples and
@@ -392,6 +398,7 @@ class GSAResult:
         return True
 
     def table(self, output: str | None = None) -> str:
+        """The indices per output (or the one named), ranked, with the OAT check."""
         outputs = [output] if output else list(self.indices)
         width = max(len(k) for k in self.spec.keys)
         lines = []
@@ -441,7 +448,9 @@ class GSAResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {
+        """Plain data (NaN as None): the spec, the indices, the rankings and the OAT check;
+        what gsa.json holds (the samples go to samples.npz)."""
+        return json_ready({
             "method": self.spec.method,
             "spec": self.spec.to_dict(),
             "indices": self.indices,
@@ -453,35 +462,22 @@ class GSAResult:
             "skipped_outputs": self.skipped,
             "point": self.config.to_dict(),
             "timings": self.timings,
-        }
+        })
 
     def plot(self, output: str | None = None, ax=None):
         """Bar chart of the indices with their confidence intervals: one panel per output,
-        or the one named on ``ax``."""
-        import matplotlib.pyplot as plt
+        or the one named on ``ax`` (drawn by :func:`fpijax.plots.plot_gsa`).
 
-        if output is not None or ax is not None:
-            return plot_indices(self, output or next(iter(self.indices)), ax=ax)
-        outs = self.panels()
-        order = parameter_order(self)
-        fig, axes = plt.subplots(
-            1,
-            len(outs),
-            figsize=(max(9.0, (0.9 * len(order) + 1.5) * len(outs)), 4.4),
-            layout="constrained",
-            squeeze=False,
-        )
-        for a, out in zip(axes.ravel(), outs, strict=True):
-            plot_indices(self, out, ax=a, order=order)
-        fig.suptitle(
-            f"{self.config.name} ({self.config.plant_type.name}): {self.spec.method} indices, "
-            f"{self.spec.evaluations} runs ({self.spec.confidence:.0%} intervals)\nparameters "
-            f"ordered by {self.score_name} of {outs[0]} in every panel"
-            + "".join(
-                f"; {q}: as {d} (left out)" for q, d in self.repeats().items() if q not in outs
-            )
-        )
-        return fig
+        **Arguments:**
+
+        - `output`: a single output's panel (default: one panel per output).
+        - `ax`: the axes of a single panel (the first output's, unless `output`).
+
+        **Returns:**
+
+        The axes of the single panel, or the Figure of all panels.
+        """
+        return draw(self, output=output, ax=ax)
 
     def repeats(self) -> dict[str, str]:
         """{σ_q output: σ_d output} where σ_q's indices repeat σ_d's: every key's score
@@ -502,18 +498,30 @@ class GSAResult:
         """The outputs the chart shows: all analysed ones but a σ_q that repeats σ_d."""
         return [o for o in self.indices if o not in self.repeats()]
 
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write ``gsa.json``, ``gsa.png`` and ``samples.npz`` (X and the outputs)."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json, write_npz
 
-        out = Path(out)
-        prepare_directory(out, force)
-        write_npz(out / "samples.npz", {"X": self.X, "keys": np.array(self.spec.keys), **self.Y})
-        fig = self.plot()
-        write_figure(out / "gsa.png", fig)
-        close_figure(fig)
-        write_json(out / "gsa.json", json_ready(self.to_dict()))
-        return out
+@write.register(GSAResult)
+def write_gsa(result: GSAResult, out: Path, *, force: bool = False) -> Path:
+    """Write samples.npz (X and the outputs), gsa.png (:meth:`GSAResult.plot`) and gsa.json
+    (:meth:`GSAResult.to_dict`) to ``out``; :meth:`GSAResult.save` calls it.
+
+    **Arguments:**
+
+    - `result`: the analysis.
+    - `out`: the result directory (created; refused if it holds foreign files).
+    - `force`: replace the files of an earlier result there.
+
+    **Returns:**
+
+    ``out``.
+    """
+    prepare_directory(out, force)
+    write_npz(out / "samples.npz", {"X": result.X, "keys": np.array(result.spec.keys),
+                                    **result.Y})
+    fig = result.plot()
+    write_figure(out / "gsa.png", fig)
+    close_figure(fig)
+    write_json(out / "gsa.json", result.to_dict())
+    return out
 
 
 def parameter_order(result: GSAResult) -> list[str]:
@@ -521,70 +529,23 @@ def parameter_order(result: GSAResult) -> list[str]:
     return result.ranking(next(iter(result.indices)))
 
 
-def _tick(result: GSAResult, key: str) -> str:
-    """'m1\n[0.7, 1.3] kg': the parameter and its sampled range in its unit."""
-    from fpijax.plots import pretty_unit
-
-    name = key.split(".", 1)[1] if key.startswith("plant.") else key
-    lo, hi = result.spec.bounds[key]
-    unit = pretty_unit(result.config.unit(key))
-    return f"{name}\n[{lo:.3g}, {hi:.3g}] {unit}".rstrip()
-
-
-def plot_indices(result: GSAResult, output: str, ax=None, order: list[str] | None = None):
-    """Grouped bars (Sobol: S1 and ST; Morris: μ*) with confidence-interval error bars, the
-    parameters in ``order`` (default :func:`parameter_order`, the same in every panel)."""
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(5.6, 4.0), layout="constrained")
-    keys = order or parameter_order(result)
-    idx = result.indices[output]
-    x = np.arange(len(keys))
-    labels = [_tick(result, k) for k in keys]
-    unit = summary_unit(output, result.config.plant_type) or "-"
-    if result.spec.method == "sobol":
-        for shift, name, color in ((-0.2, "S1", "C0"), (0.2, "ST", "C3")):
-            ax.bar(
-                x + shift,
-                [idx[k][name] for k in keys],
-                width=0.4,
-                color=color,
-                yerr=[idx[k][name + "_conf"] for k in keys],
-                capsize=3,
-                label="first order $S_1$" if name == "S1" else "total $S_T$",
-            )
-        ax.set_ylim(min(0.0, ax.get_ylim()[0]), max(1.05, ax.get_ylim()[1]))
-        ax.set(ylabel="Sobol index (-): share of the variance")
-        ax.legend(fontsize="small", frameon=False)
-    else:
-        ax.bar(
-            x,
-            [idx[k]["mu_star"] for k in keys],
-            width=0.6,
-            color="C3",
-            yerr=[idx[k]["mu_star_conf"] for k in keys],
-            capsize=3,
-        )
-        ax.set(ylabel=f"Morris $\\mu^*$ ({unit})")
-    ax.axhline(0.0, color="0.3", lw=0.8)
-    ax.set_xticks(x, labels, fontsize="small")
-    from fpijax.plots import summary_label
-
-    ax.set(
-        title=summary_label(output, result.config),
-        xlabel="parameter and its sampled range",
-    )
-    ax.grid(axis="y", color="0.9", lw=0.6)
-    ax.set_axisbelow(True)
-    return ax
-
-
 def gsa(
     config: str | Path | Mapping | Config | None = None, *, progress: bool = False, **overrides
 ) -> GSAResult:
-    """Run the config's ``gsa:`` analysis. Keyword overrides use ``section__key`` as in
-    :func:`fpijax.batch._run`; ``gsa__samples=256`` changes the sample count."""
+    """Run the config's ``gsa:`` analysis (the module docstring gives the section).
+
+    **Arguments:**
+
+    - `config`: a YAML path, a mapping or a :class:`~fpijax.Config` with a ``gsa:`` section.
+    - `progress`: print the progress of the runs on stderr.
+    - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`;
+      ``gsa__samples=256`` changes the sample count.
+
+    **Returns:**
+
+    A :class:`GSAResult` (``indices``, ``X``, ``Y``, ``oat``; ``table()``, ``ranking()``,
+    ``plot()``, ``save(out)``).
+    """
     cfg = load_config(config, normalize_overrides(overrides))
     spec = parse_gsa(cfg)
     require_salib()

@@ -54,10 +54,13 @@ import numpy as np
 from fpijax._errors import ConfigError
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
+from fpijax._result import Result, draw, write
 from fpijax.config._build import refuse_unknown_keys
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._points import field_of
+from fpijax.io._results import prepare_directory, write_figure, write_json
+from fpijax.io._units import summary_unit
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
 _LOSS_SYMBOL = {"sigma_d": "σ_d", "sigma_q": "σ_q", "error": "e0"}
@@ -115,8 +118,6 @@ def squared_unit(unit: str, superscript: str = "²") -> str:
 
 def loss_doc(loss: str, plant) -> str:
     """What a loss is, in the units of ``plant``: 'mean σ_d² (rad²)', 'mean e0² (m²)'."""
-    from fpijax.io._units import summary_unit
-
     unit = squared_unit(summary_unit(LOSSES[loss], plant))
     return f"mean {_LOSS_SYMBOL[loss]}²" + (f" ({unit})" if unit else "")
 
@@ -150,10 +151,11 @@ def parse_identify(config: Config) -> IdentifySpec:
         keys = [keys]
     if not isinstance(keys, list) or not keys:
         _refuse("params", keys, "a non-empty list of model.* keys, e.g. [model.m2, model.k1]")
-    plant = config.plant_type
+    plant, model = config.plant_type, config.model_type
+    owner = f"plant.type {plant.name!r}" if model is plant else f"model.type {model.name!r}"
     allowed = (
-        f"model.* keys of plant.type {plant.name!r} ("
-        + ", ".join(f"model.{f}" for f in plant.model_params)
+        f"model.* keys of {owner} ("
+        + ", ".join(f"model.{f}" for f in model.model_params)
         + ")"
     )
     seen = []
@@ -162,10 +164,10 @@ def parse_identify(config: Config) -> IdentifySpec:
             _refuse("params", key, allowed)
         name = key.split(".", 1)[1]
         if field_of(key, config) is None:
-            if name in plant.params and plant.params[name].plant_only:
+            if name in model.params and model.params[name].plant_only:
                 raise ConfigError(
                     f"identify.params: got {key!r}; the approximate model form of "
-                    f"{plant.name} has no {name}: it exists in the exact plant only "
+                    f"{model.name} has no {name}: it exists in the exact plant only "
                     f"(plant.{name}); allowed: {allowed}"
                 )
             _refuse("params", key, allowed)
@@ -249,9 +251,15 @@ def loss_and_grad_fn(keys: tuple[str, ...], summary: str):
 
 
 @dataclass
-class IdentifyResult:
+class IdentifyResult(Result):
     """A finished fit. ``history`` holds one entry per step (and the final point):
-    ``{"step": i, "loss": L_i, key: value_i, ...}``; ``true`` the plant's values."""
+    ``{"step": i, "loss": L_i, key: value_i, ...}``; ``true`` the plant's values (NaN for a
+    model form's parameter that the plant lacks).
+
+    The result protocol (:class:`fpijax._result.Result`): :meth:`table` (the same text as
+    :meth:`report`), :meth:`to_dict`, :meth:`plot` and ``save(out, force=False)``, which
+    writes identify.json and identify.png (:func:`write_identify`).
+    """
 
     config: Config
     spec: IdentifySpec
@@ -275,8 +283,13 @@ class IdentifyResult:
         return self.history[-1]["loss"]
 
     def relative_error(self, key: str) -> float:
+        """(final − plant value) / plant value; NaN where the plant value is 0 or missing."""
         true = self.true[key]
         return (self.final[key] - true) / true if true else float("nan")
+
+    def table(self) -> str:
+        """The findings as text: :meth:`report`."""
+        return self.report()
 
     def report(self) -> str:
         """The final estimates, their identifiability, and part 1's sensitivity ranking."""
@@ -309,7 +322,9 @@ class IdentifyResult:
             fitted = {k.replace("model.", "plant.") for k in self.final}
             sens = self.sensitivity
             ratio = name in sens.d_ratio
-            what = f"d({name}/floor)/d ln p, in exact-model floors" if ratio else f"d {name}/d ln p"
+            floors = ("floors of the model controlling itself" if self.config.model_type
+                      is not self.config.plant_type else "exact-model floors")
+            what = f"d({name}/floor)/d ln p, in {floors}" if ratio else f"d {name}/d ln p"
             lines.append(f"sensitivity ranking at the config's point ({what}; fpijax sensitivity):")
             ranking = sens.ranking(name)
             kw = max(12, *(len(k) for k, _ in ranking))
@@ -320,6 +335,8 @@ class IdentifyResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        """Plain data (NaN as None): the estimates, the history, the verdicts, the loss, the
+        spec and the point; what identify.json holds."""
         out = {
             "final": self.final,
             "start": self.start,
@@ -348,80 +365,50 @@ class IdentifyResult:
                 "reading": self.sensitivity.reading(name),
                 "d_log": self.sensitivity.d_log[name],
             }
-        return out
+        return json_ready(out)
 
     def plot(self, ax=None):
         """Loss and estimates/plant against the step (two panels), or the estimates on
-        ``ax``."""
-        if ax is not None:
-            return plot_estimates(self, ax=ax)
-        import matplotlib.pyplot as plt
+        ``ax`` (drawn by :func:`fpijax.plots.plot_identify`).
 
-        fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 3.8), layout="constrained")
-        plot_loss(self, ax=a)
-        plot_estimates(self, ax=b)
-        fig.suptitle(f"{self.config.name}: identification from {self.spec.summary}")
-        return fig
+        **Arguments:**
 
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write ``identify.json`` and ``identify.png`` to ``out``."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json
+        - `ax`: the axes of the estimates alone (None: both panels on a new Figure).
 
-        out = Path(out)
-        prepare_directory(out, force)
-        fig = self.plot()
-        write_figure(out / "identify.png", fig)
-        close_figure(fig)
-        write_json(out / "identify.json", json_ready(self.to_dict()))
-        return out
+        **Returns:**
+
+        ``ax``, or the Figure of both panels.
+        """
+        return draw(self, ax=ax)
+
+
+@write.register(IdentifyResult)
+def write_identify(result: IdentifyResult, out: Path, *, force: bool = False) -> Path:
+    """Write identify.png (:meth:`IdentifyResult.plot`) and identify.json
+    (:meth:`IdentifyResult.to_dict`) to ``out``; :meth:`IdentifyResult.save` calls it.
+
+    **Arguments:**
+
+    - `result`: the fit.
+    - `out`: the result directory (created; refused if it holds foreign files).
+    - `force`: replace the files of an earlier result there.
+
+    **Returns:**
+
+    ``out``.
+    """
+    prepare_directory(out, force)
+    fig = result.plot()
+    write_figure(out / "identify.png", fig)
+    close_figure(fig)
+    write_json(out / "identify.json", result.to_dict())
+    return out
 
 
 def _percent(x) -> str:
     if x is None or not math.isfinite(x):
         return "inf"
     return f"{100 * x:.3g}%"
-
-
-_SQUARE = {"sigma_d": "$\\sigma_d^2$", "sigma_q": "$\\sigma_q^2$", "error": "$e_0^2$"}
-
-
-def plot_loss(result: IdentifyResult, ax=None):
-    """The raw loss against the optimiser step, log y. Returns ax."""
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6.0, 3.8), layout="constrained")
-    steps = [h["step"] for h in result.history]
-    loss = np.array([h["loss"] for h in result.history])
-    ax.semilogy(steps, np.maximum(loss, np.finfo(float).tiny), color="C0", lw=1.2)
-    from fpijax.io._units import summary_unit
-
-    unit = squared_unit(summary_unit(result.spec.summary, result.config.plant_type), "$^2$")
-    ax.set(
-        xlabel="optimizer step",
-        ylabel=f"loss: mean {_SQUARE[result.spec.loss]} ({unit or '-'})",
-        title=f"{result.spec.optimizer}, learning rate {result.spec.learning_rate:g}",
-    )
-    ax.grid(color="0.9", lw=0.6)
-    return ax
-
-
-def plot_estimates(result: IdentifyResult, ax=None):
-    """Each estimate divided by the plant's value (dimensionless) against the step."""
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6.0, 3.8), layout="constrained")
-    steps = [h["step"] for h in result.history]
-    for i, key in enumerate(result.final):
-        v = np.array([h[key] for h in result.history]) / result.true[key]
-        tag = "" if result.identifiable.get(key) else " (not identifiable)"
-        ax.plot(steps, v, color=f"C{i}", lw=1.3, label=f"{key}{tag}")
-    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="plant value")
-    ax.set(xlabel="optimizer step", ylabel="estimate / plant value (-)", title="Model parameters")
-    ax.grid(color="0.9", lw=0.6)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
-    return ax
 
 
 # ---------------------------------------------------------------------------------------
@@ -437,11 +424,24 @@ def identify(
     **overrides,
 ) -> IdentifyResult:
     """Fit the ``identify.params`` model keys to the config's plant from the closed loop's
-    significance metric (see the module docstring). Keyword overrides use ``section__key``
-    (``fpijax.identify("sweeps/identify.yaml", model__m2=1.5)``).
+    significance metric (see the module docstring), by gradient descent (optax) through the
+    simulation.
 
-    ``with_sensitivity`` also computes part 1's ranking at the config's point
-    (:func:`fpijax.analysis._sensitivity`) for the report.
+    **Arguments:**
+
+    - `config`: a YAML path, a mapping or a :class:`~fpijax.Config` with an ``identify:``
+      section; its ``plant`` is the truth, its ``model`` (of ``model.type``, if another
+      form) the start.
+    - `progress`: print each stage (compile, fit, curvature) with its time, on stderr.
+    - `with_sensitivity`: also compute the sensitivity ranking at the config's point
+      (:func:`fpijax.sensitivity`; its floor is that of the config's model) for the report.
+    - `**overrides`: dotted keys as ``section__key=value``
+      (``fpijax.identify("sweeps/identify.yaml", model__m2=1.5)``).
+
+    **Returns:**
+
+    An :class:`IdentifyResult` (``start``, ``final``, ``true``, ``history``,
+    ``identifiable``, ``detectable_error``; ``report()``, ``plot()``, ``save(out)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
     spec = parse_identify(cfg)
@@ -617,8 +617,10 @@ def _entry(step, loss, keys, values) -> dict:
 
 
 def _plant_value(cfg: Config, key: str) -> float:
-    """The exact plant's value of a model key: model.X pairs with plant.X."""
-    return float(cfg.get("plant." + key.split(".", 1)[1]))
+    """The exact plant's value of a model key: model.X pairs with plant.X (NaN where a model
+    form's X is no parameter of the plant)."""
+    name = key.split(".", 1)[1]
+    return float(cfg.get(f"plant.{name}")) if name in cfg.plant_type.params else float("nan")
 
 
 def _identifiability(evaluate, p, loss, spec: IdentifySpec):

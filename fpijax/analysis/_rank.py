@@ -53,8 +53,10 @@ from typing import Any
 import numpy as np
 
 from fpijax._jsonio import close_figure, json_ready
+from fpijax._result import Result, draw, write
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
+from fpijax.io._results import prepare_directory, write_figure, write_json, write_text
 
 STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where it is 0)
 SMALL, LARGE = (-0.1, 0.1), (-0.5, 0.5)
@@ -117,11 +119,11 @@ def _band(row_status: dict, e10: float, e50: float, by_ratio: bool) -> tuple[str
     """(band, what it rests on). ``e10``/``e50`` are E, or the ratios where ``by_ratio``."""
     precise, rough = (PRECISE_RATIO, ROUGH_RATIO) if by_ratio else (PRECISE, ROUGH)
     name = "ratio" if by_ratio else "E"
-    broken = sorted({f"{_step_label(s)} {st}" for s, st in row_status.items() if st in BROKEN})
+    broken = sorted({f"{step_label(s)} {st}" for s, st in row_status.items() if st in BROKEN})
     caveat = "; the nominal demands no response (y_N^(r) = 0): read on the ratio"
     caveat = caveat if by_ratio else ""
     if not np.isfinite(e10):
-        why = ", ".join(f"{_step_label(s)} {row_status[s]}" for s in SMALL)
+        why = ", ".join(f"{step_label(s)} {row_status[s]}" for s in SMALL)
         return BANDS[3], f"no measured ±10 % step ({why}){caveat}"
     if e10 >= precise:
         return BANDS[0], f"{name}10 = {e10:.3g} >= {precise:g}{caveat}"
@@ -151,8 +153,13 @@ def _largest(values: dict, steps) -> float:
 
 
 @dataclass
-class RankResult:
-    """A ranked table, most significant parameter first. ``rows`` are :class:`RankRow`."""
+class RankResult(Result):
+    """A ranked table, most significant parameter first. ``rows`` are :class:`RankRow`.
+
+    The result protocol (:class:`fpijax._result.Result`): :meth:`table`, :meth:`to_dict`,
+    :meth:`plot` and ``save(out, force=False)``, which writes rank.json, rank.csv and
+    rank.png (:func:`write_rank`); besides them :meth:`markdown` and :meth:`csv`.
+    """
 
     config: Config
     rows: list[RankRow]
@@ -165,7 +172,7 @@ class RankResult:
             "parameter",
             "unit",
             "model",
-            *[f"ratio {_step_label(s)}" for s in STEPS],
+            *[f"ratio {step_label(s)}" for s in STEPS],
             "E10",
             "E50",
             f"error adaptive / fixed ({y})",
@@ -214,7 +221,7 @@ class RankResult:
             )
         notes = []
         for status in STATUSES[1:]:
-            where = [f"{r.key.removeprefix('plant.')} {_step_label(s)}"
+            where = [f"{r.key.removeprefix('plant.')} {step_label(s)}"
                      for r in self.rows for s in STEPS if r.status[s] == status]
             if where:
                 notes.append(f"{MARKS[status]} = {status}, {STATUS_TEXT[status]}: "
@@ -226,7 +233,7 @@ class RankResult:
         """The ranked table as Markdown (for a report or a README): E10, E50, the ratio per
         step (marked as in :meth:`table`), the errors at the worst step and the band."""
         y = self.config.plant_type.unit("y")
-        head = ["parameter", "unit", "E10", "E50", *[_step_label(s) for s in STEPS],
+        head = ["parameter", "unit", "E10", "E50", *[step_label(s) for s in STEPS],
                 f"error adaptive / fixed ({y})", "answer"]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for r in self.rows:
@@ -238,6 +245,8 @@ class RankResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
+        """Plain data (NaN as None): the config, the steps, the thresholds, the floor and
+        per row its steps, E10, E50, errors and band; what rank.json holds."""
         return json_ready(
             {
                 "config": self.config.to_dict(),
@@ -284,7 +293,7 @@ class RankResult:
         buffer = io.StringIO()
         writer = csv.writer(buffer)
         y = self.config.plant_type.unit("y")
-        per_step = [(f"{what} at {_step_label(s)}", s, what)
+        per_step = [(f"{what} at {step_label(s)}", s, what)
                     for s in STEPS for what in ("sigma_d_ratio", "mismatch_rel", "status")]
         writer.writerow(
             [
@@ -319,90 +328,46 @@ class RankResult:
         return buffer.getvalue()
 
     def plot(self, ax=None):
-        """Two panels, most significant parameter first: the ratio per step (log bars;
-        hatched where overflowed, ✕ where diverged, ○ where skipped) and E10, E50 against
-        their thresholds. ``ax``: a pair of axes (made if None). Returns the pair."""
-        import matplotlib.pyplot as plt
+        """Two panels, most significant parameter first: the ratio per step and E10, E50
+        against their thresholds (drawn by :func:`fpijax.plots.plot_rank`).
 
-        if ax is None:
-            width = max(7.0, 0.9 * len(self.rows) + 3.5)
-            _, ax = plt.subplots(2, 1, figsize=(width, 6.4), layout="constrained", sharex=True)
-        top, bottom = ax
-        x = np.arange(len(self.rows))
-        width = 0.8 / len(STEPS)
-        for i, step in enumerate(STEPS):
-            at = x + (i - (len(STEPS) - 1) / 2) * width
-            colour = plt.cm.coolwarm(i / (len(STEPS) - 1))
-            shown = [r.ratio[step] if r.status[step] in ("measured", "overflowed") else np.nan
-                     for r in self.rows]
-            hatch = ["///" if r.status[step] == "overflowed" else "" for r in self.rows]
-            bars = top.bar(at, shown, width, color=colour, label=_step_label(step))
-            for bar, h in zip(bars, hatch):
-                bar.set_hatch(h)
-            for status, marker in (("diverged", "x"), ("skipped", "o"), ("floor-diverged", "s")):
-                hit = [k for k, r in enumerate(self.rows) if r.status[step] == status]
-                if hit:
-                    top.plot(at[hit], np.ones(len(hit)), ls="none", marker=marker, ms=7,
-                             mfc="none" if marker != "x" else None,
-                             color="C3" if status == "diverged" else "0.4")
-        top.set_yscale("log")
-        top.axhline(1.0, color="k", lw=0.8, ls=":")
-        top.set_ylabel("σ_d ratio over the floor")
-        handles, labels = top.get_legend_handles_labels()
-        extra = [
-            (plt.Line2D([], [], color="k", lw=0.8, ls=":"), "1 = exact-model floor"),
-            (plt.Rectangle((0, 0), 1, 1, fc="white", ec="0.2", hatch="///"),
-             "overflowed: a bound"),
-            (plt.Line2D([], [], ls="none", marker="x", color="C3"), "diverged (on the floor line)"),
-            (plt.Line2D([], [], ls="none", marker="o", mfc="none", color="0.4"),
-             "skipped: outside the range"),
-        ]
-        top.legend(handles + [h for h, _ in extra], labels + [t for _, t in extra],
-                   fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        top.set_title(f"{self.config.plant_type.name}: one parameter off the model at a time")
-        low = 1e-4  # E at or below it (none, or a negative excess) is drawn there, dotted
-        for k, (name, colour) in enumerate((("E10", "C0"), ("E50", "C1"))):
-            heights = np.array([getattr(r, name) for r in self.rows])
-            at = x + (k - 0.5) * 0.35
-            bars = bottom.bar(at, np.maximum(heights, low), 0.35, color=colour,
-                              label=f"{name} (±{10 if name == 'E10' else 50} %)")
-            for bar, h in zip(bars, heights):
-                if np.isfinite(h) and h <= low:
-                    bar.set_hatch("..")
-            missing = np.flatnonzero(~np.isfinite(heights))
-            if missing.size:
-                bottom.plot(at[missing], np.full(missing.size, low), "o", mfc="none",
-                            color="0.4")
-        bottom.set_yscale("log")
-        bottom.axhline(PRECISE, color="C3", lw=0.8, ls="--", label=f"E10 >= {PRECISE:g}: precise")
-        bottom.axhline(ROUGH, color="C2", lw=0.8, ls="--", label=f"E50 < {ROUGH:g}: rough")
-        handles, labels = bottom.get_legend_handles_labels()
-        handles += [plt.Rectangle((0, 0), 1, 1, fc="white", ec="0.2", hatch=".."),
-                    plt.Line2D([], [], ls="none", marker="o", mfc="none", color="0.4")]
-        labels += [f"E <= {low:g} (drawn at {low:g})", "not measured"]
-        bottom.set_ylabel("elasticity E of the mismatch")
-        short = dict(zip(BANDS, ("precise", "moderate", "rough", "not measured")))
-        bottom.set_xticks(x, [f"{r.key.removeprefix('plant.')}\n{short[r.band]}"
-                              for r in self.rows], fontsize="small")
-        bottom.legend(handles, labels, fontsize="small", loc="upper left",
-                      bbox_to_anchor=(1.01, 1.0))
-        return top, bottom
+        **Arguments:**
 
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write rank.json, rank.csv and rank.png to ``out``."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json, write_text
+        - `ax`: a pair of axes (made if None).
 
-        out = Path(out)
-        prepare_directory(out, force)
-        write_json(out / "rank.json", self.to_dict())
-        write_text(out / "rank.csv", self.csv())
-        fig = self.plot()[0].figure
-        write_figure(out / "rank.png", fig)
-        close_figure(fig)
-        return out
+        **Returns:**
+
+        The pair of axes.
+        """
+        return draw(self, ax=ax)
 
 
-def _step_label(step: float) -> str:
+@write.register(RankResult)
+def write_rank(result: RankResult, out: Path, *, force: bool = False) -> Path:
+    """Write rank.json (:meth:`RankResult.to_dict`), rank.csv (:meth:`RankResult.csv`) and
+    rank.png (:meth:`RankResult.plot`) to ``out``; :meth:`RankResult.save` calls it.
+
+    **Arguments:**
+
+    - `result`: the ranked table.
+    - `out`: the result directory (created; refused if it holds foreign files).
+    - `force`: replace the files of an earlier result there.
+
+    **Returns:**
+
+    ``out``.
+    """
+    prepare_directory(out, force)
+    write_json(out / "rank.json", result.to_dict())
+    write_text(out / "rank.csv", result.csv())
+    fig = result.plot()[0].figure
+    write_figure(out / "rank.png", fig)
+    close_figure(fig)
+    return out
+
+
+def step_label(step: float) -> str:
+    """'+10%': a step as the table and the figure name it."""
     return f"{step * 100:+.0f}%"
 
 
@@ -428,12 +393,20 @@ def _cell(ratio: float, status: str) -> str:
 def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
-    **Arguments:** ``config``: a YAML path, a mapping or a Config; keyword overrides use
-    ``section__key`` as in :func:`fpijax.run`; ``batch_size``: points per compiled call (default the sweep's);
-    ``forms``: plant types to rank as model forms beside the parameters (module docstring).
+    The module docstring gives the steps, statuses and bands.
 
-    **Returns:** a :class:`RankResult` (``table()``, ``to_dict()``, ``csv()``, ``plot()``,
-    ``save(out)``). The module docstring gives the steps, statuses and bands.
+    **Arguments:**
+
+    - `config`: a YAML path, a mapping or a :class:`~fpijax.Config` (None: the defaults).
+    - `batch_size`: points per compiled call (default the sweep's).
+    - `forms`: plant type names to rank as model forms (``model.type``) beside the
+      parameters, one row each; :func:`model_forms` lists those that can model the plant.
+    - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`.
+
+    **Returns:**
+
+    A :class:`RankResult`, most significant row first (``table()``, ``to_dict()``,
+    ``csv()``, ``markdown()``, ``plot()``, ``save(out)``).
     """
     from fpijax.batch._sweep import DEFAULT_BATCH, evaluate_with_floors, model_value
 
@@ -527,6 +500,34 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -
         "run_seconds": timings["run_seconds"],
     }
     return RankResult(cfg, rows, info)
+
+
+def model_forms(config: Config) -> list[str]:
+    """The registered plant types, other than the config's plant type, that can model its
+    plant (``model.type``: the same inputs, outputs and relative order, and states the plant
+    has), in registry order.
+
+    **Arguments:**
+
+    - `config`: a :class:`~fpijax.Config`.
+
+    **Returns:**
+
+    The plant type names, each a valid entry of ``rank(..., forms=[...])``.
+    """
+    from fpijax._errors import ConfigError
+    from fpijax.plants import plant_types
+
+    out = []
+    for name in plant_types():
+        if name == config.plant_type.name:
+            continue
+        try:
+            load_config(config, {"model.type": name})
+        except ConfigError:
+            continue
+        out.append(name)
+    return out
 
 
 def _form_names(cfg: Config, forms) -> list[str]:

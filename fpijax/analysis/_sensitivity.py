@@ -40,6 +40,10 @@ What the table and the tornado chart read (docs/method.md: σ means nothing with
   (d ln ratio = d ln σ − d ln σ_floor). The ratio uses the rms (smooth), where
   ``sigma_d_ratio`` of a run uses the max (not differentiable). ``error_rms`` has no floor
   in this sense and stays in its unit.
+- **A model form** (``model.type`` other than ``plant.type``, SPEC §9.2): the floor is the
+  model controlling itself (:func:`fpijax.batch._form_floor.form_floor_config`), another
+  plant type and so a second compiled program; its tangents are taken along the keys as
+  the floor sees them (none along ``plant.*``, plant.X plus model.X along model.X).
 - **Keys whose value is 0** (two_mass's b1 and b2, arm2's friction) have ∂/∂ln p = 0 by
   definition, which would read "no effect". Their bars and ranks use an absolute step
   instead: ``effect`` = ∂summary/∂p × ZERO_SCALE, with ZERO_SCALE = 1 in the key's own unit
@@ -65,9 +69,12 @@ import numpy as np
 from fpijax._errors import ConfigError
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
+from fpijax._result import Result, draw, write
+from fpijax.batch._form_floor import form_floor_config, is_form
 from fpijax.batch._grid import varied_key
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
+from fpijax.io._results import prepare_directory, summary_to_python, write_figure, write_json
 from fpijax.io._units import summary_unit
 
 
@@ -138,7 +145,10 @@ def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str
 
 def floor_config(config: Config) -> Config:
     """The exact-model floor run of docs/method.md: every plant parameter at the model's value
-    (a plant-only one, which the model form lacks, at 0); the rest as the config has it."""
+    (a plant-only one, which the model form lacks, at 0); the rest as the config has it.
+    For a model form, the model controlling itself (SPEC §9.2)."""
+    if is_form(config):
+        return form_floor_config(config)
     model = config.model
     return load_config(
         config,
@@ -173,6 +183,36 @@ def floor_tangents(keys: Sequence[str], inner: Sequence[str], J_floor: np.ndarra
             continue
         out[:, j] = J_floor[:, inner.index(key)]
         if section == "model" and f"plant.{name}" in inner:
+            out[:, j] += J_floor[:, inner.index(f"plant.{name}")]
+    return out
+
+
+def form_floor_keys(keys: Sequence[str], config: Config) -> tuple[str, ...]:
+    """The keys a model form's floor run (:func:`form_floor_config`) is differentiated
+    along: none for ``plant.*`` (its plant is the model), plant.X and model.X for model.X
+    (both are the model's X there), none for an ``initial.*`` of a state the model lacks
+    (the floor drops it), the key itself otherwise."""
+    out = []
+    for key in keys:
+        section, name = key.split(".", 1)
+        if section == "plant" or (section == "initial" and name not in config.model_type.states):
+            continue
+        out.extend([f"plant.{name}", key] if section == "model" else [key])
+    return tuple(dict.fromkeys(out))
+
+
+def form_floor_tangents(keys: Sequence[str], inner: Sequence[str], J_floor: np.ndarray
+                        ) -> np.ndarray:
+    """(S, K) tangents of a model form's floor along ``keys`` from its program's tangents
+    along ``inner`` (:func:`form_floor_keys`): 0 where the floor does not see the key,
+    plant.X's plus model.X's along model.X, the key's own otherwise."""
+    out = np.zeros((J_floor.shape[0], len(keys)))
+    for j, key in enumerate(keys):
+        section, name = key.split(".", 1)
+        if key not in inner:
+            continue
+        out[:, j] = J_floor[:, inner.index(key)]
+        if section == "model":
             out[:, j] += J_floor[:, inner.index(f"plant.{name}")]
     return out
 
@@ -265,7 +305,8 @@ def jacobian(
 ):
     """(J (S, K) absolute derivatives, summary dict of NumPy scalars, J_floor (S, K) of the
     exact-model floor run along the same keys, its summary dict, timings) at the config's
-    point. One compiled program runs twice: at the point, and at its floor."""
+    point. One compiled program runs twice: at the point, and at its floor; for a model
+    form the floor (the model controlling itself) is a second program."""
     enable_x64()
     import jax
     import jax.numpy as jnp
@@ -273,12 +314,14 @@ def jacobian(
     from fpijax._params import from_config
 
     keys, names = tuple(keys), tuple(names)
-    inner = internal_keys(keys, config)
+    form = is_form(config)
+    inner = keys if form else internal_keys(keys, config)
     floor_cfg = floor_config(config)
+    floor_inner = form_floor_keys(keys, config) if form else inner
     params, static = from_config(config)
-    floor_params, _ = from_config(floor_cfg)
+    floor_params, floor_static = from_config(floor_cfg)
     values = jnp.asarray(base_values(config, inner))
-    floor_values = jnp.asarray(base_values(floor_cfg, inner))
+    floor_values = jnp.asarray(base_values(floor_cfg, floor_inner))
     say(
         progress,
         f"sensitivity: compiling forward mode for {len(keys)} keys of "
@@ -289,16 +332,25 @@ def jacobian(
     program, compile_seconds = compiled(
         jacobian_fn(inner, names), (inner, names), values, params, static=static
     )
+    floor_program = program
+    if form:  # the floor is another plant type: its own program
+        floor_program, floor_seconds = compiled(
+            jacobian_fn(floor_inner, names), (floor_inner, names), floor_values, floor_params,
+            static=floor_static,
+        )
+        compile_seconds += floor_seconds
     say(progress, f"{compile_seconds:.1f} s" if compile_seconds else "compiled already")
+    floor_text = (f"its floor ({config.model_type.name} controlling itself)" if form
+                  else "its exact-model floor")
     say(
         progress,
         f"sensitivity: running {len(inner)} tangents through the scan, at the point and at "
-        "its exact-model floor...",
+        f"{floor_text}...",
         end=" ",
     )
     start = time.perf_counter()
     J, summary = jax.block_until_ready(program(values, params))
-    J_floor, floor = jax.block_until_ready(program(floor_values, floor_params))
+    J_floor, floor = jax.block_until_ready(floor_program(floor_values, floor_params))
     run_seconds = time.perf_counter() - start
     say(progress, f"{run_seconds:.1f} s")
 
@@ -306,7 +358,10 @@ def jacobian(
         return {k: np.asarray(v) for k, v in d.items()}
 
     J = np.asarray(J)[:, : len(keys)]
-    J_floor = floor_tangents(keys, inner, np.asarray(J_floor))
+    if form:
+        J_floor = form_floor_tangents(keys, floor_inner, np.asarray(J_floor))
+    else:
+        J_floor = floor_tangents(keys, inner, np.asarray(J_floor))
     timings = {"compile_seconds": compile_seconds, "run_seconds": run_seconds}
     return J, numpy(summary), J_floor, numpy(floor), timings
 
@@ -317,15 +372,20 @@ def jacobian(
 
 
 @dataclass
-class SensitivityResult:
+class SensitivityResult(Result):
     """Local sensitivities at one point.
+
+    The result protocol (:class:`fpijax._result.Result`): :meth:`table`, :meth:`to_dict`,
+    :meth:`plot` and ``save(out, force=False)``, which writes sensitivity.json and
+    sensitivity.png (:func:`write_sensitivity`).
 
     ``d_log[name][key]`` = ∂name/∂ln key (in the summary's unit, :meth:`unit`);
     ``d_abs[name][key]`` = ∂name/∂key (per unit of the key, ``config.unit(key)``);
     ``effect[name][key]`` = d_log, or for a key whose value is 0 ∂name/∂key × ZERO_SCALE;
     ``d_ratio[name][key]`` = ``effect`` of name over its exact-model floor (σ_d and σ_q
     only; dimensionless); ``values[name]`` the summaries themselves, ``floor[name]`` those
-    of the floor run; ``base[key]`` the key's value at the point.
+    of the floor run (for a model form: the model controlling itself); ``base[key]`` the
+    key's value at the point.
     """
 
     config: Config
@@ -430,7 +490,9 @@ class SensitivityResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        return {
+        """Plain data (NaN as None): the point, the derivatives, the floor, the units and
+        the rankings; what sensitivity.json holds."""
+        return json_ready({
             "point": self.config.to_dict(),
             "d_log": self.d_log,
             "d_abs": self.d_abs,
@@ -447,107 +509,44 @@ class SensitivityResult:
             "ranking": {n: [k for k, _ in self.ranking(n)] for n in self.names},
             "diverged": bool(self.summary.get("diverged", False)),
             "timings": self.timings,
-        }
+        })
 
     def plot(self, name: str | None = None, ax=None):
-        """Tornado chart of the readings (one panel per summary, or the one named on
-        ``ax``)."""
-        if name is not None or ax is not None:
-            return plot_tornado(self, name or self.names[0], ax=ax)
-        return tornado_figure(self)
+        """Tornado chart of the readings (drawn by :func:`fpijax.plots.plot_sensitivity`).
 
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write ``sensitivity.json`` and ``sensitivity.png`` to ``out``."""
-        from fpijax.io._results import prepare_directory, write_figure, write_json
+        **Arguments:**
 
-        out = Path(out)
-        prepare_directory(out, force)
-        fig = self.plot()
-        write_figure(out / "sensitivity.png", fig)
-        close_figure(fig)
-        write_json(out / "sensitivity.json", json_ready(self.to_dict()))
-        return out
+        - `name`: a single summary's panel (default: one panel per summary).
+        - `ax`: the axes of a single panel (the first summary's, unless `name`).
+
+        **Returns:**
+
+        The axes of the single panel, or the Figure of all panels.
+        """
+        return draw(self, name=name, ax=ax)
 
 
-# ---------------------------------------------------------------------------------------
-# Plots (matplotlib; each takes ax= and returns what it drew, as in fpijax.plots)
-# ---------------------------------------------------------------------------------------
+@write.register(SensitivityResult)
+def write_sensitivity(result: SensitivityResult, out: Path, *, force: bool = False) -> Path:
+    """Write sensitivity.png (:meth:`SensitivityResult.plot`) and sensitivity.json
+    (:meth:`SensitivityResult.to_dict`) to ``out``; :meth:`SensitivityResult.save` calls it.
 
-_SYMBOLS = {"sigma_d_rms": "$\\sigma_d$", "sigma_q_rms": "$\\sigma_q$", "error_rms": "$e_0$"}
+    **Arguments:**
 
+    - `result`: the sensitivities.
+    - `out`: the result directory (created; refused if it holds foreign files).
+    - `force`: replace the files of an earlier result there.
 
-def _axis_label(name: str, unit: str, ratio: bool = False) -> str:
-    symbol = _SYMBOLS.get(name)
-    if ratio:
-        what = (
-            f"$\\partial\\,$(rms {symbol} / its exact-model floor) / $\\partial \\ln p$"
-            if symbol
-            else f"d ({name} / floor) / d ln p"
-        )
-        return f"{what} (-)"
-    what = f"$\\partial\\,$rms {symbol} / $\\partial \\ln p$" if symbol else f"d {name} / d ln p"
-    return f"{what} ({unit or '-'})"
+    **Returns:**
 
-
-def _key_label(result: SensitivityResult, key: str) -> str:
-    if key not in result.absolute:
-        return key
-    unit = result.config.unit(key)
-    return f"{key}: ∂/∂p × {ZERO_SCALE:g} {unit} (value 0)".replace("  ", " ")
-
-
-def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
-    """Tornado chart: the signed reading of ``name`` per key (∂/∂ln p, in floors for σ_d
-    and σ_q), the largest |value| on top; a key whose value is 0 has a hatched bar of its
-    absolute step, named in its label. Returns ax."""
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7.5, 0.35 * len(result.keys) + 1.4), layout="constrained")
-    ranked = result.ranking(name)[::-1]
-    labels = [_key_label(result, k) for k, _ in ranked]
-    vals = np.array([v for _, v in ranked])
-    colors = ["C3" if v > 0 else "C0" for v in vals]
-    bars = ax.barh(np.arange(vals.size), vals, color=colors, height=0.7)
-    for bar, (key, _) in zip(bars, ranked, strict=True):
-        if key in result.absolute:
-            bar.set_hatch("///")
-            bar.set_edgecolor("0.2")
-    ax.set_yticks(np.arange(vals.size), labels)
-    ax.axvline(0.0, color="0.3", lw=0.8)
-    ax.ticklabel_format(axis="x", style="sci", scilimits=(-2, 2))
-    unit = result.unit(name)
-    ratio = name in result.d_ratio
-    title = f"{name} = {result.values[name]:.3e} {unit}".rstrip()
-    if ratio and result.floor.get(name):
-        title += f" = {result.values[name] / result.floor[name]:.3g} × its floor"
-    ax.set(xlabel=_axis_label(name, unit, ratio), title=title)
-    ax.grid(axis="x", color="0.9", lw=0.6)
-    ax.set_axisbelow(True)
-    return ax
-
-
-def tornado_figure(result: SensitivityResult):
-    """One tornado panel per summary, side by side; returns the Figure."""
-    import matplotlib.pyplot as plt
-
-    n = len(result.names)
-    longest = max(len(_key_label(result, k)) for k in result.keys)
-    fig, axes = plt.subplots(
-        1,
-        n,
-        figsize=(4.2 * n + 0.07 * longest * n, 0.35 * len(result.keys) + 1.8),
-        layout="constrained",
-        squeeze=False,
-    )
-    for ax, name in zip(axes.ravel(), result.names, strict=True):
-        plot_tornado(result, name, ax=ax)
-    fig.suptitle(
-        f"{result.config.name} ({result.config.plant_type.name}): local sensitivities at the "
-        "config's point (red: the summary grows with p; hatched: absolute step at a key of "
-        "value 0)"
-    )
-    return fig
+    ``out``.
+    """
+    prepare_directory(out, force)
+    fig = result.plot()
+    write_figure(out / "sensitivity.png", fig)
+    close_figure(fig)
+    write_json(out / "sensitivity.json", result.to_dict())
+    return out
 
 
 def sensitivity(
@@ -559,12 +558,24 @@ def sensitivity(
     **overrides,
 ) -> SensitivityResult:
     """Local sensitivities ∂summary/∂ln p at the config's point, by forward-mode autodiff,
-    read against the exact-model floor for σ_d and σ_q (see the module docstring).
+    read against the exact-model floor for σ_d and σ_q (see the module docstring; for a
+    model form, against the model controlling itself).
 
-    ``keys`` defaults to every ``plant.*`` parameter of the config's plant type; keyword
-    overrides use ``section__key`` as in :func:`fpijax.run`
-    (``fpijax.sensitivity(None, plant__m2=1.2)``). ``progress`` prints what is being done
-    (compile, run) with its time, on stderr.
+    **Arguments:**
+
+    - `config`: a YAML path, a mapping or a :class:`~fpijax.Config` (None: the defaults).
+    - `keys`: the dotted keys to differentiate along (default every ``plant.*`` parameter
+      of the config's plant type); continuous keys that do not shape the simulation.
+    - `summaries`: any of ``sigma_d_rms``, ``sigma_q_rms`` (rad), ``error_rms`` (the plant's
+      output unit).
+    - `progress`: print what is being done (compile, run) with its time, on stderr.
+    - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`
+      (``fpijax.sensitivity(None, plant__m2=1.2)``).
+
+    **Returns:**
+
+    A :class:`SensitivityResult` (``d_log``, ``d_abs``, ``effect``, ``d_ratio``, ``values``,
+    ``floor``; ``table()``, ``ranking()``, ``plot()``, ``save(out)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
     keys = check_keys(list(keys) if keys is not None else list(plant_keys(cfg)), cfg)
@@ -593,8 +604,6 @@ def sensitivity(
             k: float((J[i, j] - ratio * J_floor[i, j]) * scale[j] / floor[n])
             for j, k in enumerate(keys)
         }
-    from fpijax.io._results import summary_to_python
-
     return SensitivityResult(
         cfg,
         keys,

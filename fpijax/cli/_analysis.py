@@ -1,4 +1,5 @@
-"""The analysis subcommands of ``fpijax``: ``sensitivity``, ``identify`` and ``gsa``.
+"""The analysis subcommands of ``fpijax``: ``rank``, ``sensitivity``, ``identify`` and
+``gsa``.
 
 :func:`register` adds them to the main parser's subparsers (:func:`fpijax.cli.main` runs
 them); each handler returns an exit code. Configs are validated (including their
@@ -45,9 +46,20 @@ def register(subparsers) -> None:
         "precisely; E50 < 0.1: can stay rough; free of dt and D), beside the significance "
         "ratio (sigma_d over the exact-model floor), with each step's status (measured, "
         "skipped, cannot start, diverged, overflowed, floor-diverged), and writes "
-        "rank.json, rank.csv and rank.png.",
+        "rank.json, rank.csv and rank.png. --form adds a model form's row beside the "
+        "parameters.",
     )
     _common(p, "rank")
+    p.add_argument(
+        "--form",
+        dest="forms",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="also rank the model form NAME (a plant type used as model.type, e.g. "
+        "arm2_no_coriolis for arm2) beside the parameters; its E is its excess over the form "
+        "controlling itself (repeatable)",
+    )
     p.set_defaults(handler=cmd_rank)
 
     p = subparsers.add_parser(
@@ -94,20 +106,41 @@ def _refuse_existing(out: Path, force: bool) -> None:
     prepare_directory(out, force)  # refuse before computing, not after
 
 
+def _check_forms(config, forms: list[str]) -> list[str]:
+    """The distinct --form names, each a plant type that can model the config's plant
+    (refused naming the value and the allowed forms, before anything is computed)."""
+    from fpijax._errors import ConfigError
+    from fpijax.analysis._rank import model_forms
+
+    forms = list(dict.fromkeys(forms))
+    if not forms:
+        return forms
+    allowed = model_forms(config)
+    for name in forms:
+        if name not in allowed:
+            plant = f"plant.type {config.plant_type.name!r}"
+            listed = (f"{', '.join(allowed)} (the plant types that can model {plant})"
+                      if allowed else f"none: no other plant type can model {plant}")
+            raise ConfigError(f"--form: got {name!r}; allowed: {listed}")
+    return forms
+
+
 def cmd_rank(args) -> int:
     config, out = _prepare(args, "rank")
+    forms = _check_forms(config, args.forms)
     _refuse_existing(out, args.force)
     use_agg()
     from fpijax.analysis._rank import STEPS, rank
 
     count = len(config.plant_type.model_params)
+    with_forms = f" and {len(forms)} model form{'s' if len(forms) > 1 else ''}" if forms else ""
     print(
         f"rank '{config.name}' ({config.plant_type.name}): {count} parameters x "
         f"{len(STEPS)} steps x adaptive on/off = up to {2 * count * len(STEPS)} runs of "
-        f"{config.n_cycles} cycles, in one batched call...",
+        f"{config.n_cycles} cycles, in one batched call{with_forms}...",
         flush=True,
     )
-    result = rank(config)
+    result = rank(config, forms=forms)
     result.save(out, force=True)
     print(result.table())
     print(

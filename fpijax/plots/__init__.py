@@ -40,3 +40,15 @@ from fpijax.plots._sweep import reference_label as reference_label
 from fpijax.plots._sweep import significance_name as significance_name
 from fpijax.plots._sweep import summary_label as summary_label
 from fpijax.plots._sweep import sweep_figures as sweep_figures
+
+# isort: split
+# The analyses' figures; importing each module registers its result class with draw.
+from fpijax.plots._gsa import plot_gsa as plot_gsa
+from fpijax.plots._gsa import plot_indices as plot_indices
+from fpijax.plots._identify import plot_estimates as plot_estimates
+from fpijax.plots._identify import plot_identify as plot_identify
+from fpijax.plots._identify import plot_loss as plot_loss
+from fpijax.plots._rank import plot_rank as plot_rank
+from fpijax.plots._sensitivity import plot_sensitivity as plot_sensitivity
+from fpijax.plots._sensitivity import plot_tornado as plot_tornado
+from fpijax.plots._sensitivity import tornado_figure as tornado_figure
