@@ -156,6 +156,25 @@ def test_ratios_are_outputs_and_every_panel_keeps_one_order():
     assert "sigma_q_ratio" in defaults.table()
 
 
+def test_the_result_protocol(tmp_path):
+    pytest.importorskip("SALib")
+    from fpijax._result import Result
+
+    result = gsa(_config(samples=16, t_end=0.3))
+    assert isinstance(result, Result)
+    data = result.to_dict()
+    assert json.loads(json.dumps(data, allow_nan=False)) == data  # plain JSON-able data
+    assert result.table().startswith("sigma_d_max (rad), ranked by ST")
+    ax = result.plot("error_max")
+    assert [t.get_text().split("\n")[0] for t in ax.get_xticklabels()] == [
+        k.split(".")[1] for k in result.ranking("sigma_d_max")]
+    out = result.save(tmp_path / "protocol")
+    assert json.loads((out / "gsa.json").read_text()) == data
+    assert (out / "gsa.png").stat().st_size > 10_000
+    with np.load(out / "samples.npz") as f:
+        assert np.array_equal(f["X"], result.X) and list(f["keys"]) == list(result.spec.keys)
+
+
 def test_oat_spread_equals_a_one_axis_sweep():
     """The built-in one-at-a-time lines are the sweep engine's own 1-D sweeps."""
     pytest.importorskip("SALib")

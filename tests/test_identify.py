@@ -202,3 +202,82 @@ def test_cli_identify(tmp_path, capsys):
     assert main(bad) == 2
     assert "identify.optimizer" in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+# ---------------------------------------------------------------------------------------
+# A model form (SPEC §9.2): its own keys, and the floor of the model controlling itself
+# ---------------------------------------------------------------------------------------
+
+FORM_FIT = {
+    "name": "form_fit",
+    "plant": {"type": "arm2"},
+    "model": {"type": "arm2_no_coriolis", "m2": 1.2},
+    "simulation": {"t_end": 0.3},
+    "identify": {"params": ["model.m2"], "steps": 3},
+}
+
+
+@pytest.fixture(scope="module")
+def form_fit():
+    return identify(FORM_FIT)
+
+
+def test_a_form_fit_reads_its_ranking_against_the_model_controlling_itself(form_fit):
+    import fpijax
+
+    assert form_fit.true == {"model.m2": load_config(FORM_FIT).plant["m2"]}
+    assert form_fit.loss_start == pytest.approx(
+        fpijax.run(FORM_FIT).summary["sigma_d_rms"] ** 2, rel=1e-9)
+    # The independent reference: arm2_no_coriolis at the model's values as its own plant.
+    own = fpijax.run({"plant": {"type": "arm2_no_coriolis", "m2": 1.2}, "model": {"m2": 1.2},
+                      "simulation": FORM_FIT["simulation"]}).summary
+    sens = form_fit.sensitivity
+    assert sens.floor["sigma_d_rms"] == pytest.approx(own["sigma_d_rms"], rel=1e-9)
+    m2 = sens.d_ratio["sigma_d_rms"]["plant.m2"]
+    assert m2 == pytest.approx(sens.effect["sigma_d_rms"]["plant.m2"] / own["sigma_d_rms"],
+                               rel=1e-12)
+    assert "floors of the model controlling itself" in form_fit.report()
+
+
+def test_the_result_protocol(tmp_path, form_fit):
+    from fpijax._result import Result
+
+    assert isinstance(form_fit, Result)
+    assert form_fit.table() == form_fit.report()
+    data = form_fit.to_dict()
+    assert json.loads(json.dumps(data, allow_nan=False)) == data  # plain JSON-able data
+    out = form_fit.save(tmp_path / "protocol")
+    assert json.loads((out / "identify.json").read_text()) == data
+    assert (out / "identify.png").stat().st_size > 10_000
+    fig = form_fit.plot()
+    assert [ax.get_xlabel() for ax in fig.axes] == ["optimizer step"] * 2
+
+
+def test_a_forms_keys_are_the_model_types():
+    """A form with its own parameter names: identify fits those, the plant has no value for
+    them (NaN), and the refusal names the model type's keys."""
+    from fpijax._plant import Param, Plant
+    from fpijax.plants import duffing
+
+    linear = Plant(
+        name="test_identify_linear_spring",
+        doc="duffing without its cubic spring, with other parameter names",
+        states=("x", "v"),
+        outputs=("y",),
+        order=2,
+        params={"mass": Param(1.0, "kg", 0.0, 100.0, positive=True),
+                "stiffness": Param(1.0, "N/m", 0.0, 100.0)},
+        vector_field=lambda s, u, p: (s[1], (u - p.stiffness * s[0]) / p.mass),
+        output=lambda s, p: s[0],
+        defaults=duffing.PLANT.defaults,
+    )
+    raw = {"plant": {"type": "duffing"}, "model": {"type": linear},
+           "simulation": {"t_end": 0.3}, "identify": {"params": ["model.k3"]}}
+    with pytest.raises(ConfigError, match=r"model\.type 'test_identify_linear_spring' "
+                                          r"\(model\.mass, model\.stiffness\)"):
+        parse_identify(load_config(raw))
+    fit = identify({**raw, "identify": {"params": ["model.mass"], "steps": 2}},
+                   with_sensitivity=False)
+    assert np.isnan(fit.true["model.mass"]) and np.isnan(fit.relative_error("model.mass"))
+    ax = fit.plot(ax=None).axes[1]
+    assert "no plant value" in ax.get_legend().get_texts()[0].get_text()

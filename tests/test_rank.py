@@ -248,3 +248,76 @@ def test_rank_refuses_a_form_that_cannot_model_the_plant():
         fpijax.rank(ARM2_SHORT, forms=["duffing"])
     with pytest.raises(ConfigError, match=r"rank steps the plant's own parameters"):
         fpijax.rank({**ARM2_SHORT, "model": {"type": "arm2_no_coriolis"}})
+
+
+def test_cli_rank_takes_forms(tmp_path, capsys):
+    """--form NAME (repeatable) adds the form's row to the printed table and the files."""
+    import fpijax.cli
+
+    config = tmp_path / "arm2.yaml"
+    config.write_text("name: arm2_short\nplant: {type: arm2}\nsimulation: {t_end: 2.0}\n")
+    out = tmp_path / "rank"
+    argv = ["rank", str(config), "--form", "arm2_no_coriolis", "--out", str(out)]
+    assert fpijax.cli.main(argv) == 0
+    text = capsys.readouterr().out
+    assert "and 1 model form" in text.splitlines()[0]
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("model.type=arm2_no_coriolis ")]
+    assert "(form)" in line
+    data = json.loads((out / "rank.json").read_text())
+    assert [r["form"] for r in data["rows"]].count(True) == 1
+
+
+def test_cli_rank_refuses_a_form_that_cannot_model_the_plant(tmp_path, capsys):
+    import fpijax.cli
+
+    out = tmp_path / "rank"
+    argv = ["rank", "sweeps/arm2.yaml", "--form", "duffing", "--out", str(out)]
+    assert fpijax.cli.main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    (line,) = captured.err.splitlines()  # one line, no traceback
+    assert line.startswith("fpijax: error: --form: got 'duffing'; allowed: ")
+    assert "arm2_no_coriolis" in line and line.endswith("can model plant.type 'arm2')")
+    assert not out.exists()
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", "rank", "sweeps/exact.yaml", "--form", "arm2",
+         "--out", str(out)], capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "fpijax: error: --form: got 'arm2'; allowed: none: no other plant type can model "
+        "plant.type 'two_mass'"]
+
+
+def test_the_result_protocol(tmp_path, paper):
+    from fpijax._result import Result
+
+    assert isinstance(paper, Result)
+    data = paper.to_dict()
+    assert json.loads(json.dumps(data, allow_nan=False)) == data  # plain JSON-able data
+    top, bottom = paper.plot()
+    assert len(top.patches) == len(STEPS) * len(paper.rows)
+    assert [t.get_text().split("\n")[0] for t in bottom.get_xticklabels()] == [
+        r.key.removeprefix("plant.") for r in paper.rows]
+    out = paper.save(tmp_path / "protocol")
+    assert json.loads((out / "rank.json").read_text()) == data
+    assert (out / "rank.csv").read_text() == paper.csv()
+    assert (out / "rank.png").stat().st_size > 10_000
+
+
+def test_the_analyses_draw_no_figure_themselves():
+    """Their figures are fpijax.plots' (registered with draw): analysis/ imports neither
+    matplotlib nor plots, anywhere in a module."""
+    import ast
+    from pathlib import Path
+
+    for path in (Path(fpijax.__file__).parent / "analysis").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for name in names:
+                assert not name.startswith(("matplotlib", "fpijax.plots")), (path.name, name)

@@ -328,3 +328,61 @@ def test_cli_sensitivity(tmp_path, capsys):
     assert main(argv) == 2  # refuses to overwrite without --force
     assert "--force" in capsys.readouterr().err
     assert main([*argv, "--force"]) == 0
+
+
+# ---------------------------------------------------------------------------------------
+# A model form (SPEC §9.2): the floor is the model controlling itself
+# ---------------------------------------------------------------------------------------
+
+ARM2_FORM = {"plant": {"type": "arm2"}, "model": {"type": "arm2_no_coriolis", "m2": 1.1},
+             "simulation": {"t_end": 0.3}}
+
+
+def _form_floor_run(m2: float) -> dict:
+    """The model controlling itself, run directly: arm2_no_coriolis as its own plant."""
+    return fpijax.run({"plant": {"type": "arm2_no_coriolis", "m2": m2}, "model": {"m2": m2},
+                       "simulation": ARM2_FORM["simulation"]}).summary
+
+
+def test_a_model_form_reads_against_the_model_controlling_itself():
+    keys = ["plant.m2", "model.m2"]
+    result = S.sensitivity(ARM2_FORM, keys=keys, summaries=["sigma_d_rms"])
+    floor = _form_floor_run(1.1)["sigma_d_rms"]
+    assert result.floor["sigma_d_rms"] == pytest.approx(floor, rel=1e-9)
+    point = fpijax.run(ARM2_FORM).summary
+    assert result.values["sigma_d_rms"] == pytest.approx(point["sigma_d_rms"], rel=1e-9)
+    # plant.m2: the floor's plant is the model, so it does not move.
+    d = result.d_ratio["sigma_d_rms"]
+    assert d["plant.m2"] == pytest.approx(result.effect["sigma_d_rms"]["plant.m2"] / floor,
+                                          rel=1e-12)
+    # model.m2 moves both: central differences of the ratio over separate runs.
+    h, ratios = 1e-5, []
+    for sign in (1.0, -1.0):
+        m2 = 1.1 * np.exp(sign * h)
+        alone = fpijax.run(ARM2_FORM, **{"model.m2": m2}).summary["sigma_d_rms"]
+        ratios.append(alone / _form_floor_run(m2)["sigma_d_rms"])
+    assert d["model.m2"] == pytest.approx((ratios[0] - ratios[1]) / (2 * h), rel=1e-4)
+
+
+# ---------------------------------------------------------------------------------------
+# The result protocol
+# ---------------------------------------------------------------------------------------
+
+
+BOOKKEEPING = ("fpijax-", ".fpijax")  # the result directory's listing and lock
+
+
+def test_the_result_protocol(tmp_path, point):
+    from fpijax._result import Result
+
+    _, result, _ = point
+    assert isinstance(result, Result)
+    data = result.to_dict()
+    assert json.loads(json.dumps(data, allow_nan=False)) == data  # plain JSON-able data
+    assert result.table().startswith("rank")
+    fig = result.plot()
+    assert len(fig.axes) == len(result.names)
+    out = result.save(tmp_path / "protocol")
+    assert json.loads((out / "sensitivity.json").read_text()) == data
+    written = sorted(p.name for p in out.iterdir() if not p.name.startswith(BOOKKEEPING))
+    assert written == ["sensitivity.json", "sensitivity.png"]
