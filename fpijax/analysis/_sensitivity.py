@@ -209,7 +209,8 @@ def form_floor_tangents(keys: Sequence[str], inner: Sequence[str], J_floor: np.n
     out = np.zeros((J_floor.shape[0], len(keys)))
     for j, key in enumerate(keys):
         section, name = key.split(".", 1)
-        if key not in inner:
+        # A plant.X of inner is the model's X (from model.X), never the plant's key.
+        if section == "plant" or key not in inner:
             continue
         out[:, j] = J_floor[:, inner.index(key)]
         if section == "model":
