@@ -301,7 +301,7 @@ def test_the_result_protocol(tmp_path, paper):
         r.key.removeprefix("plant.") for r in paper.rows]
     out = paper.save(tmp_path / "protocol")
     assert json.loads((out / "rank.json").read_text()) == data
-    assert (out / "rank.csv").read_text() == paper.csv()
+    assert (out / "rank.csv").read_bytes() == paper.csv().encode()  # csv's own \r\n
     assert (out / "rank.png").stat().st_size > 10_000
 
 
