@@ -30,6 +30,7 @@ from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant
 from fpijax._run_result import RunResult as RunResult
+from fpijax._simulate import simulate as simulate
 from fpijax._sweep_result import SweepResult as SweepResult
 from fpijax._version import __version__ as __version__
 from fpijax.analysis._gsa import GSAResult as GSAResult
@@ -50,4 +51,7 @@ from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names
 from fpijax.nominals import nominal_kinds as nominal_kinds
 from fpijax.plants import plant_types as plant_types
-from fpijax._simulate import simulate as simulate
+
+# isort: split
+# The figures of every result: fpijax.plots registers them with fpijax._result.draw.
+import fpijax.plots  # noqa: F401

@@ -1,5 +1,6 @@
-"""The package's shape: no import cycles, no private names taken across modules, plots that
-never import the engine, and plant declarations, config and CLI help free of JAX."""
+"""The package's shape: imports go down the layers, no import cycles, no private names taken
+across modules, and plant declarations, config and CLI help free of JAX (the plots' imports:
+tests/test_plots.py)."""
 
 import ast
 import subprocess
@@ -153,15 +154,6 @@ def test_the_layer_check_finds_planted_upward_imports():
 
 def test_the_cycle_finder_finds_a_planted_cycle():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
-
-
-def test_plots_never_import_the_engine():
-    edges, _ = import_graph()
-    engine = ("fpijax._loop", "fpijax._cycle", "fpijax._lie", "fpijax._params", "fpijax.batch",
-              "fpijax.laws", "fpijax.batch._run", "fpijax.analysis")
-    for mod, targets in edges.items():
-        if mod.startswith("fpijax.plots"):
-            assert not [t for t in targets if t.startswith(engine)], mod
 
 
 def test_declarations_config_and_help_import_no_jax():

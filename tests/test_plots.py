@@ -511,10 +511,11 @@ def test_pretty_unit():
 
 def test_plots_never_import_the_engine():
     # The figures read results, declarations and units; the result protocol is how they
-    # are registered. Nothing that simulates.
+    # are registered (the analyses' result classes live in their analysis modules). Nothing
+    # that simulates: no core loop, no batch.
     allowed = (
         "fpijax.plots", "fpijax._names", "fpijax._plant", "fpijax.plants", "fpijax._units",
-        "fpijax._result", "fpijax._run_result", "fpijax._sweep_result",
+        "fpijax._result", "fpijax._run_result", "fpijax._sweep_result", "fpijax.analysis",
     )
     for path in PLOTS.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):

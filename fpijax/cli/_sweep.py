@@ -214,7 +214,8 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             f"process 0 writes {out}/"
         )
         return 0
-    from fpijax.io._results import save_sweep, summary_unit
+    from fpijax._units import summary_unit
+    from fpijax.io._results import save_sweep
 
     print(f"writing {out}/ (summary, manifest, maps)...", flush=True)
     save_sweep(result, out, force=True, keep=("chunks",))  # chunks go only once merged
