@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from fpijax._errors import ConfigError
+from fpijax._errors import ConfigError, refuse
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._names import RATIO_NAMES, REAL_SUMMARIES
 from fpijax._result import Result, draw, write
@@ -147,9 +147,6 @@ class GSASpec:
         }
 
 
-def _refuse(key, value, allowed):
-    raise ConfigError(f"gsa.{key}: got {value!r}; allowed: {allowed}")
-
 
 def _integer(key, value, lo, hi=None):
     if isinstance(value, float) and value.is_integer():
@@ -160,7 +157,7 @@ def _integer(key, value, lo, hi=None):
         or value < lo
         or (hi is not None and value > hi)
     ):
-        _refuse(key, value, f"an integer >= {lo}" + (f" and <= {hi}" if hi else ""))
+        refuse(f"gsa.{key}", value, f"an integer >= {lo}" + (f" and <= {hi}" if hi else ""))
     return value
 
 
@@ -173,10 +170,10 @@ def _pair(key, value):
             for v in value
         )
     ):
-        _refuse(key, value, "[low, high], two finite numbers")
+        refuse(f"gsa.{key}", value, "[low, high], two finite numbers")
     lo, hi = map(float, value)
     if not lo < hi:
-        _refuse(key, value, "[low, high] with low < high")
+        refuse(f"gsa.{key}", value, "[low, high] with low < high")
     return lo, hi
 
 
@@ -189,14 +186,16 @@ def _bounds(config: Config, key: Any, spec: Any) -> tuple[float, float]:
         or len(spec) != 1
         or next(iter(spec)) not in ("relative", "range")
     ):
-        _refuse(where, spec, "{relative: [low factor, high factor]} or {range: [low, high]}")
+        refuse(
+            f"gsa.{where}", spec, "{relative: [low factor, high factor]} or {range: [low, high]}"
+        )
     form, value = next(iter(spec.items()))
     lo, hi = _pair(f"{where}.{form}", value)
     if form == "relative":
         base = float(config.get(key))
         if base == 0.0:
-            _refuse(
-                where,
+            refuse(
+                f"gsa.{where}",
                 spec,
                 f"range: [low, high]; {key} is 0 in this config, so a "
                 "relative range would be empty",
@@ -221,8 +220,8 @@ def parse_gsa(config: Config) -> GSASpec:
     refuse_unknown_keys("gsa", raw, FIELDS)
     params = raw.get("params")
     if not isinstance(params, Mapping) or len(params) < 2:
-        _refuse(
-            "params",
+        refuse(
+            "gsa.params",
             params,
             "a mapping of at least two keys to their ranges, e.g. "
             "{plant.m1: {relative: [0.7, 1.3]}, plant.b1: {range: [0.0, 0.3]}}",
@@ -230,12 +229,12 @@ def parse_gsa(config: Config) -> GSASpec:
     bounds = {str(k): _bounds(config, k, v) for k, v in params.items()}
     method = raw.get("method", "sobol")
     if method not in METHODS:
-        _refuse("method", method, ", ".join(METHODS))
+        refuse("gsa.method", method, ", ".join(METHODS))
     default_samples = 1024 if method == "sobol" else 64
     samples = _integer("samples", raw.get("samples", default_samples), 2, 2**20)
     if method == "sobol" and samples & (samples - 1):
-        _refuse(
-            "samples",
+        refuse(
+            "gsa.samples",
             samples,
             "a power of 2 for Sobol (its sequence is balanced only then), e.g. 256, 512, 1024",
         )
@@ -243,20 +242,20 @@ def parse_gsa(config: Config) -> GSASpec:
     if isinstance(outputs, str):
         outputs = [outputs]
     if not isinstance(outputs, list) or not outputs or any(o not in OUTPUTS for o in outputs):
-        _refuse("outputs", outputs, "a list of summaries from " + ", ".join(OUTPUTS))
+        refuse("gsa.outputs", outputs, "a list of summaries from " + ", ".join(OUTPUTS))
     confidence = raw.get("confidence", 0.95)
     if (
         isinstance(confidence, bool)
         or not isinstance(confidence, (int, float))
         or not (0 < confidence < 1)
     ):
-        _refuse("confidence", confidence, "a number in (0, 1), e.g. 0.95")
+        refuse("gsa.confidence", confidence, "a number in (0, 1), e.g. 0.95")
     second = raw.get("second_order", False)
     if not isinstance(second, bool):
-        _refuse("second_order", second, "true or false")
+        refuse("gsa.second_order", second, "true or false")
     levels = _integer("levels", raw.get("levels", 4), 2, 100)
     if levels % 2:
-        _refuse("levels", levels, "an even integer >= 2 (Morris)")
+        refuse("gsa.levels", levels, "an even integer >= 2 (Morris)")
     return GSASpec(
         bounds=bounds,
         method=method,

@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from fpijax._errors import ConfigError
+from fpijax._errors import ConfigError, refuse
 from fpijax._jsonio import close_figure, json_ready
 from fpijax._precision import enable_x64
 from fpijax._result import Result, draw, write
@@ -124,9 +124,6 @@ def loss_doc(loss: str, plant) -> str:
     return f"mean {_LOSS_SYMBOL[loss]}²" + (f" ({unit})" if unit else "")
 
 
-def _refuse(key, value, allowed):
-    raise ConfigError(f"identify.{key}: got {value!r}; allowed: {allowed}")
-
 
 def _positive_number(key, value):
     if (
@@ -134,7 +131,7 @@ def _positive_number(key, value):
         or not isinstance(value, (int, float))
         or not (math.isfinite(value) and value > 0)
     ):
-        _refuse(key, value, "a number > 0")
+        refuse(f"identify.{key}", value, "a number > 0")
     return float(value)
 
 
@@ -152,7 +149,9 @@ def parse_identify(config: Config) -> IdentifySpec:
     if isinstance(keys, str):
         keys = [keys]
     if not isinstance(keys, list) or not keys:
-        _refuse("params", keys, "a non-empty list of model.* keys, e.g. [model.m2, model.k1]")
+        refuse(
+            "identify.params", keys, "a non-empty list of model.* keys, e.g. [model.m2, model.k1]"
+        )
     plant, model = config.plant_type, config.model_type
     owner = f"plant.type {plant.name!r}" if model is plant else f"model.type {model.name!r}"
     allowed = (
@@ -163,7 +162,7 @@ def parse_identify(config: Config) -> IdentifySpec:
     seen = []
     for key in keys:
         if not isinstance(key, str) or not key.startswith("model."):
-            _refuse("params", key, allowed)
+            refuse("identify.params", key, allowed)
         name = key.split(".", 1)[1]
         if field_of(key, config) is None:
             if name in model.params and model.params[name].plant_only:
@@ -172,25 +171,27 @@ def parse_identify(config: Config) -> IdentifySpec:
                     f"{model.name} has no {name}: it exists in the exact plant only "
                     f"(plant.{name}); allowed: {allowed}"
                 )
-            _refuse("params", key, allowed)
+            refuse("identify.params", key, allowed)
         if key in seen:
-            _refuse("params", keys, "each key once")
+            refuse("identify.params", keys, "each key once")
         seen.append(key)
     spec = dict(DEFAULTS)
     spec.update({k: v for k, v in raw.items() if k != "params"})
     if spec["loss"] not in LOSSES:
-        _refuse("loss", spec["loss"], ", ".join(f"{k} ({loss_doc(k, plant)})" for k in LOSSES))
+        refuse(
+            "identify.loss", spec["loss"], ", ".join(f"{k} ({loss_doc(k, plant)})" for k in LOSSES)
+        )
     if spec["optimizer"] not in OPTIMIZERS:
-        _refuse("optimizer", spec["optimizer"], ", ".join(OPTIMIZERS) + " (optax)")
+        refuse("identify.optimizer", spec["optimizer"], ", ".join(OPTIMIZERS) + " (optax)")
     steps = spec["steps"]
     if isinstance(steps, float) and steps.is_integer():
         steps = int(steps)
     if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 100_000:
-        _refuse("steps", spec["steps"], "an integer from 1 to 100000")
+        refuse("identify.steps", spec["steps"], "an integer from 1 to 100000")
     for key in ("learning_rate", "eps", "threshold"):
         spec[key] = _positive_number(key, spec[key])
     if not isinstance(spec["log"], bool):
-        _refuse("log", spec["log"], "true or false")
+        refuse("identify.log", spec["log"], "true or false")
     out = IdentifySpec(
         params=tuple(seen),
         loss=spec["loss"],
@@ -453,7 +454,8 @@ def identify(
     import optax
 
     from fpijax._params import from_config
-    from fpijax.analysis._sensitivity import StepProgress, compiled, say
+    from fpijax.analysis._sensitivity import compiled, say
+    from fpijax.batch._progress import Progress
 
     t0 = time.perf_counter()
     params, static = from_config(cfg)
@@ -508,7 +510,7 @@ def identify(
     state = opt.init(jnp.asarray(x))
     history = [_entry(0, loss, keys, to_values(x))]
     stopped = None
-    bar = StepProgress(spec.steps, "identify", progress)
+    bar = Progress(spec.steps, "identify", unit="steps", enabled=progress, bar_unit="step")
     for step in range(1, spec.steps + 1):
         if not np.all(np.isfinite(g)):
             stopped = f"non-finite gradient at step {step - 1}"
@@ -530,7 +532,7 @@ def identify(
             break
         x, loss, g = x_new, loss_new, g_new
         history.append(_entry(step, loss, keys, to_values(x)))
-        bar.update(step, f"loss {loss:.3e}")
+        bar.set(step, f"loss {loss:.3e}")
     bar.close()
     fit_seconds = time.perf_counter() - t1
     say(progress, f"identify: fit {fit_seconds:.1f} s, loss {loss:.4e}")

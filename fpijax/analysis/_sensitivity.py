@@ -264,43 +264,6 @@ def say(progress: bool, text: str, end: str = "\n") -> None:
         print(text, end=end, file=sys.stderr, flush=True)
 
 
-class StepProgress:
-    """Progress over ``total`` steps on stderr: a tqdm bar on a terminal; without one (a
-    pipe, a log file, CI) a line every ``every`` seconds and at the end, with the steps
-    done, the rate and the time left. Disabled, it prints nothing."""
-
-    def __init__(self, total: int, label: str, enabled: bool, every: float = 5.0):
-        self.total, self.label, self.every = total, label, every
-        self.enabled = enabled
-        self.start = self.last = time.perf_counter()
-        self.bar = None
-        if enabled and sys.stderr.isatty():
-            from tqdm.auto import tqdm
-
-            self.bar = tqdm(total=total, desc=label, unit="step", dynamic_ncols=True)
-
-    def update(self, done: int, note: str = "") -> None:
-        if not self.enabled:
-            return
-        if self.bar is not None:
-            self.bar.n = done
-            self.bar.set_postfix_str(note, refresh=True)
-            return
-        now = time.perf_counter()
-        if now - self.last < self.every and done < self.total:
-            return
-        self.last = now
-        elapsed = now - self.start
-        rate = done / elapsed if elapsed > 0 else float("inf")
-        left = (self.total - done) / rate if rate > 0 else float("inf")
-        line = f"{self.label}: {done}/{self.total} steps, {rate:.3g} steps/s, {left:.0f} s left"
-        say(True, line + (f", {note}" if note else ""))
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def jacobian(
     config: Config,
     keys: Sequence[str],
