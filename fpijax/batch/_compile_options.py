@@ -2,7 +2,7 @@
 
 On a CPU with AVX-512 (``avx512f`` among the flags of /proc/cpuinfo) XLA's CPU backend still
 prefers 256-bit vectors unless told otherwise; ``xla_cpu_prefer_vector_width`` 512 lets the
-loop fill 8 float64 lanes (issue 18; the speed-up is in docs/notes/perf-exec.md). Elsewhere
+loop fill 8 float64 lanes (issue 18; the speed-up is in docs/notes/perf.md). Elsewhere
 (AVX2, Arm) no option is set: the program is XLA's default.
 
 The options go to each compile of fpijax's own programs

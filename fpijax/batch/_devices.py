@@ -7,7 +7,7 @@ many CPU devices. Their count (``jax_num_cpu_devices``) must be set before JAX s
 backends; the entry points call :func:`request_cpu_devices` first thing.
 
 The default is one CPU device per core, the fastest count measured
-(docs/notes/perf-exec.md).
+(docs/notes/perf.md).
 
 Under ``jax.distributed`` (several processes) the count is per process, and the ``points``
 mesh spans the devices of all processes (:mod:`fpijax.batch._distributed`).

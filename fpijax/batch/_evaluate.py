@@ -254,7 +254,7 @@ def evaluate_points(
     # Each device's share is padded to a multiple of LANES, so that every layout (devices,
     # batch size, processes, resume history) runs one code path: XLA's CPU code for a share
     # of 1 point, or a remainder loop, rounds differently from its vector loop
-    # (docs/notes/perf-exec.md), and a point must not depend on its layout.
+    # (docs/notes/perf.md), and a point must not depend on its layout.
     batch = mesh.size * LANES * math.ceil(chunk / (mesh.size * LANES))
     ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
     pending = [r for r in ranges if r not in done]

@@ -1,7 +1,7 @@
 """The key of a compiled sweep program in fpijax's executable cache: what determines it.
 
 JAX's persistent cache keys on the lowered module, so it answers only after tracing and
-lowering (docs/notes/perf-exec.md gives their share of a cached compile). This key is made
+lowering (docs/notes/perf.md gives their share of a cached compile). This key is made
 of what determines the program instead, so a hit skips both:
 
 - the bytes of every source file of the fpijax package (any edit misses);

@@ -13,7 +13,7 @@ from fpijax._errors import ConfigError
 from fpijax.config._config import Config
 from fpijax.config._resources import estimate_disk, estimate_memory
 
-# Cycles per second measured on a 2-core machine (see docs/notes/perf-cli.md); a plant not
+# Cycles per second measured on a 2-core machine (see docs/notes/perf.md); a plant not
 # listed gets the slowest.
 SWEEP_CYCLES_PER_SECOND = {"two_mass": 9e6, "duffing": 1.5e7, "arm2": 9e5, "bergman": 1e7}
 RUN_CYCLES_PER_SECOND = {"two_mass": 3e4, "duffing": 6e4, "arm2": 1.3e4, "bergman": 3e4}
