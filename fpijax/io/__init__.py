@@ -5,7 +5,7 @@ One concept per module, from the bottom up (a module imports only the ones above
 - ``_safe_paths``: descriptor-relative opening and walking; no link followed below a root.
 - ``_os_errors``: operating-system errors in words (a full disk, a read-only file system).
 - ``_temporaries``: the temporary names of atomic writes.
-- ``_registry``: the result directories this process holds, and finding the one that holds a path.
+- ``_held_claims``: the result directories this process holds, and finding the one that holds a path.
 - ``_reading``: what is at a name, what a folder holds, a file's bytes (no link followed).
 - ``_lock``: the directory lock (a flock) and the record of its holder.
 - ``_listing``: the listing of what fpijax wrote, appended before each write.

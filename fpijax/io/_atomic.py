@@ -29,9 +29,9 @@ from fpijax._errors import ResultsError
 from fpijax._filekind import file_kind
 from fpijax._jsonio import json_default
 from fpijax._yaml import dumps
+from fpijax.io._held_claims import Claim, located
 from fpijax.io._listing import BOOKKEEPING, append_records
 from fpijax.io._os_errors import write_failure
-from fpijax.io._registry import Claim, located
 from fpijax.io._safe_paths import foreign, lstat_at, open_folder, walk
 from fpijax.io._temporaries import new_temporary
 

@@ -20,10 +20,10 @@ import os
 from pathlib import Path
 
 from fpijax._errors import ResultsError
+from fpijax.io._held_claims import Claim, find_claim, held, held_claims, hold, let_go
 from fpijax.io._listing import append_records, finish_listing
 from fpijax.io._lock import LOCK, take_lock
 from fpijax.io._os_errors import os_reason
-from fpijax.io._registry import Claim, find_claim, held, held_claims, hold, let_go
 from fpijax.io._safe_paths import lstat_at, open_root, rel_parts, walk
 from fpijax.io._targets import checked_path, missing_folders
 

@@ -28,9 +28,9 @@ import numpy as np
 from fpijax._errors import DirectoryWarning, ResultsError, describe
 from fpijax._filekind import file_kind
 from fpijax.io._claim import claim, release
+from fpijax.io._held_claims import held
 from fpijax.io._listing import LISTING, Listing, append_records, entries_at, read_listing_at
 from fpijax.io._reading import entries_text, entry_kind, list_folder
-from fpijax.io._registry import held
 from fpijax.io._removal import plan_removal, remove_steps
 from fpijax.io._safe_paths import check_own_file, exists_at, foreign, lstat_at, open_root
 from fpijax.io._temporaries import TEMPORARY

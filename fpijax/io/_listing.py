@@ -23,9 +23,9 @@ from typing import Any
 
 from fpijax._errors import ResultsError
 from fpijax._filekind import file_kind
+from fpijax.io._held_claims import Claim, located
 from fpijax.io._lock import LOCK, holder_record
 from fpijax.io._os_errors import write_failure
-from fpijax.io._registry import Claim, located
 from fpijax.io._safe_paths import (
     CLOEXEC,
     NONBLOCK,

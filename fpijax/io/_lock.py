@@ -23,8 +23,8 @@ import warnings
 from pathlib import Path
 
 from fpijax._errors import DirectoryWarning, ResultsError
+from fpijax.io._held_claims import held
 from fpijax.io._os_errors import os_reason, write_failure
-from fpijax.io._registry import held
 from fpijax.io._safe_paths import CLOEXEC, NONBLOCK, foreign, lstat_at, open_own_file, open_root
 
 LOCK = ".fpijax.lock"

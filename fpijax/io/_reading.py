@@ -16,7 +16,7 @@ from pathlib import Path
 
 from fpijax._errors import ResultsError
 from fpijax._filekind import file_kind
-from fpijax.io._registry import located
+from fpijax.io._held_claims import located
 from fpijax.io._safe_paths import CLOEXEC, NONBLOCK, foreign, lstat_at, walk
 
 

@@ -20,10 +20,10 @@ from pathlib import Path
 
 from fpijax._errors import DirectoryWarning, ResultsError
 from fpijax._filekind import file_kind
+from fpijax.io._held_claims import find_claim, located
 from fpijax.io._listing import LISTING, read_listing_at
 from fpijax.io._lock import LOCK, is_locked_at
 from fpijax.io._reading import entries_text, entry_kind, list_folder
-from fpijax.io._registry import find_claim, located
 from fpijax.io._safe_paths import foreign, lstat_at, rel_parts, walk
 from fpijax.io._temporaries import TEMPORARY
 
