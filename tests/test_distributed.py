@@ -259,12 +259,14 @@ def assert_clean_stop(code, err):
 
 @pytest.mark.parametrize("victim", [1, 0], ids=["worker-killed", "coordinator-killed"])
 def test_a_killed_process_stops_the_other_with_a_message(tmp_path, victim):
-    env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache"), PEER_TIMEOUT_ENV: "20"}
+    # A peer timeout far past the 120 s hang bound of hit_after_first_chunk: a survivor that
+    # waited for the watch would time out there, so "at once" reads no clock.
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache"), PEER_TIMEOUT_ENV: "600"}
     out = tmp_path / "two"
-    code, err, seconds = hit_after_first_chunk(out, env, victim, signal.SIGKILL)
+    code, err, _ = hit_after_first_chunk(out, env, victim, signal.SIGKILL)
     assert_clean_stop(code, err)
     assert "a computation shared with the other processes failed" in err
-    assert seconds < 20  # the shared computation fails at once: no waiting for the timeout
+    assert "has not answered" not in err, err  # the failed computation stopped it, not the watch
     assert (out / "chunks" / "plan.json").exists() and not (out / "manifest.json").exists()
     if victim == 0:
         return
@@ -301,13 +303,14 @@ def test_a_silent_or_interrupted_process_stops_the_other_within_the_peer_timeout
     out = tmp_path / "two"
     code, err, seconds = hit_after_first_chunk(out, env, 1, signum)
     assert_clean_stop(code, err)
+    # No upper wall time: hit_after_first_chunk's 120 s is the hang bound.
     if signum == signal.SIGSTOP:
         assert any(w in err for w in words), err  # the watch, not a failed computation
-        assert 3.5 < seconds < 4 + 10, seconds
+        # The watch waits its 4 s (less one heartbeat): a lower bound load cannot break.
+        assert seconds > 3.5, seconds
     else:
         # The interrupted process says why (or its end breaks the shared computation).
         assert words[0] in err or "a computation shared" in err, err
-        assert seconds < 4 + 10, seconds
     assert (out / "chunks" / "plan.json").exists()
 
 

@@ -284,7 +284,7 @@ def test_of_writers_started_at_once_exactly_one_proceeds(tmp_path):
 
 def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path):
     out = tmp_path / "held"
-    p = _holder(out, 30)
+    p = _holder(out, 300)  # killed below: 300 s only makes a waiting refusal unmistakable
     try:
         assert p.stdout.readline().strip() == "held"
         assert f"pid {p.pid}" in lock_holder(out)
@@ -292,8 +292,8 @@ def test_a_second_writer_is_refused_at_once_naming_the_holder(tmp_path):
         with pytest.raises(ResultsError, match=f"pid {p.pid} on .*fpijax sweep.*running"):
             prepare_directory(out, True)
         # "At once" means no waiting for the lock (LOCK_NB); a test asserts no wall time
-        # (issue 19 item 6), only that the refusal does not hang until the holder ends (30 s).
-        assert time.perf_counter() - t0 < 30
+        # (issue 19 item 6), only that the refusal does not hang until the holder ends.
+        assert time.perf_counter() - t0 < 300
     finally:
         p.kill()
         p.wait()

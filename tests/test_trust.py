@@ -222,9 +222,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def processes(tmp_path, per_process, port=None, bound=45):
+def processes(tmp_path, per_process, port=None, bound=300):
     """Start one CLI process per entry of ``per_process`` (process id, process count, extra
-    args) on one coordinator; return [(exit code, stderr, seconds)], all killed by ``bound``."""
+    args) on one coordinator; return [(exit code, stderr, seconds)]. ``bound`` (s) is a hang
+    bound, not a speed: a process still running then fails the test (TimeoutExpired)."""
     import time
 
     _, env = environment(tmp_path)
@@ -259,30 +260,27 @@ def processes(tmp_path, per_process, port=None, bound=45):
 
 def test_processes_with_different_configs_stop(tmp_path):
     ends = processes(tmp_path, [(0, 2, []), (1, 2, ["--set", "plant.m1=1.5"])])
-    for code, err, seconds in ends:
+    for code, err, _ in ends:
         assert code == 2 and "config hash" in err and "Traceback" not in err, err
-        assert "--set overrides" in err and seconds < 30, (seconds, err)
+        assert "--set overrides" in err, err
     assert not (tmp_path / "out" / "summary.npz").exists()
 
 
 def test_a_duplicate_process_id_stops_both(tmp_path):
     ends = processes(tmp_path, [(0, 2, []), (0, 2, [])])
-    for code, err, seconds in ends:
+    for code, err, _ in ends:
         assert code == 2 and "two processes were started with --process-id 0" in err, err
-        assert seconds < 30, seconds
 
 
 def test_a_wrong_process_count_stops_both(tmp_path):
     ends = processes(tmp_path, [(0, 2, []), (1, 3, [])])
-    for code, err, seconds in ends:
+    for code, err, _ in ends:
         assert code == 2 and "--num-processes 3, process 0 with 2" in err, err
-        assert seconds < 30, seconds
 
 
 def test_a_missing_process_ends_the_wait(tmp_path):
-    ((code, err, seconds),) = processes(tmp_path, [(0, 2, [])])
+    ((code, err, _),) = processes(tmp_path, [(0, 2, [])])
     assert code == 2 and "for process(es) 1 of 2, which did not come" in err, err
-    assert seconds < 30, seconds
 
 
 def test_a_taken_coordinator_port_stops_both(tmp_path):
@@ -292,9 +290,9 @@ def test_a_taken_coordinator_port_stops_both(tmp_path):
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         ends = processes(tmp_path, [(0, 2, []), (1, 2, [])], port=taken.getsockname()[1])
-    (c0, e0, s0), (c1, e1, s1) = ends
-    assert c0 == 2 and "is taken on this host" in e0 and s0 < 30, (s0, e0)
-    assert c1 == 2 and "no fpijax process 0 answered" in e1 and s1 < 30, (s1, e1)
+    (c0, e0, _), (c1, e1, _) = ends
+    assert c0 == 2 and "is taken on this host" in e0, e0
+    assert c1 == 2 and "no fpijax process 0 answered" in e1, e1
 
 
 def test_each_fact_is_compared_and_named():
