@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from fpijax.batch._cache import cache_dir
 
@@ -70,6 +71,7 @@ def exe_entries(cache):
     return sorted(p.name for p in cache.glob("fpijax-exe-*"))
 
 
+@pytest.mark.slow  # test_second_run_loads_the_executable_from_the_cache is the unmarked cache test.
 def test_executable_entries_follow_the_program_not_the_values(tmp_path):
     """fpijax's own entry (the serialised executable, which skips tracing and lowering) is
     keyed on what makes the program: another parameter value reuses it and computes with

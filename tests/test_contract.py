@@ -141,6 +141,7 @@ def test_two_mass_closed_forms_equal_autodiff(friction):
         np.testing.assert_allclose(slope, closed.chain_slope(params.plant), rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.slow  # test_two_mass_closed_forms_equal_autodiff compares the same paths, unmarked.
 def test_two_mass_run_is_the_same_on_the_closed_form_and_autodiff_paths():
     from fpijax._loop import closed_loop_jit
     from fpijax._params import from_config

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from test_cache import exe_entries
 
 CODE = """
@@ -90,6 +91,7 @@ np.savez(sys.argv[3], **r.summary)
 """
 
 
+@pytest.mark.slow  # test_cache.py's JAX-cache entry test is unmarked.
 def test_a_binary_that_jax_cache_loaded_is_not_stored(tmp_path):
     """With an entry of JAX's for the program (one an older fpijax wrote) and none of
     fpijax's, the compile comes from JAX's cache; re-serialised, such a binary fails to run

@@ -455,6 +455,7 @@ def test_check_mutated_yaml_files(data):
     _check(data)
 
 
+@pytest.mark.slow  # test_check_mutated_configs is the unmarked fuzz.
 @_profile(16, 150)
 @given(mutations(run=True))
 def test_run_mutated_configs_on_tiny_horizons(case):

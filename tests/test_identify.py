@@ -160,6 +160,7 @@ def test_no_identify_section():
         identify(None)
 
 
+@pytest.mark.slow  # the in-process identify tests are unmarked.
 def test_cli_identify(tmp_path, capsys):
     main = fpijax.cli.main
     out = tmp_path / "cli"

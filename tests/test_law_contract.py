@@ -161,6 +161,7 @@ def layout_cases():
     return out
 
 
+@pytest.mark.slow  # test_devices.py holds 1 = 2 devices for the default law and design.
 def test_one_and_two_devices_give_the_same_bits(tmp_path):
     got = {}
     for devices in (1, 2):

@@ -189,6 +189,7 @@ EP_MODULE = textwrap.dedent(
 )
 
 
+@pytest.mark.slow  # test_extender_package.py selects installed plug-ins from YAML, unmarked.
 def test_an_installed_law_and_kinematic_are_selected_and_swept_from_yaml(tmp_path,
                                                                         monkeypatch):
     site = tmp_path / "site"

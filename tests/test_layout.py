@@ -151,6 +151,7 @@ ARM2_ARGS = [
 ]
 
 
+@pytest.mark.slow  # test_distributed.py's two processes (two_mass) are unmarked.
 def test_two_processes_give_one_process_bits_for_arm2(tmp_path):
     """One process on one device against two processes of one device each (gathered over
     TCP), each run with its own executable cache, so each compiles for itself."""

@@ -188,6 +188,7 @@ def layouts(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow  # test_devices.py holds 1 = 2 devices for the default nominal.
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_sweep_gives_the_same_bits_on_1_and_2_devices(layouts, case):
     want = layouts[1][case, 4096]

@@ -13,6 +13,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 from helpers import fake_distribution
 
 NOMINAL_MODULE = textwrap.dedent(
@@ -39,6 +40,7 @@ def install(root):
                       "[fpijax.nominals]\nep_chirp = ep_nominals:CHIRP\n")
 
 
+@pytest.mark.slow  # test_extender_package.py selects installed plug-ins from YAML, unmarked.
 def test_an_installed_nominal_is_selected_from_yaml_by_the_cli(tmp_path):
     site = tmp_path / "site"
     site.mkdir()

@@ -225,6 +225,7 @@ def test_a_form_error_ranks_beside_the_parameters(arm2_forms):
     assert arm2_forms.to_dict()["rows"][keys.index(form.key)]["form"] is True
 
 
+@pytest.mark.slow  # test_a_form_error_ranks_beside_the_parameters is the unmarked form row.
 def test_a_form_errors_E_is_its_excess_over_the_form_controlling_itself(arm2_forms):
     form = row(arm2_forms, "model.type=arm2_no_coriolis")
     alone = fpijax.run(ARM2_SHORT, **{"model.type": "arm2_no_coriolis"}).summary
