@@ -223,6 +223,7 @@ def form_fit():
     return identify(FORM_FIT)
 
 
+@pytest.mark.slow  # a model form's fit (or floor): a second program
 def test_a_form_fit_reads_its_ranking_against_the_model_controlling_itself(form_fit):
     import fpijax
 
@@ -240,6 +241,7 @@ def test_a_form_fit_reads_its_ranking_against_the_model_controlling_itself(form_
     assert "floors of the model controlling itself" in form_fit.report()
 
 
+@pytest.mark.slow  # a model form's fit (or floor): a second program
 def test_the_result_protocol(tmp_path, form_fit):
     from fpijax._result import Result
 

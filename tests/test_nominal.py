@@ -220,7 +220,7 @@ def test_the_plant_offset_is_a_capability_of_the_declaration():
     """vdp adds two_mass's l2 because it declares uses_plant_offset, not by its name."""
     vdp = get_nominal("vdp")
     assert vdp.uses_plant_offset and not get_nominal("sine").uses_plant_offset
-    two_mass = fpijax._plant.get_plant("two_mass")
+    two_mass = fpijax.plants.get_plant("two_mass")
     p = load_config({}).plant
     pp = two_mass.param_type(*(jnp.asarray(p[k]) for k in two_mass.params))
     assert float(vdp.plant_offset(two_mass, pp)) == p["l2"]

@@ -344,6 +344,7 @@ def _form_floor_run(m2: float) -> dict:
                        "simulation": ARM2_FORM["simulation"]}).summary
 
 
+@pytest.mark.slow  # a model form's fit (or floor): a second program
 def test_a_model_form_reads_against_the_model_controlling_itself():
     keys = ["plant.m2", "model.m2"]
     result = S.sensitivity(ARM2_FORM, keys=keys, summaries=["sigma_d_rms"])

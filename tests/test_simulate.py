@@ -84,6 +84,7 @@ def test_a_user_law_under_the_sliding_design_equals_run():
     assert float(sim.params.controller.kinematic.sliding_K) == 100.0  # two_mass's preset
 
 
+@pytest.mark.slow  # a model form: two more programs (the form and its floor)
 def test_a_model_form_equals_run():
     sim = fpijax.simulate(arm2.PLANT, sine.NOMINAL, law=rotation.LAW,
                           kinematic=backstepping.KINEMATIC, model=arm2_no_coriolis.PLANT,
