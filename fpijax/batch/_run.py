@@ -30,6 +30,18 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     The plant doctor (:mod:`fpijax._doctor`) checks the declaration first: a plant that
     fails it, or an exact plant that cannot start, raises :class:`fpijax.PlantError`; an
     exact plant whose true relative order differs from the model's is a warning.
+
+    **Arguments:**
+
+    - `config`: a YAML path, a mapping, a :class:`~fpijax.Config` or None (the paper preset).
+    - `**overrides`: dotted keys (``section__key`` or ``**{"plant.m2": 2.0}``) and values.
+
+    **Returns:**
+
+    A :class:`~fpijax.RunResult`: ``summary`` (SPEC's summaries, the two ratios, floats in
+    the plant's units), ``traces`` (per cycle) and ``config``; ``table()``, ``plot()``,
+    ``save(out)``. Raises :class:`~fpijax.ConfigError` for a config it refuses (before any
+    computation). Switches on float64 for the process if it is off, and says so once.
     """
     config_source(config)  # issue 19: a ConfigError naming a bad argument, not a TypeError
     check_xla_flags()  # XLA would end the process on a flag it rejects: say so first

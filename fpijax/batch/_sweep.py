@@ -60,6 +60,22 @@ def sweep(
     Under ``jax.distributed`` (:func:`fpijax.batch._distributed.initialize`, before any JAX work)
     every process calls this with the same arguments; the chunks are sharded over the
     devices of all processes, and process 0 gets the complete result.
+
+    **Arguments:**
+
+    - `config`: a YAML path, a mapping or a :class:`~fpijax.Config` with a ``sweep:`` section.
+    - `batch_size`: points per chunk at most (chunks are balanced; memory grows with it).
+    - `progress`: a bar (terminal) or a line every few seconds (a log) on stderr.
+    - `devices`: devices to shard each chunk over (None: all; on CPU one per core).
+    - `store`: a chunk store that makes the sweep resumable (the CLI's ``--resume``).
+    - `**overrides`: dotted keys and values, as for :func:`fpijax.run`.
+
+    **Returns:**
+
+    A :class:`~fpijax.SweepResult`: ``summary`` (name → array over the grid's shape, with
+    ``diverged`` flagging a diverged point, never an exception), ``floor``, ``coords``,
+    ``sel(...)``, ``table()``, ``plot(name)``, ``save(out)``. Raises
+    :class:`~fpijax.ConfigError` for a config or grid it refuses, before any computation.
     """
     start = time.perf_counter()
     # Argument checks (issue 19): a ConfigError naming the argument, before anything runs.

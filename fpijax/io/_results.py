@@ -104,6 +104,14 @@ def load(path: str | Path):
     summary.npz, and its config is the mapping its manifest holds (a manifest naming a file
     instead is refused: nothing outside the directory is opened). A damaged or forged
     directory is a ResultsError that quotes no file's content.
+
+    **Arguments:**
+
+    - `path`: the result directory that ``fpijax run``, ``fpijax sweep`` or ``save`` wrote.
+
+    **Returns:**
+
+    A :class:`~fpijax.RunResult` or a :class:`~fpijax.SweepResult`, as it was saved.
     """
     path = _directory(path)
     if _kind(path, "manifest.json") is not None:
