@@ -12,8 +12,6 @@ from fpijax.cli._args import load_arguments, use_agg, warn_swept_overrides
 from fpijax.cli._guard import guard_resources
 from fpijax.cli._messages import error, warn
 
-CLIP_WORDS = {"overflow": "overflow (clipped cycles)", "overflow_q": "sigma_q clipped at D_q"}
-
 
 def _parse_trace_points(items, grid):
     """'plant.m2=0.5,plant.kc=1e4' → {axis name: value} for each item."""
@@ -214,7 +212,6 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
             f"process 0 writes {out}/"
         )
         return 0
-    from fpijax._units import summary_unit
     from fpijax.io._results import save_sweep
 
     print(f"writing {out}/ (summary, manifest, maps)...", flush=True)
@@ -231,48 +228,12 @@ def _sweep_processes(args, config, grid, out, store, open_store, trace_points) -
     )
     if m["resumed_chunks"]:
         print(f"resumed {m['resumed_chunks']} of {m['chunks']} chunks from the interrupted run")
-    _print_sweep_table(result, summary_unit)
+    print(result.table())  # the floor and the range over the grid of each summary, with units
     for point in trace_points:
         _write_trace_point(result, point, out)
     print(f"results written to {out}/ (summary.npz, summary.csv, manifest.json, map*.png)")
     return 0
 
-
-def _print_sweep_table(result, summary_unit) -> None:
-    """The floor and the range over the grid of each real summary, with units."""
-    import numpy as np
-
-    plant = result.config.plant_type
-    names = [k for k, v in result.summary.items() if np.asarray(v).dtype.kind == "f"]
-    rows = []
-    for k in names:
-        v = np.asarray(result.summary[k], dtype=float)
-        finite = v[np.isfinite(v)]
-        lo = f"{finite.min():.4e}" if finite.size else "-"
-        hi = f"{finite.max():.4e}" if finite.size else "-"
-        floor = result.floor.get(k)
-        floor = f"{floor:.4e}" if isinstance(floor, float) and math.isfinite(floor) else "-"
-        rows.append((k, floor, lo, hi, summary_unit(k, plant)))
-    head = ("summary", "floor", "grid min", "grid max", "unit")
-    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
-
-    def line(r):
-        cells = (
-            f"{c:<{w}}" if i in (0, 4) else f"{c:>{w}}" for i, (c, w) in enumerate(zip(r, widths))
-        )
-        return "  " + "  ".join(cells)
-
-    print(line(head).rstrip())
-    for r in rows:
-        print(line(r).rstrip())
-    counts = {
-        k: int(np.sum(np.asarray(result.summary[k]) != 0))
-        for k in ("overflow", "overflow_q", "diverged", "floor_diverged", "start_failed")
-        if k in result.summary
-    }
-    if counts:
-        words = (f"{CLIP_WORDS.get(k, k)}: {n}" for k, n in counts.items())
-        print("  points with " + ", ".join(words))
 
 
 def _write_trace_point(result, point, out: Path) -> None:
