@@ -342,10 +342,6 @@ def _build(parser) -> Any:
         raise YamlError(f"{_where(event)}: unexpected YAML event {type(event).__name__}")
 
 
-def load_bytes(data: bytes) -> Any:
-    """Strict UTF-8 bytes → plain data (:func:`decode`, then :func:`loads`)."""
-    return loads(decode(data))
-
 
 # --- writing ---------------------------------------------------------------------------------
 

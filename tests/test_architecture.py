@@ -141,7 +141,7 @@ def test_the_layer_check_finds_planted_upward_imports():
         "fpijax.batch._sweep": {"fpijax.io._results", "fpijax.config._config"},  # → io: up
         "fpijax.io._results": {"fpijax.plots"},  # io → plots
         "fpijax.analysis._rank": {"fpijax"},  # → the facade
-        "fpijax.plots._run": {"fpijax.io._units"},  # down: fine
+        "fpijax.plots._run": {"fpijax.io._atomic"},  # down: fine
         "fpijax.cli._commands": {"fpijax"},  # the CLI uses the public API: fine
     }
     assert upward_imports(planted) == [

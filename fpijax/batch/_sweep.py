@@ -52,7 +52,7 @@ def sweep(
 ) -> SweepResult:
     """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
 
-    Keyword overrides use ``section__key`` like :func:`fpijax.batch._run`. ``devices`` is the number
+    Keyword overrides use ``section__key`` like :func:`fpijax.run`. ``devices`` is the number
     of devices to shard each chunk over (default: all local devices; on CPU one per core).
     ``store`` (:meth:`fpijax.io._resume.ChunkStore.open`) makes the sweep resumable: each chunk
     is written to the result directory as it finishes, and finished ones are not redone.

@@ -28,7 +28,7 @@ written, the chunk files are removed, and ``chunks/`` with them if that empties 
 files fpijax wrote (the directory's listing names them, :mod:`fpijax.io._listing`; a file of
 the user's there stays), never a tree. Every file of ``chunks/`` is read, written and removed
 without following a link; a link (or special file) where a chunk file, ``plan.json`` or
-``chunks/`` belongs is refused (:class:`~fpijax.LinkError`, exit 2) before anything
+``chunks/`` belongs is refused (:class:`~fpijax._errors.LinkError`, exit 2) before anything
 is removed.
 
 What ``--resume`` does with a damaged directory (it never discards finished work silently):
