@@ -52,8 +52,9 @@ def without_note() -> None:
 def enable_x64() -> None:
     """Make sure 64-bit floats are on; switching them on is said once (module docstring).
 
-    Returns:
-        None. Afterwards ``jax.config.jax_enable_x64`` is True.
+    **Returns:**
+
+    None. Afterwards ``jax.config.jax_enable_x64`` is True.
     """
     import jax
 

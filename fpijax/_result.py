@@ -55,12 +55,14 @@ def reader(cls: type):
 def read(cls: type, path: str | Path):
     """A result of class ``cls`` read from its directory ``path``.
 
-    Arguments:
-        cls: the result class (a subclass's reader is looked up along its MRO).
-        path: the result directory.
+    **Arguments:**
 
-    Returns:
-        What the reader registered for ``cls`` returns.
+    - `cls`: the result class (a subclass's reader is looked up along its MRO).
+    - `path`: the result directory.
+
+    **Returns:**
+
+    What the reader registered for ``cls`` returns.
     """
     for base in cls.__mro__:
         if base in _readers:
@@ -83,19 +85,22 @@ class Result:
     def plot(self, **options):
         """Draw the result (matplotlib); returns what :mod:`fpijax.plots` returns for it.
 
-        Arguments:
-            **options: passed to the figure function of this result's class (``ax=``, ...).
+        **Arguments:**
+
+        - `**options`: passed to the figure function of this result's class (``ax=``, ...).
         """
         return draw(self, **options)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write the result's files to the directory ``out``.
 
-        Arguments:
-            out: the result directory (created; refused if it holds foreign files).
-            force: replace the files of an earlier result there.
+        **Arguments:**
 
-        Returns:
-            ``out`` as a Path.
+        - `out`: the result directory (created; refused if it holds foreign files).
+        - `force`: replace the files of an earlier result there.
+
+        **Returns:**
+
+        ``out`` as a Path.
         """
         return write(self, Path(out), force=force)

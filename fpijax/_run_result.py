@@ -28,13 +28,15 @@ from fpijax._units import cf_unit, long_name, summary_unit, trace_long_name, tra
 def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
     """A run's summaries as JSON-ready Python values.
 
-    Arguments:
-        summary: summary name → a device or NumPy scalar (names outside RESULT_NAMES are
-            left out).
+    **Arguments:**
 
-    Returns:
-        name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is None
-        unless the run diverged.
+    - `summary`: summary name → a device or NumPy scalar (names outside RESULT_NAMES are
+      left out).
+
+    **Returns:**
+
+    name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is None
+    unless the run diverged.
     """
     out: dict[str, Any] = {}
     for key in (k for k in RESULT_NAMES if k in summary):
@@ -61,13 +63,15 @@ def format_value(value: Any) -> str:
 def summary_table(summary: Mapping[str, Any], plant, indent: str = "  ") -> str:
     """A summary as an aligned text table.
 
-    Arguments:
-        summary: summary name → value.
-        plant: the plant declaration whose units label the values.
-        indent: what each line starts with.
+    **Arguments:**
 
-    Returns:
-        ``name  value  unit`` lines (the unit column is empty where dimensionless).
+    - `summary`: summary name → value.
+    - `plant`: the plant declaration whose units label the values.
+    - `indent`: what each line starts with.
+
+    **Returns:**
+
+    ``name  value  unit`` lines (the unit column is empty where dimensionless).
     """
     rows = [(k, format_value(v), summary_unit(k, plant)) for k, v in summary.items()]
     if not rows:
@@ -99,11 +103,13 @@ class RunResult(Result):
     def plot(self, which: str | None = None):
         """Paper-style figures (drawn by :mod:`fpijax.plots`).
 
-        Arguments:
-            which: one figure's name (``"tracking"``, ``"metrics"``, ...), or None for all.
+        **Arguments:**
 
-        Returns:
-            A dict name → Figure, or one Figure if ``which`` is given.
+        - `which`: one figure's name (``"tracking"``, ``"metrics"``, ...), or None for all.
+
+        **Returns:**
+
+        A dict name → Figure, or one Figure if ``which`` is given.
         """
         return draw(self, which=which)
 
@@ -191,12 +197,14 @@ class RunResult(Result):
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write summary.json, traces.npz, config.yaml and the PNG figures (:mod:`fpijax.io`).
 
-        Arguments:
-            out: the result directory (created; refused if it holds foreign files).
-            force: replace the files of an earlier result there.
+        **Arguments:**
 
-        Returns:
-            ``out`` as a Path.
+        - `out`: the result directory (created; refused if it holds foreign files).
+        - `force`: replace the files of an earlier result there.
+
+        **Returns:**
+
+        ``out`` as a Path.
         """
         # ``out`` goes to the writer as given: it refuses a non-path naming ``out``.
         return write(self, out, force=force)

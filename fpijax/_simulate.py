@@ -48,17 +48,18 @@ RESPONSES = ("average", "start")
 class SimulationResult(Result):
     """One closed loop: what :func:`simulate` returns.
 
-    Attributes:
-        summary: docs/method.md's summary names → 0-d arrays (``diverged`` a bool,
-            ``overflow``/``overflow_q`` integers); with the floor also ``sigma_d_ratio``,
-            ``sigma_q_ratio`` (NaN where the floor diverged) and ``floor_diverged``.
-        traces: trace name → array of shape (cycles,), or (cycles, m) for the m-vector
-            signals of a plant with m > 1 inputs (``fpijax._names.trace_names``); None when
-            simulated without traces.
-        params: the values used, every default filled in (``fpijax._params.RunParams``).
-        static: the program-determining settings (``fpijax._params.Static``): cycles,
-            substeps, response and the declarations. ``fpijax._loop.closed_loop(params,
-            static)`` is the same loop, to jit, vmap or differentiate.
+    **Attributes:**
+
+    - `summary`: docs/method.md's summary names → 0-d arrays (``diverged`` a bool,
+      ``overflow``/``overflow_q`` integers); with the floor also ``sigma_d_ratio``,
+      ``sigma_q_ratio`` (NaN where the floor diverged) and ``floor_diverged``.
+    - `traces`: trace name → array of shape (cycles,), or (cycles, m) for the m-vector
+      signals of a plant with m > 1 inputs (``fpijax._names.trace_names``); None when
+      simulated without traces.
+    - `params`: the values used, every default filled in (``fpijax._params.RunParams``).
+    - `static`: the program-determining settings (``fpijax._params.Static``): cycles,
+      substeps, response and the declarations. ``fpijax._loop.closed_loop(params,
+      static)`` is the same loop, to jit, vmap or differentiate.
     """
 
     summary: dict
@@ -144,46 +145,49 @@ def simulate(
     The same loop as ``fpijax.run`` of the same settings (its summaries to rounding: run
     takes them from the sweep's batched program), without a config.
 
-    Arguments:
-        plant: the exact plant (a :class:`fpijax.Plant`, e.g. ``fpijax.plants.two_mass.PLANT``).
-        nominal: the trajectory to track (a :class:`fpijax.Nominal`, e.g.
-            ``fpijax.nominals.vdp.NOMINAL`` or one from ``Nominal.from_function``).
-        law: the adaptive law (a :class:`fpijax.Law`, e.g. ``fpijax.laws.rotation.LAW``).
-        kinematic: the kinematic design (a :class:`fpijax.Kinematic`, e.g.
-            ``fpijax.kinematics.backstepping.KINEMATIC``).
-        model: the declaration of the controller's model, if of another form than the
-            plant (SPEC §9.2; same inputs, outputs and order, states taken by name).
-        plant_params: the exact plant's parameters, name → value (the rest: their defaults).
-        model_params: the model's parameters (default: the model declaration's defaults;
-            plant-only ones do not exist in the model and stay at 0).
-        nominal_params: the nominal's parameters; for m > 1 a vector key may be a list of m.
-        law_params: the law's own parameters (``law.params``).
-        kinematic_params: the kinematic design's own parameters (``kinematic.params``).
-        controller: the shared controller settings: ``Lambda`` (1/time; one number, or r + 1
-            where the design takes a list), ``D`` (unit of y^(r)), ``D_q`` (unit of u),
-            ``adaptive`` (bool), ``start`` (first adaptive cycle) and ``response``
-            (``"average"`` or ``"start"``).
-        initial: initial states by name (None: from the nominal, the plant's rule).
-        dt: the control cycle τ (the plant's time unit).
-        t_end: the horizon; N = round(t_end / dt) cycles.
-        substeps: RK4 substeps per cycle.
-        t_skip: the summaries cover the cycles with t_n >= t_skip.
-        error_limit: max_i |e0,i| above it is divergence (the output's unit).
-        traces: also return the per-cycle traces.
-        floor: also run the exact-model floor (SPEC §8: every plant parameter at the
-            model's value; for a model form the model controlling itself, §9.2) and give
-            ``sigma_d_ratio``, ``sigma_q_ratio`` and ``floor_diverged``.
-        doctor: check the declarations at the initial state first, as ``run`` does
-            (:func:`fpijax.diagnose`; a function nominal's C^r check included).
-        closed_form: use the plant's hand-derived derivations where it has them.
+    **Arguments:**
 
-    Returns:
-        A :class:`SimulationResult` (summary, traces, the values used and the declarations).
+    - `plant`: the exact plant (a :class:`fpijax.Plant`, e.g. ``fpijax.plants.two_mass.PLANT``).
+    - `nominal`: the trajectory to track (a :class:`fpijax.Nominal`, e.g.
+      ``fpijax.nominals.vdp.NOMINAL`` or one from ``Nominal.from_function``).
+    - `law`: the adaptive law (a :class:`fpijax.Law`, e.g. ``fpijax.laws.rotation.LAW``).
+    - `kinematic`: the kinematic design (a :class:`fpijax.Kinematic`, e.g.
+      ``fpijax.kinematics.backstepping.KINEMATIC``).
+    - `model`: the declaration of the controller's model, if of another form than the
+      plant (SPEC §9.2; same inputs, outputs and order, states taken by name).
+    - `plant_params`: the exact plant's parameters, name → value (the rest: their defaults).
+    - `model_params`: the model's parameters (default: the model declaration's defaults;
+      plant-only ones do not exist in the model and stay at 0).
+    - `nominal_params`: the nominal's parameters; for m > 1 a vector key may be a list of m.
+    - `law_params`: the law's own parameters (``law.params``).
+    - `kinematic_params`: the kinematic design's own parameters (``kinematic.params``).
+    - `controller`: the shared controller settings: ``Lambda`` (1/time; one number, or r + 1
+      where the design takes a list), ``D`` (unit of y^(r)), ``D_q`` (unit of u),
+      ``adaptive`` (bool), ``start`` (first adaptive cycle) and ``response``
+      (``"average"`` or ``"start"``).
+    - `initial`: initial states by name (None: from the nominal, the plant's rule).
+    - `dt`: the control cycle τ (the plant's time unit).
+    - `t_end`: the horizon; N = round(t_end / dt) cycles.
+    - `substeps`: RK4 substeps per cycle.
+    - `t_skip`: the summaries cover the cycles with t_n >= t_skip.
+    - `error_limit`: max_i |e0,i| above it is divergence (the output's unit).
+    - `traces`: also return the per-cycle traces.
+    - `floor`: also run the exact-model floor (SPEC §8: every plant parameter at the
+      model's value; for a model form the model controlling itself, §9.2) and give
+      ``sigma_d_ratio``, ``sigma_q_ratio`` and ``floor_diverged``.
+    - `doctor`: check the declarations at the initial state first, as ``run`` does
+      (:func:`fpijax.diagnose`; a function nominal's C^r check included).
+    - `closed_form`: use the plant's hand-derived derivations where it has them.
 
-    Raises:
-        fpijax.ConfigError: a value or declaration that cannot be simulated, naming the
-            argument (``plant_params['m2']: got -1.0; allowed: ...``).
-        fpijax.PlantError, fpijax.NominalError: what the doctor refuses.
+    **Returns:**
+
+    A :class:`SimulationResult` (summary, traces, the values used and the declarations).
+
+    **Raises:**
+
+      fpijax.ConfigError: a value or declaration that cannot be simulated, naming the
+      argument (``plant_params['m2']: got -1.0; allowed: ...``).
+      fpijax.PlantError, fpijax.NominalError: what the doctor refuses.
     """
     params, static = build(
         plant, nominal, law=law, kinematic=kinematic, model=model, plant_params=plant_params,
@@ -211,9 +215,10 @@ def build(plant, nominal, *, law, kinematic, model=None, plant_params=None, mode
     """The (RunParams, Static) :func:`simulate` runs, every default filled in and every value
     checked (same arguments; ConfigError naming the argument).
 
-    Returns:
-        ``(params, static)`` for ``fpijax._loop.closed_loop``: the same pytrees that
-        ``fpijax._params.from_config`` builds from the equivalent config.
+    **Returns:**
+
+    ``(params, static)`` for ``fpijax._loop.closed_loop``: the same pytrees that
+    ``fpijax._params.from_config`` builds from the equivalent config.
     """
     _check_declaration("plant", plant, Plant)
     _check_declaration("nominal", nominal, Nominal)

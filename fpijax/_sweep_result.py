@@ -157,12 +157,14 @@ class SweepResult(Result):
     def plot(self, name: str | None = None, ax=None):
         """The map of one summary (1-D curve or 2-D heatmap), drawn by :mod:`fpijax.plots`.
 
-        Arguments:
-            name: the summary to map, or None for the default maps' figure.
-            ax: the matplotlib axes to draw one summary on (made if None).
+        **Arguments:**
 
-        Returns:
-            The Figure.
+        - `name`: the summary to map, or None for the default maps' figure.
+        - `ax`: the matplotlib axes to draw one summary on (made if None).
+
+        **Returns:**
+
+        The Figure.
         """
         return draw(self, name=name, ax=ax)
 
@@ -271,12 +273,14 @@ class SweepResult(Result):
     def save(self, out: str | Path, force: bool = False) -> Path:
         """Write summary.npz, summary.csv, the maps and manifest.json (:mod:`fpijax.io`).
 
-        Arguments:
-            out: the result directory (created; refused if it holds foreign files).
-            force: replace the files of an earlier result there.
+        **Arguments:**
 
-        Returns:
-            ``out`` as a Path.
+        - `out`: the result directory (created; refused if it holds foreign files).
+        - `force`: replace the files of an earlier result there.
+
+        **Returns:**
+
+        ``out`` as a Path.
         """
         # ``out`` goes to the writer as given: it refuses a non-path naming ``out``.
         return write(self, out, force=force)

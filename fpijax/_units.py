@@ -82,13 +82,15 @@ def long_name(name: str) -> str:
 def per_time(unit: str, time_unit: str, power: int = 1) -> str:
     """The unit of a ``power``-th time derivative of a quantity in ``unit``.
 
-    Arguments:
-        unit: the quantity's unit ('' where dimensionless: then '1/...').
-        time_unit: the time unit ('' leaves ``unit`` as it is).
-        power: the order of the derivative.
+    **Arguments:**
 
-    Returns:
-        The unit as text: ``per_time('m', 's', 4)`` is ``'m/s^4'``.
+    - `unit`: the quantity's unit ('' where dimensionless: then '1/...').
+    - `time_unit`: the time unit ('' leaves ``unit`` as it is).
+    - `power`: the order of the derivative.
+
+    **Returns:**
+
+    The unit as text: ``per_time('m', 's', 4)`` is ``'m/s^4'``.
     """
     if not time_unit:
         return unit

@@ -23,16 +23,18 @@ def _registry_of(decl):
 def register(decl, *, replace: bool = False):
     """Make a declaration selectable by its name; returns it.
 
-    Arguments:
-        decl: a :class:`~fpijax.Plant` (``plant.type``), :class:`~fpijax.Law`
-            (``controller.law``), :class:`~fpijax.Kinematic` (``controller.kinematic``) or
-            :class:`~fpijax.Nominal` (``nominal.kind``).
-        replace: use ``decl`` instead of what its name means now, in this process.
+    **Arguments:**
 
-    Returns:
-        ``decl``. A name means one declaration: a name already shipped, installed (entry
-        point) or registered with a different object is refused (ValueError) whichever came
-        first, unless ``replace``.
+    - `decl`: a :class:`~fpijax.Plant` (``plant.type``), :class:`~fpijax.Law`
+      (``controller.law``), :class:`~fpijax.Kinematic` (``controller.kinematic``) or
+      :class:`~fpijax.Nominal` (``nominal.kind``).
+    - `replace`: use ``decl`` instead of what its name means now, in this process.
+
+    **Returns:**
+
+    ``decl``. A name means one declaration: a name already shipped, installed (entry
+    point) or registered with a different object is refused (ValueError) whichever came
+    first, unless ``replace``.
     """
     return _registry_of(decl)[0](decl, replace=replace)
 
