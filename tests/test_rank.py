@@ -198,9 +198,9 @@ def test_a_step_whose_plant_cannot_start_says_so_and_is_never_rough():
 
 
 def test_markdown_has_a_row_per_parameter_with_its_band(paper):
-    lines = paper.markdown().splitlines()
-    assert lines[0].startswith("| parameter | unit | E10 | E50 |")
-    assert len(lines) == 2 + len(paper.rows)
+    lines = [ln for ln in paper.markdown().splitlines() if ln.startswith("|")]
+    assert lines[0].startswith("| parameter | unit | model | E10 | E50 |")
+    assert len(lines) == 2 + len(paper.rows)  # the footnotes follow the table, as a list
     m1 = next(line for line in lines if line.startswith("| m1 |"))
     assert m1.endswith("| moderate |") and "0.571" in m1
 
@@ -322,3 +322,239 @@ def test_the_analyses_draw_no_figure_themselves():
                 continue
             for name in names:
                 assert not name.startswith(("matplotlib", "fpijax.plots")), (path.name, name)
+
+
+# --- E's limit in dt, borderline bands, tables for papers, reading back (issue 28) -------
+
+DUFFING_SHORT = {"plant": {"type": "duffing"}, "simulation": {"t_end": 2.0, "dt": 2e-3}}
+
+
+@pytest.fixture(scope="module")
+def duffing_converged():
+    return fpijax.rank(DUFFING_SHORT, convergence=True)
+
+
+def _e(result, key, step):
+    return row(result, key).elasticity[step]
+
+
+def test_richardson_limit_and_bar_equal_two_separate_ranks(duffing_converged):
+    """E∞ = 2·E(dt/2) − E(dt) and |E(dt/2) − E(dt)| per step, against a plain rank at dt and
+    one at dt/2 (controller.start doubled: the same start time); the worse step is taken
+    after the extrapolation, and the band is read on E∞."""
+    coarse = fpijax.rank(DUFFING_SHORT)
+    fine = fpijax.rank(DUFFING_SHORT, simulation__dt=1e-3, controller__start=2)
+    for r in duffing_converged.rows:
+        conv = r.convergence
+        assert conv.dt == 1e-3
+        for step in STEPS:
+            full, half = _e(coarse, r.key, step), _e(fine, r.key, step)
+            np.testing.assert_allclose(r.elasticity[step], full, rtol=1e-12)
+            np.testing.assert_allclose(conv.elasticity[step], half, rtol=1e-12)
+            np.testing.assert_allclose(conv.limit[step], 2 * half - full, rtol=1e-9)
+            np.testing.assert_allclose(conv.bar[step], abs(half - full), rtol=1e-9)
+        worst = max((-0.1, 0.1), key=lambda s: conv.limit[s])
+        assert (conv.E10, conv.E10_bar) == (conv.limit[worst], conv.bar[worst])
+        expected, _ = _band(r.status, conv.E10, conv.E50, by_ratio=False)
+        assert r.band == expected
+
+
+@pytest.mark.slow  # runs dt/8 (16000 cycles per step)
+def test_the_limit_is_nearer_to_a_finer_dt_than_E_is(duffing_converged):
+    """First-order convergence: E∞ from dt and dt/2 lies closer to E at dt/8 than E(dt)
+    does, for every parameter's worse ±10 % step."""
+    finest = fpijax.rank(DUFFING_SHORT, simulation__dt=2.5e-4, controller__start=8)
+    for r in duffing_converged.rows:
+        ref = row(finest, r.key).E10
+        assert abs(r.convergence.E10 - ref) < abs(r.E10 - ref), r.key
+
+
+@pytest.mark.parametrize(
+    "e10, e50, bars, broken, near",
+    [
+        (0.86, 0.5, None, False, True),  # within 15 % of E10's 1
+        (1.14, 0.5, None, False, True),
+        (0.84, 0.5, None, False, False),
+        (0.5, 0.114, None, False, True),  # within 15 % of E50's 0.1
+        (0.5, 0.116, None, False, False),
+        (2.0, 0.11, None, False, False),  # E10 decides: E50 cannot change the band
+        (0.5, 0.11, None, True, False),  # a broken step closes "rough": E50 cannot decide
+        (0.99, 0.5, (0.02, 0.0), False, True),  # 1 inside 0.99 ± 0.02
+        (0.95, 0.5, (0.02, 0.0), False, False),
+        (0.5, 0.098, (0.0, 0.003), False, True),
+    ],
+)
+def test_borderline_rule(e10, e50, bars, broken, near):
+    from fpijax.analysis._rank_convergence import borderline_note
+
+    note = borderline_note(e10=e10, e50=e50, bars=bars, broken=broken, thresholds=(1.0, 0.1),
+                           name="E")
+    assert bool(note) == near
+    if near:
+        assert ("--convergence" in note) == (bars is None)
+
+
+def test_borderline_rows_are_marked_in_every_output(tmp_path):
+    """Without convergence, a row whose E10 or E50 lies within 15 % of its threshold is
+    borderline in the table, JSON, CSV, markdown, LaTeX and the figure's tick."""
+    result = fpijax.rank(DUFFING_SHORT)
+    marked = [r for r in result.rows if r.borderline]
+    assert marked
+    for r in result.rows:
+        e10_near = abs(r.E10 - 1.0) <= 0.15
+        e50_near = abs(r.E50 - 0.1) <= 0.015 and (r.E10 < 1.0 or e10_near)
+        assert r.borderline == (e10_near or e50_near), r.key
+    name = marked[0].key.removeprefix("plant.")
+    (line,) = [ln for ln in result.table().splitlines() if ln.startswith(name + " ")]
+    assert line.endswith("(borderline)")
+    assert "rank --convergence" in result.table()
+    data = {r["parameter"]: r for r in result.to_dict()["rows"]}
+    assert data[marked[0].key]["borderline"] is True
+    assert "--convergence" in data[marked[0].key]["borderline_note"]
+    import csv as csv_module
+    import io as io_module
+
+    rows = list(csv_module.DictReader(io_module.StringIO(result.csv())))
+    assert {r["parameter"]: r["borderline"] for r in rows}[marked[0].key] == "True"
+    assert f"| {name} |" in result.markdown() and "(borderline) |" in result.markdown()
+    assert "(borderline)" in result.latex()
+    top, bottom = result.plot()
+    ticks = [t.get_text() for t in bottom.get_xticklabels()]
+    assert [t.endswith("(borderline)") for t in ticks] == [r.borderline for r in result.rows]
+    import matplotlib.pyplot as plt
+
+    plt.close(top.figure)
+
+
+def _latex_rows(text):
+    body = text.split("\\midrule\n", 1)[1].split("\\bottomrule", 1)[0]
+    return [ln for ln in body.splitlines() if ln.strip()]
+
+
+def test_latex_is_a_booktabs_table_with_a_footnote_for_every_mark(arm2_forms):
+    text = arm2_forms.latex()
+    lines = text.splitlines()
+    assert lines[0] == "\\begin{table}[htbp]" and lines[-1] == "\\end{table}"
+    for rule in ("\\toprule", "\\midrule", "\\bottomrule"):
+        assert text.count(rule) == 1
+    assert "\\multicolumn{4}{c}{$\\sigma_d$ ratio at step}" in text
+    spec = text.split("\\begin{tabular}{", 1)[1].split("}", 1)[0]
+    body = _latex_rows(text)
+    assert len(body) == len(arm2_forms.rows)
+    for line in body:  # every row has a cell per column; no stray LaTeX specials
+        assert line.count(" & ") == len(spec) - 1 and line.endswith("\\\\")
+        assert "_" not in line.replace("\\_", "") and "%" not in line.replace("\\%", "")
+    assert text.count("{") == text.count("}")
+    notes = text.split("\\footnotesize", 1)[1]
+    for mark, where in (("skip", "b1 -10\\%"), ("*", "a1 -50\\%"), ("(form)", ""),
+                        ("(abs. steps)", "")):
+        assert any(ln.startswith(mark if mark != "*" else "* =") and where in ln
+                   for ln in notes.splitlines()), mark
+
+
+def test_markdown_footnotes_every_mark_and_names_the_step_columns_ratios(arm2_forms):
+    text = arm2_forms.markdown()
+    head = text.splitlines()[0]
+    assert "| σ_d ratio at -50% | σ_d ratio at -10% |" in head
+    notes = [ln for ln in text.splitlines() if ln.startswith("- ")]
+    cells = " ".join(ln for ln in text.splitlines() if ln.startswith("| "))
+    for mark in ("skip", "(form)", "(abs. steps)"):
+        assert mark in cells and any(n.startswith(f"- {mark}") for n in notes), mark
+    assert "*" in cells and any(n.startswith("- * = overflowed") for n in notes)
+
+
+def test_a_rank_reads_back_from_its_directory(tmp_path, duffing_converged):
+    from fpijax._errors import ResultsError
+    from fpijax._result import read
+    from fpijax.analysis._rank import RankResult
+
+    out = duffing_converged.save(tmp_path / "r")
+    back = read(RankResult, out)
+    assert back.to_dict() == duffing_converged.to_dict()
+    assert back.table() == duffing_converged.table()
+    assert back.latex() == duffing_converged.latex()
+    (out / "rank.json").write_text('{"rows": []}')
+    with pytest.raises(ResultsError, match="rank.json: not a rank result"):
+        read(RankResult, out)
+
+
+def test_to_dict_carries_the_provenance_and_the_convergence(duffing_converged):
+    data = duffing_converged.to_dict()
+    prov = data["provenance"]
+    assert set(prov["versions"]) == {"fpijax", "jax", "numpy", "python"}
+    assert prov["config_hash"] == __import__("fpijax.config._hash", fromlist=["x"]).config_hash(
+        duffing_converged.config)
+    assert data["convergence"]["dt"] == 1e-3
+    assert data["wall_seconds"] > data["plain_seconds"] > 0
+    row0 = data["rows"][0]
+    assert set(row0["convergence"]) == {"dt", "steps", "E10", "E10_bar", "E50", "E50_bar"}
+
+
+def _linear_duffing():
+    """The duffing plant without its cubic spring, as an unregistered declaration."""
+    return fpijax.Plant(
+        name="rank_duffing_linear",
+        states=("x", "v"),
+        outputs=("x",),
+        order=2,
+        params={
+            "m": fpijax.Param(1.0, "kg", 0.0, 1e6, "mass", positive=True),
+            "b": fpijax.Param(0.1, "N s/m", 0.0, 1e6, "damping"),
+            "k": fpijax.Param(1.0, "N/m", -1e6, 1e6, "stiffness"),
+        },
+        vector_field=lambda s, u, p: (s[1], (u - p.b * s[1] - p.k * s[0]) / p.m),
+        output=lambda s, p: s[0],
+        units={"x": "m", "v": "m/s", "y": "m", "u": "N", "t": "s"},
+        defaults={"nominal": {"kind": "sine", "amplitude": 1.0, "omega": 1.0, "phase": 0.0,
+                              "offset": 0.0},
+                  "controller": {"Lambda": 5.0, "D": 100.0, "D_q": 1000.0}},
+    )
+
+
+def test_forms_take_a_plant_declaration_as_model_type_does():
+    form = _linear_duffing()
+    short = {"plant": {"type": "duffing"}, "simulation": {"t_end": 1.0}}
+    result = fpijax.rank(short, forms=[form, form])
+    (r,) = [r for r in result.rows if r.form]
+    assert r.key == "model.type=rank_duffing_linear"
+    alone = fpijax.run(short, **{"model.type": form}).summary
+    floor = fpijax.run(short, **{"plant.type": form}).summary
+    np.testing.assert_allclose(r.E10, alone["mismatch_rel"] - floor["mismatch_rel"], rtol=1e-9)
+
+
+def test_a_form_row_is_drawn_as_one_bar_and_no_tick_label_overlaps(arm2_forms):
+    import matplotlib.pyplot as plt
+
+    top, bottom = arm2_forms.plot()
+    params = [r for r in arm2_forms.rows if not r.form]
+    forms = [r for r in arm2_forms.rows if r.form]
+    assert len(top.patches) == len(STEPS) * len(params) + len(forms)
+    k = [r.form for r in arm2_forms.rows].index(True)
+    at_form = [p for p in top.patches if abs(p.get_x() + p.get_width() / 2 - k) < 0.45]
+    assert len(at_form) == 1  # one bar where the form's row is
+    fig = top.figure
+    fig.canvas.draw()
+    boxes = [t.get_window_extent() for t in bottom.get_xticklabels()]
+    for left, right in zip(boxes, boxes[1:]):
+        assert left.x1 < right.x0, (left, right)
+    plt.close(fig)
+
+
+def test_cli_rank_prints_latex_alone_on_stdout_with_convergence(tmp_path):
+    config = tmp_path / "d.yaml"
+    config.write_text("name: d\nplant: {type: duffing}\nsimulation: {t_end: 0.5, dt: 2.0e-3}\n")
+    out = tmp_path / "rank"
+    proc = subprocess.run(
+        [sys.executable, "-m", "fpijax.cli", "rank", str(config), "--convergence",
+         "--format", "latex", "--out", str(out)], capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("\\begin{table}") and proc.stdout.rstrip().endswith(
+        "\\end{table}")
+    assert "E_{10}^{\\infty}" in proc.stdout
+    assert "dt/2 = 0.001 s (--convergence)" in proc.stderr and "the plain rank's" in proc.stderr
+    data = json.loads((out / "rank.json").read_text())
+    assert data["convergence"]["dt"] == 1e-3
+    bad = subprocess.run([sys.executable, "-m", "fpijax.cli", "rank", str(config), "--format",
+                          "html"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--format" in bad.stderr and "Traceback" not in bad.stderr

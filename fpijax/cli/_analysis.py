@@ -12,6 +12,7 @@ ResultsError propagate to the main CLI, which prints them and exits 2.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from fpijax.cli._args import add_config_arguments, use_agg
@@ -43,7 +44,9 @@ def register(subparsers) -> None:
         "put the exact plant 10 % and 50 % off the model's value (each way) and run all "
         "points, adaptive and not, in one batched call. Prints the parameters ranked in "
         "bands decided by the elasticity of the response mismatch (E10 >= 1: identify "
-        "precisely; E50 < 0.1: can stay rough; free of dt and D), beside the significance "
+        "precisely; E50 < 0.1: can stay rough; free of D, first-order convergent in dt: "
+        "a row within 15 % of a threshold is marked borderline, and --convergence settles "
+        "it), beside the significance "
         "ratio (sigma_d over the exact-model floor), with each step's status (measured, "
         "skipped, cannot start, diverged, overflowed, floor-diverged), and writes "
         "rank.json, rank.csv and rank.png. --form adds a model form's row beside the "
@@ -59,6 +62,25 @@ def register(subparsers) -> None:
         help="also rank the model form NAME (a plant type used as model.type, e.g. "
         "arm2_no_coriolis for arm2) beside the parameters; its E is its excess over the form "
         "controlling itself (repeatable)",
+    )
+    p.add_argument(
+        "--convergence",
+        action="store_true",
+        help="also run every step and the floor at dt/2 and read the bands on E's limit in "
+        "dt, E∞ = 2·E(dt/2) − E(dt), with |E(dt/2) − E(dt)| as its error bar; a row is "
+        "borderline when its threshold lies inside E∞ ± bar. Cost, measured in one call on "
+        "a 2-core AVX2 EPYC: 1.6x (duffing preset) and 1.8x (bergman) the wall time of a "
+        "plain rank, where compiling dominates; the simulations alone take 2.4x (the dt/2 "
+        "runs have twice the cycles). The closing line prints the ratio of your run",
+    )
+    p.add_argument(
+        "--format",
+        choices=("text", "markdown", "latex", "csv"),
+        default="text",
+        help="how the table is printed: text (default), markdown, latex (a booktabs table "
+        "for a paper) or csv; every mark is footnoted in each. Other than text, stdout "
+        "holds the table alone (the progress lines go to stderr), so it can be redirected "
+        "into a file",
     )
     p.set_defaults(handler=cmd_rank)
 
@@ -134,18 +156,30 @@ def cmd_rank(args) -> int:
 
     count = len(config.plant_type.model_params)
     with_forms = f" and {len(forms)} model form{'s' if len(forms) > 1 else ''}" if forms else ""
+    # Other formats are for redirecting into a file: the table alone on stdout.
+    progress = sys.stdout if args.format == "text" else sys.stderr
+    again = (f", then again at dt/2 = {config.simulation.dt / 2:g} "
+             f"{config.plant_type.unit('t')} (--convergence)" if args.convergence else "")
     print(
         f"rank '{config.name}' ({config.plant_type.name}): {count} parameters x "
         f"{len(STEPS)} steps x adaptive on/off = up to {2 * count * len(STEPS)} runs of "
-        f"{config.n_cycles} cycles, in one batched call{with_forms}...",
-        flush=True,
+        f"{config.n_cycles} cycles, in one batched call{with_forms}{again}...",
+        flush=True, file=progress,
     )
-    result = rank(config, forms=forms)
+    result = rank(config, forms=forms, convergence=args.convergence)
     result.save(out, force=True)
-    print(result.table())
+    tables = {"text": result.table, "markdown": result.markdown, "latex": result.latex,
+              "csv": result.csv}
+    print(tables[args.format]().rstrip("\r\n"))
+    info = result.info
+    cost = ""
+    if args.convergence:
+        cost = (f"; the dt/2 pass took {info['convergence']['seconds']:.1f} s, "
+                f"{info['wall_seconds'] / info['plain_seconds']:.1f}x the plain rank's "
+                f"{info['plain_seconds']:.1f} s")
     print(
-        f"done in {result.info['wall_seconds']:.1f} s (compile {result.info['compile_seconds']:.1f}"
-        f" s); results written to {out}/ (rank.json, rank.csv, rank.png)"
+        f"done in {info['wall_seconds']:.1f} s (compile {info['compile_seconds']:.1f} s){cost}"
+        f"; results written to {out}/ (rank.json, rank.csv, rank.png)", file=progress,
     )
     return 0
 
