@@ -10,6 +10,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
     Law, Kinematic                   declare an adaptive law, a kinematic design (register)
     Nominal                          declare a nominal trajectory (or one from a function of t)
+    write_report, render_report      a result as one self-contained HTML page
     diagnose, PlantError             check a declaration at its initial state (the doctor)
     NominalError                     a nominal from a function that is not C^r (a kink)
 """
@@ -51,6 +52,8 @@ from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names
 from fpijax.nominals import nominal_kinds as nominal_kinds
 from fpijax.plants import plant_types as plant_types
+from fpijax.report import render as render_report
+from fpijax.report import write_report as write_report
 
 # isort: split
 # The figures of every result: fpijax.plots registers them with fpijax._result.draw.

@@ -97,6 +97,7 @@ LAYERS = (
     ("io",),
     ("analysis",),
     ("plots",),
+    ("report",),
     ("cli",),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

@@ -71,9 +71,10 @@ from fpijax.analysis._rank_convergence import (
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.io._atomic import write_json, write_text
-from fpijax.io._directories import prepare_directory
+from fpijax.io._directories import result_directory
 from fpijax.io._figures import write_figure
 
+RANK_FILES = ("rank.json", "rank.csv", "rank.png")  # what write_rank writes
 STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where it is 0)
 SMALL, LARGE = (-0.1, 0.1), (-0.5, 0.5)
 PRECISE = 1.0  # E10 from which a parameter must be identified precisely
@@ -528,12 +529,16 @@ def write_rank(result: RankResult, out: Path, *, force: bool = False) -> Path:
 
     ``out``.
     """
-    prepare_directory(out, force)
-    write_json(out / "rank.json", result.to_dict())
-    write_text(out / "rank.csv", result.csv())
+    # The claim is released when the files are written (a report may follow in the same
+    # process); the figure is drawn before, so a plotting failure leaves no half result.
     fig = result.plot()[0].figure
-    write_figure(out / "rank.png", fig)
-    close_figure(fig)
+    try:
+        with result_directory(out, force, command="rank", produces=RANK_FILES):
+            write_json(out / "rank.json", result.to_dict())
+            write_text(out / "rank.csv", result.csv())
+            write_figure(out / "rank.png", fig)
+    finally:
+        close_figure(fig)
     return out
 
 

@@ -133,4 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     from fpijax.cli._analysis import register
 
     register(sub)  # rank, sensitivity, identify, gsa
+
+    from fpijax.cli._report import register as register_report
+
+    register_report(sub)  # report
     return parser
