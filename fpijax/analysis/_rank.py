@@ -305,8 +305,8 @@ class RankResult(Result):
         return [n for n in notes if not n.startswith(tuple(skip))]
 
     def paper_table(self) -> PaperTable:
-        """The cells :meth:`markdown` and :meth:`latex` share: parameter, unit, model value, E10, E50
-        (E10∞, E50∞ ± bar with convergence), the σ_d ratio at each step, the errors at the
+        """The cells :meth:`markdown` and :meth:`latex` share: parameter, unit, model value,
+        E10, E50 (E10∞, E50∞ ± bar with convergence), the σ_d ratio at each step, the errors at the
         worst step and the answer, with a footnote for every mark."""
         y = self.config.plant_type.unit("y")
         columns = [Column("parameter"), Column("unit"), Column("model", align="r"),

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NEAR = 0.15  # relative distance to a threshold within which a band without convergence is borderline
+NEAR = 0.15  # without convergence: borderline within this relative distance of a threshold
 
 
 @dataclass

@@ -42,8 +42,9 @@ def plot_rank(result: RankResult, ax=None):
         _, ax = plt.subplots(2, 1, figsize=(width, 6.8), layout="constrained", sharex=True)
     top, bottom = ax
     _draw_ratios(top, rows, plt)
-    top.set_title(f"{result.config.plant_type.name} ('{result.config.name}'): one parameter "
-                  "off the model at a time")
+    plant, name = result.config.plant_type.name, result.config.name
+    preset = "" if name == plant else f", preset '{name}'"
+    top.set_title(f"{plant}{preset}: one parameter off the model at a time")
     _draw_elasticities(bottom, rows, plt)
     bottom.set_xticks(np.arange(len(rows)), labels, fontsize="small")
     return top, bottom

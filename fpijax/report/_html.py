@@ -78,7 +78,9 @@ def _title(result, config: dict) -> str:
     kind = type(result).__name__.removesuffix("Result").lower() or "result"
     plant = (config.get("plant") or {}).get("type", "")
     plant = getattr(plant, "name", plant)
-    return f"fpijax {kind} '{config.get('name', '')}'" + (f" ({plant})" if plant else "")
+    name = config.get("name", "")
+    preset = f", preset '{name}'" if name and name != plant else ""
+    return f"fpijax {kind}: {plant or 'result'}{preset}"
 
 
 def _config_dict(result, data: dict) -> dict:

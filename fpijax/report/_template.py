@@ -45,13 +45,21 @@ TEMPLATE = """<!DOCTYPE html>
 <h2>The answer</h2>
 {% if grid %}
 <table class="result">
-<thead><tr>{% for cell in grid.head %}<th{% if grid.numeric[loop.index0] %} class="num"{% endif %}>{{ cell }}</th>{% endfor %}</tr></thead>
+<thead><tr>{% for cell in grid.head %}
+<th{% if grid.numeric[loop.index0] %} class="num"{% endif %}>{{ cell }}</th>
+{% endfor %}</tr></thead>
 <tbody>
-{% for row in grid.rows %}<tr{% if "(borderline)" in row[-1] %} class="borderline"{% endif %}>{% for cell in row %}<td{% if grid.numeric[loop.index0] %} class="num"{% endif %}>{{ cell }}</td>{% endfor %}</tr>
+{% for row in grid.rows %}
+<tr{% if "(borderline)" in row[-1] %} class="borderline"{% endif %}>
+{% for cell in row %}
+<td{% if grid.numeric[loop.index0] %} class="num"{% endif %}>{{ cell }}</td>
+{% endfor %}</tr>
 {% endfor %}</tbody>
 </table>
 {% endif %}
-{% if notes %}<ul class="notes">{% for note in notes %}<li>{{ note }}</li>{% endfor %}</ul>{% endif %}
+{% if notes %}<ul class="notes">
+{% for note in notes %}<li>{{ note }}</li>{% endfor %}
+</ul>{% endif %}
 <pre class="table">{{ text }}</pre>
 </section>
 
@@ -59,7 +67,8 @@ TEMPLATE = """<!DOCTYPE html>
 <section id="figures">
 <h2>Figures</h2>
 {% for fig in figures %}
-<figure><img src="data:image/png;base64,{{ fig.data }}" alt="{{ fig.name }}" width="{{ fig.width }}" height="{{ fig.height }}">
+<figure><img src="data:image/png;base64,{{ fig.data }}" alt="{{ fig.name }}"
+ width="{{ fig.width }}" height="{{ fig.height }}">
 <figcaption>{{ fig.name }}</figcaption></figure>
 {% endfor %}
 </section>
