@@ -244,3 +244,36 @@ def test_the_report_in_headless_chromium(ranked, tmp_path):
     assert first_cells == [r.key.removeprefix("plant.") for r in result.rows]
     assert shot.stat().st_size > 0
     print(f"report screenshot: {shot}")
+
+
+def test_any_result_with_the_protocol_renders_without_code_of_its_own(tmp_path):
+    """A result class the report has never seen (table() and to_dict(), no markdown, no
+    figure registered): its text, statuses, provenance and the PNGs beside it are shown."""
+    import matplotlib.pyplot as plt
+
+    from fpijax._result import Result
+
+    class Identifiability(Result):
+        def table(self):
+            return "p3: identifiable (condition 12)"
+
+        def to_dict(self):
+            return {"config": {"name": "toy", "plant": {"type": "bergman"}},
+                    "rows": [{"parameter": "plant.p3", "status": "measured"},
+                             {"parameter": "plant.w", "status": "skipped"}],
+                    "provenance": {"versions": {"fpijax": "9.9"}, "commit": "abc"}}
+
+    fig, ax = plt.subplots(figsize=(2, 2))
+    ax.plot([0, 1], [1, 0])
+    fig.savefig(tmp_path / "identifiability.png")
+    plt.close(fig)
+    html = fpijax.render_report(Identifiability(), tmp_path)
+    assert external_references(html) == []
+    page = parse(html)
+    assert page.pre["table"] == "p3: identifiable (condition 12)"
+    facts = {r[0]: r[1] for r in page.rows if len(r) == 2}
+    assert facts["statuses"] == "measured: 1, skipped: 1"
+    assert (facts["versions.fpijax"], facts["commit"]) == ("9.9", "abc")
+    assert facts["config_hash"] == config_hash({"name": "toy", "plant": {"type": "bergman"}})
+    assert [k for t, k, _ in page.attrs if t == "img" and k == "src"] == ["src"]
+    assert "<table class=\"result\">" not in html  # no markdown(): the text is the answer
