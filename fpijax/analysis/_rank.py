@@ -622,8 +622,8 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: b
       :func:`model_forms` lists the registered ones that can model the plant.
     - `convergence`: also run every step and the floor at dt/2 and read the bands on E's
       Richardson limit E∞ with its error bar (measured: 1.6× to 1.8× the wall time of a
-      plain rank where compiling dominates, 2.4× the simulation time; ``info`` holds
-      ``plain_seconds`` and ``wall_seconds``).
+      plain rank where compiling dominates, 2.4× to 3.1× the simulation time; ``info``
+      holds ``plain_seconds`` and ``wall_seconds``).
     - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`.
 
     **Returns:**

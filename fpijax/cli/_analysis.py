@@ -70,8 +70,9 @@ def register(subparsers) -> None:
         "dt, E∞ = 2·E(dt/2) − E(dt), with |E(dt/2) − E(dt)| as its error bar; a row is "
         "borderline when its threshold lies inside E∞ ± bar. Cost, measured in one call on "
         "a 2-core AVX2 EPYC: 1.6x (duffing preset) and 1.8x (bergman) the wall time of a "
-        "plain rank, where compiling dominates; the simulations alone take 2.4x (the dt/2 "
-        "runs have twice the cycles). The closing line prints the ratio of your run",
+        "plain rank, where compiling dominates; the simulations alone take 2.4x and 3.1x "
+        "(the dt/2 runs have twice the cycles). The closing line prints the ratio of your "
+        "run",
     )
     p.add_argument(
         "--format",
