@@ -558,3 +558,20 @@ def test_cli_rank_prints_latex_alone_on_stdout_with_convergence(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "fpijax.cli", "rank", str(config), "--format",
                           "html"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--format" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_convergence_leaves_a_band_read_on_the_ratio_as_it_is():
+    """Where the nominal demands no response, the band rests on the ratio, which grows as
+    1/dt: there is no limit to take, so E∞ is NaN and the band is the one at dt."""
+    still = {
+        "plant": {"type": "duffing"},
+        "nominal": {"kind": "sine", "amplitude": 0.0, "omega": 1.0, "offset": 0.5},
+        "simulation": {"t_end": 0.5},
+    }
+    plain, converged = fpijax.rank(still), fpijax.rank(still, convergence=True)
+    assert converged.info["read_on"] == "sigma_d_ratio"
+    for r in converged.rows:
+        assert all(np.isnan(v) for v in r.convergence.limit.values())
+        assert r.band == row(plain, r.key).band
+        if r.borderline:
+            assert "no dt settles it" in r.borderline_note
