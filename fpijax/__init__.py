@@ -6,6 +6,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 
     rank                             which parameters must I identify precisely?
     run, sweep, load                 one closed loop; a grid of them; read results back
+    compare                          several runs or maps in one figure with shared axes
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
     Law, Kinematic                   declare an adaptive law, a kinematic design (register)
@@ -51,6 +52,7 @@ from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names
 from fpijax.nominals import nominal_kinds as nominal_kinds
 from fpijax.plants import plant_types as plant_types
+from fpijax.plots._compare import compare as compare
 
 # isort: split
 # The figures of every result: fpijax.plots registers them with fpijax._result.draw.

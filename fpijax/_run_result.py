@@ -35,8 +35,8 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
 
     **Returns:**
 
-    name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is None
-    unless the run diverged.
+    name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is NaN
+    unless the run diverged, as in a sweep's arrays.
     """
     out: dict[str, Any] = {}
     for key in (k for k in RESULT_NAMES if k in summary):
@@ -47,7 +47,9 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
             out[key] = int(value)
         else:
             v = float(value)
-            out[key] = None if (key == "t_diverged" and math.isnan(v)) else v
+            # NaN as the one np.nan object (a load reads null back as it): summaries that
+            # hold the same values compare equal, since dict equality checks identity first
+            out[key] = np.nan if math.isnan(v) else v
     return out
 
 

@@ -99,7 +99,7 @@ class SimulationResult(Result):
                 f"cycles={self.cycles}, sigma_d_max={float(self.summary['sigma_d_max']):.6g})")
 
     def to_dict(self) -> dict:
-        """The summary as Python numbers (``t_diverged`` None unless diverged) and the names
+        """The summary as Python numbers (``t_diverged`` NaN unless diverged) and the names
         of the declarations; the traces stay in :attr:`traces`."""
         return {
             "summary": {k: _python(k, v) for k, v in self.summary.items()},
@@ -497,7 +497,7 @@ def _python(name: str, value):
     if value.dtype.kind in "iu":
         return int(value)
     v = float(value)
-    return None if (name == "t_diverged" and math.isnan(v)) else v
+    return np.nan if math.isnan(v) else v  # the one np.nan object, as a run's summary
 
 
 def _text(value) -> str:

@@ -59,7 +59,7 @@ def test_spec_check_values(overrides, expected):
         else:
             # SPEC prints 7 significant digits: agreement to ~1e-6 relative.
             assert rel(s[name], value) < 1e-6, (name, s[name], value)
-    assert not s["diverged"] and s["t_diverged"] is None and s["overflow"] == 0
+    assert not s["diverged"] and np.isnan(s["t_diverged"]) and s["overflow"] == 0
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +150,7 @@ def test_divergence_is_flagged_not_raised():
         simulation__error_limit=2e-5,
         simulation__t_end=3.0,
     ).summary
-    assert s["diverged"] and s["t_diverged"] is not None
+    assert s["diverged"] and np.isfinite(s["t_diverged"])
     assert np.isfinite(s["sigma_d_max"])
 
 

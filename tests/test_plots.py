@@ -516,6 +516,7 @@ def test_plots_never_import_the_engine():
     allowed = (
         "fpijax.plots", "fpijax._names", "fpijax._plant", "fpijax.plants", "fpijax._units",
         "fpijax._result", "fpijax._run_result", "fpijax._sweep_result", "fpijax.analysis",
+        "fpijax.config._model_value",  # a config's arithmetic, shared with the sweep
     )
     for path in PLOTS.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):

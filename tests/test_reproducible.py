@@ -62,7 +62,7 @@ def test_run_equals_the_sweep_at_the_same_point():
             run = fpijax.run(CONFIG, **{"plant.m2": float(m2), "plant.b1": float(b1)}).summary
             for name in RESULT_NAMES:
                 got, want = run[name], sweep.summary[name][3 * i, j]
-                if name == "t_diverged" and got is None:
+                if name == "t_diverged" and np.isnan(got):
                     assert np.isnan(want)
                 elif isinstance(got, float):
                     assert got == pytest.approx(want, rel=1e-10, abs=1e-300), (m2, b1, name)

@@ -54,7 +54,7 @@ def test_two_mass_equals_run_and_keeps_its_declarations():
     assert sim.kinematic is backstepping.KINEMATIC
     assert float(sim.params.plant.m2) == 1.5 and float(sim.params.model.m2) == 1.0
     plain = sim.to_dict()
-    assert plain["plant"] == "two_mass" and plain["summary"]["t_diverged"] is None
+    assert plain["plant"] == "two_mass" and np.isnan(plain["summary"]["t_diverged"])
     assert plain["summary"]["sigma_d_ratio"] > 1.0 and plain["summary"]["diverged"] is False
     assert "sigma_d_max" in sim.table() and "two_mass" in repr(sim)
 

@@ -26,28 +26,10 @@ from fpijax.batch._devices import points_mesh, request_cpu_devices
 from fpijax.batch._programs import share_programs
 from fpijax.batch._progress import Progress
 from fpijax.config._config import Config
+from fpijax.config._model_value import model_value as model_value
 
 # Points per device share are padded to a multiple of this (see evaluate_points).
 LANES = 32
-
-
-def model_value(config: Config, key: str) -> float:
-    """The approximate model's value of a swept key: where the sweep is 'exact'.
-
-    **Arguments:**
-
-    - ``config``: the configuration.
-    - ``key``: a dotted key such as ``plant.m2``.
-
-    **Returns:**
-
-    For ``plant.X``, ``model.X`` (0 for a plant-only parameter, which the model form lacks);
-    for any other key, the config's own value (the first of a list).
-    """
-    section, name = key.split(".")
-    if section == "plant":
-        return float(config.model[name]) if name in config.model else 0.0
-    return _config_value(config, key)
 
 
 def _config_value(config: Config, key: str) -> float:

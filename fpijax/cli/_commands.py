@@ -48,6 +48,7 @@ def cmd_run(args) -> int:
     from fpijax.batch._run import run
 
     result = run(config)
+    result.layout = getattr(args, "layout", "separate")  # paper: the figures add paper.png
     save_run(result, out, force=True)  # the directory was checked (and cleared) above
     print(
         f"done: {config.n_cycles} cycles in {result.summary['wall_seconds']:.2f} s "
@@ -139,4 +140,56 @@ def cmd_keys(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_keys}
+def _vary(text: str | None) -> dict:
+    """``--vary KEY=V1,V2`` as {key: [values]} (YAML scalars), refused without '=' or values."""
+    if text is None:
+        return {}
+    from fpijax._yaml import loads
+
+    key, sep, values = text.partition("=")
+    parts = [v.strip() for v in values.split(",") if v.strip()]
+    if not sep or not key.strip() or len(parts) < 1:
+        raise ConfigError(
+            f"--vary: got {text!r}; allowed: KEY=V1,V2 (e.g. controller.adaptive=true,false)"
+        )
+    return {key.strip(): [loads(v) for v in parts]}
+
+
+def cmd_compare(args) -> int:
+    """``fpijax compare``: several results in one figure with shared axes, written as PNG."""
+    from fpijax.config._load import load_config, parse_set
+    from fpijax.io._figures import write_figure
+    from fpijax.plots._compare import compare_figure, expand, resolve
+
+    overrides = parse_set(args.overrides)
+    vary = _vary(args.vary)
+    pairs = expand(args.inputs, vary)
+    if len(pairs) < 2:
+        raise ConfigError(
+            f"compare: got {len(pairs)} input(s); allowed: two or more (or one config with "
+            "--vary KEY=V1,V2)"
+        )
+    for item, extra in pairs:  # every config is checked before the first one runs
+        if not Path(item).is_dir():
+            config = load_config(item, {**overrides, **extra})
+            guard_resources(config, None, args.max_hours,
+                            sweep=config.sweep is not None and not vary)
+    use_agg()
+    print(f"compare: {len(pairs)} inputs; running the configs among them...", flush=True)
+    results = [resolve(item, {**overrides, **extra}, runs=bool(vary)) for item, extra in pairs]
+    try:
+        fig = compare_figure(results, args.labels)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    stems = "-".join(Path(str(item)).stem for item, _ in pairs[:4])
+    out = args.out or Path("results") / f"compare-{stems}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_figure(out, fig)
+    legend = fig.legends[0] if fig.legends else None
+    names = [t.get_text() for t in legend.get_texts()] if legend else []
+    print(f"figure written to {out} ({', '.join(names)})")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "sweep": cmd_sweep, "check": cmd_check, "keys": cmd_keys,
+            "compare": cmd_compare}

@@ -4,6 +4,7 @@ JAX import, so ``fpijax --help`` answers at once)."""
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from fpijax.cli._args import add_config_arguments, add_max_hours_argument, add_output_arguments
 
@@ -30,6 +31,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_config_arguments(p, example="sweeps/exact.yaml")
     add_output_arguments(p, "results/<name>-run/")
     add_max_hours_argument(p)
+    p.add_argument(
+        "--layout",
+        choices=("separate", "paper"),
+        default="separate",
+        help="separate: one PNG per figure (default); paper: also paper.png, the paper's "
+        "2 x 2 run layout (tracking, error, sigma_d and sigma_q, force)",
+    )
 
     p = sub.add_parser(
         "sweep",
@@ -129,6 +137,38 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="TYPE",
         help="the plant type whose keys to list (default: two_mass)",
     )
+
+    p = sub.add_parser(
+        "compare",
+        help="several runs or one-axis sweeps in one figure with shared axes",
+        description="Draw two or more results in one figure with shared axes and one legend "
+        "entry per input, named by what differs between their configs: runs overlaid "
+        "(tracking error, r_des, sigma_d, force: adaptive against fixed, exact against "
+        "perturbed), or one-axis sweeps on one scale (sigma_d's ratio and the tracking error: "
+        "m1 against m2). Each input is a result directory (read back) or a config: swept where "
+        "it has a sweep: section, its point run with --vary.",
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="result directories or YAML configs (e.g. results/m1 results/m2)")
+    p.add_argument(
+        "--vary",
+        metavar="KEY=V1,V2",
+        default=None,
+        help="take each config input once per value, e.g. --vary controller.adaptive=true,false",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a dotted key of every config input (repeatable; YAML scalars)",
+    )
+    p.add_argument("--label", dest="labels", action="append", default=None, metavar="TEXT",
+                   help="a legend name per input, in order (repeat; default: what differs)")
+    p.add_argument("--out", type=Path, default=None, metavar="PNG",
+                   help="the figure's file (default: results/compare-<inputs>.png)")
+    add_max_hours_argument(p)
 
     from fpijax.cli._analysis import register
 

@@ -57,10 +57,34 @@ def resolve_plant(raw_plant: Mapping, key: str = "plant.type") -> Plant:
         return get_plant(name)
     except KeyError:
         raise ConfigError(
-            f"{key}: got {describe(name)}; allowed: one of "
+            f"{key}: got {describe(name)}{did_you_mean(name, plant_types())}; allowed: one of "
             + ", ".join(repr(t) for t in plant_types())
             + " (installed packages add plants under the entry-point group 'fpijax.plants')"
         ) from None
+
+
+def model_types(plant: Plant) -> list[str]:
+    """The plant types that can be ``plant``'s model (a model form): the same input and output
+    count, the same relative order, and states the plant has.
+
+    **Arguments:**
+
+    - ``plant``: the exact plant's declaration.
+
+    **Returns:**
+
+    Their names, ``plant``'s own first (a declaration that fails to load is left out).
+    """
+    fits = [plant.name]
+    for name in plant_types():
+        if name == plant.name:
+            continue
+        try:
+            if not form_problem(plant, get_plant(name)):
+                fits.append(name)
+        except Exception:  # an installed plant that fails to load models nothing
+            continue
+    return fits
 
 
 def _resolve_model(plant: Plant, raw_model: Mapping) -> Plant:
@@ -73,8 +97,10 @@ def _resolve_model(plant: Plant, raw_model: Mapping) -> Plant:
     if problem:
         raise ConfigError(
             f"model.type: got {describe(model.name)}; it cannot be the model of plant.type "
-            f"{plant.name!r}: {problem}; allowed: a plant type with the same input and output "
-            "count, the same relative order and states the plant has"
+            f"{plant.name!r}: {problem}; allowed: "
+            + ", ".join(repr(t) for t in model_types(plant))
+            + " (a plant type with the same input and output count, the same relative order "
+            "and states the plant has)"
         )
     return model
 
@@ -104,7 +130,8 @@ def _resolve_declaration(controller: dict, key: str, default: str, cls: type, ge
         return get(value)
     except KeyError:
         raise ConfigError(
-            f"controller.{key}: got {describe(value)}; allowed: one of "
+            f"controller.{key}: got {describe(value)}{did_you_mean(value, names())}; "
+            "allowed: one of "
             + ", ".join(repr(t) for t in names())
             + f" (installed packages add more under the entry-point group '{group}')"
         ) from None
@@ -123,14 +150,16 @@ def _resolve_kind(plant: Plant, raw_nominal: Mapping) -> Nominal:
         except KeyError:
             pass
     raise ConfigError(
-        f"nominal.kind: got {describe(kind)}; allowed: one of "
+        f"nominal.kind: got {describe(kind)}{did_you_mean(kind, nominal_kinds())}; "
+        "allowed: one of "
         + ", ".join(repr(k) for k in nominal_kinds())
         + " (or a fpijax.Nominal; installed packages add kinds under the entry-point group "
         "'fpijax.nominals')"
     )
 
 
-def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: Plant):
+def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: Plant,
+                   kind: str = ""):
     allowed = [k.split(".", 1)[1] for k in keys if k.startswith(name + ".")]
     values = {}
     for key, value in raw.items():
@@ -167,7 +196,6 @@ def _build_section(name: str, raw: Mapping, keys: Mapping[str, KeySpec], plant: 
                 f"{'them' if len(missing) > 1 else 'it'} in the plant's defaults['controller']"
             )
         if default is REQUIRED:
-            kind = raw.get("kind", "?") if name == "nominal" else "?"
             raise ConfigError(
                 f"{name}.{key}: missing; nominal.kind {describe(kind)} for plant.type "
                 f"{plant.name!r} needs {', '.join(allowed[1:])}"
@@ -196,15 +224,54 @@ def _owner(key: str, raw: Mapping) -> str:
 _NAME = re.compile(r"[A-Za-z0-9._-]+")
 
 
-def did_you_mean(key, allowed) -> str:
-    """' (did you mean 'Lambda'?)' for a near miss among ``allowed``, else ''."""
+# Greek letters that keys spell short (controller.lam is λ): a key spelled out, or misspelt
+# as the letter's name ("lamda"), is matched against these long forms too.
+_GREEK = {"lam": ("lambda", "lamda"), "mu": ("mu",), "eps": ("epsilon",), "phi": ("phi",),
+          "tau": ("tau",), "omega": ("omega",), "sigma": ("sigma",), "theta": ("theta",)}
+_NUMBERED = re.compile(r"([A-Za-z_]+)(\d+)")
+
+
+def near_misses(key, allowed) -> list:
+    """The names of ``allowed`` that ``key`` most likely meant, best first (at most two).
+
+    **Arguments:**
+
+    - ``key``: what the user wrote (a key, a plant type, a kind).
+    - ``allowed``: the names it may be.
+
+    **Returns:**
+
+    An exact match of a Greek letter's name ("lamda", "lambda" → ``lam``) or of the case
+    (``M2`` → ``m2``) first; then the closest spellings (difflib, ratio ≥ 0.6); for a
+    numbered name that no spelling reaches (``m3`` where ``m1`` and ``m2`` exist), the same
+    stem's numbers.
+    """
     import difflib
 
     if not isinstance(key, str):
+        return []
+    allowed = [a for a in allowed if isinstance(a, str)]
+    found = [a for a in allowed if key in _GREEK.get(a, ())]
+    found += [a for a in allowed if a.lower() == key.lower() and a != key]
+    spelled = {}
+    for a in allowed:
+        spelled.setdefault(a.lower(), a)
+    for a in difflib.get_close_matches(key.lower(), list(spelled), n=2, cutoff=0.6):
+        found.append(spelled[a])
+    stem = _NUMBERED.fullmatch(key)
+    if stem and not found:
+        found += [a for a in allowed if (m := _NUMBERED.fullmatch(a)) and m[1] == stem[1]]
+    unique = list(dict.fromkeys(found))
+    return unique[:2]
+
+
+def did_you_mean(key, allowed) -> str:
+    """' (did you mean 'Lambda'?)' for a near miss among ``allowed``, else ''; two when two
+    are as likely (' (did you mean 'm1' or 'm2'?)')."""
+    close = near_misses(key, allowed)
+    if not close:
         return ""
-    lower = {str(a).lower(): a for a in allowed}
-    close = difflib.get_close_matches(key.lower(), list(lower), n=1, cutoff=0.6)
-    return f" (did you mean {lower[close[0]]!r}?)" if close else ""
+    return " (did you mean " + " or ".join(repr(c) for c in close) + "?)"
 
 
 def from_dict(raw: Mapping | None) -> Config:
@@ -261,7 +328,8 @@ def from_dict(raw: Mapping | None) -> Config:
     if "type" in sections["model"] and not isinstance(sections["model"]["type"], str):
         sections["model"] = {**sections["model"], "type": model.name}
     keys = schema(plant, kind, law, kinematic, model)
-    built = {name: _build_section(name, sections[name], keys, model if name == "model" else plant)
+    built = {name: _build_section(name, sections[name], keys, model if name == "model" else plant,
+                                  kind.name)
              for name in SECTIONS}
     reserved = {}
     for section in RESERVED:

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from fpijax.config._build import resolve_plant
+from fpijax.config._build import model_types, resolve_plant
 from fpijax.config._schema import DEFAULT_PLANT, MAX_CYCLES, schema
 from fpijax.kinematics import get_kinematic, kinematic_names
 from fpijax.laws import get_law, law_names
@@ -26,6 +26,9 @@ def describe_keys(plant_type: str | None = None) -> str:
     kind = plant.defaults.get("nominal", {}).get("kind", "vdp")
     keys = schema(plant, kind)
     rows = [(k, _default_text(s.default), s.unit, s.allowed, s.doc) for k, s in keys.items()]
+    # model.type takes only the types that can model this plant (same order, inputs, states)
+    rows = [(k, d, u, ", ".join(repr(t) for t in model_types(plant)) if k == "model.type"
+             else a, doc) for k, d, u, a, doc in rows]
     others = [k for k in nominal_kinds() if k != kind]
     extra = []
     for other in others:

@@ -24,6 +24,7 @@ from fpijax.kinematics import DEFAULT as DEFAULT_KINEMATIC
 from fpijax.kinematics import get_kinematic, kinematic_names
 from fpijax.laws import get_law, law_names
 from fpijax.nominals import get_nominal, nominal_kinds
+from fpijax.nominals._scale import scaled_range
 from fpijax.plants import plant_types
 
 # --------------------------------------------------------------------------------------
@@ -243,7 +244,7 @@ def schema(plant: Plant, nominal_kind: str | Nominal, law: Law | None = None,
         unit = kind.unit_of(key, units["y"], units["t"])
         out[f"nominal.{key}"] = KeySpec(
             f"nominal.{key}", defaults.get(key, REQUIRED), "vector" if m > 1 else "float",
-            Span(param.low, param.high, param.positive, unit), unit,
+            Span(*scaled_range(param, plant, kind), param.positive, unit), unit,
             param.doc or f"{kind.name} {key}", m,
         )
     for section, table in (("controller", _CONTROLLER), ("simulation", _SIMULATION)):

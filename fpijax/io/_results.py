@@ -90,6 +90,9 @@ def _write_run(result, out, *, force: bool = False) -> Path:
     return save_run(result, Path(checked_path(out, "out")), force=force)
 
 
+# The analyses' result files, which load() names rather than reads.
+ANALYSIS_FILES = ("rank", "sensitivity", "identify", "gsa")
+
 # What load() reads of a result directory, at most (a manifest holds the axes, a few MB).
 _MAX_JSON_BYTES = 256 << 20
 
@@ -132,6 +135,13 @@ def load_run(path: str | Path) -> RunResult:
     """A :class:`RunResult` from a run directory, checked against itself (see :func:`load`)."""
     path = _directory(path)
     if _kind(path, "summary.json") is None:
+        for analysis in ANALYSIS_FILES:
+            if _kind(path, f"{analysis}.json") is not None:
+                raise ResultsError(
+                    f"{path}: a {analysis} result ({analysis}.json); fpijax.load reads run and "
+                    f"sweep directories only: read {analysis}.json as JSON, or call "
+                    f"fpijax.{analysis} again for the result object"
+                )
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
     summary = _json_object(path, "summary.json")
     for key in METADATA_KEYS:
@@ -155,6 +165,8 @@ def load_run(path: str | Path) -> RunResult:
             f"{path}: summary.json says {cycles} cycles, traces.npz holds "
             f"{next(iter(lengths))}; they are not of one run"
         )
+    # JSON has no NaN: a null value (t_diverged of a run that did not diverge) reads as NaN
+    summary = {k: (np.nan if v is None else v) for k, v in summary.items()}
     return RunResult(_config(path, _yaml_mapping(path, "config.yaml")), summary, traces)
 
 
@@ -376,7 +388,7 @@ def load_sweep(path: str | Path) -> SweepResult:
         v is None or isinstance(v, (bool, int, float)) for v in floor.values()
     ):
         raise ResultsError(f"{where}: floor is not a mapping of numbers")
-    floor = {k: (np.nan if v is None and k != "t_diverged" else v) for k, v in floor.items()}
+    floor = {k: (np.nan if v is None else v) for k, v in floor.items()}
     config = _config(path, manifest.get("config"), "manifest.json")
     return SweepResult(config, axes, summary, floor, manifest)
 

@@ -8,6 +8,8 @@ chain). Its keys are scalars: with m > 1 every output follows one oscillator.
 
 from __future__ import annotations
 
+import re
+
 from fpijax._nominal import Nominal
 from fpijax._plant import Param
 
@@ -71,7 +73,9 @@ def _coefficient_units(y: str, t: str) -> dict[str, str]:
     any other output, m is a pure number, k is 1/t² and mu 1/(y²·t)."""
     if (y, t) == ("m", "s"):
         return {"m": "kg", "k": "N/m", "mu": "N s/m^3"}
-    y2 = f"({y})^2" if "/" in y else f"{y}^2"
+    power = re.fullmatch(r"([A-Za-z]+)\^(\d+)", y)  # mm^3 squared is mm^6, not mm^3^2
+    y2 = f"{power[1]}^{2 * int(power[2])}" if power else f"({y})^2" if "/" in y or " " in y \
+        else f"{y}^2"
     return {"m": "1", "k": f"1/{t}^2" if t else "1", "mu": f"1/({y2} {t})" if y and t else "1"}
 
 
@@ -92,5 +96,5 @@ NOMINAL = Nominal(
     vector_keys=False,
     uses_plant_offset=True,
     units=_coefficient_units,
-    doc="a shifted van der Pol oscillator (SPEC §2), offset by the plant's rest output",
+    doc="a shifted van der Pol oscillator (the paper's nominal), offset by the plant's rest output",
 )

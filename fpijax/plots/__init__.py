@@ -43,6 +43,12 @@ from fpijax.plots._sweep import significance_name as significance_name
 from fpijax.plots._sweep import summary_label as summary_label
 from fpijax.plots._sweep import sweep_figures as sweep_figures
 
+from fpijax.plots._common import preset_title as preset_title
+from fpijax.plots._compare import compare as compare
+from fpijax.plots._compare import compare_figure as compare_figure
+from fpijax.plots._compare import difference_labels as difference_labels
+from fpijax.plots._run import plot_paper as plot_paper
+
 # isort: split
 # The analyses' figures; importing each module registers its result class with draw.
 from fpijax.plots._gsa import plot_gsa as plot_gsa

@@ -28,6 +28,19 @@ def legend(ax) -> None:
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
 
 
+# Widest figure a chart of many panels may take, in inches at the 120 dpi figures are
+# written at (1,600 px): wider ones read badly on a page or a screen.
+MAX_WIDTH_IN = 1600 / 120
+
+
+def preset_title(config) -> str:
+    """'plant duffing, preset duffing_m': the plant type and the config's name (the preset or
+    file it came from), for a figure's title."""
+    plant = getattr(getattr(config, "plant_type", None), "name", "") or "?"
+    name = getattr(config, "name", "") or "config"
+    return f"plant {plant}, preset {name}"
+
+
 def close(fig) -> None:
     """Close a figure made here (frees its memory in long sessions)."""
     pyplot().close(fig)

@@ -8,7 +8,7 @@ import numpy as np
 from fpijax._result import draw
 from fpijax._units import summary_unit
 from fpijax.analysis._gsa import GSAResult, parameter_order
-from fpijax.plots._common import pretty_unit
+from fpijax.plots._common import MAX_WIDTH_IN, preset_title, pretty_unit
 from fpijax.plots._sweep import summary_label
 
 
@@ -100,18 +100,22 @@ def plot_gsa(result: GSAResult, output: str | None = None, ax=None):
         return plot_indices(result, output or next(iter(result.indices)), ax=ax)
     outs = result.panels()
     order = parameter_order(result)
+    wanted = max(9.0, (0.9 * len(order) + 1.5) * len(outs))  # inches the bars would like
     fig, axes = plt.subplots(
         1,
         len(outs),
-        figsize=(max(9.0, (0.9 * len(order) + 1.5) * len(outs)), 4.4),
+        figsize=(min(MAX_WIDTH_IN, wanted), 4.4),
         layout="constrained",
         squeeze=False,
     )
     for a, out in zip(axes.ravel(), outs, strict=True):
         plot_indices(result, out, ax=a, order=order)
+        if wanted > MAX_WIDTH_IN:  # narrower panels than the bars want: smaller, slanted ticks
+            for tick in a.get_xticklabels():
+                tick.set(fontsize="x-small", rotation=35, ha="right", rotation_mode="anchor")
     spec = result.spec
     fig.suptitle(
-        f"{result.config.name} ({result.config.plant_type.name}): {spec.method} indices, "
+        f"{preset_title(result.config)}: {spec.method} indices, "
         f"{spec.evaluations} runs ({spec.confidence:.0%} intervals)\nparameters "
         f"ordered by {result.score_name} of {outs[0]} in every panel"
         + "".join(

@@ -8,6 +8,7 @@ import numpy as np
 from fpijax._result import draw
 from fpijax._units import summary_unit
 from fpijax.analysis._identify import IdentifyResult, squared_unit
+from fpijax.plots._common import preset_title
 
 _SQUARE = {"sigma_d": "$\\sigma_d^2$", "sigma_q": "$\\sigma_q^2$", "error": "$e_0^2$"}
 
@@ -95,5 +96,5 @@ def plot_identify(result: IdentifyResult, ax=None):
     fig, (a, b) = plt.subplots(1, 2, figsize=(11.0, 3.8), layout="constrained")
     plot_loss(result, ax=a)
     plot_estimates(result, ax=b)
-    fig.suptitle(f"{result.config.name}: identification from {result.spec.summary}")
+    fig.suptitle(f"{preset_title(result.config)}: identification from {result.spec.summary}")
     return fig

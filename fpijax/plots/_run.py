@@ -31,6 +31,7 @@ from fpijax.plots._common import (
     clip_log_axis,
     legend,
     number,
+    preset_title,
     pyplot,
     with_unit,
 )
@@ -506,13 +507,72 @@ def _figure(drawn):
     return np.atleast_1d(drawn)[0].figure
 
 
-def run_figures(result, only: str | None = None):
-    """All run figures as {name: Figure}; with ``only``, just that one Figure."""
+# The paper's run layout (its Figs 4-7): tracking, error, the metrics, the force, 2 x 2.
+PAPER_PANELS = ("tracking", "error", "metrics", "force")
+LAYOUTS = ("separate", "paper")
+
+
+def run_title(result) -> str:
+    """'plant two_mass, preset exact' (:func:`~fpijax.plots._common.preset_title`); for a
+    bare traces dict, the plant its trace names match."""
+    config = getattr(result, "config", None)
+    if config is not None:
+        return preset_title(config)
+    return f"plant {getattr(plant_of(result), 'name', '?')}"
+
+
+def plot_paper(result):
+    """The paper's 2 x 2 run layout: tracking, tracking error, σ_d and σ_q, and the force,
+    sharing the time axis; each panel's legend below it, so that none spills over the next.
+
+    **Arguments:**
+
+    - ``result``: a :class:`~fpijax.RunResult` (or its ``traces`` dict).
+
+    **Returns:**
+
+    The matplotlib Figure (its four axes in PAPER_PANELS order).
+    """
+    fig, panels = pyplot().subplots(2, 2, figsize=(13.0, 9.0), sharex=True, layout="constrained")
+    for ax, name in zip(panels.ravel(), PAPER_PANELS):
+        RUN_FIGURES[name](result, ax=ax)
+        old = ax.get_legend()
+        if old is not None:
+            old.remove()
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize="x-small",
+                      frameon=False, ncols=2)
+    for ax in panels[0]:
+        ax.set_xlabel("")  # the shared time axis is labelled once, under each column
+    fig.suptitle(run_title(result))
+    return fig
+
+
+def run_figures(result, only: str | None = None, layout: str = "separate"):
+    """All run figures as {name: Figure}; with ``only``, just that one Figure.
+
+    With ``layout="paper"`` the figures also hold ``paper``, the paper's 2 x 2 layout
+    (:func:`plot_paper`); ``only="paper"`` draws it alone. Every figure's title names the
+    plant and the preset (:func:`run_title`).
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout: got {layout!r}; allowed: {', '.join(LAYOUTS)}")
     if only is not None:
+        if only == "paper":
+            return plot_paper(result)
         if only not in RUN_FIGURES:
-            raise ValueError(f"unknown figure {only!r}; choose from {', '.join(RUN_FIGURES)}")
-        return _figure(RUN_FIGURES[only](result))
-    return {name: _figure(fn(result)) for name, fn in RUN_FIGURES.items()}
+            raise ValueError(
+                f"unknown figure {only!r}; choose from {', '.join(RUN_FIGURES)}, paper"
+            )
+        return _titled(_figure(RUN_FIGURES[only](result)), result)
+    out = {name: _titled(_figure(fn(result)), result) for name, fn in RUN_FIGURES.items()}
+    if layout == "paper":
+        out["paper"] = plot_paper(result)
+    return out
+
+
+def _titled(fig, result):
+    fig.suptitle(run_title(result), fontsize="medium")
+    return fig
 
 
 @draw.register(RunResult)
@@ -522,4 +582,5 @@ def _draw_run(result, which: str | None = None):
 
 @saved_figures.register(RunResult)
 def _run_files(result) -> dict:
-    return run_figures(result)
+    # ``fpijax run --layout paper`` marks its result so (the saved files then add paper.png)
+    return run_figures(result, layout=getattr(result, "layout", "separate"))

@@ -6,6 +6,7 @@ import numpy as np
 
 from fpijax._result import draw
 from fpijax.analysis._sensitivity import ZERO_SCALE, SensitivityResult
+from fpijax.plots._common import MAX_WIDTH_IN, preset_title
 
 _SYMBOLS = {"sigma_d_rms": "$\\sigma_d$", "sigma_q_rms": "$\\sigma_q$", "error_rms": "$e_0$"}
 
@@ -23,14 +24,33 @@ def _axis_label(name: str, unit: str, ratio: bool = False) -> str:
     return f"{what} ({unit or '-'})"
 
 
-def _key_label(result: SensitivityResult, key: str) -> str:
+# Marks a key of value 0 in a panel of many: its bar is an absolute step, said once beside.
+ZERO_MARK = " *"
+
+
+def _key_label(result: SensitivityResult, key: str, short: bool = False) -> str:
+    """The key, and for a key of value 0 what its bar is: in full on a lone panel, as
+    ZERO_MARK with the footnote of :func:`zero_note` once per figure of many panels."""
     if key not in result.absolute:
         return key
+    if short:
+        return key + ZERO_MARK
     unit = result.config.unit(key)
     return f"{key}: ∂/∂p × {ZERO_SCALE:g} {unit} (value 0)".replace("  ", " ")
 
 
-def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
+def zero_note(result: SensitivityResult) -> str:
+    """'*: value 0, the bar is ∂/∂p × 0.001 N s/m (plant.b1)': the keys of value 0, once."""
+    if not result.absolute:
+        return ""
+    steps = ", ".join(
+        f"{k}: ∂/∂p × {ZERO_SCALE:g} {result.config.unit(k)}".rstrip() for k in result.absolute
+    )
+    return f"{ZERO_MARK.strip()} value 0, so an absolute step: {steps}"
+
+
+def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None,
+                 short: bool = False):
     """Tornado chart: the signed reading of ``name`` per key (∂/∂ln p, in floors for σ_d
     and σ_q), the largest |value| on top; a key whose value is 0 has a hatched bar of its
     absolute step, named in its label.
@@ -40,6 +60,8 @@ def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
     - `result`: the :class:`~fpijax.SensitivityResult` to draw.
     - `name`: the summary (``sigma_d_rms``, ``sigma_q_rms`` or ``error_rms``).
     - `ax`: the axes to draw on (made if None).
+    - `short`: label a key of value 0 with ZERO_MARK only (a figure of many panels says
+        what it means once, :func:`zero_note`).
 
     **Returns:**
 
@@ -51,7 +73,7 @@ def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None):
     if ax is None:
         _, ax = plt.subplots(figsize=(7.5, 0.35 * len(result.keys) + 1.4), layout="constrained")
     ranked = result.ranking(name)[::-1]
-    labels = [_key_label(result, k) for k, _ in ranked]
+    labels = [_key_label(result, k, short) for k, _ in ranked]
     vals = np.array([v for _, v in ranked])
     colors = ["C3" if v > 0 else "C0" for v in vals]
     bars = ax.barh(np.arange(vals.size), vals, color=colors, height=0.7)
@@ -87,20 +109,22 @@ def tornado_figure(result: SensitivityResult):
     import matplotlib.pyplot as plt
 
     n = len(result.names)
-    longest = max(len(_key_label(result, k)) for k in result.keys)
+    longest = max(len(_key_label(result, k, short=True)) for k in result.keys)
+    width = min(MAX_WIDTH_IN, (3.4 + 0.075 * longest) * n)
     fig, axes = plt.subplots(
         1,
         n,
-        figsize=(4.2 * n + 0.07 * longest * n, 0.35 * len(result.keys) + 1.8),
+        figsize=(width, 0.35 * len(result.keys) + 2.0),
         layout="constrained",
         squeeze=False,
     )
     for ax, name in zip(axes.ravel(), result.names, strict=True):
-        plot_tornado(result, name, ax=ax)
+        plot_tornado(result, name, ax=ax, short=True)
+    note = zero_note(result)
     fig.suptitle(
-        f"{result.config.name} ({result.config.plant_type.name}): local sensitivities at the "
-        "config's point (red: the summary grows with p; hatched: absolute step at a key of "
-        "value 0)"
+        f"{preset_title(result.config)}: local sensitivities at the config's point\n(red: the "
+        "summary grows with p" + ("; hatched" + note[1:] if note else "") + ")",
+        fontsize="medium",
     )
     return fig
 

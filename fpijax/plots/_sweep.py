@@ -51,6 +51,7 @@ from fpijax._result import draw
 from fpijax._result import figures as saved_figures
 from fpijax._sweep_result import SweepResult
 from fpijax._units import per_time
+from fpijax.config._model_value import model_value as config_model_value
 from fpijax.plots._common import (
     axes,
     legend,
@@ -58,6 +59,7 @@ from fpijax.plots._common import (
     log_ticks,
     number,
     pretty_unit,
+    preset_title,
     pyplot,
     with_unit,
 )
@@ -132,20 +134,13 @@ def _categorical(result, axis) -> bool:
 def model_value(result, axis) -> float:
     """The approximate model's value of an axis: where the sweep is 'exact'.
 
-    From the manifest when it has it; else from the config: ``model.X`` for ``plant.X``
-    (0 for a plant-only parameter, which the model form lacks), the config's own value for
-    any other key.
+    From the manifest when it has it (what the sweep used); else from the config, by
+    :func:`fpijax.config._model_value.model_value`, the one definition the sweep itself uses.
     """
     for entry in (getattr(result, "manifest", None) or {}).get("axes", []):
         if entry.get("name") == axis.name and entry.get("model_value") is not None:
             return float(entry["model_value"])
-    config = result.config
-    key = axis.keys[0]
-    section, name = key.split(".", 1)
-    if section == "plant":
-        return float(config.model[name]) if name in config.model else 0.0
-    value = config.get(key)
-    return float(value[0]) if isinstance(value, (list, tuple)) else float(value)
+    return config_model_value(result.config, axis.keys[0])
 
 
 def _is_plant_axis(axis) -> bool:
@@ -404,15 +399,19 @@ def _strip(ax, rows) -> dict:
             gid="strip",
         )
     )
+    # Inside the strip, at its left (the marks draw over it): outside, it would sit on the
+    # tick labels and the y label.
     ax.text(
-        -0.01,
+        0.006,
         1.0 - height / 2.0,
         STRIP_LABEL,
         transform=ax.transAxes,
-        ha="right",
+        ha="left",
         va="center",
         fontsize="x-small",
         color="0.35",
+        zorder=0.6,
+        gid="strip-label",
     )
     return {r: 1.0 - STRIP_ROW * (i + 0.5) for i, r in enumerate(rows)}
 
@@ -423,7 +422,8 @@ def _strip(ax, rows) -> dict:
 
 
 def _series(
-    ax, x, summary, name, marks, ids, *, colour, marker, label, connect, ls="-", row=0, group=""
+    ax, x, summary, name, marks, ids, *, colour, marker, label, connect, ls="-", row=0, group="",
+    lw=1.2, ms=4.0, zorder=2.0,
 ):
     """One curve of ``summary[name]`` over ``x`` (1-D arrays). Points without a value
     (start failed, diverged, or a NaN ratio from a diverged floor run) leave the curve and
@@ -441,11 +441,12 @@ def _series(
         np.where(~off, x, np.nan),
         np.where(~off, y, np.nan),
         marker=marker,
-        ms=4,
-        lw=1.2,
+        ms=ms,
+        lw=lw,
         ls=ls if connect else "none",
         color=colour,
         label=label,
+        zorder=zorder,
     )
     for kind, mask in (
         ("start_failed", st["start_failed"]),
@@ -482,7 +483,8 @@ def _references(ax, result, summary, x, name, *, colour="0.4", suffix="", first=
     drawn = []
     if name.endswith("_ratio"):
         if first:
-            ax.axhline(1.0, color="0.3", ls="--", lw=1.0, label=PERFECT_MODEL)
+            ax.axhline(1.0, color="0.3", ls="--", lw=1.0,
+                       label=PERFECT_MODEL + floor_text(result, name))
             drawn.append(1.0)
         return drawn
     if name in RATIO and every_point_is_a_floor(result):
@@ -524,6 +526,21 @@ def _references(ax, result, summary, x, name, *, colour="0.4", suffix="", first=
         value, color="0.4", ls=":" if name.startswith("error_") else "--", lw=1.0, label=label
     )
     return [value]
+
+
+def floor_text(result, name: str) -> str:
+    """' (floor: max σ_d = 2.31e-9 rad)': what a ratio of 1 is in rad, from each point's
+    exact-model floor (a range where the floor varies over the grid), or ''."""
+    raw = RAW.get(name)
+    floor = _floor_of_points(result.summary, raw) if raw in result.summary else None
+    if floor is None or not np.isfinite(floor).any():
+        return ""
+    finite = floor[np.isfinite(floor)]
+    symbol = LABELS[raw][0]
+    lo, hi = float(finite.min()), float(finite.max())
+    if np.isclose(lo, hi, rtol=1e-9):
+        return f" (floor: {symbol} = {number(lo, 3)} rad)"
+    return f" (floor: {symbol} = {number(lo, 3)} to {number(hi, 3)} rad)"
 
 
 def _log_y(ax, values) -> None:
@@ -655,6 +672,10 @@ def plot_sweep_curves(result, name: str | None = None, ax=None):
         part = {k: np.take(np.asarray(v), j, axis=family) for k, v in result.summary.items()}
         text = f"{short} = {'true' if flag else 'false'}"
         colour = ("C0", "C4")[j % 2]
+        # The first value wide and underneath, the second thin, dashed and on top: where the
+        # two coincide (friction at small b) both stay in sight.
+        style = dict(lw=2.8, ms=7.0, zorder=2.0) if j % 2 == 0 else dict(lw=1.2, ms=3.5,
+                                                                           zorder=3.0)
         drawn += _series(
             ax,
             x + (0.08 * j if categorical else 0.0),
@@ -669,6 +690,7 @@ def plot_sweep_curves(result, name: str | None = None, ax=None):
             ls=("-", "--")[j % 2],
             row=j,
             group=text,
+            **style,
         )
         drawn += _references(
             ax,
@@ -788,6 +810,8 @@ def plot_sweep_2d(result, name: str | None = None, ax=None):
         (bool(above.any()), bool(below.any())), "neither"
     )
     label = summary_label(name, config)
+    if name.endswith("_ratio"):
+        label += "\n" + floor_text(result, name).strip(" ()")
     beyond = above | below
     xs, ys = np.asarray(ax_x.values, dtype=float), np.asarray(ax_y.values, dtype=float)
     if beyond.any():
@@ -969,14 +993,13 @@ def plot_sweep(result, name: str | None = None, ax=None):
     )
     for a, summary_name in zip(panels.ravel(), names):
         one(result, summary_name, ax=a)
-    plant = getattr(result.config.plant_type, "name", "")
     if every_point_is_a_floor(result):
         what = "the exact-model floor, plant = model at every point"
     elif names[0].endswith("_ratio"):
         what = "significance over the exact-model floor"
     else:
         what = "significance map"
-    fig.suptitle(f"{result.config.name} ({plant}): {what}\n{_counts(result)}")
+    fig.suptitle(f"{preset_title(result.config)}: {what}\n{_counts(result)}")
     return fig
 
 
