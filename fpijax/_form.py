@@ -1,4 +1,4 @@
-"""Model forms (SPEC §9.2): the controller's model may be another plant declaration.
+"""Model forms (docs/method.md): the controller's model may be another plant declaration.
 
 ``model.type`` names the declaration whose force need Q̂ the controller uses; the plant
 still measures and integrates. The model reads the plant's measured state by name: each
@@ -61,7 +61,7 @@ def state_picker(plant, model):
 
 
 def floor_params(params, static):
-    """The floor run of a form error: the model controlling itself (SPEC §9.2).
+    """The floor run of a form error: the model controlling itself.
 
     **Arguments:**
 

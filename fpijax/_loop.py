@@ -259,7 +259,7 @@ def closed_loop(params: RunParams, static: Static, traces: bool = False):
     kinematic = static.kinematic
     ops = derivations(plant, static.closed_form)
     model = model_plant(static)
-    if model is not plant:  # a model form (SPEC §9.2): Q̂ from its declaration, states by name
+    if model is not plant:  # a model form: Q̂ from its declaration, states by name
         pick, need = state_picker(plant, model), derivations(model, static.closed_form).force_need
         ops = ops._replace(force_need=lambda s, p: need(pick(s), p))
     dt = params.simulation.dt

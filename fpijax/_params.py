@@ -56,7 +56,7 @@ class Static(NamedTuple):
     nominal: Any  # the Nominal declaration (hashed by identity)
     kinematic: Any  # the Kinematic declaration (hashed by identity)
     closed_form: bool = True  # use the plant's closed forms where it has them
-    model: Any = None  # the model's Plant declaration where model.type differs (SPEC §9.2)
+    model: Any = None  # the model's Plant declaration where model.type differs (a model form)
 
 
 def _f(x):

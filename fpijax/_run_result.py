@@ -94,8 +94,8 @@ def import_xarray():
 
 @dataclass
 class RunResult(Result):
-    """One run. ``summary`` holds SPEC §4's summary names, the ratios of §8 and
-    ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
+    """One run. ``summary`` holds the summaries of docs/method.md (its "What each output
+    means"), the two ratios and ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
     to NumPy arrays of shape (cycles,), or (cycles, m) for a plant with m > 1 inputs."""
 
     config: Any  # a fpijax.Config (core holds no config import)

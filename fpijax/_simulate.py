@@ -154,7 +154,7 @@ def simulate(
     - `kinematic`: the kinematic design (a :class:`fpijax.Kinematic`, e.g.
       ``fpijax.kinematics.backstepping.KINEMATIC``).
     - `model`: the declaration of the controller's model, if of another form than the
-      plant (SPEC §9.2; same inputs, outputs and order, states taken by name).
+      plant (a model form, docs/method.md; same inputs, outputs and order, states taken by name).
     - `plant_params`: the exact plant's parameters, name → value (the rest: their defaults).
     - `model_params`: the model's parameters (default: the model declaration's defaults;
       plant-only ones do not exist in the model and stay at 0).
@@ -172,8 +172,8 @@ def simulate(
     - `t_skip`: the summaries cover the cycles with t_n >= t_skip.
     - `error_limit`: max_i |e0,i| above it is divergence (the output's unit).
     - `traces`: also return the per-cycle traces.
-    - `floor`: also run the exact-model floor (SPEC §8: every plant parameter at the
-      model's value; for a model form the model controlling itself, §9.2) and give
+    - `floor`: also run the exact-model floor (docs/method.md: every plant parameter at the
+      model's value; for a model form the model controlling itself) and give
       ``sigma_d_ratio``, ``sigma_q_ratio`` and ``floor_diverged``.
     - `doctor`: check the declarations at the initial state first, as ``run`` does
       (:func:`fpijax.diagnose`; a function nominal's C^r check included).
@@ -286,7 +286,7 @@ def build(plant, nominal, *, law, kinematic, model=None, plant_params=None, mode
 
 
 # ---------------------------------------------------------------------------------------
-# The floor and the ratios (SPEC §8).
+# The floor and the ratios (docs/method.md, "The floor and the significance ratio").
 # ---------------------------------------------------------------------------------------
 
 

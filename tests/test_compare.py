@@ -110,7 +110,7 @@ def test_maps_of_two_parameters_share_one_ratio_scale():
     assert ratio.get_yscale() == "log"
     lo, hi = ratio.get_ylim()
     assert lo <= 1.0 and hi >= 300.0  # both maps on the one scale
-    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["m1", "m2"]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["plant.m1", "plant.m2"]
     drawn = [line for line in ratio.get_lines() if not line.get_label().startswith("_")]
     assert [line.get_ydata().tolist() for line in drawn] == [[40.0, 1.0, 100.0],
                                                             [90.0, 1.0, 300.0]]
@@ -171,3 +171,9 @@ def test_cli_compare_refuses_bad_input_with_exit_2(tmp_path):
         capture_output=True, text=True, timeout=120,
     )
     assert done.returncode == 2 and "--vary" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_sweeps_are_named_by_their_axis_not_their_sweep_sections():
+    m1 = load_config({"name": "m1", "sweep": {"plant.m1": {"start": 0.5, "stop": 2.0, "num": 3}}})
+    m2 = load_config({"name": "m2", "sweep": {"plant.m2": {"values": [0.5, 1.0, 2.0]}}})
+    assert plots.difference_labels([m1, m2], ["plant.m1", "plant.m2"]) == ["plant.m1", "plant.m2"]

@@ -518,7 +518,12 @@ def test_plots_never_import_the_engine():
         "fpijax._result", "fpijax._run_result", "fpijax._sweep_result", "fpijax.analysis",
         "fpijax.config._model_value",  # a config's arithmetic, shared with the sweep
     )
+    # compare's inputs may be directories (read back) and configs (run): only its resolve()
+    # reaches io and batch, and only when it is given one; the figures themselves do not.
+    resolving = ("fpijax.io._results", "fpijax.io._figures", "fpijax.config._load",
+                 "fpijax.batch._run", "fpijax.batch._sweep")
     for path in PLOTS.glob("*.py"):
+        own = allowed + (resolving if path.name == "_compare.py" else ())
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 modules = [node.module]
@@ -528,7 +533,7 @@ def test_plots_never_import_the_engine():
                 continue
             for module in modules:
                 if module.startswith("fpijax"):
-                    assert module.startswith(allowed), f"{path.name} imports {module}"
+                    assert module.startswith(own), f"{path.name} imports {module}"
 
 
 def test_traces_of_an_unregistered_plant_still_plot_without_units():
@@ -856,3 +861,128 @@ def test_an_output_that_is_no_state_is_drawn():
     bare = plots.run_figures(unmatched, only="states")
     assert bare.axes[0].get_ylabel() == "output BIS"
     assert len(bare.axes) == 2
+
+
+# ---------------------------------------------------------------------------------------
+# Figures that stand alone (issue 28): titles, floor in rad, the strip's label, visible
+# curves, chart widths
+# ---------------------------------------------------------------------------------------
+
+
+def _png_size(fig) -> tuple[int, int]:
+    """(width, height) in pixels of the figure as written (120 dpi), decoded from the PNG."""
+    import io
+
+    import matplotlib.image
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    buffer.seek(0)
+    pixels = matplotlib.image.imread(buffer, format="png")
+    return pixels.shape[1], pixels.shape[0]
+
+
+def test_map_titles_name_the_plant_and_the_preset_once_and_ratio_maps_give_the_floor():
+    config = load_config({"name": "duffing", "plant": {"type": "duffing"}})
+    result = _synthetic(config, [_axis("plant.k3", [5.0, 10.0, 20.0])])
+    fig = plots.plot_sweep(result)
+    assert fig._suptitle.get_text().startswith("plant duffing, preset duffing:")
+    ratio = fig.axes[0]
+    line = next(lab for lab in _labels(ratio) if lab.startswith(plots._sweep.PERFECT_MODEL))
+    # 1e-3 rad over a ratio of 10: the floor is 1e-4 rad, said in rad
+    assert "floor: max $\\sigma_d$ = 1e-4 rad" in line
+
+
+def test_the_no_value_strip_label_sits_inside_the_axes_clear_of_the_y_label():
+    config = load_config({"plant": {"type": "duffing"}})
+    result = _synthetic(
+        config, [_axis("plant.k3", [5.0, 10.0, 20.0])], diverged=np.array([True, False, False])
+    )
+    ax = plots.plot_sweep_1d(result, "sigma_d_ratio")
+    ax.figure.canvas.draw()
+    renderer = ax.figure.canvas.get_renderer()
+    label = next(t for t in ax.texts if t.get_gid() == "strip-label")
+    box = label.get_window_extent(renderer)
+    frame = ax.get_window_extent(renderer)
+    assert box.x0 >= frame.x0 and box.x1 <= frame.x1  # inside the axes
+    assert not box.overlaps(ax.yaxis.label.get_window_extent(renderer))
+    for tick in ax.get_yticklabels():
+        if tick.get_text():
+            assert not box.overlaps(tick.get_window_extent(renderer))
+
+
+def test_a_boolean_family_keeps_a_coinciding_curve_visible():
+    config = load_config({"plant": {"type": "duffing"}})
+    flag, k3 = _axis("controller.adaptive", [0.0, 1.0]), _axis("plant.k3", [5.0, 10.0, 20.0])
+    same = np.full((2, 3), 4.0)  # both values read the same: one curve lies on the other
+    ax = plots.plot_sweep_curves(_synthetic(config, [flag, k3], sigma_d_ratio=same))
+    false, true = (_marker_line(ax, f"adaptive = {v}") for v in ("false", "true"))
+    np.testing.assert_array_equal(false.get_ydata(), true.get_ydata())
+    assert false.get_linewidth() > true.get_linewidth()  # wide underneath ...
+    assert false.get_markersize() > true.get_markersize()
+    assert true.get_zorder() > false.get_zorder() and true.get_linestyle() == "--"  # ... thin on top
+
+
+def _sensitivity_result(config, keys):
+    from fpijax.analysis._sensitivity import SensitivityResult
+
+    names = ("sigma_d_rms", "sigma_q_rms", "error_rms")
+    row = {k: float(i + 1) for i, k in enumerate(keys)}
+    base = {k: (0.0 if k.endswith(("b1", "b2")) else 1.0) for k in keys}
+    return SensitivityResult(
+        config, tuple(keys), {n: 1e-3 for n in names}, {n: dict(row) for n in names},
+        {n: dict(row) for n in names}, base, floor={n: 1e-4 for n in names[:2]},
+        effect={n: dict(row) for n in names}, d_ratio={n: dict(row) for n in names[:2]},
+    )
+
+
+def test_sensitivity_chart_is_at_most_1600_px_and_says_the_zero_rule_once():
+    config = load_config({"name": "m2", "plant": {"type": "two_mass"}})
+    keys = [f"plant.{k}" for k in ("m1", "m2", "k1", "k2", "kc", "k6", "eps", "l1", "l2",
+                                    "b1", "b2")]
+    fig = plots.tornado_figure(_sensitivity_result(config, keys))
+    width, _ = _png_size(fig)
+    assert width <= 1600
+    labels = [t.get_text() for ax in fig.axes for t in ax.get_yticklabels()]
+    assert "plant.b1 *" in labels and not any("value 0" in t for t in labels)
+    title = fig._suptitle.get_text()
+    assert title.startswith("plant two_mass, preset m2") and title.count("plant.b1: ∂/∂p") == 1
+
+
+def test_gsa_chart_is_at_most_1600_px_wide():
+    from fpijax.analysis._gsa import GSAResult, GSASpec
+
+    config = load_config({"name": "gsa", "plant": {"type": "two_mass"}})
+    keys = [f"plant.{k}" for k in ("m1", "m2", "k1", "k2", "kc", "l1", "l2", "b1")]
+    spec = GSASpec(bounds={k: (0.5, 1.5) for k in keys}, samples=8, oat_points=0)
+    outputs = ("sigma_d_ratio", "sigma_q_ratio", "error_max")
+    indices = {o: {k: {"S1": 0.1 * i, "S1_conf": 0.01, "ST": 0.1 * i + 0.05 * j,
+                       "ST_conf": 0.01} for i, k in enumerate(keys)} for j, o in enumerate(outputs)}
+    result = GSAResult(config, spec, np.zeros((8, len(keys))), {}, indices)
+    fig = plots.plot_gsa(result)
+    width, _ = _png_size(fig)
+    assert width <= 1600
+    assert fig._suptitle.get_text().startswith("plant two_mass, preset gsa")
+
+
+@pytest.mark.filterwarnings("ignore::fpijax._errors.FiguresWarning")  # bare traces: no figures
+def test_t_diverged_is_nan_in_a_run_as_in_a_sweep_and_after_a_load(tmp_path):
+    from fpijax._run_result import RunResult, summary_to_python
+
+    summary = summary_to_python({"t_diverged": np.float64(np.nan), "diverged": np.bool_(False)})
+    assert isinstance(summary["t_diverged"], float) and np.isnan(summary["t_diverged"])
+    config = load_config({"plant": {"type": "duffing"}, "simulation": {"t_end": 0.01}})
+    t = np.linspace(0.0, 0.01, 10)
+    traces = {"t": t, "error": 0 * t, "sigma_d": t + 1e-9, "sigma_q": t + 1e-9}
+    RunResult(config, {**summary, "cycles": 10}, traces).save(tmp_path / "r")
+    back = fpijax.load(tmp_path / "r").summary
+    assert np.isnan(back["t_diverged"]) and back["diverged"] is False
+    assert plots.divergence_time(fpijax.load(tmp_path / "r")) is None
+
+
+def test_load_names_an_analysis_directory_instead_of_calling_it_no_result(tmp_path):
+    from fpijax._errors import ResultsError
+
+    (tmp_path / "rank.json").write_text("{}")
+    with pytest.raises(ResultsError, match=r"a rank result \(rank\.json\).*fpijax\.rank"):
+        fpijax.load(tmp_path)

@@ -32,7 +32,7 @@ needs evidence. Where the nominal demands no response (y_N^(r) ≡ 0, a constant
 mismatch_rel is NaN and the band falls back on the ratio (≥ 10 at ±10 %: precise; < 3 at
 ±50 %: rough), with that caveat in the table.
 
-**Model forms beside the parameters** (``forms=["arm2_no_coriolis"]``, SPEC §9.2). Each named
+**Model forms beside the parameters** (``forms=["arm2_no_coriolis"]``, docs/method.md). Each named
 plant type is a row ``model.type=<name>``: the exact plant at the model's values, controlled
 through that model form (its parameters at the config's model values where the names match,
 else at the form's defaults). A form error has no relative step: its E is the excess itself,
@@ -212,7 +212,8 @@ class RankResult(Result):
             + (" here either, except that the nominal demands no response: see why:)"
                if by_ratio else ")"),
             "E10, E50: the mismatch_rel a ±10 % / ±50 % error adds over the floor's, per unit "
-            "of relative error (free of dt and D); errors at the step with the largest E",
+            "of relative error (free of D, first-order convergent in dt); errors at the step with "
+            "the largest E",
             f"bands: identify precisely if {lead[0]}; can stay rough if {lead[1]}, a ±50 % step "
             f"was measured and no step {', '.join(BROKEN)}; moderate between",
         ]

@@ -40,7 +40,7 @@ What the table and the tornado chart read (docs/method.md: σ means nothing with
   (d ln ratio = d ln σ − d ln σ_floor). The ratio uses the rms (smooth), where
   ``sigma_d_ratio`` of a run uses the max (not differentiable). ``error_rms`` has no floor
   in this sense and stays in its unit.
-- **A model form** (``model.type`` other than ``plant.type``, SPEC §9.2): the floor is the
+- **A model form** (``model.type`` other than ``plant.type``): the floor is the
   model controlling itself (:func:`fpijax.batch._form_floor.form_floor_config`), another
   plant type and so a second compiled program; its tangents are taken along the keys as
   the floor sees them (none along ``plant.*``, plant.X plus model.X along model.X).
@@ -149,7 +149,7 @@ def summaries_at(values, params, static, keys: tuple[str, ...], names: tuple[str
 def floor_config(config: Config) -> Config:
     """The exact-model floor run of docs/method.md: every plant parameter at the model's value
     (a plant-only one, which the model form lacks, at 0); the rest as the config has it.
-    For a model form, the model controlling itself (SPEC §9.2)."""
+    For a model form, the model controlling itself."""
     if is_form(config):
         return form_floor_config(config)
     model = config.model

@@ -8,7 +8,7 @@ batched; the others stay shared scalar leaves. Summaries are reduced in the scan
 memory grows with the number of points, never with points × cycles.
 
 Beside it, what the callers of :func:`evaluate_points` share: each point's exact-model floor
-(:func:`floor_values`, SPEC §8), the unswept plant keys filled in (:func:`with_plant_keys`),
+(:func:`floor_values`, docs/method.md), the unswept plant keys filled in (:func:`with_plant_keys`),
 and the plant doctor's two checks (:func:`check_plant`, :func:`start_failed`).
 """
 
@@ -338,7 +338,7 @@ def _merge(parts: dict, ranges: list) -> dict[str, np.ndarray]:
 
 
 def floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The floor point of every point (SPEC §8): the model controlling a plant of its own
+    """The floor point of every point (docs/method.md): the model controlling a plant of its own
     values.
 
     **Arguments:**

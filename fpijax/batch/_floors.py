@@ -1,4 +1,4 @@
-"""What the points of a sweep and their exact-model floors share (SPEC §8): running each
+"""What the points of a sweep and their exact-model floors share (docs/method.md): running each
 distinct configuration once, and the ratios over each point's own floor."""
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def add_floor_ratios(out: dict, floor_summary: dict, floor_of: np.ndarray) -> None:
-    """Add the ratios of SPEC §8 to the points' summaries, in place.
+    """Add the significance ratios to the points' summaries, in place.
 
     **Arguments:**
 

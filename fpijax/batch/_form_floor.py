@@ -1,4 +1,4 @@
-"""The floor of a model-form error (SPEC §9.2): the model controlling itself.
+"""The floor of a model-form error: the model controlling itself.
 
 Where ``model.type`` differs from ``plant.type``, a point's floor is another plant type
 (plant.type := model.type, every plant parameter at the model's value, the rest of the
@@ -44,12 +44,12 @@ def form_floor_config(config: Config) -> Config:
     **Returns:**
 
     A Config with plant.type := model.type, plant.* := model.* (plant-only parameters at
-    0, SPEC §8) and only the initial states the model has.
+    0, as in docs/method.md) and only the initial states the model has.
     """
     model = config.model_type
     raw = config.to_dict()
     values = {k: v for k, v in raw["model"].items() if k != "type"}
-    only = {k: 0.0 for k, v in model.params.items() if v.plant_only}  # SPEC §8: at 0
+    only = {k: 0.0 for k, v in model.params.items() if v.plant_only}  # plant-only: at 0
     raw["plant"] = {"type": model.name, **only, **values}
     raw["model"] = {"type": model.name, **values}
     raw["initial"] = {k: v for k, v in raw["initial"].items() if k in model.states}

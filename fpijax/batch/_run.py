@@ -23,7 +23,7 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     overrides use ``section__key`` (``fpijax.run("sweeps/exact.yaml", plant__m2=2.0)``), or
     pass dotted keys with ``**{"plant.m2": 2.0}``. The ``sweep`` section is ignored.
 
-    The exact-model floor run (SPEC §8: every plant parameter at the model's value) runs in
+    The exact-model floor run (docs/method.md: every plant parameter at the model's value) runs in
     the same compiled call; its sigma_*_max divide the run's into ``sigma_d_ratio`` and
     ``sigma_q_ratio``.
 
@@ -38,7 +38,7 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
 
     **Returns:**
 
-    A :class:`~fpijax.RunResult`: ``summary`` (SPEC's summaries, the two ratios, floats in
+    A :class:`~fpijax.RunResult`: ``summary`` (the summaries of docs/method.md, the two ratios, floats in
     the plant's units), ``traces`` (per cycle) and ``config``; ``table()``, ``plot()``,
     ``save(out)``. Raises :class:`~fpijax.ConfigError` for a config it refuses (before any
     computation). Switches on float64 for the process if it is off, and says so once.

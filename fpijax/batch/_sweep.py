@@ -1,6 +1,6 @@
 """``fpijax.batch._sweep``: summaries over a grid of perturbed parameters, with their floors.
 
-The points and each one's exact-model floor (SPEC §8) run in the same compiled calls of
+The points and each one's exact-model floor (docs/method.md) run in the same compiled calls of
 :func:`fpijax.batch._evaluate.evaluate_points`, vmapped in chunks over the devices; a model
 form's floors run in the model's own program (:mod:`fpijax.batch._form_floor`).
 """
@@ -117,7 +117,7 @@ def evaluate_with_floors(
     doctor: bool = True,
     **kwargs,
 ):
-    """Summaries at the points, with the ratios of SPEC §8 over each point's own floor.
+    """Summaries at the points, with the significance ratios over each point's own floor.
 
     The points and their floors run in the same compiled calls, each distinct configuration
     once: a floor identical to a point (or to another floor) is not run again, so a plant

@@ -43,8 +43,8 @@ def register(subparsers) -> None:
         "put the exact plant 10 % and 50 % off the model's value (each way) and run all "
         "points, adaptive and not, in one batched call. Prints the parameters ranked in "
         "bands decided by the elasticity of the response mismatch (E10 >= 1: identify "
-        "precisely; E50 < 0.1: can stay rough; free of dt and D), beside the significance "
-        "ratio (sigma_d over the exact-model floor), with each step's status (measured, "
+        "precisely; E50 < 0.1: can stay rough; free of D, first-order convergent in dt), "
+        "beside the significance ratio (sigma_d over the exact-model floor), with each step's status (measured, "
         "skipped, cannot start, diverged, overflowed, floor-diverged), and writes "
         "rank.json, rank.csv and rank.png. --form adds a model form's row beside the "
         "parameters.",

@@ -84,7 +84,7 @@ class Config:
 
     @property
     def model_type(self) -> Plant:
-        """The declaration named by ``model.type`` (SPEC §9.2; default ``plant.type``)."""
+        """The declaration named by ``model.type`` (a model form, docs/method.md; default ``plant.type``)."""
         return get_plant(self.model.get("type", self.plant["type"]))
 
     @property

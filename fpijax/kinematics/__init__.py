@@ -1,5 +1,5 @@
 """The shipped kinematic designs, one module each: ``backstepping`` (the paper's) and
-``sliding`` (SPEC §9.1).
+``sliding`` (docs/method.md, Kinematic designs).
 
 Each module declares one :class:`fpijax.Kinematic` as ``KINEMATIC``; they register on first
 use (the registry below imports a module only when its name is first asked for).

@@ -1,4 +1,4 @@
-"""``sliding``: a sliding-mode design with a smoothed switch (SPEC §9.1).
+"""``sliding``: a sliding-mode design with a smoothed switch (docs/method.md, Kinematic designs).
 
 With one Λ > 0, the surface s = (d/dt + Λ)^(r−1) e = Σ_{j=0}^{r−1} C(r−1, j)·Λ^(r−1−j)·e^(j)
 and the design ṡ = −K·tanh(s/φ) give

@@ -1,5 +1,5 @@
 """The shipped plants, one module each: two_mass (the paper's), duffing, arm2, bergman, and
-the model forms arm2_no_coriolis and bergman_linear (SPEC §9.2).
+the model forms arm2_no_coriolis and bergman_linear (docs/method.md, Model forms).
 
 Each module declares one :class:`fpijax.Plant` as ``PLANT``; they register on first use
 (the registry below imports a module only when its name is first asked for).

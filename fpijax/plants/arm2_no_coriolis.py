@@ -1,4 +1,4 @@
-"""``arm2_no_coriolis``: arm2 without the velocity-product terms, a model *form* (SPEC §9.2).
+"""``arm2_no_coriolis``: arm2 without the velocity-product terms, a model *form*.
 
     M(q)·q'' = u − g(q) − (b1·w1, b2·w2),    y = (q1, q2)
 

@@ -1,5 +1,5 @@
 """``bergman_linear``: bergman with its bilinear term linearised at the basal level, a model
-*form* (SPEC §9.2).
+*form* (docs/method.md, Model forms).
 
     G' = −p1·(G − Gb) − X·Gb + w·M      (X, I and M as in bergman)
 

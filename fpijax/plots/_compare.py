@@ -74,24 +74,38 @@ def _text(value) -> str:
     return str(value)
 
 
-def difference_labels(configs: Sequence) -> list[str]:
+def difference_labels(configs: Sequence, axes: Sequence[str] | None = None) -> list[str]:
     """One legend name per config: the keys whose values differ between them.
 
     **Arguments:**
 
     - ``configs``: the inputs' :class:`~fpijax.Config` objects.
+    - ``axes``: for sweeps, each one's swept key: their ``sweep:`` sections are then named
+        by it (``plant.m1``), not key by key.
 
     **Returns:**
 
     ``'controller.adaptive=false'`` (several keys joined by ``', '``, at most MAX_NAMED
-    and then "and N more") for each config; where nothing but the name and description
-    differs, the config's name; where nothing differs at all, ``'input 1'``, ``'input 2'``...
+    and then "and N more") for each config, after its swept key where ``axes`` differ;
+    where nothing but the name and description differs, the config's name; where nothing
+    differs at all, ``'input 1'``, ``'input 2'``...
     """
     flats = []
     for c in configs:
         d = c.to_dict()
         d.pop("description", None)
+        if axes is not None:
+            d.pop("sweep", None)
         flats.append(_flat(d))
+    if axes is not None and len(set(axes)) > 1:
+        named = [k for k in dict.fromkeys(k for f in flats for k in f)
+                 if k != "name" and len({repr(f.get(k)) for f in flats}) > 1]
+        labels = []
+        for axis, f in zip(axes, flats):
+            parts = [axis] + [f"{k}={_text(f[k]) if k in f else '(absent)'}"
+                              for k in named[:MAX_NAMED]]
+            labels.append(", ".join(parts))
+        return labels
     keys = list(dict.fromkeys(k for f in flats for k in f))
     differ = [k for k in keys if len({repr(f.get(k)) for f in flats}) > 1]
     named = [k for k in differ if k != "name"]
@@ -236,8 +250,9 @@ def _figure_legend(fig, ax) -> None:
     """One legend for the figure, one entry per input, under the panels (above them it would
     sit on the title)."""
     handles, labels = ax.get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3),
-               fontsize="small", frameon=False)
+    wide = max((len(t) for t in labels), default=0) > 40  # long names: one a line
+    fig.legend(handles, labels, loc="outside lower center",
+               ncols=1 if wide else min(len(labels), 3), fontsize="small", frameon=False)
 
 
 def compare_figure(results: Sequence, labels: Sequence[str] | None = None):
@@ -275,9 +290,10 @@ def compare_figure(results: Sequence, labels: Sequence[str] | None = None):
                     f"compare: the sweep {r.config.name!r} has {len(r.axes)} axes; allowed: "
                     "one (select down first, e.g. result.sel(adaptive=True))"
                 )
-    labels = list(labels) if labels is not None else difference_labels(
-        [r.config for r in results]
-    )
+    if labels is None:
+        swept = [r.axes[0].name for r in results] if sweeps else None
+        labels = difference_labels([r.config for r in results], swept)
+    labels = list(labels)
     if len(labels) != len(results):
         raise ValueError(f"compare: {len(labels)} labels for {len(results)} results")
     return _compare_runs(results, labels) if runs else _compare_maps(results, labels)

@@ -484,7 +484,7 @@ def _references(ax, result, summary, x, name, *, colour="0.4", suffix="", first=
     if name.endswith("_ratio"):
         if first:
             ax.axhline(1.0, color="0.3", ls="--", lw=1.0,
-                       label=PERFECT_MODEL + floor_text(result, name))
+                       label=PERFECT_MODEL + floor_text(result, name).replace(" (", "\n(", 1))
             drawn.append(1.0)
         return drawn
     if name in RATIO and every_point_is_a_floor(result):
