@@ -582,3 +582,84 @@ def test_a_special_file_is_refused_on_the_open_file(tmp_path):
     os.mkfifo(fifo)
     with pytest.raises(ConfigError, match="FIFO"):
         load_config(fifo)
+
+
+# ---------------------------------------------------------------------------------------
+# Small things of issue 28: near misses, model.type's fitting types, the nominal kind named,
+# the presets read alike by YAML 1.1 readers
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "raw, key, near",
+    [
+        ({"plant": {"type": "two_mass", "m3": 1.0}}, "plant.m3", ["'m1'", "'m2'"]),
+        ({"controller": {"lamda": 0.5}}, "controller.lamda", ["'lam'"]),
+        ({"plant": {"type": "dufing"}}, "plant.type", ["'duffing'"]),
+        ({"nominal": {"kind": "sin"}}, "nominal.kind", ["'sine'"]),
+    ],
+)
+def test_near_misses_are_named(raw, key, near):
+    with pytest.raises(ConfigError) as caught:
+        load_config(raw)
+    text = str(caught.value)
+    assert text.startswith(key)
+    suggestion = text[text.index("(did you mean"):text.index("?)")]
+    assert all(n in suggestion for n in near), suggestion
+    if key == "controller.lamda":  # the Greek letter's name means λ = lam first
+        assert suggestion.index("'lam'") < suggestion.find("'Lambda'") or "'Lambda'" not in \
+            suggestion
+
+
+def test_model_type_lists_only_the_types_that_can_model_the_plant():
+    from fpijax.config._build import model_types
+    from fpijax.config._keys_table import describe_keys
+
+    assert model_types(fpijax.plants.get_plant("bergman")) == ["bergman", "bergman_linear"]
+    with pytest.raises(ConfigError) as caught:
+        load_config({"plant": {"type": "duffing"}, "model": {"type": "bergman"}})
+    allowed = str(caught.value).split("allowed: ", 1)[1]
+    assert allowed.startswith("'duffing'") and "'bergman'" not in allowed
+    row = next(r for r in describe_keys("bergman").splitlines() if r.startswith("model.type"))
+    assert "'bergman_linear'" in row and "'duffing'" not in row and "'two_mass'" not in row
+
+
+def test_a_missing_nominal_key_names_the_kind_the_plant_chose():
+    import dataclasses
+
+    from fpijax.plants import get_plant
+
+    duffing = get_plant("duffing")
+    bare = dataclasses.replace(duffing, name="test_config_sine_without_values",
+                               defaults={**duffing.defaults, "nominal": {"kind": "sine"}},
+                               closed_form=None)
+    with pytest.raises(ConfigError) as caught:
+        load_config({"plant": {"type": bare}})
+    text = str(caught.value)
+    assert text.startswith("nominal.amplitude: missing") and "nominal.kind 'sine'" in text
+    assert "'?'" not in text
+
+
+def test_presets_read_the_same_in_a_yaml_1_1_reader():
+    """PyYAML (YAML 1.1) reads 1.0e4 as a string; every number of sweeps/ must be one there."""
+    yaml = pytest.importorskip("yaml")
+    from pathlib import Path
+
+    from fpijax._yaml import loads
+
+    def walk(ours, theirs, where):
+        if isinstance(ours, dict):
+            for k in ours:
+                walk(ours[k], theirs[k], f"{where}.{k}")
+        elif isinstance(ours, list):
+            for i, (a, b) in enumerate(zip(ours, theirs)):
+                walk(a, b, f"{where}[{i}]")
+        elif isinstance(ours, (int, float)) and not isinstance(ours, bool):
+            assert isinstance(theirs, (int, float)), f"{where}: {theirs!r} is no number there"
+            assert theirs == ours, where
+
+    presets = sorted(Path(__file__).resolve().parents[1].glob("sweeps/*.yaml"))
+    assert presets
+    for path in presets:
+        text = path.read_text()
+        walk(loads(text), yaml.safe_load(text), path.name)

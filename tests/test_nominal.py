@@ -250,3 +250,68 @@ def test_a_vector_user_nominal_drives_both_joints_of_arm2_and_its_kink_names_the
     with pytest.raises(fpijax.NominalError, match=r"order 1 .*t = 0\.3.*component 1"):
         fpijax.run({"plant": {"type": "arm2"}, "simulation": {"t_end": 1.0},
                     "nominal": {"kind": kinked}})
+
+
+# ---------------------------------------------------------------------------------------
+# The nominal's ranges follow the plant's scale; units of a powered output unit
+# ---------------------------------------------------------------------------------------
+
+
+def _tumour(start: float = 20000.0):
+    """A growth model in mm³ over days: x' = a·x − u, its output the volume."""
+    return fpijax.Plant(
+        name=f"test_nominal_tumour_{int(start)}",
+        doc="a tumour volume under treatment",
+        states=("V",),
+        outputs=("V",),
+        order=1,
+        params={"a": fpijax.Param(0.01, "1/day", 0.0, 10.0, "growth rate")},
+        vector_field=lambda s, u, p: (p.a * s[0] - u,),
+        output=lambda s, p: s[0],
+        units={"V": "mm^3", "y": "mm^3", "u": "mm^3/day", "t": "day"},
+        defaults={
+            "nominal": {"kind": "approach", "start": start, "target": 5000.0, "tau": 30.0},
+            "controller": {"Lambda": 0.05, "D": 1e6, "D_q": 1e6},
+            "simulation": {"t_end": 100.0, "dt": 1.0, "error_limit": 1e5},
+        },
+    )
+
+
+def test_the_approach_range_follows_the_plants_scale():
+    plant = _tumour()
+    spec = load_config({"plant": {"type": plant}}).keys["nominal.start"]
+    # the plant's own values reach 1e5 mm³ (its error_limit): the range is 1e4 times that
+    assert spec.check.high == pytest.approx(1e4 * 1e5) and spec.check.low == -spec.check.high
+    cfg = load_config({"plant": {"type": plant}, "nominal": {"start": 10001.0}})
+    assert cfg.nominal["start"] == 10001.0  # refused before the range followed the plant
+    with pytest.raises(ConfigError, match=r"nominal\.start: got 10000000000\.0; allowed"):
+        load_config({"plant": {"type": plant}, "nominal": {"start": 1e10}})
+
+
+def test_a_unit_scale_plant_keeps_the_declared_ranges_and_omega_follows_the_cycle():
+    from fpijax.nominals._scale import scaled_range
+
+    import dataclasses
+
+    base = fpijax.plants.get_plant("arm2")
+    sine = get_nominal("sine")
+    # angles in rad, every default in the output's unit below 1: the declared ranges hold
+    arm2 = dataclasses.replace(base, name="test_nominal_unit_arm", closed_form=None, defaults={
+        **base.defaults, "simulation": {"error_limit": 0.5, "dt": 1e-3}})
+    assert scaled_range(sine.params["amplitude"], arm2, sine) == (-1e4, 1e4)
+    assert scaled_range(sine.params["omega"], arm2, sine) == (-1e5, 1e5)
+    assert scaled_range(sine.params["phase"], arm2, sine) == (-1e3, 1e3)  # not a {y} key
+    fast = dataclasses.replace(arm2, name="test_nominal_fast_arm",
+                               defaults={**arm2.defaults, "simulation": {"dt": 1e-5}},
+                               closed_form=None)
+    assert scaled_range(sine.params["omega"], fast, sine) == (-1e7, 1e7)  # 1e5 × 1e-3/1e-5
+
+
+def test_the_keys_table_squares_a_powered_unit():
+    from fpijax.nominals.vdp import _coefficient_units
+
+    assert _coefficient_units("mm^3", "day")["mu"] == "1/(mm^6 day)"
+    assert _coefficient_units("mg/dL", "min")["mu"] == "1/((mg/dL)^2 min)"
+    assert _coefficient_units("rad", "s")["mu"] == "1/(rad^2 s)"
+    table = describe_keys(_tumour(30000.0))
+    assert "mm^3^2" not in table and "1/(mm^6 day)" in table

@@ -356,9 +356,9 @@ def resolve(item, overrides: Mapping | None = None, runs: bool = False):
         from fpijax.io._results import load
 
         return load(item)
-    from fpijax.config._load import load_config
+    from fpijax.config._load import load_config, normalize_overrides
 
-    config = load_config(item, dict(overrides or {}))
+    config = load_config(item, normalize_overrides(dict(overrides or {})))
     if config.sweep is not None and not runs:
         from fpijax.batch._sweep import sweep
 
@@ -384,7 +384,8 @@ def compare(*inputs, vary: Mapping[str, Sequence] | None = None,
     - ``runs``: run each config's point, its ``sweep:`` section unused (default: where
         ``vary`` is given, since it compares points; else configs with a ``sweep:`` section
         are swept).
-    - ``**overrides``: dotted keys applied to every config input (``**{"simulation.t_end": 2.0}``).
+    - ``**overrides``: keys applied to every config input, as ``section__key=value``
+        (``simulation__t_end=2.0``) or ``**{"simulation.t_end": 2.0}``.
 
     **Returns:**
 
