@@ -46,7 +46,7 @@ def zero_note(result: SensitivityResult) -> str:
     steps = ", ".join(
         f"{k}: ∂/∂p × {ZERO_SCALE:g} {result.config.unit(k)}".rstrip() for k in result.absolute
     )
-    return f"{ZERO_MARK.strip()} value 0, so an absolute step: {steps}"
+    return f"{ZERO_MARK.strip()}, hatched: value 0, so an absolute step: {steps}"
 
 
 def plot_tornado(result: SensitivityResult, name: str = "sigma_d_rms", ax=None,
@@ -123,7 +123,7 @@ def tornado_figure(result: SensitivityResult):
     note = zero_note(result)
     fig.suptitle(
         f"{preset_title(result.config)}: local sensitivities at the config's point\n(red: the "
-        "summary grows with p" + ("; hatched" + note[1:] if note else "") + ")",
+        "summary grows with p" + (f"; {note}" if note else "") + ")",
         fontsize="medium",
     )
     return fig
