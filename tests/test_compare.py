@@ -177,3 +177,17 @@ def test_sweeps_are_named_by_their_axis_not_their_sweep_sections():
     m1 = load_config({"name": "m1", "sweep": {"plant.m1": {"start": 0.5, "stop": 2.0, "num": 3}}})
     m2 = load_config({"name": "m2", "sweep": {"plant.m2": {"values": [0.5, 1.0, 2.0]}}})
     assert plots.difference_labels([m1, m2], ["plant.m1", "plant.m2"]) == ["plant.m1", "plant.m2"]
+
+
+def test_run_layout_paper_adds_paper_png_to_the_saved_figures(configs):
+    from fpijax._result import figures
+    from fpijax.cli._parser import build_parser
+
+    args = build_parser().parse_args(["run", "sweeps/exact.yaml", "--layout", "paper"])
+    assert args.layout == "paper"
+    result = _run(configs[0])
+    assert "paper" not in figures(result)
+    result.layout = args.layout  # what ``fpijax run --layout paper`` does before saving
+    drawn = figures(result)
+    assert "paper" in drawn and len(drawn["paper"].axes) == 4
+    assert result.plot("paper").axes[0].get_title() == "Trajectory tracking"
