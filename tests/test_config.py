@@ -620,6 +620,10 @@ def test_model_type_lists_only_the_types_that_can_model_the_plant():
         load_config({"plant": {"type": "duffing"}, "model": {"type": "bergman"}})
     allowed = str(caught.value).split("allowed: ", 1)[1]
     assert allowed.startswith("'duffing'") and "'bergman'" not in allowed
+    with pytest.raises(ConfigError) as caught:
+        load_config({"plant": {"type": "bergman"}, "model": {"type": "bergman_linearr"}})
+    text = str(caught.value)
+    assert "did you mean 'bergman_linear'" in text and "'two_mass'" not in text
     row = next(r for r in describe_keys("bergman").splitlines() if r.startswith("model.type"))
     assert "'bergman_linear'" in row and "'duffing'" not in row and "'two_mass'" not in row
 

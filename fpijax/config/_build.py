@@ -92,6 +92,14 @@ def _resolve_model(plant: Plant, raw_model: Mapping) -> Plant:
     name = raw_model.get("type", plant.name)
     if name == plant.name or name is plant:
         return plant
+    if isinstance(name, str) and name not in plant_types():
+        fits = model_types(plant)  # only the types that could model it, not every plant type
+        raise ConfigError(
+            f"model.type: got {describe(name)}{did_you_mean(name, fits)}; allowed: one of "
+            + ", ".join(repr(t) for t in fits)
+            + f" (the plant types that can model plant.type {plant.name!r}: same input and "
+            "output count, relative order and states)"
+        )
     model = resolve_plant({"type": name}, key="model.type")
     problem = form_problem(plant, model)
     if problem:
