@@ -35,8 +35,8 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
 
     **Returns:**
 
-    name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is None
-    unless the run diverged.
+    name → bool (the flags), int (the overflow counts) or float; ``t_diverged`` is NaN
+    unless the run diverged, as in a sweep's arrays.
     """
     out: dict[str, Any] = {}
     for key in (k for k in RESULT_NAMES if k in summary):
@@ -47,7 +47,9 @@ def summary_to_python(summary: Mapping[str, Any]) -> dict[str, Any]:
             out[key] = int(value)
         else:
             v = float(value)
-            out[key] = None if (key == "t_diverged" and math.isnan(v)) else v
+            # NaN as the one np.nan object (a load reads null back as it): summaries that
+            # hold the same values compare equal, since dict equality checks identity first
+            out[key] = np.nan if math.isnan(v) else v
     return out
 
 
@@ -92,8 +94,8 @@ def import_xarray():
 
 @dataclass
 class RunResult(Result):
-    """One run. ``summary`` holds SPEC §4's summary names, the ratios of §8 and
-    ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
+    """One run. ``summary`` holds the summaries of docs/method.md (its "What each output
+    means"), the two ratios and ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
     to NumPy arrays of shape (cycles,), or (cycles, m) for a plant with m > 1 inputs."""
 
     config: Any  # a fpijax.Config (core holds no config import)

@@ -99,7 +99,7 @@ class SimulationResult(Result):
                 f"cycles={self.cycles}, sigma_d_max={float(self.summary['sigma_d_max']):.6g})")
 
     def to_dict(self) -> dict:
-        """The summary as Python numbers (``t_diverged`` None unless diverged) and the names
+        """The summary as Python numbers (``t_diverged`` NaN unless diverged) and the names
         of the declarations; the traces stay in :attr:`traces`."""
         return {
             "summary": {k: _python(k, v) for k, v in self.summary.items()},
@@ -154,7 +154,7 @@ def simulate(
     - `kinematic`: the kinematic design (a :class:`fpijax.Kinematic`, e.g.
       ``fpijax.kinematics.backstepping.KINEMATIC``).
     - `model`: the declaration of the controller's model, if of another form than the
-      plant (SPEC §9.2; same inputs, outputs and order, states taken by name).
+      plant (a model form, docs/method.md; same inputs, outputs and order, states taken by name).
     - `plant_params`: the exact plant's parameters, name → value (the rest: their defaults).
     - `model_params`: the model's parameters (default: the model declaration's defaults;
       plant-only ones do not exist in the model and stay at 0).
@@ -172,8 +172,8 @@ def simulate(
     - `t_skip`: the summaries cover the cycles with t_n >= t_skip.
     - `error_limit`: max_i |e0,i| above it is divergence (the output's unit).
     - `traces`: also return the per-cycle traces.
-    - `floor`: also run the exact-model floor (SPEC §8: every plant parameter at the
-      model's value; for a model form the model controlling itself, §9.2) and give
+    - `floor`: also run the exact-model floor (docs/method.md: every plant parameter at the
+      model's value; for a model form the model controlling itself) and give
       ``sigma_d_ratio``, ``sigma_q_ratio`` and ``floor_diverged``.
     - `doctor`: check the declarations at the initial state first, as ``run`` does
       (:func:`fpijax.diagnose`; a function nominal's C^r check included).
@@ -286,7 +286,7 @@ def build(plant, nominal, *, law, kinematic, model=None, plant_params=None, mode
 
 
 # ---------------------------------------------------------------------------------------
-# The floor and the ratios (SPEC §8).
+# The floor and the ratios (docs/method.md, "The floor and the significance ratio").
 # ---------------------------------------------------------------------------------------
 
 
@@ -497,7 +497,7 @@ def _python(name: str, value):
     if value.dtype.kind in "iu":
         return int(value)
     v = float(value)
-    return None if (name == "t_diverged" and math.isnan(v)) else v
+    return np.nan if math.isnan(v) else v  # the one np.nan object, as a run's summary
 
 
 def _text(value) -> str:
