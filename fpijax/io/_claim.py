@@ -1,35 +1,58 @@
 """Claiming a result directory for writing, and giving it back.
 
 A claim creates the directory (and its parents), takes its lock (:mod:`fpijax.io._lock`),
-and from then on enters each file and folder this process writes there in the directory's
-listing (:mod:`fpijax.io._listing`) before writing it. Its root is opened once, here
-(following the ``--out`` path the user gave), and every file below it is reached from that
-descriptor without following a link (:mod:`fpijax.io._safe_paths`).
+opens its root once and keeps that descriptor: every file below it is reached from there
+(:mod:`fpijax.io._safe_paths`), never by resolving the path again, so an ``--out`` swapped
+for a link mid-run is never followed. The claim holding a path is found lexically, by its
+absolute path. Each file and folder the claim writes is entered in the directory's listing
+(:mod:`fpijax.io._listing`) before it is written.
 
-Why, for killed processes and concurrent writers: the release rewrites the listing to what
-is there and removes the lock; a process that is killed never releases, but the kernel
-drops its flock, and its listing still names every file it may have made, so the next
-writer can take the directory over and ``--force`` can clean it. At exit, the claims still
-held are released as unfinished.
+Why, for killed processes: the release rewrites the listing to what is there and removes
+the lock; a killed process never releases, but its listing names every file it may have
+made and its lock record names a process that is gone, so the next writer takes it over
+and ``--force`` cleans it. At exit, the claims still held are released as unfinished.
 """
 
 from __future__ import annotations
 
 import atexit
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from fpijax._errors import ResultsError
-from fpijax.io._held_claims import Claim, find_claim, held, held_claims, hold, let_go
-from fpijax.io._listing import append_records, finish_listing
-from fpijax.io._lock import LOCK, take_lock
-from fpijax.io._os_errors import os_reason
-from fpijax.io._safe_paths import lstat_at, open_root, rel_parts, walk
+from fpijax.io._lock import LOCK, still_ours, take_lock
+from fpijax.io._safe_paths import lstat_at, open_root, os_reason, rel_parts, walk
 from fpijax.io._targets import checked_path, missing_folders
 
-# The command named in lock files and listings when a writer does not name one (the CLI
-# sets it to its subcommand with set_default_command).
-_DEFAULT_COMMAND = ["fpijax"]
+_DEFAULT_COMMAND = ["fpijax"]  # the CLI names its subcommand (set_default_command)
+
+
+@dataclass
+class Claim:
+    """One result directory held by this process: its lock, its root and what it listed."""
+
+    root: Path  # absolute, the registry key
+    fd: int  # the lock file's
+    dirfd: int  # root's: every file below it is reached from here
+    command: str
+    token: str
+    depth: int = 1
+    files: set[str] = field(default_factory=set)  # listed, relative POSIX paths
+    dirs: set[str] = field(default_factory=set)
+    created: list[str] = field(default_factory=list)  # folders made for it, innermost last
+    parent: int | None = None  # the descriptor those folders are made in
+    header: bool = False  # this claim's header line is in the listing
+    prepared: bool = False  # prepare_directory has checked (and cleared) it
+
+    def check(self) -> None:
+        """Refuse (ResultsError) if another process took this directory's lock over."""
+        still_ours(self.fd, self.token, self.root)
+
+
+_CLAIMS: dict[Path, Claim] = {}
 
 
 def set_default_command(command: str) -> None:
@@ -37,121 +60,174 @@ def set_default_command(command: str) -> None:
     _DEFAULT_COMMAND[0] = str(command)
 
 
+def held(path: str | Path) -> Claim | None:
+    """The claim on the directory ``path`` (by its absolute path), or None."""
+    return _CLAIMS.get(Path(os.path.abspath(path)))
+
+
+def held_claims() -> list[Claim]:
+    """Every claim this process holds."""
+    return list(_CLAIMS.values())
+
+
+def find_claim(path: Path) -> tuple[Claim, str] | None:
+    """The innermost claim holding ``path`` and the path relative to its root, found
+    lexically (no link resolved: a link below a root must not lead out of it)."""
+    p = Path(os.path.abspath(path))
+    for top in [p, *p.parents]:
+        if top in _CLAIMS and top != p:
+            return _CLAIMS[top], p.relative_to(top).as_posix()
+    return None
+
+
+@contextmanager
+def located(path: Path, root=None, make: bool = False) -> Iterator[tuple[int, list, Claim | None, Path]]:
+    """(descriptor, parts below it, claim or None, its path) to reach ``path`` from without
+    following a link: the claim that holds it, else ``root`` if it lies under it, else its
+    own folder (made if ``make``). The descriptor is closed on exit."""
+    path = Path(os.path.abspath(path))
+    found = find_claim(path)
+    if found is not None:
+        c, rel = found
+        fd, parts, top = os.dup(c.dirfd), rel_parts(rel), c.root
+    else:
+        c, top = None, Path(os.path.abspath(root)) if root is not None else None
+        if top is None or not path.is_relative_to(top) or path == top:
+            top = path.parent
+        parts = list(path.relative_to(top).parts)
+        if make:
+            top.mkdir(parents=True, exist_ok=True)
+        fd = open_root(top)
+    try:
+        yield fd, parts, c, top
+    finally:
+        os.close(fd)
+
+
 def claim(out: str | Path, command: str | None = None) -> Path:
     """Take ``out`` for writing: create it (and its parents), take its lock, and enter what
-    this process writes there in its listing. Re-entrant within a process; each call needs
-    a :func:`release`.
+    this process writes there in its listing. Re-entrant; each call needs a :func:`release`.
 
     **Arguments:**
 
     - `out`: the result directory.
-    - `command`: the writer, named in the lock and the listing (default: the one
-        :func:`set_default_command` set).
+    - `command`: the writer, named in the lock and the listing (default: the CLI's command).
 
     **Returns:**
 
-    The absolute path of `out`. Raises ResultsError (before anything is written) if `out`
-    is a file, lies under one, cannot be written, or another process holds it.
+    The absolute path of `out`. ResultsError (nothing left behind) if `out` is a file, lies
+    under one, cannot be written, or another process holds it.
     """
+    from fpijax.io._listing import append_records
+
     command = command or _DEFAULT_COMMAND[0]
     root = Path(os.path.abspath(checked_path(out, "out")))
-    key = os.path.realpath(root)
-    existing = held(root)
-    if existing is not None:
-        existing.depth += 1
+    if root in _CLAIMS:
+        _CLAIMS[root].depth += 1
         return root
-    parent = find_claim(root)
-    created: list[Path] = []
-    if parent is not None:  # a result folder inside a claimed one (points/…): no link followed
-        pclaim, rel = parent
-        parts = rel_parts(rel)
-
-        def record(i):
-            d = "/".join(parts[: i + 1])
-            if d not in pclaim.dirs:
-                pclaim.dirs.add(d)
-                append_records(pclaim, [{"dir": d}])
-
-        try:
-            dirfd = walk(pclaim.dirfd, parts, pclaim.root, make=record)
-        except OSError as exc:
-            raise ResultsError(
-                f"cannot create {root} ({os_reason(exc)}); choose another --out"
-            ) from None
+    found = find_claim(root)
+    if found is not None:  # a result folder inside a claimed one (points/…): no link followed
+        outer, rel = found
+        start, parts = os.dup(outer.dirfd), rel_parts(rel)
     else:
         missing = missing_folders(root)
+        base = missing[0].parent if missing else root
+        parts = [m.name for m in missing]
         try:
-            for d in missing:
-                d.mkdir()
-                created.append(d)
-            dirfd = open_root(root)
+            start = open_root(base)
         except OSError as exc:
-            for d in reversed(created):
-                _rmdir(d)
-            raise ResultsError(
-                f"cannot create {root} ({os_reason(exc)}); choose another --out"
-            ) from None
+            raise ResultsError(f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
+    made: list[str] = []
+
+    def record(i):
+        made.append(parts[i])
+        if found is not None:
+            d = "/".join(rel_parts(found[1])[: i + 1])
+            if d not in outer.dirs:
+                outer.dirs.add(d)
+                append_records(outer, [{"dir": d}])
+
+    dirfd = None
     try:
-        fd = take_lock(dirfd, root, command)
-    except BaseException:
-        os.close(dirfd)
-        for d in reversed(created):
-            _rmdir(d)
+        dirfd = walk(start, parts, root.parents[len(parts) - 1] if parts else root, make=record)
+        fd, token = take_lock(dirfd, root, command)
+    except BaseException as exc:
+        if dirfd is not None:
+            os.close(dirfd)
+        if found is None:
+            _remove_made(start, made)
+        os.close(start)
+        if isinstance(exc, OSError):
+            raise ResultsError(f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
         raise
-    hold(Claim(root, key, fd, dirfd, command, created=created))
+    c = Claim(root, fd, dirfd, command, token, created=made if found is None else [], parent=start)
+    _CLAIMS[root] = c
     return root
 
 
-def _rmdir(d: Path) -> None:
-    try:
-        d.rmdir()
-    except OSError:
-        pass
+def _remove_made(start: int, made: list[str]) -> None:
+    """Remove the folders made for a claim, innermost first, if they are empty."""
+    for i in range(len(made), 0, -1):
+        try:
+            pfd = walk(start, made[: i - 1], Path("."))
+            try:
+                os.rmdir(made[i - 1], dir_fd=pfd)
+            finally:
+                os.close(pfd)
+        except OSError:
+            return
 
 
 def release(out: str | Path, complete: bool = True) -> None:
-    """Give back a :func:`claim`. The last release of a claim rewrites the listing to what is
-    there (ending it with ``{"complete": true}`` if ``complete``), removes the lock, and
-    removes the folders the claim created if they were left empty.
+    """Give back a :func:`claim`. The last release rewrites the listing to what is there
+    (ending it with ``{"complete": true}`` if ``complete``), removes the lock and the
+    folders made for the claim if they were left empty. ResultsError if the lock was taken
+    over in between (after releasing what is this process's).
 
     **Arguments:**
 
     - `out`: the result directory.
     - `complete`: whether the writer finished.
-
-    **Returns:**
-
-    None.
     """
-    c = held(os.path.abspath(out))
+    from fpijax.io._listing import finish_listing
+
+    c = held(out)
     if c is None:
         return
     c.depth -= 1
     if c.depth > 0:
         return
-    let_go(c)
+    del _CLAIMS[c.root]
     try:
-        if c.header:  # this claim wrote to the listing (else it is a previous writer's)
-            finish_listing(c, complete)
+        c.check()
+        ours = True
+    except ResultsError:
+        ours = False
+        if complete:
+            raise
     finally:
         try:
-            st = lstat_at(c.dirfd, LOCK)
-            if st is not None and st.st_ino == os.fstat(c.fd).st_ino:
-                os.unlink(LOCK, dir_fd=c.dirfd)  # ours, and not a link planted since
-        except OSError:
-            pass
+            if c.header and ours:  # this claim wrote to the listing
+                finish_listing(c, complete)
         finally:
+            st = lstat_at(c.dirfd, LOCK)
+            if ours and st is not None and st.st_ino == os.fstat(c.fd).st_ino:
+                os.unlink(LOCK, dir_fd=c.dirfd)  # ours, and not a link planted since
             os.close(c.fd)
             os.close(c.dirfd)
-        for d in reversed(c.created):
-            _rmdir(d)
+            _remove_made(c.parent, c.created)
+            os.close(c.parent)
 
 
 def release_all(complete: bool = True) -> None:
     """Release every claim this process holds (the CLI calls it before it exits)."""
-    for c in held_claims():
+    for c in reversed(held_claims()):
         c.depth = 1
-        release(c.root, complete)
+        try:
+            release(c.root, complete)
+        except ResultsError:
+            if complete:
+                raise
 
 
 atexit.register(release_all, False)

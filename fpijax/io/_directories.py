@@ -2,115 +2,87 @@
 and ``--resume``.
 
 - A directory that holds anything is refused unless ``force`` (or a sweep's ``--resume``),
-  saying what it holds and what works. Why: an hour of results must not be replaced by a
-  typo in ``--out``.
-- ``force`` removes exactly the files and folders that the listing names, never another
-  one (:mod:`fpijax.io._removal`); a directory with entries but no listing (the user's own
-  folder, or results of an fpijax without listings) is refused even with ``force``. Files
-  of the user's beside fpijax's stay, and a writer never replaces a file it did not list.
-- Everything that could refuse (a planted link, a nested listing that cannot be trusted, a
-  user's file with a name the writer produces) is decided before the first removal, so a
-  refusal leaves the directory as it was.
+  saying what it holds and what works: an hour of results must not be replaced by a typo.
+- ``force`` removes exactly what the listing names (:mod:`fpijax.io._removal`); a directory
+  with entries but no listing (the user's own folder) is refused even with ``force``. The
+  user's files beside fpijax's stay, and a writer never replaces a file it did not list.
+- Every refusal (a planted link, an untrusted nested listing, a user's file with a name the
+  writer produces) comes before the first removal, and leaves the directory as it was.
 """
 
 from __future__ import annotations
 
 import os
 import re
-import stat
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from fpijax._errors import DirectoryWarning, ResultsError, describe
-from fpijax._filekind import file_kind
-from fpijax.io._claim import claim, release
-from fpijax.io._held_claims import held
-from fpijax.io._listing import LISTING, Listing, append_records, entries_at, read_listing_at
+from fpijax.io._claim import claim, held, release
+from fpijax.io._listing import (
+    LISTING, Listing, append_records, entries_at, read_listing_at, remove_stale_temporaries,
+)
 from fpijax.io._reading import entries_text, entry_kind, list_folder
 from fpijax.io._removal import plan_removal, remove_steps
-from fpijax.io._safe_paths import check_own_file, exists_at, foreign, lstat_at, open_root
-from fpijax.io._temporaries import TEMPORARY
+from fpijax.io._safe_paths import TEMPORARY, check_own_file, foreign, kind_at, open_root
 
-# The files each writer produces (checked for clashes with a user's files before computing).
 RUN_FILES = ("summary.json", "traces.npz", "config.yaml")
 SWEEP_FILES = ("summary.npz", "summary.csv", "manifest.json")
-# What a sweep's --resume may adopt in a directory written without a listing, and the
-# names of the files of chunks/ (fpijax.io._resume) it adopts.
-_SWEEP_ENTRIES = ("chunks", *SWEEP_FILES)
+_SWEEP_ENTRIES = ("chunks", *SWEEP_FILES)  # what --resume adopts without a listing
 _CHUNK_NAMES = re.compile(r"^(?:plan\.json|\d+-\d+\.(?:npz|json))$")
-
-
-def _entries(root: Path) -> list[str]:
-    """Names in ``root`` other than the lock and the listing."""
-    c = held(root)
-    if c is not None:
-        return entries_at(c.dirfd)
-    if not root.is_dir():
-        return []
-    fd = open_root(root)
-    try:
-        return entries_at(fd)
-    finally:
-        os.close(fd)
+_RESULTS = {"summary.json": "a run (summary.json)", "sensitivity.json": "a sensitivity result",
+            "identify.json": "an identify result", "gsa.json": "a gsa result",
+            "rank.json": "a rank result"}
 
 
 def is_empty(out: str | Path) -> bool:
     """Whether ``out`` is missing or holds nothing but fpijax's lock and listing."""
-    return not _entries(Path(os.path.abspath(out)))
+    c = held(out)
+    if c is not None:
+        return not entries_at(c.dirfd)
+    if not Path(out).is_dir():
+        return True
+    fd = open_root(Path(out))
+    try:
+        return not entries_at(fd)
+    finally:
+        os.close(fd)
 
 
 def _what(root: Path, dirfd: int, entries: list[str], listing: Listing | None) -> str:
     """What a directory holds, in words, for a refusal."""
-    names = set(entries)
-    if "manifest.json" in names:
+    if "manifest.json" in entries:
         return "a finished sweep (manifest.json)"
-    if exists_at(dirfd, "chunks/plan.json", root):
+    if kind_at(dirfd, "chunks/plan.json", root) == "file":
         return "an interrupted sweep (chunks/plan.json)"
-    for name, what in (
-        ("summary.json", "a run (summary.json)"),
-        ("sensitivity.json", "a sensitivity result"),
-        ("identify.json", "an identify result"),
-        ("gsa.json", "a gsa result"),
-        ("rank.json", "a rank result"),
-    ):
-        if name in names:
+    for name, what in _RESULTS.items():
+        if name in entries:
             return what
     if listing is not None and listing.command:
-        state = "" if listing.complete else "unfinished "
-        return f"the files of an {state}fpijax {listing.command}"
+        return f"the files of an {'' if listing.complete else 'unfinished '}fpijax {listing.command}"
     return entries_text(entries)
 
 
-def prepare_directory(
-    out: str | Path,
-    force: bool,
-    keep: tuple[str, ...] = (),
-    *,
-    command: str | None = None,
-    resume: bool = False,
-    produces: tuple[str, ...] = (),
-) -> None:
+def prepare_directory(out, force: bool, keep: tuple[str, ...] = (), *, command: str | None = None,
+                      resume: bool = False, produces: tuple[str, ...] = ()) -> None:
     """Claim ``out`` (:func:`~fpijax.io._claim.claim`) and make it ready for a writer,
     before computing.
 
     - An empty (or missing) directory is taken as it is.
-    - A directory that holds anything is refused unless ``force`` or ``resume``; the message
-      says what it holds and what works (``--resume`` only for a sweep's interrupted run).
-    - ``force`` removes the files and folders that the directory's listing names (except
-      under ``keep``), and nothing else. Without a listing it is refused: fpijax cannot tell
-      its own files from the user's. Files of the user's beside a listing stay, with a
-      warning; if one of them has the name of a file the writer ``produces``, it is refused.
-    - ``resume`` keeps everything, and the listing goes on from where it was; a file of the
-      user's with a name the writer ``produces`` is refused (when there is a listing).
-    - A link or special file at a name the listing names or the writer produces is refused
-      (:class:`~fpijax._errors.LinkError`). Every refusal comes before the first removal.
+    - One that holds anything is refused unless ``force`` or ``resume``, saying what it
+      holds and what works.
+    - ``force`` removes what the listing names (except under ``keep``), nothing else;
+      without a listing it is refused. The user's files stay, with a warning; one with a
+      name the writer ``produces`` is refused.
+    - ``resume`` keeps everything; the listing goes on from where it was.
+    - A link or special file at a name fpijax lists or produces is a LinkError.
 
-    The claim stays held: the writer calls :func:`~fpijax.io._claim.release` when done (or
-    the process's exit releases it). On a refusal the claim is released here.
+    The claim stays held: the writer releases it (or the process's exit does). On a
+    refusal it is released here, and nothing is left behind.
 
     **Arguments:**
 
@@ -120,18 +92,13 @@ def prepare_directory(
     - `command`: the writer, named in the lock, the listing and the refusals.
     - `resume`: keep what is there, for a sweep's ``--resume``.
     - `produces`: the top-level names the writer will write.
-
-    **Returns:**
-
-    None. ResultsError (exit 2) on a refusal.
     """
     if not isinstance(force, (bool, np.bool_)):
         raise ResultsError(f"force: got {describe(force)}; allowed: True or False")
     root = claim(out, command)
     c = held(root)
-    command = command or c.command
     try:
-        _prepare(root, c, bool(force), keep, command, resume, produces)
+        _prepare(root, c, bool(force), keep, command or c.command, resume, produces)
         c.prepared = True
     except BaseException:
         release(root, complete=False)
@@ -139,34 +106,26 @@ def prepare_directory(
 
 
 def _prepare(root, c, force, keep, command, resume, produces) -> None:
+    check_own_file(c.dirfd, LISTING, root / LISTING)  # appended to in place
+    remove_stale_temporaries(c.dirfd)
     entries = entries_at(c.dirfd)
-    check_own_file(c.dirfd, LISTING, root / LISTING)  # appended to in place: refused now, not later
     listing = read_listing_at(c.dirfd, root)
-    theirs = Listing() if listing is None else listing
-    listed_files, listed_dirs = c.files | theirs.files, c.dirs | theirs.dirs
-    ours = {f.split("/")[0] for f in listed_files} | {d.split("/")[0] for d in listed_dirs}
+    theirs = listing or Listing()
+    files, dirs = c.files | theirs.files, c.dirs | theirs.dirs
+    ours = {r.split("/")[0] for r in files | dirs}
     for name in entries:  # fpijax's names must hold fpijax's files, not links out
-        if name in ours or name in produces:
-            st = lstat_at(c.dirfd, name)
-            if st is not None and not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
-                raise foreign(root / name, file_kind(st.st_mode))
+        if (name in ours or name in produces) and kind_at(c.dirfd, name, root) == "link":
+            raise foreign(root / name, "a symbolic link or special file")
     if not entries:
         if listing is not None and not c.header:
             os.unlink(LISTING, dir_fd=c.dirfd)  # lists nothing that is still there
         return
-    if resume:
-        # A produced file fpijax did not list would be refused when written, after
-        # computing: refuse it now. (A folder of the user's at a produced name, chunks/
-        # say, only gains fpijax's files, which are removed again; the user's stay.)
-        clash = [
-            n
-            for n in produces
-            if n in entries and n not in ours and _entry_is(c.dirfd, n, stat.S_ISREG)
-        ]
+    clash = [n for n in produces if n in entries and n not in ours]
+    if resume:  # a produced file fpijax did not list would be refused after computing
+        clash = [n for n in clash if kind_at(c.dirfd, n, root) == "file"]
         if clash and listing is not None:
             raise ResultsError(_clash(root, clash))
-        c.files |= theirs.files
-        c.dirs |= theirs.dirs
+        c.files, c.dirs = files, dirs
         return
     if not force:
         raise ResultsError(_refusal(root, c.dirfd, command, entries, listing))
@@ -175,31 +134,20 @@ def _prepare(root, c, force, keep, command, resume, produces) -> None:
         raise ResultsError(
             f"{root} holds {entries_text(entries)} that fpijax did not write (there is no "
             f"{LISTING} naming fpijax's files); fpijax never deletes files it did not "
-            "write, not even with --force: choose another --out, or empty the directory "
-            "yourself"
+            "write, not even with --force: choose another --out, or empty the directory yourself"
         )
-    kept_files = {f for f in listed_files if f.split("/")[0] in keep}
-    kept_dirs = {d for d in listed_dirs if d.split("/")[0] in keep}
-    kept_top = {f.split("/")[0] for f in kept_files} | {d.split("/")[0] for d in kept_dirs}
-    # Decided before anything is removed: a produced name held by a file fpijax did not list.
-    clash = [n for n in produces if n in entries and n not in ours]
     if clash:
         raise ResultsError(_clash(root, clash))
-    steps = plan_removal(c.dirfd, root, listed_files, listed_dirs, keep)
-    remove_steps(c.dirfd, root, steps)
-    if not c.header:
-        st = lstat_at(c.dirfd, LISTING)
-        if st is not None and stat.S_ISREG(st.st_mode):
-            os.unlink(LISTING, dir_fd=c.dirfd)
-    c.files, c.dirs = set(), set()
-    if kept_files or kept_dirs:
-        c.files, c.dirs = kept_files, kept_dirs
-        append_records(
-            c,
-            [*({"dir": d} for d in sorted(kept_dirs)), *({"file": f} for f in sorted(kept_files))],
-        )
-    left = entries_at(c.dirfd)
-    users = [e for e in left if e not in kept_top]
+    remove_steps(c.dirfd, root, plan_removal(c.dirfd, root, files, dirs, keep))
+    if not c.header and kind_at(c.dirfd, LISTING, root) == "file":
+        os.unlink(LISTING, dir_fd=c.dirfd)
+    c.files = {f for f in files if f.split("/")[0] in keep}
+    c.dirs = {d for d in dirs if d.split("/")[0] in keep}
+    if c.files or c.dirs:
+        append_records(c, [*({"dir": d} for d in sorted(c.dirs)),
+                           *({"file": f} for f in sorted(c.files))])
+    kept = {r.split("/")[0] for r in c.files | c.dirs}
+    users = [e for e in entries_at(c.dirfd) if e not in kept]
     if users and not c.prepared:
         warnings.warn(
             f"{root}: --force left {entries_text(users)} in place: "
@@ -208,11 +156,6 @@ def _prepare(root, c, force, keep, command, resume, produces) -> None:
             DirectoryWarning,
             stacklevel=3,
         )
-
-
-def _entry_is(dirfd: int, name: str, test: Callable[[int], bool]) -> bool:
-    st = lstat_at(dirfd, name)
-    return st is not None and test(st.st_mode)
 
 
 def _clash(root: Path, clash: list[str]) -> str:
@@ -227,94 +170,59 @@ def _ours_tmp(name: str, ours: set[str]) -> bool:
     return bool(m) and m["name"] in ours
 
 
-def _refusal(
-    root: Path, dirfd: int, command: str, entries: list[str], listing: Listing | None
-) -> str:
+def _refusal(root: Path, dirfd: int, command: str, entries: list[str], listing) -> str:
     what = _what(root, dirfd, entries, listing)
-    interrupted = exists_at(dirfd, "chunks/plan.json", root) and "manifest.json" not in entries
+    interrupted = command == "sweep" and "manifest.json" not in entries and (
+        kind_at(dirfd, "chunks/plan.json", root) == "file")
     resume = "pass --resume to continue it (with the same config and --set overrides)"
     if listing is None:
         unlisted = (
             f"no {LISTING} lists it as fpijax's (results of an older fpijax have none), so "
             "fpijax will not delete it, not even with --force"
         )
-        if command == "sweep" and interrupted:
+        if interrupted:
             return f"{root} already holds {what}; {resume}, or choose another --out ({unlisted})"
-        return (
-            f"{root} already holds {what}, and {unlisted}; choose another --out, or empty "
-            "the directory yourself"
-        )
-    if command == "sweep" and interrupted:
-        hint = f"{resume}, --force to start over, or choose another --out"
-    else:
-        hint = (
-            f"pass --force to replace it (fpijax removes only the files its {LISTING} "
-            "names), or choose another --out"
-        )
-    return f"{root} already holds {what}; {hint}"
+        return (f"{root} already holds {what}, and {unlisted}; choose another --out, or empty "
+                "the directory yourself")
+    if interrupted:
+        return f"{root} already holds {what}; {resume}, --force to start over, or choose another --out"
+    return (f"{root} already holds {what}; pass --force to replace it (fpijax removes only the "
+            f"files its {LISTING} names), or choose another --out")
 
 
 def adopt_sweep(out: str | Path) -> None:
     """For ``--resume`` of a sweep written without a listing: enter its chunk files (the
     names fpijax gives them, nothing else of chunks/) and its sweep outputs in the listing
-    of this process's claim (the resume has checked them).
-
-    **Arguments:**
-
-    - `out`: the sweep's result directory, claimed by this process.
-
-    **Returns:**
-
-    None (nothing is done without a claim).
-    """
-    root = Path(os.path.abspath(out))
-    c = held(root)
+    of this process's claim (the resume has checked them). Nothing without a claim."""
+    root, c = Path(os.path.abspath(out)), held(out)
     if c is None:
         return
     records = []
     for name in _SWEEP_ENTRIES:
-        st = lstat_at(c.dirfd, name)
-        if st is None:
-            continue
-        if stat.S_ISDIR(st.st_mode):
+        kind = kind_at(c.dirfd, name, root)
+        if kind == "link":
+            raise foreign(root / name, "a symbolic link or special file")
+        found = [name] if kind == "file" else []
+        if kind == "dir":
             if name not in c.dirs:
                 c.dirs.add(name)
                 records.append({"dir": name})
-            for q in list_folder(root, name):
-                rel = f"{name}/{q}"
-                if _CHUNK_NAMES.match(q) and entry_kind(root, rel) == "file" and rel not in c.files:
-                    c.files.add(rel)
-                    records.append({"file": rel})
-        elif stat.S_ISREG(st.st_mode) and name not in c.files:
-            c.files.add(name)
-            records.append({"file": name})
-        elif not stat.S_ISREG(st.st_mode):
-            raise foreign(root / name, file_kind(st.st_mode))
+            found = [f"{name}/{q}" for q in list_folder(root, name)
+                     if _CHUNK_NAMES.match(q) and entry_kind(root, f"{name}/{q}") == "file"]
+        for rel in found:
+            if rel not in c.files:
+                c.files.add(rel)
+                records.append({"file": rel})
     if records:
         append_records(c, records)
 
 
 @contextmanager
-def result_directory(
-    out: str | Path,
-    force: bool = False,
-    *,
-    command: str | None = None,
-    keep: tuple[str, ...] = (),
-    produces: tuple[str, ...] = (),
-) -> Iterator[Path]:
+def result_directory(out, force: bool = False, *, command: str | None = None,
+                     keep: tuple[str, ...] = (), produces: tuple[str, ...] = ()) -> Iterator[Path]:
     """``with result_directory(out, force) as out: write...``: :func:`prepare_directory`
     on entry, :func:`~fpijax.io._claim.release` on exit (the listing marked complete only
-    without an exception). What every writer of a result directory should use.
-
-    **Arguments:**
-
-    - `out`, `force`, `command`, `keep`, `produces`: as for :func:`prepare_directory`.
-
-    **Returns:**
-
-    A context manager yielding ``Path(out)``.
-    """
+    without an exception). What every writer of a result directory uses."""
     prepare_directory(out, force, keep, command=command, produces=produces)
     ok = False
     try:

@@ -1,47 +1,36 @@
-"""Descriptor-relative access: below a result directory's root, no link is followed.
+"""Descriptor-relative access below a result directory's root: no link is ever followed.
 
-Why: a user, or another process, can plant a symbolic link inside a result directory (issue
-19). A write, read or removal that followed it would reach a file outside the directory,
-one fpijax never wrote. So the root is opened once, and every folder below it is opened
-relative to a directory descriptor (``dir_fd=``) with ``O_NOFOLLOW | O_DIRECTORY``, at every
-level (``O_NOFOLLOW`` alone protects only the last component). A symbolic link, a FIFO, a
-device or a socket where fpijax expects its own file or folder is refused with
-:class:`~fpijax._errors.LinkError` (exit 2), naming it.
-
-The lock and the listing are written in place, not renamed over: they are opened only if
-they are regular files with no other hard link, so a hard link planted there cannot turn an
-append into a write to another file.
+Why: someone can plant a symbolic link, a FIFO or a hard link inside a result directory. A
+write, read or removal that followed it would reach a file fpijax never wrote. So the root
+is opened once, every folder below it is opened relative to its parent's descriptor
+(``dir_fd=``) with ``O_NOFOLLOW | O_DIRECTORY``, and only regular files are opened, never
+blocking. Anything else where fpijax expects its own file or folder is a
+:class:`~fpijax._errors.LinkError` (exit 2) naming it. Atomic writes use a temporary
+``.<name>.<8 characters>.tmp`` created with ``O_EXCL``, so a killed write's leftover is
+recognised as fpijax's.
 """
 
 from __future__ import annotations
 
 import errno
 import os
+import re
+import secrets
 import stat
-from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from fpijax._errors import LinkError, ResultsError
 from fpijax._filekind import file_kind
 
 CLOEXEC = getattr(os, "O_CLOEXEC", 0)
-NONBLOCK = getattr(os, "O_NONBLOCK", 0)  # a FIFO planted at a file's name must not block the open
+NONBLOCK = getattr(os, "O_NONBLOCK", 0)  # a FIFO planted at a file's name must not block
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | CLOEXEC
+TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")
 
 
 def foreign(path: Path, what: str, expected: str = "file") -> LinkError:
-    """The refusal of ``what`` (a link, a special file) found at ``path``.
-
-    **Arguments:**
-
-    - `path`: where it was found.
-    - `what`: what it is, in words (``file_kind``'s text).
-    - `expected`: what fpijax expected there (``"file"`` or ``"folder"``).
-
-    **Returns:**
-
-    The :class:`~fpijax._errors.LinkError` to raise.
-    """
+    """The refusal of ``what`` (a link, a special file) found at ``path``, where fpijax
+    expects its own ``expected`` (``"file"`` or ``"folder"``)."""
     return LinkError(
         f"{path} is {what}, where fpijax expects its own {expected}; fpijax never follows, "
         "writes through or removes it: remove it yourself, or choose another --out"
@@ -49,136 +38,143 @@ def foreign(path: Path, what: str, expected: str = "file") -> LinkError:
 
 
 def lstat_at(dirfd: int, name: str) -> os.stat_result | None:
-    """The ``lstat`` of ``name`` in the folder ``dirfd`` (a link is not followed), or None
-    if it is missing."""
+    """The ``lstat`` of ``name`` in the folder ``dirfd``, or None if it is missing."""
     try:
         return os.stat(name, dir_fd=dirfd, follow_symlinks=False)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         return None
 
 
 def open_root(root: Path) -> int:
-    """A descriptor of the folder ``root`` itself (the user's path, links in it followed)."""
+    """A descriptor of the folder ``root`` itself (the user's path: links in it followed)."""
     return os.open(root, os.O_RDONLY | os.O_DIRECTORY | CLOEXEC)
 
 
-def open_folder(dirfd: int, name: str, where: Path) -> int:
-    """Open the folder ``name`` in ``dirfd``, never through a link (LinkError for a link or
-    special file, NotADirectoryError for a file, FileNotFoundError if missing)."""
-    try:
-        return os.open(name, _DIR_FLAGS, dir_fd=dirfd)
-    except OSError as exc:
-        if exc.errno not in (errno.ELOOP, errno.ENOTDIR, errno.EMLINK):
-            raise
-        st = lstat_at(dirfd, name)
-        if st is None:
-            raise FileNotFoundError(errno.ENOENT, "No such file or directory", str(where)) from None
-        if stat.S_ISREG(st.st_mode):
-            raise NotADirectoryError(errno.ENOTDIR, "Not a directory", str(where)) from None
-        raise foreign(where, file_kind(st.st_mode), "folder") from None
+def rel_parts(rel: str) -> list[str]:
+    """The names of a relative POSIX path (``""`` and ``"."`` have none)."""
+    return [p for p in str(rel).split("/") if p not in ("", ".")]
 
 
-def walk(base: int, parts: Iterable[str], where: Path, make: Callable | None = None) -> int:
-    """A new descriptor of the folder ``base/parts...``, each level opened without following
-    a link.
+def walk(base: int, parts: list[str], where: Path, make=None) -> int:
+    """A new descriptor of the folder ``base/parts...``, no level reached through a link.
 
     **Arguments:**
 
     - `base`: the descriptor to start from (not closed).
     - `parts`: the folder names below it, outermost first.
     - `where`: the path of `base`, for messages.
-    - `make`: called as ``make(i)`` before a missing level ``i`` is created; None: a missing
-        level is FileNotFoundError.
+    - `make`: if given, called as ``make(i)`` before missing level ``i`` is created; else a
+        missing level is FileNotFoundError (a file there: NotADirectoryError).
 
     **Returns:**
 
-    A new descriptor of the innermost folder (the caller closes it).
+    A descriptor the caller closes. LinkError for a link or special file on the way.
     """
     fd = os.dup(base)
     try:
         for i, part in enumerate(parts):
-            here = where / part
-            try:
-                nfd = open_folder(fd, part, here)
-            except FileNotFoundError:
-                if make is None:
-                    raise
+            where = where / part
+            st = lstat_at(fd, part)
+            if st is None and make is not None:
                 make(i)
                 try:
                     os.mkdir(part, 0o777, dir_fd=fd)
                 except FileExistsError:
                     pass
-                nfd = open_folder(fd, part, here)
+                st = lstat_at(fd, part)
+            if st is None:
+                raise FileNotFoundError(errno.ENOENT, "No such file or directory", str(where))
+            if stat.S_ISREG(st.st_mode):
+                raise NotADirectoryError(errno.ENOTDIR, "Not a directory", str(where))
+            if not stat.S_ISDIR(st.st_mode):
+                raise foreign(where, file_kind(st.st_mode), "folder")
+            try:
+                nfd = os.open(part, _DIR_FLAGS, dir_fd=fd)
+            except OSError as exc:  # swapped for a link since the look
+                if exc.errno in (errno.ELOOP, errno.ENOTDIR):
+                    raise foreign(where, "a symbolic link", "folder") from None
+                raise
             os.close(fd)
-            fd, where = nfd, here
+            fd = nfd
         return fd
     except BaseException:
         os.close(fd)
         raise
 
 
-def rel_parts(rel: str) -> list[str]:
-    """The names of a relative POSIX path (``""`` and ``"."`` have none)."""
-    return [p for p in rel.split("/") if p] if rel not in ("", ".") else []
-
-
-def exists_at(dirfd: int, rel: str, root: Path) -> bool:
-    """Whether ``rel`` exists below ``dirfd`` (no link followed: a link is not there)."""
+def kind_at(dirfd: int, rel: str, root: Path) -> str | None:
+    """``"file"``, ``"dir"``, ``"link"`` (a link or special file) or None (missing) for
+    ``rel`` below ``dirfd``; a link on the way is a LinkError."""
     parts = rel_parts(rel)
     try:
         pfd = walk(dirfd, parts[:-1], root)
-    except (OSError, ResultsError):
-        return False
+    except (FileNotFoundError, NotADirectoryError):
+        return None
     try:
-        st = lstat_at(pfd, parts[-1])
-        return st is not None and not stat.S_ISLNK(st.st_mode)
+        st = lstat_at(pfd, parts[-1]) if parts else os.fstat(pfd)
     finally:
         os.close(pfd)
+    if st is None:
+        return None
+    return "file" if stat.S_ISREG(st.st_mode) else "dir" if stat.S_ISDIR(st.st_mode) else "link"
 
 
-def is_folder_at(dirfd: int, rel: str, root: Path) -> bool:
-    """Whether ``rel`` below ``dirfd`` is a folder reached without following a link."""
+def open_file(dirfd: int, name: str, where: Path, flags: int = os.O_RDONLY, own=False) -> int:
+    """Open the regular file ``name`` in ``dirfd`` without following a link or blocking on
+    a FIFO. ``own``: the lock or the listing, written in place: created if missing, and
+    refused if it has another hard link (a write through it would reach another file)."""
+    extra = os.O_CREAT if own else 0
     try:
-        os.close(walk(dirfd, rel_parts(rel), root))
-        return True
-    except (OSError, ResultsError):
-        return False
+        fd = os.open(name, flags | extra | os.O_NOFOLLOW | NONBLOCK | CLOEXEC, 0o666, dir_fd=dirfd)
+    except OSError as exc:
+        if exc.errno not in (errno.ELOOP, errno.EMLINK, errno.ENXIO, errno.EISDIR):
+            raise
+        st = lstat_at(dirfd, name)
+        raise foreign(where, file_kind(st.st_mode) if st else "not a file") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode) or (own and st.st_nlink != 1):
+        os.close(fd)
+        what = file_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else ""
+        raise foreign(where, what or f"a file with {st.st_nlink - 1} other hard link(s)")
+    os.set_blocking(fd, True)
+    return fd
 
 
 def check_own_file(dirfd: int, name: str, where: Path) -> None:
     """Refuse (LinkError) what is at ``name`` unless it is missing or a regular file with no
     other hard link: the lock and the listing are written in place."""
     st = lstat_at(dirfd, name)
-    if st is None:
-        return
-    if not stat.S_ISREG(st.st_mode):
-        raise foreign(where, file_kind(st.st_mode))
-    if st.st_nlink != 1:
-        raise foreign(where, f"a file with {st.st_nlink - 1} other hard link(s)")
+    if st is not None and (not stat.S_ISREG(st.st_mode) or st.st_nlink != 1):
+        what = file_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else ""
+        raise foreign(where, what or f"a file with {st.st_nlink - 1} other hard link(s)")
 
 
-def open_own_file(dirfd: int, name: str, flags: int, where: Path) -> int:
-    """Open the lock or the listing (``flags`` | O_CREAT) without following a link, checked
-    by :func:`check_own_file` before and after opening."""
-    check_own_file(dirfd, name, where)
-    try:
-        fd = os.open(
-            name, flags | os.O_CREAT | os.O_NOFOLLOW | NONBLOCK | CLOEXEC, 0o666, dir_fd=dirfd
+def new_temporary(pfd: int, name: str) -> tuple[str, int]:
+    """A new temporary ``.<name>.<8 characters>.tmp`` in ``pfd`` (``O_EXCL``: never an
+    existing file or a planted link); returns its name and a descriptor open for writing."""
+    for _ in range(100):
+        tmp = f".{name}.{secrets.token_hex(4)}.tmp"
+        try:
+            flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | CLOEXEC
+            return tmp, os.open(tmp, flags, 0o666, dir_fd=pfd)
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no free temporary name", name)
+
+
+def write_failure(path: Path, exc: OSError) -> ResultsError:
+    """A failed write (a full disk, a read-only file system) as a ResultsError naming
+    ``path`` and what to do."""
+    why = {errno.ENOSPC: "no space left on device", errno.EDQUOT: "disk quota exceeded"}
+    if exc.errno in why:
+        return ResultsError(
+            f"{path}: not written: {why[exc.errno]}; free some space, or choose another --out"
         )
-    except OSError as exc:
-        if exc.errno in (errno.ELOOP, errno.EMLINK, errno.ENXIO):
-            st = lstat_at(dirfd, name)
-            raise foreign(where, file_kind(st.st_mode) if st else "not a file") from None
-        raise
-    st = os.fstat(fd)
-    if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:
-        os.close(fd)
-        raise foreign(
-            where,
-            file_kind(st.st_mode)
-            if not stat.S_ISREG(st.st_mode)
-            else f"a file with {st.st_nlink - 1} other hard link(s)",
-        )
-    if NONBLOCK:
-        os.set_blocking(fd, True)
-    return fd
+    return ResultsError(f"{path}: not written: {os_reason(exc)}; choose another --out")
+
+
+def os_reason(exc: OSError) -> str:
+    """Why an operation failed, in a few words (``"read-only file system"``, the strerror)."""
+    if exc.errno == errno.EROFS:
+        return "read-only file system"
+    return exc.strerror or type(exc).__name__
