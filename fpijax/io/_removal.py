@@ -20,7 +20,7 @@ from fpijax._errors import DirectoryWarning, ResultsError
 from fpijax.io._claim import find_claim, located
 from fpijax.io._listing import LISTING, read_listing_at
 from fpijax.io._lock import LOCK, is_locked_at
-from fpijax.io._reading import entries_text, list_folder
+from fpijax.io._reading import entries_text, entry_kind, list_folder
 from fpijax.io._safe_paths import TEMPORARY, foreign, kind_at, rel_parts, walk
 
 
@@ -130,10 +130,10 @@ def remove_written(root: str | Path, rel: str, ours: Callable[[str], bool]) -> l
     it; no link followed (LinkError before any removal). Returns the names left (a
     DirectoryWarning names them)."""
     root = Path(os.path.abspath(root))
+    if entry_kind(root, rel) != "dir":
+        return []  # missing, or a file or link there: nothing of fpijax's, untouched
     with located(root / rel, root) as (fd, parts, c, top):
         here = "/".join(parts)
-        if kind_at(fd, here, top) != "dir":
-            return []  # missing, or a file or link there: nothing of fpijax's, untouched
         files = _chosen(c, here, list_folder(root, rel), ours)
         dirs = {here} if c is None or here in c.dirs else set()
         done = remove_steps(fd, top, plan_removal(fd, top, files, dirs))
