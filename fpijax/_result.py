@@ -92,15 +92,18 @@ class Result:
         return draw(self, **options)
 
     def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write the result's files to the directory ``out``.
+        """Write the result's files to the directory ``out``: the one save of every result
+        (the writer registered for its class checks ``out`` and lists the files).
 
         **Arguments:**
 
-        - `out`: the result directory (created; refused if it holds foreign files).
-        - `force`: replace the files of an earlier result there.
+        - `out`: the result directory (created; refused if it holds files fpijax did not
+            write, or another result unless `force`).
+        - `force`: replace the files of an earlier result there (only those fpijax wrote).
 
         **Returns:**
 
         ``out`` as a Path.
         """
-        return write(self, Path(out), force=force)
+        # ``out`` goes to the writer as given: it refuses a non-path, naming ``out``.
+        return write(self, out, force=force)

@@ -21,7 +21,7 @@ import numpy as np
 
 from fpijax._jsonio import json_ready
 from fpijax._names import RESULT_NAMES
-from fpijax._result import Result, draw, read, write
+from fpijax._result import Result, draw, read
 from fpijax._units import cf_unit, long_name, summary_unit, trace_long_name, trace_unit
 
 
@@ -193,21 +193,6 @@ class RunResult(Result):
             "units": self.units(),
             "traces": json_ready(dict(self.traces)),
         }
-
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write summary.json, traces.npz, config.yaml and the PNG figures (:mod:`fpijax.io`).
-
-        **Arguments:**
-
-        - `out`: the result directory (created; refused if it holds foreign files).
-        - `force`: replace the files of an earlier result there.
-
-        **Returns:**
-
-        ``out`` as a Path.
-        """
-        # ``out`` goes to the writer as given: it refuses a non-path naming ``out``.
-        return write(self, out, force=force)
 
     @classmethod
     def load(cls, path: str | Path) -> RunResult:

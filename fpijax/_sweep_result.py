@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from fpijax._jsonio import json_ready
-from fpijax._result import Result, draw, read, write
+from fpijax._result import Result, draw, read
 from fpijax._run_result import format_value, import_xarray, summary_table
 from fpijax._units import cf_unit, key_long_name, key_unit, long_name, summary_unit
 
@@ -269,21 +269,6 @@ class SweepResult(Result):
             "selected": dict(self.selected),
             "units": self.units(),
         }
-
-    def save(self, out: str | Path, force: bool = False) -> Path:
-        """Write summary.npz, summary.csv, the maps and manifest.json (:mod:`fpijax.io`).
-
-        **Arguments:**
-
-        - `out`: the result directory (created; refused if it holds foreign files).
-        - `force`: replace the files of an earlier result there.
-
-        **Returns:**
-
-        ``out`` as a Path.
-        """
-        # ``out`` goes to the writer as given: it refuses a non-path naming ``out``.
-        return write(self, out, force=force)
 
     @classmethod
     def load(cls, path: str | Path) -> SweepResult:

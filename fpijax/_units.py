@@ -165,6 +165,7 @@ def key_unit(config, key: str) -> str:
 
 
 def key_long_name(config, key: str) -> str:
-    spec = getattr(config, "keys", {}).get(key)
+    keys = getattr(config, "keys", None)
+    spec = keys.get(key) if hasattr(keys, "get") and not callable(keys) else None
     doc = getattr(spec, "doc", "") if spec is not None else ""
     return f"{key}: {doc}" if doc else key

@@ -53,18 +53,16 @@ from typing import Any
 import numpy as np
 
 from fpijax._errors import ConfigError, refuse
-from fpijax._jsonio import close_figure, json_ready
+from fpijax._jsonio import json_ready
 from fpijax._names import RATIO_NAMES, REAL_SUMMARIES
-from fpijax._result import Result, draw, write
+from fpijax._result import Result, draw
 from fpijax._units import summary_unit
 from fpijax.batch._grid import varied_key
 from fpijax.config._build import refuse_unknown_keys
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._points import check_value
-from fpijax.io._atomic import write_json, write_npz
-from fpijax.io._directories import prepare_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
 METHODS = ("sobol", "morris")
 # The flags and counts are no output for variance analysis; the ratios are (docs/method.md).
@@ -500,29 +498,12 @@ class GSAResult(Result):
         return [o for o in self.indices if o not in self.repeats()]
 
 
-@write.register(GSAResult)
-def write_gsa(result: GSAResult, out: Path, *, force: bool = False) -> Path:
-    """Write samples.npz (X and the outputs), gsa.png (:meth:`GSAResult.plot`) and gsa.json
-    (:meth:`GSAResult.to_dict`) to ``out``; :meth:`GSAResult.save` calls it.
-
-    **Arguments:**
-
-    - `result`: the analysis.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
-    prepare_directory(out, force)
-    write_npz(out / "samples.npz", {"X": result.X, "keys": np.array(result.spec.keys),
-                                    **result.Y})
-    fig = result.plot()
-    write_figure(out / "gsa.png", fig)
-    close_figure(fig)
-    write_json(out / "gsa.json", result.to_dict())
-    return out
+@writer(GSAResult, "gsa")
+def write_gsa(result: GSAResult):
+    """The files of a gsa result (:meth:`GSAResult.save` writes them): samples.npz (X and
+    the outputs), gsa.png (:meth:`GSAResult.plot`), then gsa.json (:meth:`GSAResult.to_dict`)."""
+    samples = {"X": result.X, "keys": np.array(result.spec.keys), **result.Y}
+    return {"samples.npz": samples, "gsa.json": result.to_dict()}, lambda: {"gsa": result.plot()}
 
 
 def parameter_order(result: GSAResult) -> list[str]:

@@ -52,17 +52,15 @@ from typing import Any
 import numpy as np
 
 from fpijax._errors import ConfigError, refuse
-from fpijax._jsonio import close_figure, json_ready
+from fpijax._jsonio import json_ready
 from fpijax._precision import enable_x64
-from fpijax._result import Result, draw, write
+from fpijax._result import Result, draw
 from fpijax._units import summary_unit
 from fpijax.config._build import refuse_unknown_keys
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._points import field_of
-from fpijax.io._atomic import write_json
-from fpijax.io._directories import prepare_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
 LOSSES = {"sigma_d": "sigma_d_rms", "sigma_q": "sigma_q_rms", "error": "error_rms"}
 _LOSS_SYMBOL = {"sigma_d": "σ_d", "sigma_q": "σ_q", "error": "e0"}
@@ -385,27 +383,11 @@ class IdentifyResult(Result):
         return draw(self, ax=ax)
 
 
-@write.register(IdentifyResult)
-def write_identify(result: IdentifyResult, out: Path, *, force: bool = False) -> Path:
-    """Write identify.png (:meth:`IdentifyResult.plot`) and identify.json
-    (:meth:`IdentifyResult.to_dict`) to ``out``; :meth:`IdentifyResult.save` calls it.
-
-    **Arguments:**
-
-    - `result`: the fit.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
-    prepare_directory(out, force)
-    fig = result.plot()
-    write_figure(out / "identify.png", fig)
-    close_figure(fig)
-    write_json(out / "identify.json", result.to_dict())
-    return out
+@writer(IdentifyResult, "identify")
+def write_identify(result: IdentifyResult):
+    """The files of a fit (:meth:`IdentifyResult.save` writes them): identify.png
+    (:meth:`IdentifyResult.plot`), then identify.json (:meth:`IdentifyResult.to_dict`)."""
+    return {"identify.json": result.to_dict()}, lambda: {"identify": result.plot()}
 
 
 def _percent(x) -> str:

@@ -47,18 +47,15 @@ import csv
 import io
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fpijax._jsonio import close_figure, json_ready
-from fpijax._result import Result, draw, write
+from fpijax._jsonio import json_ready
+from fpijax._result import Result, draw
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
-from fpijax.io._atomic import write_json, write_text
-from fpijax.io._directories import prepare_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
 STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where it is 0)
 SMALL, LARGE = (-0.1, 0.1), (-0.5, 0.5)
@@ -344,28 +341,13 @@ class RankResult(Result):
         return draw(self, ax=ax)
 
 
-@write.register(RankResult)
-def write_rank(result: RankResult, out: Path, *, force: bool = False) -> Path:
-    """Write rank.json (:meth:`RankResult.to_dict`), rank.csv (:meth:`RankResult.csv`) and
-    rank.png (:meth:`RankResult.plot`) to ``out``; :meth:`RankResult.save` calls it.
-
-    **Arguments:**
-
-    - `result`: the ranked table.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
-    prepare_directory(out, force)
-    write_json(out / "rank.json", result.to_dict())
-    write_text(out / "rank.csv", result.csv())
-    fig = result.plot()[0].figure
-    write_figure(out / "rank.png", fig)
-    close_figure(fig)
-    return out
+@writer(RankResult, "rank")
+def write_rank(result: RankResult):
+    """The files of a ranked table (:meth:`RankResult.save` writes them): rank.csv
+    (:meth:`RankResult.csv`), rank.png (:meth:`RankResult.plot`), then rank.json
+    (:meth:`RankResult.to_dict`)."""
+    files = {"rank.csv": result.csv(), "rank.json": result.to_dict()}
+    return files, lambda: {"rank": result.plot()[0].figure}
 
 
 def step_label(step: float) -> str:

@@ -67,18 +67,16 @@ from typing import Any
 import numpy as np
 
 from fpijax._errors import ConfigError
-from fpijax._jsonio import close_figure, json_ready
+from fpijax._jsonio import json_ready
 from fpijax._precision import enable_x64
-from fpijax._result import Result, draw, write
+from fpijax._result import Result, draw
 from fpijax._run_result import summary_to_python
 from fpijax._units import summary_unit
 from fpijax.batch._form_floor import form_floor_config, is_form
 from fpijax.batch._grid import varied_key
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
-from fpijax.io._atomic import write_json
-from fpijax.io._directories import prepare_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
 
 def plant_keys(config: Config) -> tuple[str, ...]:
@@ -493,27 +491,12 @@ class SensitivityResult(Result):
         return draw(self, name=name, ax=ax)
 
 
-@write.register(SensitivityResult)
-def write_sensitivity(result: SensitivityResult, out: Path, *, force: bool = False) -> Path:
-    """Write sensitivity.png (:meth:`SensitivityResult.plot`) and sensitivity.json
-    (:meth:`SensitivityResult.to_dict`) to ``out``; :meth:`SensitivityResult.save` calls it.
-
-    **Arguments:**
-
-    - `result`: the sensitivities.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
-    prepare_directory(out, force)
-    fig = result.plot()
-    write_figure(out / "sensitivity.png", fig)
-    close_figure(fig)
-    write_json(out / "sensitivity.json", result.to_dict())
-    return out
+@writer(SensitivityResult, "sensitivity")
+def write_sensitivity(result: SensitivityResult):
+    """The files of the sensitivities (:meth:`SensitivityResult.save` writes them):
+    sensitivity.png (:meth:`SensitivityResult.plot`), then sensitivity.json
+    (:meth:`SensitivityResult.to_dict`)."""
+    return {"sensitivity.json": result.to_dict()}, lambda: {"sensitivity": result.plot()}
 
 
 def sensitivity(

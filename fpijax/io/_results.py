@@ -13,6 +13,8 @@ carry them.
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import os
 from collections.abc import Mapping
@@ -28,7 +30,7 @@ from fpijax._errors import LinkError as LinkError
 from fpijax._errors import ResultsError as ResultsError
 from fpijax._errors import clip
 from fpijax._jsonio import json_ready
-from fpijax._result import figures, reader, write
+from fpijax._result import figures, reader
 from fpijax._run_result import RunResult as RunResult
 from fpijax._run_result import summary_table as summary_table
 from fpijax._run_result import summary_to_python as summary_to_python
@@ -46,11 +48,9 @@ from fpijax._units import (
 from fpijax._units import summary_unit as summary_unit
 from fpijax.batch._grid import Axis
 from fpijax.config._config import Config
-from fpijax.io._atomic import write_json, write_npz, write_text, write_yaml
-from fpijax.io._directories import RUN_FILES, SWEEP_FILES, result_directory
-from fpijax.io._figures import write_figures
 from fpijax.io._reading import entry_kind, read_file
 from fpijax.io._targets import checked_path
+from fpijax.io._writers import write_result, writer
 
 # ---------------------------------------------------------------------------------------
 # Runs
@@ -71,23 +71,23 @@ METADATA_KEYS = ("units", "long_names")
 
 
 def save_run(result, out: Path, force: bool = False) -> Path:
-    """Write a :class:`RunResult` to ``out``: summary.json (values, units, long names),
-    traces.npz, config.yaml, then the figures (a figure that fails is only a warning).
+    """Write a :class:`RunResult` to ``out``: traces.npz, config.yaml, the figures (a
+    figure that fails is only a warning), then summary.json (values, units, long names).
 
     ``out`` must be empty or missing, unless ``force``; see :func:`prepare_directory`."""
-    out = Path(out)
-    with result_directory(out, force, command="run", produces=RUN_FILES):
-        plant = result.config.plant_type
-        write_json(out / "summary.json", summary_document(result.summary, plant))
-        write_npz(out / "traces.npz", result.traces)
-        write_yaml(out / "config.yaml", result.config.to_dict())
-        write_figures(out, partial(figures, result))
-    return out
+    files, figures = _run_files(result)
+    return write_result(Path(out), files, force=force, command="run", figures=figures)
 
 
-@write.register(RunResult)
-def _write_run(result, out, *, force: bool = False) -> Path:
-    return save_run(result, Path(checked_path(out, "out")), force=force)
+@writer(RunResult, "run")
+def _run_files(result):
+    plant = result.config.plant_type
+    files = {
+        "traces.npz": result.traces,
+        "config.yaml": result.config.to_dict(),
+        "summary.json": summary_document(result.summary, plant),
+    }
+    return files, partial(figures, result)
 
 
 # What load() reads of a result directory, at most (a manifest holds the axes, a few MB).
@@ -134,6 +134,7 @@ def load_run(path: str | Path) -> RunResult:
     if _kind(path, "summary.json") is None:
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
     summary = _json_object(path, "summary.json")
+    units = summary.get("units")
     for key in METADATA_KEYS:
         summary.pop(key, None)
     for key, value in summary.items():
@@ -142,20 +143,24 @@ def load_run(path: str | Path) -> RunResult:
                 f"{path}/summary.json: {key[:100]!r} holds a JSON {type(value).__name__}, "
                 "not a number; not a summary fpijax wrote"
             )
-    traces = _npz(path, "traces.npz")
+    cycles = summary.get("cycles")
+    # A trace holds one value per cycle, at most a few columns: anything larger is refused
+    # before it is read.
+    limit = (cycles + 1) * 8 * 256 + (1 << 20) if isinstance(cycles, int) and cycles >= 0 else None
+    traces = _npz(path, "traces.npz", limit)
     lengths = {np.shape(v)[0] if np.ndim(v) else None for v in traces.values()}
     if len(lengths) > 1 or None in lengths or any(np.ndim(v) > 2 for v in traces.values()):
         raise ResultsError(
             f"{path}/traces.npz: its traces have different lengths (or are not 1-D or 2-D "
             "arrays); not traces fpijax wrote"
         )
-    cycles = summary.get("cycles")
     if lengths and isinstance(cycles, int) and cycles != next(iter(lengths)):
         raise ResultsError(
             f"{path}: summary.json says {cycles} cycles, traces.npz holds "
             f"{next(iter(lengths))}; they are not of one run"
         )
-    return RunResult(_config(path, _yaml_mapping(path, "config.yaml")), summary, traces)
+    config = _config(path, _yaml_mapping(path, "config.yaml"), units=units)
+    return RunResult(config, summary, traces)
 
 
 def _kind(path: Path, name: str) -> str | None:
@@ -170,10 +175,10 @@ def _kind(path: Path, name: str) -> str | None:
     return kind
 
 
-def _read(path: Path, name: str) -> bytes:
+def _read(path: Path, name: str, limit: int | None = None) -> bytes:
     _kind(path, name)
     try:
-        return read_file(path, name, _MAX_JSON_BYTES if name.endswith(".json") else None)
+        return read_file(path, name, _MAX_JSON_BYTES if name.endswith(".json") else limit)
     except (FileNotFoundError, NotADirectoryError):
         raise ResultsError(f"{path}: {name} is missing; not a complete result directory") from None
     except OSError as exc:
@@ -197,16 +202,54 @@ def _json_object(path: Path, name: str) -> dict:
     return doc
 
 
-def _npz(path: Path, name: str) -> dict[str, np.ndarray]:
-    import io
+def _npz(path: Path, name: str, limit: int | None = None, expect=None, record=None) -> dict:
+    """The arrays of ``path/name``, checked before anything is inflated: its size against
+    ``limit`` bytes (or the byte count and sha256 of its ``record`` in the manifest), each
+    member stored uncompressed (fpijax writes them so: a zip bomb cannot be), numbers only
+    (no strings, objects or complex values), and ``expect(name, shape, dtype)`` (a problem
+    in words, or None) for each array's header."""
+    import zipfile
 
-    data = _read(path, name)
+    where = path / name
+    if isinstance(record, Mapping) and isinstance(record.get("bytes"), int):
+        limit = record["bytes"]
+    data = _read(path, name, limit)
+    if isinstance(record, Mapping) and (
+        len(data) != record.get("bytes") or hashlib.sha256(data).hexdigest() != record.get("sha256")
+    ):
+        raise ResultsError(
+            f"{where}: its bytes do not match the sha256 manifest.json records for it (edited, "
+            "or copied from another result); not this result's file"
+        )
     try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            for info in archive.infolist():
+                key = info.filename.removesuffix(".npy")[:100]
+                if info.compress_type != zipfile.ZIP_STORED or info.file_size > len(data):
+                    raise ResultsError(
+                        f"{where}: {key} is stored compressed; fpijax writes its arrays "
+                        "uncompressed (not read, so a zip bomb cannot inflate)"
+                    )
+                with archive.open(info) as member:
+                    version = np.lib.format.read_magic(member)
+                    header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                              else np.lib.format.read_array_header_2_0)
+                    shape, _, dtype = header(member)
+                if dtype.kind not in "biuf":
+                    raise ResultsError(
+                        f"{where}: {key} holds {dtype} values; fpijax writes numbers (floats, "
+                        "integers or booleans); not an archive fpijax wrote"
+                    )
+                problem = expect(key, shape, dtype) if expect is not None else None
+                if problem:
+                    raise ResultsError(f"{where}: {key} {problem}; not this result's file")
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             return {k: npz[k] for k in npz.files}
+    except ResultsError:
+        raise
     except Exception as exc:  # noqa: BLE001 - numpy raises many kinds for a damaged archive
         raise ResultsError(
-            f"{path / name}: unreadable ({type(exc).__name__}); not an archive fpijax wrote"
+            f"{where}: unreadable ({type(exc).__name__}); not an archive fpijax wrote"
         ) from None
 
 
@@ -223,16 +266,21 @@ def _yaml_mapping(path: Path, name: str) -> dict:
     return raw
 
 
-def _config(path: Path, raw: Any, where: str = "config.yaml") -> Config:
-    """The config of a result directory, from the mapping it holds (never from a path)."""
+def _config(path: Path, raw: Any, where: str = "config.yaml", units: Any = None) -> Config:
+    """The config of a result directory, from the mapping it holds (never from a path); a
+    :class:`~fpijax.io._recorded.RecordedConfig` where its plug-ins are not in this process."""
     from fpijax._errors import ConfigError
     from fpijax.config._load import load_config
+    from fpijax.io._recorded import RecordedConfig, missing_plugins
 
     if not isinstance(raw, Mapping):
         raise ResultsError(
             f"{path}/{where}: its config is a JSON {type(raw).__name__}, not the config "
             "mapping fpijax writes there; fpijax never opens a file that a result names"
         )
+    missing = missing_plugins(raw)
+    if missing:
+        return RecordedConfig(raw, units if isinstance(units, Mapping) else {}, missing)
     try:
         return load_config(_without_fixed_law_keys(raw))
     except ConfigError as exc:
@@ -288,38 +336,43 @@ def _csv(result) -> str:
 def save_sweep(result, out: Path, force: bool = False, keep: tuple[str, ...] = ()) -> Path:
     """Write summary.csv, summary.npz, the map PNGs and manifest.json, each atomically.
 
-    manifest.json is written last: a directory without it is not a finished sweep. A figure
-    that fails is only a warning. ``keep`` names entries that ``force`` leaves in place
-    (the resumable sweep keeps ``chunks/`` until the merged result is written, then removes
-    it). ``out`` must be empty or missing, unless ``force``; see :func:`prepare_directory`.
+    manifest.json is written last (a directory without it is not a finished sweep) and
+    holds the sha256, dtype and shape of what the other files hold, which :func:`load`
+    checks. A figure that fails is only a warning. ``keep`` names entries that ``force``
+    leaves in place (a resumed sweep keeps ``chunks/`` until the merged result is
+    written). ``out`` must be empty or missing, unless ``force``; see
+    :func:`prepare_directory`.
     """
-    out = Path(out)
-    with result_directory(out, force, command="sweep", keep=keep, produces=SWEEP_FILES):
-        arrays = dict(result.summary)
-        for axis in result.axes:
-            arrays[axis.name] = axis.values
-        write_text(out / "summary.csv", _csv(result))
-        write_npz(out / "summary.npz", arrays)
-        write_figures(out, partial(figures, result))
-        manifest = dict(result.manifest)
-        manifest["floor"] = result.floor
-        plant = result.config.plant_type
-        names = list(result.summary)
-        manifest["units"] = {
-            **{a.name: cf_unit(key_unit(result.config, a.keys[0])) for a in result.axes},
-            **summary_units(names, plant),
-        }
-        manifest["long_names"] = {
-            **{a.name: key_long_name(result.config, a.keys[0]) for a in result.axes},
-            **{n: long_name(n) for n in names},
-        }
-        write_json(out / "manifest.json", json_ready(manifest))
-    return out
+    files, figures = _sweep_files(result)
+    return write_result(Path(out), files, force=force, command="sweep", keep=keep, figures=figures)
 
 
-@write.register(SweepResult)
-def _write_sweep(result, out, *, force: bool = False) -> Path:
-    return save_sweep(result, Path(checked_path(out, "out")), force=force)
+@writer(SweepResult, "sweep")
+def _sweep_files(result):
+    arrays = dict(result.summary)
+    for axis in result.axes:
+        arrays[axis.name] = axis.values
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    files = {"summary.csv": _csv(result).encode(), "summary.npz": buffer.getvalue()}
+    manifest = dict(result.manifest)
+    manifest["floor"] = result.floor
+    plant = result.config.plant_type
+    names = list(result.summary)
+    manifest["units"] = {
+        **{a.name: cf_unit(key_unit(result.config, a.keys[0])) for a in result.axes},
+        **summary_units(names, plant),
+    }
+    manifest["long_names"] = {
+        **{a.name: key_long_name(result.config, a.keys[0]) for a in result.axes},
+        **{n: long_name(n) for n in names},
+    }
+    manifest["files"] = {n: {"sha256": hashlib.sha256(b).hexdigest(), "bytes": len(b)}
+                         for n, b in files.items()}
+    manifest["arrays"] = {n: {"dtype": np.asarray(v).dtype.str, "shape": list(np.shape(v))}
+                          for n, v in arrays.items()}
+    files["manifest.json"] = json_ready(manifest)
+    return files, partial(figures, result)
 
 
 @reader(SweepResult)
@@ -329,7 +382,6 @@ def load_sweep(path: str | Path) -> SweepResult:
     path = Path(path)
     manifest = _json_object(path, "manifest.json")
     where = f"{path}/manifest.json"
-    arrays = _npz(path, "summary.npz")
     axes = tuple(_axis(a, i, where) for i, a in enumerate(_list(manifest, "axes", where)))
     if not axes:
         raise ResultsError(f"{where}: no axes; not a sweep fpijax wrote")
@@ -348,6 +400,7 @@ def load_sweep(path: str | Path) -> SweepResult:
     if len(set(summary_names)) != len(summary_names) or set(summary_names) & set(names):
         raise ResultsError(f"{where}: summary_names repeats a name (or an axis's)")
     expected = set(summary_names) | set(names)
+    arrays = _summary_arrays(path, manifest, axes, shape, summary_names)
     if set(arrays) != expected:
         extra, lacking = sorted(set(arrays) - expected), sorted(expected - set(arrays))
         raise ResultsError(
@@ -377,8 +430,28 @@ def load_sweep(path: str | Path) -> SweepResult:
     ):
         raise ResultsError(f"{where}: floor is not a mapping of numbers")
     floor = {k: (np.nan if v is None and k != "t_diverged" else v) for k, v in floor.items()}
-    config = _config(path, manifest.get("config"), "manifest.json")
+    config = _config(path, manifest.get("config"), "manifest.json", manifest.get("units"))
     return SweepResult(config, axes, summary, floor, manifest)
+
+
+def _summary_arrays(path: Path, manifest: dict, axes, shape, summary_names) -> dict:
+    """summary.npz, checked against the manifest before anything is inflated: the sha256,
+    size, dtype and shape it records (older manifests: a size the grid can fill)."""
+    shapes = {**{n: shape for n in summary_names}, **{a.name: (a.values.size,) for a in axes}}
+    recorded = manifest.get("arrays") if isinstance(manifest.get("arrays"), dict) else {}
+    files = manifest.get("files") if isinstance(manifest.get("files"), dict) else {}
+
+    def expect(name, got, dtype):
+        if name in shapes and tuple(got) != shapes[name]:
+            return (f"has shape {tuple(got)}, but the axes in manifest.json make a grid of "
+                    f"{shapes[name]}")
+        want = recorded.get(name)
+        if isinstance(want, dict) and (want.get("dtype") != dtype.str or want.get("shape") != list(got)):
+            return f"holds {dtype.str} {tuple(got)}, but manifest.json records {_short(want)}"
+        return None
+
+    limit = sum(8 * int(np.prod(s)) + 1024 for s in shapes.values()) + (64 << 10)
+    return _npz(path, "summary.npz", limit, expect, files.get("summary.npz"))
 
 
 def _short(value: Any) -> str:
