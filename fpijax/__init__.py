@@ -23,6 +23,15 @@ from fpijax._errors import ConfigError as ConfigError
 from fpijax._errors import NominalError as NominalError
 from fpijax._errors import OrderWarning as OrderWarning
 from fpijax._errors import PlantError as PlantError
+from fpijax._errors import ChunkWarning as ChunkWarning
+from fpijax._errors import DirectoryWarning as DirectoryWarning
+from fpijax._errors import DistributedError as DistributedError
+from fpijax._errors import FiguresWarning as FiguresWarning
+from fpijax._errors import LinkError as LinkError
+from fpijax._errors import PrecisionWarning as PrecisionWarning
+from fpijax._errors import PreflightError as PreflightError
+from fpijax._errors import ResultsError as ResultsError
+from fpijax._errors import YamlError as YamlError
 from fpijax._kinematic import Kinematic as Kinematic
 from fpijax._law import Law as Law
 from fpijax._nominal import Nominal as Nominal

@@ -22,6 +22,7 @@ The cost model behind ``check`` and ``--max-hours`` is the library's
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 
@@ -53,6 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     from fpijax.io._claim import release_all, set_default_command
 
     set_default_command(args.command)
+    from fpijax.io._lock import allow_break_lock
+
+    allow_break_lock(getattr(args, "break_lock", False))
+    stdout = sys.stdout
+    sys.stdout = _ReaderMayLeave.wrap(stdout)
     code = 1
     resume_hint = " (continue it with --resume)" if args.command == "sweep" else ""
     with signals_raised(), warnings.catch_warnings():
@@ -71,7 +77,46 @@ def main(argv: list[str] | None = None) -> int:
             code = 2
         finally:
             release_all(complete=code == 0)
+            sys.stdout = stdout
     return code
+
+
+class _ReaderMayLeave:
+    """stdout for a reader that may close it early (``fpijax sweep ... | head -n 1``): once
+    it has gone, what is printed goes to /dev/null, and the command still finishes and
+    writes its results (a BrokenPipeError would have stopped it before the write-out)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    @classmethod
+    def wrap(cls, stream):
+        try:
+            stream.fileno()
+        except (AttributeError, OSError, ValueError):
+            return stream  # not a file (a test's capture): nothing can break
+        return cls(stream)
+
+    def _gone(self) -> None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, self._stream.fileno())
+        os.close(devnull)
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._gone()
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._gone()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,12 @@ def add_output_arguments(p: argparse.ArgumentParser, default: str) -> None:
         help="replace the result in --out: removes only the files fpijax wrote there "
         "(listed in its fpijax-files.jsonl), never others",
     )
+    p.add_argument(
+        "--break-lock",
+        action="store_true",
+        help="take over the lock of --out although its holder is not proven gone (it may be "
+        "on another node): only when you know that process has stopped",
+    )
 
 
 def add_max_hours_argument(p: argparse.ArgumentParser) -> None:

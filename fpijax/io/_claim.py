@@ -207,7 +207,9 @@ def release(out: str | Path, complete: bool = True) -> None:
             raise
     finally:
         try:
-            if c.header and ours:  # this claim wrote to the listing
+            # this claim wrote to the listing, or adopted one (a resume) that may name
+            # files removed since (a rewrite killed before it was renamed into place)
+            if ours and (c.header or (complete and (c.files or c.dirs))):
                 finish_listing(c, complete)
         finally:
             st = lstat_at(c.dirfd, LOCK)

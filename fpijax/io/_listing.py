@@ -100,8 +100,7 @@ def read_listing_at(dirfd: int, root: Path) -> Listing | None:
     try:
         if os.fstat(fd).st_size > _MAX_LISTING_BYTES:
             raise ResultsError(f"{path}: {os.fstat(fd).st_size} bytes, more than a listing holds")
-        with os.fdopen(os.dup(fd), "rb") as f:
-            lines = f.read(_MAX_LISTING_BYTES + 1).split(b"\n")
+        lines = b"".join(iter(lambda: os.read(fd, 1 << 20), b"")).split(b"\n")
     finally:
         os.close(fd)
     listing = Listing()

@@ -60,11 +60,13 @@ def read_file(root: str | Path, rel: str, limit: int | None = None) -> bytes:
         size = os.fstat(fd).st_size
         if limit is not None and size > limit:
             raise ResultsError(f"{where}: {size} bytes, more than such a file holds")
-        with os.fdopen(os.dup(fd), "rb") as f:
-            data = f.read(limit + 1 if limit is not None else -1)
-        if limit is not None and len(data) > limit:
-            raise ResultsError(f"{where}: more than {limit} bytes, more than such a file holds")
-        return data
+        chunks, total = [], 0
+        while chunk := os.read(fd, 1 << 20):  # never a buffer of the limit's size up front
+            chunks.append(chunk)
+            total += len(chunk)
+            if limit is not None and total > limit:
+                raise ResultsError(f"{where}: more than {limit} bytes, more than such a file holds")
+        return b"".join(chunks)
     finally:
         os.close(fd)
 

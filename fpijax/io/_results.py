@@ -132,6 +132,13 @@ def load_run(path: str | Path) -> RunResult:
     """A :class:`RunResult` from a run directory, checked against itself (see :func:`load`)."""
     path = _directory(path)
     if _kind(path, "summary.json") is None:
+        for name in ("rank.json", "sensitivity.json", "identify.json", "gsa.json"):
+            if entry_kind(path, name) == "file":
+                raise ResultsError(
+                    f"{path} holds a {name[:-5]} result ({name}), not a run or a sweep: "
+                    f"fpijax.load reads the directories of fpijax run and fpijax sweep; read "
+                    f"{name} with json.load (its fields are those of the result's to_dict())"
+                )
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
     summary = _json_object(path, "summary.json")
     units = summary.get("units")
