@@ -23,7 +23,7 @@ import numpy as np
 from fpijax._errors import ResultsError
 from fpijax._jsonio import json_default
 from fpijax._yaml import dumps
-from fpijax.io._claim import located
+from fpijax.io._held_claims import located
 from fpijax.io._listing import BOOKKEEPING, append_records
 from fpijax.io._safe_paths import foreign, kind_at, new_temporary, walk, write_failure
 

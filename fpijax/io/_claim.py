@@ -17,91 +17,22 @@ from __future__ import annotations
 
 import atexit
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from fpijax._errors import ResultsError
-from fpijax.io._lock import LOCK, still_ours, take_lock
+from fpijax.io._held_claims import Claim, find_claim, held, held_claims, hold, let_go
+from fpijax.io._held_claims import located as located
+from fpijax.io._listing import append_records, finish_listing
+from fpijax.io._lock import LOCK, take_lock
 from fpijax.io._safe_paths import lstat_at, open_root, os_reason, rel_parts, walk
 from fpijax.io._targets import checked_path, missing_folders
 
 _DEFAULT_COMMAND = ["fpijax"]  # the CLI names its subcommand (set_default_command)
 
 
-@dataclass
-class Claim:
-    """One result directory held by this process: its lock, its root and what it listed."""
-
-    root: Path  # absolute, the registry key
-    fd: int  # the lock file's
-    dirfd: int  # root's: every file below it is reached from here
-    command: str
-    token: str
-    depth: int = 1
-    files: set[str] = field(default_factory=set)  # listed, relative POSIX paths
-    dirs: set[str] = field(default_factory=set)
-    created: list[str] = field(default_factory=list)  # folders made for it, innermost last
-    parent: int | None = None  # the descriptor those folders are made in
-    header: bool = False  # this claim's header line is in the listing
-    prepared: bool = False  # prepare_directory has checked (and cleared) it
-
-    def check(self) -> None:
-        """Refuse (ResultsError) if another process took this directory's lock over."""
-        still_ours(self.fd, self.token, self.root)
-
-
-_CLAIMS: dict[Path, Claim] = {}
-
-
 def set_default_command(command: str) -> None:
     """Name the writer in lock files and listings (the CLI sets its subcommand)."""
     _DEFAULT_COMMAND[0] = str(command)
-
-
-def held(path: str | Path) -> Claim | None:
-    """The claim on the directory ``path`` (by its absolute path), or None."""
-    return _CLAIMS.get(Path(os.path.abspath(path)))
-
-
-def held_claims() -> list[Claim]:
-    """Every claim this process holds."""
-    return list(_CLAIMS.values())
-
-
-def find_claim(path: Path) -> tuple[Claim, str] | None:
-    """The innermost claim holding ``path`` and the path relative to its root, found
-    lexically (no link resolved: a link below a root must not lead out of it)."""
-    p = Path(os.path.abspath(path))
-    for top in [p, *p.parents]:
-        if top in _CLAIMS and top != p:
-            return _CLAIMS[top], p.relative_to(top).as_posix()
-    return None
-
-
-@contextmanager
-def located(path: Path, root=None, make: bool = False) -> Iterator[tuple[int, list, Claim | None, Path]]:
-    """(descriptor, parts below it, claim or None, its path) to reach ``path`` from without
-    following a link: the claim that holds it, else ``root`` if it lies under it, else its
-    own folder (made if ``make``). The descriptor is closed on exit."""
-    path = Path(os.path.abspath(path))
-    found = find_claim(path)
-    if found is not None:
-        c, rel = found
-        fd, parts, top = os.dup(c.dirfd), rel_parts(rel), c.root
-    else:
-        c, top = None, Path(os.path.abspath(root)) if root is not None else None
-        if top is None or not path.is_relative_to(top) or path == top:
-            top = path.parent
-        parts = list(path.relative_to(top).parts)
-        if make:
-            top.mkdir(parents=True, exist_ok=True)
-        fd = open_root(top)
-    try:
-        yield fd, parts, c, top
-    finally:
-        os.close(fd)
 
 
 def claim(out: str | Path, command: str | None = None) -> Path:
@@ -118,12 +49,10 @@ def claim(out: str | Path, command: str | None = None) -> Path:
     The absolute path of `out`. ResultsError (nothing left behind) if `out` is a file, lies
     under one, cannot be written, or another process holds it.
     """
-    from fpijax.io._listing import append_records
-
     command = command or _DEFAULT_COMMAND[0]
     root = Path(os.path.abspath(checked_path(out, "out")))
-    if root in _CLAIMS:
-        _CLAIMS[root].depth += 1
+    if held(root) is not None:
+        held(root).depth += 1
         return root
     found = find_claim(root)
     if found is not None:  # a result folder inside a claimed one (points/…): no link followed
@@ -161,7 +90,7 @@ def claim(out: str | Path, command: str | None = None) -> Path:
             raise ResultsError(f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
         raise
     c = Claim(root, fd, dirfd, command, token, created=made if found is None else [], parent=start)
-    _CLAIMS[root] = c
+    hold(c)
     return root
 
 
@@ -189,15 +118,13 @@ def release(out: str | Path, complete: bool = True) -> None:
     - `out`: the result directory.
     - `complete`: whether the writer finished.
     """
-    from fpijax.io._listing import finish_listing
-
     c = held(out)
     if c is None:
         return
     c.depth -= 1
     if c.depth > 0:
         return
-    del _CLAIMS[c.root]
+    let_go(c)
     try:
         c.check()
         ours = True

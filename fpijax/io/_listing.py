@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fpijax._errors import ResultsError
+from fpijax.io._held_claims import located
 from fpijax.io._lock import LOCK, holder_record
 from fpijax.io._safe_paths import (
     TEMPORARY, kind_at, lstat_at, new_temporary, open_file, walk, write_failure,
@@ -75,8 +76,6 @@ def _safe_rel(rel) -> bool:
 def read_listing(root: Path) -> Listing | None:
     """The listing of the result directory ``root`` (None without one); ResultsError if it
     cannot be trusted (LinkError if it is a link)."""
-    from fpijax.io._claim import located
-
     try:
         with located(Path(root) / LISTING, root) as (fd, parts, _, top):
             dfd = walk(fd, parts[:-1], top)

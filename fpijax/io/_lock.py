@@ -233,12 +233,9 @@ def is_locked_at(dirfd: int) -> bool:
 
 def lock_holder(out: str | Path) -> str | None:
     """Who holds ``out``'s lock now (a description), or None if nobody holds it."""
-    from fpijax.io._claim import held
     from fpijax.io._safe_paths import open_root
 
     root = Path(os.path.abspath(out))
-    if held(root) is not None:
-        return f"this process (pid {os.getpid()})"
     try:
         dirfd = open_root(root)
     except OSError:
@@ -248,7 +245,10 @@ def lock_holder(out: str | Path) -> str | None:
             return None
         fd = open_file(dirfd, LOCK, root / LOCK)
         try:
-            return describe_holder(read_holder(fd))
+            holder = read_holder(fd) or {}
+            if holder.get("pid") == os.getpid() and holder.get("host") == socket.gethostname():
+                return f"this process (pid {os.getpid()})"
+            return describe_holder(holder or None)
         finally:
             os.close(fd)
     except (OSError, ResultsError):

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from fpijax._errors import ResultsError
-from fpijax.io._claim import located
+from fpijax.io._held_claims import located
 from fpijax.io._safe_paths import kind_at, open_file, walk
 
 

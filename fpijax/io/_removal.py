@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from fpijax._errors import DirectoryWarning, ResultsError
-from fpijax.io._claim import find_claim, located
+from fpijax.io._held_claims import find_claim, located
 from fpijax.io._listing import LISTING, read_listing_at
 from fpijax.io._lock import LOCK, is_locked_at
 from fpijax.io._reading import entries_text, entry_kind, list_folder
