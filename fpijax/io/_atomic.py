@@ -30,19 +30,9 @@ from fpijax.io._safe_paths import foreign, kind_at, new_temporary, walk, write_f
 
 @contextmanager
 def atomic_open(path: Path, mode: str = "wb", *, root: str | Path | None = None) -> Iterator[Any]:
-    """Open a temporary sibling of ``path`` for writing; rename it over ``path`` on success.
-
-    **Arguments:**
-
-    - `path`: the final name of the file.
-    - `mode`: the mode of the handle (``"wb"`` or ``"w"``).
-    - `root`: outside a claim, the folder below which no link is followed.
-
-    **Returns:**
-
-    A context manager yielding the open handle. ResultsError for a file there that fpijax
-    did not write or a failed write; LinkError for a link where a folder or the file is.
-    """
+    """A handle (``mode`` ``"wb"`` or ``"w"``) on a temporary sibling of ``path``, renamed
+    over it on success. Outside a claim, no link is followed below ``root``. ResultsError
+    for a file there that fpijax did not write, or a failed write; LinkError for a link."""
     path, tmp = Path(path), None
     try:
         with located(path, root, make=True) as (fd, parts, c, top):

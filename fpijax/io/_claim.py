@@ -36,19 +36,10 @@ def set_default_command(command: str) -> None:
 
 
 def claim(out: str | Path, command: str | None = None) -> Path:
-    """Take ``out`` for writing: create it (and its parents), take its lock, and enter what
-    this process writes there in its listing. Re-entrant; each call needs a :func:`release`.
-
-    **Arguments:**
-
-    - `out`: the result directory.
-    - `command`: the writer, named in the lock and the listing (default: the CLI's command).
-
-    **Returns:**
-
-    The absolute path of `out`. ResultsError (nothing left behind) if `out` is a file, lies
-    under one, cannot be written, or another process holds it.
-    """
+    """Take the result directory ``out`` for ``command`` (default: the CLI's): create it,
+    lock it, and list what this process writes there. Re-entrant; each call needs a
+    :func:`release`. Returns its absolute path; ResultsError (nothing left behind) if it is
+    a file, lies under one, cannot be written, or another process holds it."""
     command = command or _DEFAULT_COMMAND[0]
     root = Path(os.path.abspath(checked_path(out, "out")))
     if held(root) is not None:
@@ -108,16 +99,9 @@ def _remove_made(start: int, made: list[str]) -> None:
 
 
 def release(out: str | Path, complete: bool = True) -> None:
-    """Give back a :func:`claim`. The last release rewrites the listing to what is there
-    (ending it with ``{"complete": true}`` if ``complete``), removes the lock and the
-    folders made for the claim if they were left empty. ResultsError if the lock was taken
-    over in between (after releasing what is this process's).
-
-    **Arguments:**
-
-    - `out`: the result directory.
-    - `complete`: whether the writer finished.
-    """
+    """Give back a :func:`claim` of ``out``. The last release rewrites the listing to what is
+    there (marked complete if ``complete``: the writer finished), removes the lock and the
+    folders made for the claim if empty; ResultsError if the lock was taken over since."""
     c = held(out)
     if c is None:
         return

@@ -28,7 +28,7 @@ from fpijax.io._listing import (
 )
 from fpijax.io._reading import entries_text, entry_kind, list_folder
 from fpijax.io._removal import plan_removal, remove_steps
-from fpijax.io._safe_paths import TEMPORARY, check_own_file, foreign, kind_at, open_root
+from fpijax.io._safe_paths import TEMPORARY, check_own, foreign, kind_at, lstat_at, open_root
 
 RUN_FILES = ("summary.json", "traces.npz", "config.yaml")
 SWEEP_FILES = ("summary.npz", "summary.csv", "manifest.json")
@@ -69,29 +69,18 @@ def _what(root: Path, dirfd: int, entries: list[str], listing: Listing | None) -
 
 def prepare_directory(out, force: bool, keep: tuple[str, ...] = (), *, command: str | None = None,
                       resume: bool = False, produces: tuple[str, ...] = ()) -> None:
-    """Claim ``out`` (:func:`~fpijax.io._claim.claim`) and make it ready for a writer,
-    before computing.
-
-    - An empty (or missing) directory is taken as it is.
-    - One that holds anything is refused unless ``force`` or ``resume``, saying what it
-      holds and what works.
-    - ``force`` removes what the listing names (except under ``keep``), nothing else;
-      without a listing it is refused. The user's files stay, with a warning; one with a
-      name the writer ``produces`` is refused.
-    - ``resume`` keeps everything; the listing goes on from where it was.
-    - A link or special file at a name fpijax lists or produces is a LinkError.
-
-    The claim stays held: the writer releases it (or the process's exit does). On a
-    refusal it is released here, and nothing is left behind.
+    """Claim ``out`` and make it ready for a writer, before computing; the claim stays held
+    (the writer releases it), except on a refusal, which leaves nothing behind.
 
     **Arguments:**
 
-    - `out`: the result directory.
-    - `force`: remove what fpijax wrote there before.
-    - `keep`: top-level names whose listed files stay under ``force``.
+    - `out`: the result directory: taken as it is if empty or missing, else refused unless
+        `force` or `resume`, saying what it holds and what works.
+    - `force`: remove what its listing names (nothing without one); the user's files stay.
+    - `keep`: top-level names whose listed files stay under `force`.
     - `command`: the writer, named in the lock, the listing and the refusals.
     - `resume`: keep what is there, for a sweep's ``--resume``.
-    - `produces`: the top-level names the writer will write.
+    - `produces`: the top-level names the writer will write (a user's file there: refused).
     """
     if not isinstance(force, (bool, np.bool_)):
         raise ResultsError(f"force: got {describe(force)}; allowed: True or False")
@@ -106,7 +95,7 @@ def prepare_directory(out, force: bool, keep: tuple[str, ...] = (), *, command: 
 
 
 def _prepare(root, c, force, keep, command, resume, produces) -> None:
-    check_own_file(c.dirfd, LISTING, root / LISTING)  # appended to in place
+    check_own(lstat_at(c.dirfd, LISTING), root / LISTING)  # appended to in place
     remove_stale_temporaries(c.dirfd)
     entries = entries_at(c.dirfd)
     listing = read_listing_at(c.dirfd, root)

@@ -119,20 +119,9 @@ def _flock(fd: int) -> bool | None:
 
 
 def take_lock(dirfd: int, root: Path, command: str) -> tuple[int, str]:
-    """Lock ``root/.fpijax.lock`` and write this process's record in it.
-
-    **Arguments:**
-
-    - `dirfd`: a descriptor of `root`.
-    - `root`: the result directory, for messages.
-    - `command`: the writer's command, for the record.
-
-    **Returns:**
-
-    (the lock file's descriptor, this holder's token). ResultsError at once if another
-    process holds it and is not proven gone; a DirectoryWarning when one is taken over.
-    Nothing is created on a refusal.
-    """
+    """Lock ``root/.fpijax.lock`` (``dirfd`` is root's) for ``command`` and write this
+    process's record; returns (the lock file's descriptor, this holder's token).
+    ResultsError at once, nothing created, if a holder is not proven gone."""
     where, token = root / LOCK, secrets.token_hex(8)
     for _ in range(10):
         created, taken = True, None
@@ -166,8 +155,11 @@ def take_lock(dirfd: int, root: Path, command: str) -> tuple[int, str]:
             os.fsync(fd)
         except BaseException as exc:
             os.close(fd)
-            if created and taken is not False:
-                os.unlink(LOCK, dir_fd=dirfd)  # a refusal leaves nothing behind
+            if created and taken is not False:  # a refusal leaves nothing behind
+                try:
+                    os.unlink(LOCK, dir_fd=dirfd)
+                except OSError:
+                    pass
             if isinstance(exc, OSError):
                 raise write_failure(where, exc) from None
             raise

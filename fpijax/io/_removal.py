@@ -25,16 +25,10 @@ from fpijax.io._safe_paths import TEMPORARY, foreign, kind_at, rel_parts, walk
 
 
 def plan_removal(dirfd: int, root: Path, files: set[str], dirs: set[str], keep=(), prefix="") -> list:
-    """The steps that remove the listed ``files`` and (emptied) ``dirs`` below ``dirfd``
-    (``root`` is its path, for messages), except those under the top-level names ``keep``.
-
-    **Returns:**
-
-    ("file", rel) and ("dir", rel) steps in order. Raises, before anything is removed,
-    LinkError where a listed file or folder (or one on the way) is a link or special file,
-    and ResultsError for a nested result directory whose listing cannot be trusted or that
-    another process is writing.
-    """
+    """The ("file", rel) and ("dir", rel) steps that remove the listed ``files`` and
+    (emptied) ``dirs`` below ``dirfd`` (``root`` is its path), but those under ``keep``.
+    Raises before any removal: LinkError for a link on the way, ResultsError for a nested
+    result directory that cannot be trusted or that another process is writing."""
     steps: list[tuple[str, str]] = []
     by_folder: dict[str, set[str]] = {}
     for rel in files:

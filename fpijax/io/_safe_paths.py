@@ -29,8 +29,7 @@ TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}\.tmp$")
 
 
 def foreign(path: Path, what: str, expected: str = "file") -> LinkError:
-    """The refusal of ``what`` (a link, a special file) found at ``path``, where fpijax
-    expects its own ``expected`` (``"file"`` or ``"folder"``)."""
+    """The refusal of ``what`` (a link, a special file) found at ``path``."""
     return LinkError(
         f"{path} is {what}, where fpijax expects its own {expected}; fpijax never follows, "
         "writes through or removes it: remove it yourself, or choose another --out"
@@ -56,20 +55,9 @@ def rel_parts(rel: str) -> list[str]:
 
 
 def walk(base: int, parts: list[str], where: Path, make=None) -> int:
-    """A new descriptor of the folder ``base/parts...``, no level reached through a link.
-
-    **Arguments:**
-
-    - `base`: the descriptor to start from (not closed).
-    - `parts`: the folder names below it, outermost first.
-    - `where`: the path of `base`, for messages.
-    - `make`: if given, called as ``make(i)`` before missing level ``i`` is created; else a
-        missing level is FileNotFoundError (a file there: NotADirectoryError).
-
-    **Returns:**
-
-    A descriptor the caller closes. LinkError for a link or special file on the way.
-    """
+    """A new descriptor (the caller closes it) of the folder ``base/parts...`` (``where``
+    is base's path, for messages), no level reached through a link (LinkError). A missing
+    level is created after ``make(i)`` if ``make`` is given, else FileNotFoundError."""
     fd = os.dup(base)
     try:
         for i, part in enumerate(parts):
@@ -131,20 +119,19 @@ def open_file(dirfd: int, name: str, where: Path, flags: int = os.O_RDONLY, own=
             raise
         st = lstat_at(dirfd, name)
         raise foreign(where, file_kind(st.st_mode) if st else "not a file") from None
-    st = os.fstat(fd)
-    if not stat.S_ISREG(st.st_mode) or (own and st.st_nlink != 1):
+    try:
+        check_own(os.fstat(fd), where, own)
+    except LinkError:
         os.close(fd)
-        what = file_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else ""
-        raise foreign(where, what or f"a file with {st.st_nlink - 1} other hard link(s)")
+        raise
     os.set_blocking(fd, True)
     return fd
 
 
-def check_own_file(dirfd: int, name: str, where: Path) -> None:
-    """Refuse (LinkError) what is at ``name`` unless it is missing or a regular file with no
-    other hard link: the lock and the listing are written in place."""
-    st = lstat_at(dirfd, name)
-    if st is not None and (not stat.S_ISREG(st.st_mode) or st.st_nlink != 1):
+def check_own(st: os.stat_result | None, where: Path, own: bool = True) -> None:
+    """Refuse (LinkError) a file that is not regular or, ``own`` (the lock and the listing,
+    written in place), that has another hard link."""
+    if st is not None and (not stat.S_ISREG(st.st_mode) or (own and st.st_nlink != 1)):
         what = file_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else ""
         raise foreign(where, what or f"a file with {st.st_nlink - 1} other hard link(s)")
 
