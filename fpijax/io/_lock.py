@@ -28,6 +28,8 @@ import time
 import warnings
 from pathlib import Path
 
+from filelock import lock_descriptor
+
 from fpijax._errors import DirectoryWarning, ResultsError
 from fpijax.io._safe_paths import CLOEXEC, foreign, lstat_at, open_file, os_reason, write_failure
 
@@ -108,10 +110,19 @@ def read_holder(fd: int) -> dict | None:
     return holder if isinstance(holder, dict) else None
 
 
+def _written(fd: int) -> dict | None:
+    """The record of a holder that has just taken the lock: it writes it right after (up to
+    a second is given), so that a refusal can name it."""
+    for _ in range(20):
+        holder = read_holder(fd)
+        if holder is not None or os.pread(fd, 1, 0):
+            return holder
+        time.sleep(0.05)
+    return None
+
+
 def _flock(fd: int) -> bool | None:
     """flock ``fd`` without waiting: True taken, False held by another, None unsupported."""
-    from filelock import lock_descriptor
-
     try:
         return lock_descriptor(fd, blocking=False)
     except OSError:
@@ -144,7 +155,7 @@ def take_lock(dirfd: int, root: Path, command: str) -> tuple[int, str]:
                 continue
             if taken is False:  # a live holder on this node
                 raise ResultsError(
-                    f"{root} is being written by {describe_holder(read_holder(fd))}; wait "
+                    f"{root} is being written by {describe_holder(_written(fd))}; wait "
                     "until it finishes, or choose another --out"
                 )
             if not created:
