@@ -53,13 +53,12 @@ import csv
 import io
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fpijax._jsonio import close_figure, json_ready
-from fpijax._result import Result, draw, reader, write
+from fpijax._jsonio import json_ready
+from fpijax._result import Result, draw, reader
 from fpijax.analysis._paper_tables import Column, PaperTable, latex, markdown, tex
 from fpijax.analysis._rank_convergence import (
     NEAR,
@@ -70,11 +69,8 @@ from fpijax.analysis._rank_convergence import (
 )
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
-from fpijax.io._atomic import write_json, write_text
-from fpijax.io._directories import result_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
-RANK_FILES = ("rank.json", "rank.csv", "rank.png")  # what write_rank writes
 STEPS = (-0.5, -0.1, 0.1, 0.5)  # relative to the model's value (absolute where it is 0)
 SMALL, LARGE = (-0.1, 0.1), (-0.5, 0.5)
 PRECISE = 1.0  # E10 from which a parameter must be identified precisely
@@ -514,32 +510,13 @@ def _row_from_dict(d: dict) -> RankRow:
     )
 
 
-@write.register(RankResult)
-def write_rank(result: RankResult, out: Path, *, force: bool = False) -> Path:
-    """Write rank.json (:meth:`RankResult.to_dict`), rank.csv (:meth:`RankResult.csv`) and
-    rank.png (:meth:`RankResult.plot`) to ``out``; :meth:`RankResult.save` calls it.
-
-    **Arguments:**
-
-    - `result`: the ranked table.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
-    # The claim is released when the files are written (a report may follow in the same
-    # process); the figure is drawn before, so a plotting failure leaves no half result.
-    fig = result.plot()[0].figure
-    try:
-        with result_directory(out, force, command="rank", produces=RANK_FILES):
-            write_json(out / "rank.json", result.to_dict())
-            write_text(out / "rank.csv", result.csv())
-            write_figure(out / "rank.png", fig)
-    finally:
-        close_figure(fig)
-    return out
+@writer(RankResult, "rank")
+def write_rank(result: RankResult):
+    """The files of a ranked table (:meth:`RankResult.save` writes them): rank.csv
+    (:meth:`RankResult.csv`), rank.png (:meth:`RankResult.plot`), then rank.json
+    (:meth:`RankResult.to_dict`)."""
+    files = {"rank.csv": result.csv(), "rank.json": result.to_dict()}
+    return files, lambda: {"rank": result.plot()[0].figure}
 
 
 def step_label(step: float) -> str:
