@@ -7,6 +7,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     rank                             which parameters must I identify precisely?
     run, sweep, load                 one closed loop; a grid of them; read results back
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
+    identifiability                  can this experiment learn the parameters? (Fisher information)
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
     Law, Kinematic                   declare an adaptive law, a kinematic design (register)
     Nominal                          declare a nominal trajectory (or one from a function of t)
@@ -35,6 +36,10 @@ from fpijax._sweep_result import SweepResult as SweepResult
 from fpijax._version import __version__ as __version__
 from fpijax.analysis._gsa import GSAResult as GSAResult
 from fpijax.analysis._gsa import gsa as gsa
+from fpijax.analysis._identifiability import identifiability as identifiability
+from fpijax.analysis._identifiability_result import (
+    IdentifiabilityResult as IdentifiabilityResult,
+)
 from fpijax.analysis._identify import IdentifyResult as IdentifyResult
 from fpijax.analysis._identify import identify as identify
 from fpijax.analysis._rank import RankResult as RankResult

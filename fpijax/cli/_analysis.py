@@ -23,6 +23,7 @@ EXAMPLES = {
     "sensitivity": "sweeps/exact.yaml",
     "identify": "sweeps/identify.yaml",
     "gsa": "sweeps/gsa.yaml",
+    "identifiability": "sweeps/exact.yaml",
 }
 
 
@@ -92,6 +93,8 @@ def register(subparsers) -> None:
     )
     _common(p, "gsa")
     p.set_defaults(handler=cmd_gsa)
+
+    register_identifiability(subparsers)
 
 
 def _prepare(args, command: str):
@@ -236,3 +239,81 @@ def cmd_gsa(args) -> int:
     print(result.table())
     print(f"results written to {out}/ (gsa.json, gsa.png, samples.npz)")
     return 0
+
+
+def register_identifiability(subparsers) -> None:
+    """Add the ``identifiability`` subcommand."""
+    p = subparsers.add_parser(
+        "identifiability",
+        help="can this experiment learn the plant parameters? (Fisher information, autodiff)",
+        description="Differentiate the measured signals of the config's exact-model floor run "
+        "(closed loop, or its recorded input replayed open loop) with respect to ln p of "
+        "every plant parameter, and read the Fisher information at the given noise: the "
+        "Cramér–Rao relative standard deviation sd of each parameter (learnable at sd <= "
+        "10 %), its sensitivity delta, the collinearity index gamma of the set, of every "
+        "pair and of the worst triple (gamma >= 10: the errors compensate each other), and "
+        "the combinations the experiment cannot see. Writes identifiability.json and "
+        "identifiability.png. The settings may also come from the config's "
+        "identifiability: section (keys, measure, noise, loop, sample_interval).",
+    )
+    _common(p, "identifiability")
+    p.add_argument("--key", dest="keys", action="append", default=None, metavar="KEY",
+                   help="a plant.* key to study (repeatable; default: every one whose "
+                   "model value is not 0)")
+    p.add_argument("--measure", action="append", default=None, metavar="SIGNAL",
+                   help="a measured signal: y, Q (closed loop only), or a state or output "
+                   "name (repeatable; default y and Q closed loop, y open loop)")
+    p.add_argument("--noise", action="append", default=None, metavar="SIGNAL=SIGMA",
+                   help="noise level of a measured signal in its unit (repeatable; default "
+                   "1 %% of its largest magnitude over the run)")
+    p.add_argument("--loop", choices=("closed", "open"), default=None,
+                   help="closed: the controller runs (default); open: the floor run's "
+                   "recorded input replayed on the plant")
+    p.add_argument("--sample-interval", type=float, default=None, metavar="DT",
+                   help="time between the samples the noise refers to (default t_end/1000)")
+    p.set_defaults(handler=cmd_identifiability)
+
+
+def _noise_arguments(items):
+    """``["y=1e-4", ...]`` → {"y": 1e-4} (refused naming the item)."""
+    from fpijax._errors import ConfigError
+
+    if items is None:
+        return None
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        try:
+            out[name] = float(text) if sep else None
+        except ValueError:
+            out[name] = None
+        if out[name] is None:
+            raise ConfigError(f"--noise: got {item!r}; allowed: SIGNAL=SIGMA, e.g. y=1.0e-4")
+    return out
+
+
+def cmd_identifiability(args) -> int:
+    config, out = _prepare(args, "identifiability")
+    from fpijax.analysis._identifiability import parse_spec
+
+    given = dict(keys=args.keys, measure=args.measure, noise=_noise_arguments(args.noise),
+                 loop=args.loop, sample_interval=args.sample_interval)
+    spec = parse_spec(config, **given)
+    _refuse_existing(out, args.force)
+    use_agg()
+    from fpijax.analysis._identifiability import identifiability
+
+    print(
+        f"identifiability '{config.name}' ({config.plant_type.name}): d signals / d ln p of "
+        f"{len(spec.keys)} parameters, {spec.loop} loop, measuring {', '.join(spec.measure)}, "
+        f"over {config.n_cycles} cycles (forward mode; compiling can take tens of seconds)...",
+        flush=True,
+    )
+    result = identifiability(config, **given)
+    result.save(out, force=True)
+    print(result.table())
+    t = result.timings
+    print(f"done in {t['wall_seconds']:.1f} s (compile {t.get('compile_seconds', 0.0):.1f} s); "
+          f"results written to {out}/ (identifiability.json"
+          + (", identifiability.png)" if result.ok else ")"))
+    return 0 if result.ok else 1

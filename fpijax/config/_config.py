@@ -75,6 +75,8 @@ class Config:
     sweep: Mapping | None = None
     identify: Mapping | None = None
     gsa: Mapping | None = None
+    identifiability: Mapping | None = None  # fpijax identifiability's settings
+    design: Mapping | None = None  # fpijax design's settings
     keys: Mapping[str, KeySpec] = field(default_factory=dict, repr=False, compare=False)
 
     @property

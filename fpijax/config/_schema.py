@@ -177,6 +177,8 @@ _INITIAL_RANGE = (-1e9, 1e9, False)
 SECTIONS = ("plant", "model", "nominal", "controller", "simulation", "initial")
 # Sections owned by other commands: `run` carries them along without reading them.
 RESERVED = ("sweep", "identify", "gsa")
+# The settings of `fpijax identifiability` and `fpijax design`, read by those analyses.
+RESERVED = (*RESERVED, "identifiability", "design")
 DEFAULT_PLANT = "two_mass"
 
 

@@ -54,3 +54,6 @@ from fpijax.plots._rank import plot_rank as plot_rank
 from fpijax.plots._sensitivity import plot_sensitivity as plot_sensitivity
 from fpijax.plots._sensitivity import plot_tornado as plot_tornado
 from fpijax.plots._sensitivity import tornado_figure as tornado_figure
+from fpijax.plots._identifiability import plot_collinearity as plot_collinearity
+from fpijax.plots._identifiability import plot_identifiability as plot_identifiability
+from fpijax.plots._identifiability import plot_sensitivity_traces as plot_sensitivity_traces
