@@ -72,20 +72,21 @@ def learnable_text(coefficients: dict[str, float]) -> str:
         return "only the combinations of " + ", ".join(f"ln {_short(k)}" for k in keys) + \
             " orthogonal to it"
     (a, ca), (b, cb) = coefficients.items()
-    # ln-combination cb·ln a − ca·ln b is orthogonal to (ca, cb): a^cb · b^(−ca).
-    pa, pb = cb / max(abs(ca), abs(cb)), -ca / max(abs(ca), abs(cb))
+    # The ln-combination cb·ln a − ca·ln b is orthogonal to (ca, cb): a^cb · b^(−ca),
+    # up to an overall power (chosen so that the first positive exponent is 1).
+    top = max(abs(ca), abs(cb))
+    pa, pb = cb / top, -ca / top
+    if pa < 0 and pb < 0:
+        pa, pb = -pa, -pb
 
     def power(name, p):
         p = abs(p)
-        return name if abs(p - 1.0) < 0.01 else f"{name}^{p:.2g}"
+        return _short(name) if abs(p - 1.0) < 0.01 else f"{_short(name)}^{p:.2g}"
 
-    first, second = (a, pa), (b, pb)
-    if pa < 0 and pb > 0:
-        first, second = second, first
-    num = power(_short(first[0]), first[1])
-    other = power(_short(second[0]), second[1])
-    return f"{num}/{other}" if second[1] < 0 else f"{num}·{other}"
-
+    if pa > 0 and pb > 0:
+        return f"{power(a, pa)}·{power(b, pb)}"
+    up, down = ((a, pa), (b, pb)) if pa > 0 else ((b, pb), (a, pa))
+    return f"{power(*up)}/{power(*down)}"
 
 def invisible_directions(normed: np.ndarray, norms: np.ndarray, fim: np.ndarray):
     """[(u, λ)]: the directions in ln p the experiment cannot see, unit length.
@@ -173,7 +174,9 @@ def analyse(WS: np.ndarray, keys: Sequence[str]) -> dict:
             if triple is None or g > triple[1]:
                 triple = (tuple(kk[i] for i in trio), g)
         for u, e in invisible_directions(normed, norms[kept], fim):
-            u = u if u[np.argmax(np.abs(u))] > 0 else -u
+            # The sign that makes the first written coefficient positive.
+            first = next(c for c in u if abs(c) >= DROP)
+            u = u if first > 0 else -u
             coeffs = {kk[i]: float(c) for i, c in enumerate(u) if abs(c) >= DROP}
             invisible.append({"coefficients": coeffs, "text": direction_text(coeffs),
                               "learns": learnable_text(coeffs), "eigenvalue": float(e)})

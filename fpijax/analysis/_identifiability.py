@@ -218,7 +218,8 @@ def signals(values, params, static, keys: tuple, comps: tuple, loop: str, replay
 
     **Returns:**
 
-    The signals, one column per component, in its unit.
+    (the signals (cycles, C), one column per component in its unit; the closed loop's
+    summary dict, or None for the replay).
     """
     import jax
     import jax.numpy as jnp
@@ -230,9 +231,9 @@ def signals(values, params, static, keys: tuple, comps: tuple, loop: str, replay
     params = set_values(params, keys, values)
     plant = static.plant
     if loop == "closed":
-        _, tr = closed_loop(params, static, traces=True)
+        summary, tr = closed_loop(params, static, traces=True)
         states = {name: tr[name] for name in plant.states}
-        return _pick(states, tr["force"], _outputs(plant, states, params.plant), comps)
+        return _pick(states, tr["force"], _outputs(plant, states, params.plant), comps), summary
     # The initial-state rule at the moved parameters, from the nominal at t = 0 (whose
     # offset may depend on a plant parameter, as two_mass's l2).
     kind = static.nominal
@@ -251,18 +252,19 @@ def signals(values, params, static, keys: tuple, comps: tuple, loop: str, replay
 
     _, st = jax.lax.scan(step, tuple(s0), replay)
     states = dict(zip(plant.states, st, strict=True))
-    return _pick(states, replay, _outputs(plant, states, params.plant), comps)
+    return _pick(states, replay, _outputs(plant, states, params.plant), comps), None
 
 
 @functools.cache
 def sensitivity_fn(keys: tuple, comps: tuple, loop: str):
-    """Jitted ``(values, params, replay, static) → (∂Z/∂values (cycles, C, K), Z)``."""
+    """Jitted ``(values, params, replay, static) → (∂Z/∂values (cycles, C, K), (Z, summary))``
+    (:func:`signals`)."""
     import jax
 
     def jac(values, params, replay, static):
         f = functools.partial(signals, params=params, static=static, keys=keys, comps=comps,
                               loop=loop, replay=replay)
-        return jax.jacfwd(lambda v: (lambda z: (z, z))(f(v)), has_aux=True)(values)
+        return jax.jacfwd(lambda v: (lambda z: (z[0], z))(f(v)), has_aux=True)(values)
 
     return jax.jit(jac, static_argnames=("static",))
 
@@ -276,13 +278,6 @@ def floor_run(floor: Config):
     summary, tr = closed_loop_jit(params, static, traces=True)
     return ({k: np.asarray(v) for k, v in summary.items()},
             {k: np.asarray(v) for k, v in tr.items()})
-
-
-def counted_cycles(floor: Config, traces: dict) -> np.ndarray:
-    """The summarised cycles (t_n ≥ t_skip, before any divergence) as a bool mask."""
-    t = traces["t"]
-    finite = np.isfinite(traces["force"]).reshape(len(t), -1).all(axis=1)
-    return (t >= float(floor.simulation["t_skip"])) & finite
 
 
 def noise_levels(spec: Spec, Z: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -321,23 +316,33 @@ def experiment(config: Config, spec: Spec) -> dict:
 
     floor = floor_config(config)
     start = time.perf_counter()
-    summary, tr = floor_run(floor)
-    out = {"floor": floor, "summary": summary, "t": tr["t"], "status": "ok"}
-    if bool(summary["diverged"]):
-        out.update(status="diverged", t_diverged=float(summary["t_diverged"]))
-        return out
     params, static = from_config(floor)
+    n = floor.n_cycles
+    t = np.arange(n) * float(floor.simulation["dt"])
+    out = {"floor": floor, "t": t, "status": "ok"}
+    tr = None
+    if spec.loop == "open":  # the floor run's input, to replay
+        summary, tr = floor_run(floor)
+        if bool(summary["diverged"]):
+            out.update(status="diverged", t_diverged=float(summary["t_diverged"]))
+            return out
+        replay = jnp.asarray(tr["force"])
+    else:  # not read: the closed loop makes its own input
+        m = floor.plant_type.inputs
+        replay = jnp.zeros((n,) if m == 1 else (n, m))
     base = np.array([float(floor.get(k)) for k in spec.keys])
-    replay = jnp.asarray(tr["force"])
     fn = sensitivity_fn(spec.keys, spec.components, spec.loop)
     compile_start = time.perf_counter()
     program, compile_seconds = compiled(fn, (spec.keys, spec.components, spec.loop),
                                         jnp.asarray(base), params, replay, static=static)
     run_start = time.perf_counter()
-    J, Z = jax.block_until_ready(program(jnp.asarray(base), params, replay))
+    J, (Z, summary) = jax.block_until_ready(program(jnp.asarray(base), params, replay))
     run_seconds = time.perf_counter() - run_start
+    if summary is not None and bool(summary["diverged"]):
+        out.update(status="diverged", t_diverged=float(summary["t_diverged"]))
+        return out
     J, Z = np.asarray(J), np.asarray(Z)
-    mask = counted_cycles(floor, tr)
+    mask = (t >= float(floor.simulation["t_skip"])) & np.isfinite(Z).all(axis=1)
     if spec.loop == "open":
         bad = ~np.isfinite(Z).all(axis=1)
         ny = [c for c, comp in enumerate(spec.components) if comp[1] == "y"]
@@ -346,7 +351,7 @@ def experiment(config: Config, spec: Spec) -> dict:
         y = Z[:, ny] if len(ny) == nominal.shape[1] else nominal
         bad |= np.abs(y - nominal).max(axis=1) > limit
         if bad.any():
-            out.update(status="replay-diverged", t_diverged=float(tr["t"][np.argmax(bad)]))
+            out.update(status="replay-diverged", t_diverged=float(t[np.argmax(bad)]))
             return out
     sigma = noise_levels(spec, Z, mask)
     tau = float(floor.simulation["dt"])
