@@ -321,3 +321,44 @@ def test_structural_bergman_open_loop():
     supports = sorted(sorted(s) for s, _ in directions)
     assert ["Ib", "VI", "p3"] in supports and ["w"] in supports
     assert any(d["learns"] in ("p3/VI", "VI/p3") for d in result.invisible)
+
+
+def test_figure_marks_collinear_pairs():
+    """The heat map holds log10 γ of each pair (symmetric, NaN diagonal) and outlines
+    exactly the pairs with γ ≥ 10; one sensitivity panel per measured component."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.patches import Rectangle
+
+    from fpijax.analysis._identifiability_result import IdentifiabilityResult
+    from fpijax.plots import plot_collinearity, plot_identifiability
+
+    rng = np.random.default_rng(1)
+    n, keys = 300, ("plant.m", "plant.b", "plant.k", "plant.k3")
+    base = rng.normal(size=(n, 3))
+    cols = np.stack([base[:, 0], base[:, 1], base[:, 0] + 0.02 * base[:, 2], base[:, 2]], 1)
+    a = _fisher.analyse(cols, keys)
+    sens = cols.reshape(n // 2, 2, 4)
+    result = IdentifiabilityResult(
+        config=load_config("sweeps/duffing.yaml"), loop="closed", measure=("y", "Q"),
+        components=("x", "Q"), keys=keys, status="ok", sd=a["sd"], delta=a["delta"],
+        effect=a["effect"], partner=a["partner"], partner_gamma=a["partner_gamma"],
+        learnable=a["learnable"], gamma=a["gamma"], pairs=a["pairs"], triple=a["triple"],
+        invisible=a["invisible"], sigma={"x": 1.0, "Q": 1.0}, base=dict.fromkeys(keys, 1.0),
+        t=np.arange(n // 2) * 0.1, sens=sens, mask=np.ones(n // 2, bool))
+    ax = plot_collinearity(result)
+    grid = ax.images[0].get_array()
+    expected = np.full((4, 4), np.nan)
+    for (p, q), g in a["pairs"].items():
+        i, j = keys.index(p), keys.index(q)
+        expected[i, j] = expected[j, i] = np.log10(g)
+    np.testing.assert_allclose(np.ma.filled(grid, np.nan), expected, rtol=1e-12)
+    outlined = sorted((int(r.get_y() + 0.5), int(r.get_x() + 0.5)) for r in ax.patches
+                      if isinstance(r, Rectangle))
+    marked = sorted((i, j) for i in range(4) for j in range(4)
+                    if i != j and 10 ** expected[i, j] >= 10)
+    assert outlined == marked == [(0, 2), (2, 0)]
+    fig = plot_identifiability(result)
+    assert len(fig.axes) == 2 + 1 + 1  # two signal panels, the map, its colour bar
+    fpijax.plots.close(fig)

@@ -138,8 +138,9 @@ class IdentifiabilityResult(Result):
                   f"(γ {self.triple[1]:.3g})" if self.triple else "")
         lines.append(f"γ of the whole set: {self.gamma:.3g}{triple}")
         for d in self.invisible:
-            lines.append(f"invisible: {d['text']} (scaling along it changes nothing measured; "
-                         f"what it learns: {d['learns']})")
+            g = 1 / math.sqrt(d["eigenvalue"]) if d["eigenvalue"] > 0 else math.inf
+            lines.append(f"invisible direction (γ {g:.3g}): {d['text']}; what it learns: "
+                         f"{d['learns']}")
         for k in self.keys:
             if not self.effect[k]:
                 lines.append(f"{k}: {self.verdict(k)}; sd ∞")

@@ -86,8 +86,9 @@ def plot_collinearity(result: IdentifiabilityResult, ax=None):
                 continue
             g = 10 ** grid[i, j]
             bad = g >= COLLINEAR
-            text = f"{g:.2g}" + (" ×" if bad else "")
-            ax.text(j, i, text, ha="center", va="center", fontsize="small",
+            text = (f"{g:.2g}" if g < 100 else f"{g:.0f}" if g < 1e4 else f"{g:.0e}") + \
+                ("×" if bad else "")
+            ax.text(j, i, text, ha="center", va="center", fontsize="x-small" if n > 6 else "small",
                     color="white" if grid[i, j] > 0.6 * top else "black",
                     fontweight="bold" if bad else "normal")
             if bad:
