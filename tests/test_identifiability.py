@@ -362,3 +362,23 @@ def test_figure_marks_collinear_pairs():
     fig = plot_identifiability(result)
     assert len(fig.axes) == 2 + 1 + 1  # two signal panels, the map, its colour bar
     fpijax.plots.close(fig)
+
+
+@pytest.mark.slow
+def test_rank_identifiability_columns_and_suggestion(tmp_path):
+    """rank(..., identifiability=True) on bergman: its columns are identifiability()'s own
+    numbers, and the measurement it suggests for p3 (I) does make p3 learnable when added."""
+    result = fpijax.rank("sweeps/bergman.yaml", identifiability=True)
+    cols = result.info["identifiability"]["columns"]
+    direct = fpijax.identifiability("sweeps/bergman.yaml")
+    for key, c in cols.items():
+        if key in direct.sd:
+            assert c["sd"] == pytest.approx(direct.sd[key], rel=1e-9)
+            assert c["learnable"] == direct.learnable[key]
+    assert cols["plant.p3"]["learnable"] is False
+    state = cols["plant.p3"]["suggestion"]
+    assert state is not None
+    added = fpijax.identifiability("sweeps/bergman.yaml", measure=["y", "Q", state])
+    assert added.learnable["plant.p3"]
+    data = json.loads(result.save(tmp_path / "r").joinpath("rank.json").read_text())
+    assert data["identifiability"]["columns"]["plant.w"]["sd"] == "inf"

@@ -68,6 +68,9 @@ class Spec:
     noise: dict
     loop: str
     sample_interval: float
+    # Components that may be identically 0 (signals added only to suggest a measurement):
+    # they get σ = ∞ there instead of a refusal.
+    optional: tuple = ()
 
 
 def _refuse(key: str, value, allowed: str):
@@ -291,6 +294,9 @@ def noise_levels(spec: Spec, Z: np.ndarray, mask: np.ndarray) -> np.ndarray:
             out.append(spec.noise[name])
             continue
         top = float(np.max(np.abs(Z[mask, c]))) if mask.any() else 0.0
+        if not top > 0 and label in spec.optional:
+            out.append(math.inf)
+            continue
         if not top > 0:
             _refuse("noise", None, f"a number for {label}: it is 0 over the whole run, so "
                     "1 % of its largest magnitude is no noise level")

@@ -229,7 +229,17 @@ class RankResult(Result):
                 notes.append(f"{MARKS[status]} = {status}, {STATUS_TEXT[status]}: "
                              + ", ".join(where))
         basis = [f"{r.key.removeprefix('plant.')}: {r.band}, {r.basis}" for r in self.rows]
-        return "\n".join([title, fmt(head), *map(fmt, lines), *legend, *notes, "why:", *basis])
+        return "\n".join([title, fmt(head), *map(fmt, lines), *legend, *notes, "why:", *basis,
+                          *self._identifiability_lines()])
+
+    def _identifiability_lines(self) -> list[str]:
+        """The "can I learn it?" block of ``rank(..., identifiability=True)`` (none else)."""
+        if "_identifiability_result" not in self.info:
+            return []
+        from fpijax.analysis._rank_identifiability import identifiability_lines
+
+        extra = self.info["identifiability"]["columns"]
+        return identifiability_lines(extra, self.info["_identifiability_result"])
 
     def markdown(self) -> str:
         """The ranked table as Markdown (for a report or a README): E10, E50, the ratio per
@@ -286,6 +296,8 @@ class RankResult(Result):
                     for r in self.rows
                 ],
                 "wall_seconds": self.info.get("wall_seconds"),
+                # rank(..., identifiability=True): sd, worst partner, learnable per row
+                "identifiability": identifiability_json(self.info.get("identifiability")),
             }
         )
 
@@ -368,6 +380,15 @@ def write_rank(result: RankResult, out: Path, *, force: bool = False) -> Path:
     return out
 
 
+def identifiability_json(block):
+    """The identifiability columns for rank.json (∞ as 'inf'), or None without them."""
+    if block is None:
+        return None
+    inf = lambda x: "inf" if x == float("inf") else x  # noqa: E731
+    columns = {k: {**c, "sd": inf(c["sd"])} for k, c in block["columns"].items()}
+    return {**block, "columns": columns}
+
+
 def step_label(step: float) -> str:
     """'+10%': a step as the table and the figure name it."""
     return f"{step * 100:+.0f}%"
@@ -392,7 +413,8 @@ def _cell(ratio: float, status: str) -> str:
     return MARKS[status]
 
 
-def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -> RankResult:
+def rank(config=None, *, batch_size: int | None = None, forms=(), identifiability: bool = False,
+         **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
     The module docstring gives the steps, statuses and bands.
@@ -403,6 +425,8 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -
     - `batch_size`: points per compiled call (default the sweep's).
     - `forms`: plant type names to rank as model forms (``model.type``) beside the
       parameters, one row each; :func:`model_forms` lists those that can model the plant.
+    - `identifiability`: also say, per row, whether the exact-model experiment can learn the
+      parameter (sd, worst partner γ, learnable, one sentence: :func:`fpijax.identifiability`).
     - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`.
 
     **Returns:**
@@ -501,7 +525,12 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -
         "compile_seconds": timings["compile_seconds"],
         "run_seconds": timings["run_seconds"],
     }
-    return RankResult(cfg, rows, info)
+    result = RankResult(cfg, rows, info)
+    if identifiability:
+        from fpijax.analysis._rank_identifiability import attach
+
+        attach(result)
+    return result
 
 
 def model_forms(config: Config) -> list[str]:

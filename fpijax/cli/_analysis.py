@@ -61,6 +61,13 @@ def register(subparsers) -> None:
         "arm2_no_coriolis for arm2) beside the parameters; its E is its excess over the form "
         "controlling itself (repeatable)",
     )
+    p.add_argument(
+        "--identifiability",
+        action="store_true",
+        help="also say whether the exact-model experiment can learn each parameter from "
+        "its measured output and input at 1 %% noise (sd, worst partner gamma, learnable, "
+        "one sentence per row; settings from the config's identifiability: section)",
+    )
     p.set_defaults(handler=cmd_rank)
 
     p = subparsers.add_parser(
@@ -143,7 +150,7 @@ def cmd_rank(args) -> int:
         f"{config.n_cycles} cycles, in one batched call{with_forms}...",
         flush=True,
     )
-    result = rank(config, forms=forms)
+    result = rank(config, forms=forms, identifiability=args.identifiability)
     result.save(out, force=True)
     print(result.table())
     print(
