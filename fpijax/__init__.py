@@ -8,6 +8,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     run, sweep, load                 one closed loop; a grid of them; read results back
     sensitivity, identify, gsa       local derivatives; model fitting; global sensitivity
     identifiability                  can this experiment learn the parameters? (Fisher information)
+    design                           which nominal makes them learnable? (optax, 2nd-order autodiff)
     Plant, Param, ClosedForm         declare a plant; register makes it a plant.type
     Law, Kinematic                   declare an adaptive law, a kinematic design (register)
     Nominal                          declare a nominal trajectory (or one from a function of t)
@@ -34,6 +35,8 @@ from fpijax._run_result import RunResult as RunResult
 from fpijax._simulate import simulate as simulate
 from fpijax._sweep_result import SweepResult as SweepResult
 from fpijax._version import __version__ as __version__
+from fpijax.analysis._design import design as design
+from fpijax.analysis._design_result import DesignResult as DesignResult
 from fpijax.analysis._gsa import GSAResult as GSAResult
 from fpijax.analysis._gsa import gsa as gsa
 from fpijax.analysis._identifiability import identifiability as identifiability

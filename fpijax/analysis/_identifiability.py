@@ -326,11 +326,11 @@ def experiment(config: Config, spec: Spec) -> dict:
     n = floor.n_cycles
     t = np.arange(n) * float(floor.simulation["dt"])
     out = {"floor": floor, "t": t, "status": "ok"}
-    tr = None
+    tr = floor_summary = None
     if spec.loop == "open":  # the floor run's input, to replay
-        summary, tr = floor_run(floor)
-        if bool(summary["diverged"]):
-            out.update(status="diverged", t_diverged=float(summary["t_diverged"]))
+        floor_summary, tr = floor_run(floor)
+        if bool(floor_summary["diverged"]):
+            out.update(status="diverged", t_diverged=float(floor_summary["t_diverged"]))
             return out
         replay = jnp.asarray(tr["force"])
     else:  # not read: the closed loop makes its own input
@@ -348,6 +348,7 @@ def experiment(config: Config, spec: Spec) -> dict:
         out.update(status="diverged", t_diverged=float(summary["t_diverged"]))
         return out
     J, Z = np.asarray(J), np.asarray(Z)
+    out["summary"] = {k: np.asarray(v) for k, v in (summary or floor_summary).items()}
     mask = (t >= float(floor.simulation["t_skip"])) & np.isfinite(Z).all(axis=1)
     if spec.loop == "open":
         bad = ~np.isfinite(Z).all(axis=1)

@@ -47,6 +47,7 @@ class IdentifiabilityResult(Result):
     ``pairs`` {(a, b): γ}, ``triple`` (keys, γ) the most collinear triple; ``invisible`` the
     directions the experiment cannot see; ``not_studied`` {key: why}; ``status`` 'ok',
     'diverged' (the floor run diverged: nothing else is computed) or 'replay-diverged'.
+    ``floor_summary`` the floor run's summaries (force_max, overflow, ...).
     ``t`` (cycles,), ``sens`` (cycles, C, K) ∂z/∂ln p over σ_z (noise levels per unit
     ln p), for the figure; ``components`` the measured components' labels, ``sigma`` their
     noise levels in their units.
@@ -78,6 +79,7 @@ class IdentifiabilityResult(Result):
     sens: Any = field(default=None, repr=False)
     mask: Any = field(default=None, repr=False)
     timings: dict = field(default_factory=dict, repr=False)
+    floor_summary: dict = field(default_factory=dict, repr=False)  # the floor run's summaries
 
     @property
     def ok(self) -> bool:
@@ -232,4 +234,5 @@ def build_result(config, spec, ex) -> IdentifiabilityResult:
         pairs=a["pairs"], triple=a["triple"], invisible=a["invisible"],
         sigma=dict(zip(labels, map(float, ex["sigma"]), strict=True)), fim=a["fim"],
         t=ex["t"], sens=ex["S"] / np.asarray(ex["sigma"])[None, :, None], mask=ex["mask"],
-        timings=ex["timings"], **common)
+        timings=ex["timings"], floor_summary={k: v.item() for k, v in ex["summary"].items()},
+        **common)

@@ -24,6 +24,7 @@ EXAMPLES = {
     "identify": "sweeps/identify.yaml",
     "gsa": "sweeps/gsa.yaml",
     "identifiability": "sweeps/exact.yaml",
+    "design": "sweeps/duffing.yaml",
 }
 
 
@@ -102,6 +103,7 @@ def register(subparsers) -> None:
     p.set_defaults(handler=cmd_gsa)
 
     register_identifiability(subparsers)
+    register_design(subparsers)
 
 
 def _prepare(args, command: str):
@@ -324,3 +326,59 @@ def cmd_identifiability(args) -> int:
           f"results written to {out}/ (identifiability.json"
           + (", identifiability.png)" if result.ok else ")"))
     return 0 if result.ok else 1
+
+
+def register_design(subparsers) -> None:
+    """Add the ``design`` subcommand."""
+    p = subparsers.add_parser(
+        "design",
+        help="which nominal trajectory makes these parameters learnable? (optax, autodiff)",
+        description="Choose the nominal's parameters (--vary KEY=LO:HI) that minimise the "
+        "largest Cramér–Rao sd of the --for keys (or, with --criterion D, log det of their "
+        "block of the inverse Fisher information) of the config's identifiability "
+        "experiment, its noise levels kept at the config's. Several starts run as one batch "
+        "(Adam on a bounded transform, second-order gradients through the loop), under a "
+        "force limit (default 2 x the preset floor run's largest |Q|) without divergence or "
+        "overflow. Writes design.json, design.yaml (runnable by fpijax rank) and design.png.",
+    )
+    _common(p, "design")
+    p.add_argument("--for", dest="for_keys", action="append", required=True, metavar="KEY",
+                   help="a plant.* key to make learnable (repeatable)")
+    p.add_argument("--vary", action="append", required=True, metavar="NOMINAL_KEY=LO:HI",
+                   help="a nominal key and its range, e.g. nominal.amplitude=0.1:2 "
+                   "(repeatable)")
+    p.add_argument("--criterion", choices=("sd", "D"), default="sd",
+                   help="sd: minimise the largest sd (default); D: log det of the FIM^-1 block")
+    p.add_argument("--force-limit", default=None, metavar="Q",
+                   help="max |Q| per input component, or none (default: design.force_limit, "
+                   "else 2 x the preset floor run's)")
+    p.add_argument("--starts", type=int, default=None, metavar="N",
+                   help="starts run as one batch (default: design.starts, else 8)")
+    p.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="Adam steps (default: design.steps, else 40)")
+    p.set_defaults(handler=cmd_design)
+
+
+def cmd_design(args) -> int:
+    config, out = _prepare(args, "design")
+    from fpijax.analysis._design import parse_settings, parse_vary
+
+    parse_vary(config, args.vary)
+    parse_settings(config, starts=args.starts, steps=args.steps, force_limit=args.force_limit)
+    _refuse_existing(out, args.force)
+    use_agg()
+    from fpijax.analysis._design import design
+
+    print(f"design '{config.name}' ({config.plant_type.name}) for {', '.join(args.for_keys)}, "
+          f"varying {', '.join(args.vary)} ({config.n_cycles} cycles; compiling the "
+          "second-order program can take minutes)...", flush=True)
+    result = design(config, for_keys=args.for_keys, vary=args.vary, criterion=args.criterion,
+                    force_limit=args.force_limit, starts=args.starts, steps=args.steps,
+                    progress=True)
+    result.save(out, force=True)
+    print(result.table())
+    t = result.timings
+    print(f"done in {t['wall_seconds']:.1f} s (compile {t['compile_seconds']:.1f} s, "
+          f"{t['iterations']} iterations {t['run_seconds']:.1f} s); results written to {out}/ "
+          "(design.json, " + ("design.yaml, " if result.feasible else "") + "design.png)")
+    return 0 if result.feasible else 1

@@ -57,3 +57,6 @@ from fpijax.plots._sensitivity import tornado_figure as tornado_figure
 from fpijax.plots._identifiability import plot_collinearity as plot_collinearity
 from fpijax.plots._identifiability import plot_identifiability as plot_identifiability
 from fpijax.plots._identifiability import plot_sensitivity_traces as plot_sensitivity_traces
+from fpijax.plots._design import plot_design as plot_design
+from fpijax.plots._design import plot_design_history as plot_design_history
+from fpijax.plots._design import plot_design_nominal as plot_design_nominal
