@@ -5,7 +5,8 @@ stays under a tenth of the rank's warm run on every one).
     python benchmarks/rank_identifiability_cost.py [--plants two_mass duffing arm2 bergman]
 
 Prints JSON: per preset the rank's cold and warm seconds, the identifiability columns' cold
-and warm seconds, and their warm ratio; the CPU.
+and warm seconds, and their warm ratio, the combined table (Markdown rows) and the
+invisible directions; the CPU.
 """
 
 from __future__ import annotations
@@ -53,6 +54,11 @@ def measure(preset: str, repeats: int = 2) -> dict:
     out["identifiability_cold_seconds"] = times[0]
     out["identifiability_warm_seconds"] = min(times[1:])
     out["warm_ratio"] = out["identifiability_warm_seconds"] / out["rank_warm_seconds"]
+    from fpijax.analysis._rank_identifiability import attach, markdown_rows
+
+    attach(result)  # the combined table, for the record
+    out["combined_table"] = markdown_rows(result)
+    out["invisible"] = result.info["_identifiability_result"].invisible
     return out
 
 

@@ -179,7 +179,7 @@ def _experiment_at(theta, params, static, vary, what, base):
         keys, comps, loop = what
         return signals(values, params, static, keys, comps, loop, replay)[0]
 
-    S = jax.jacfwd(z)(base) * base  # (cycles, C, K): ∂z/∂ln p
+    S = jax.jacfwd(z)(base) * base[None, None, :]  # (cycles, C, K): ∂z/∂ln p
     r_def = jnp.reshape(tr["r_def"], (tr["r_def"].shape[0], -1))
     return S, summary, jnp.max(jnp.abs(force), axis=0), jnp.max(jnp.abs(r_def))
 
