@@ -318,6 +318,11 @@ class IdentifyResult(Result):
             f"{self.spec.summary} over its fitted value; identifiable if <= "
             f"{_percent(self.spec.threshold)})"
         )
+        lines.append(
+            "  (identifiable: fitting through the significance metric finds the value; "
+            "whether the measured signals determine it at their noise is `fpijax "
+            "identifiability`'s learnable, a different question)"
+        )
         if self.stopped:
             lines.append(f"  stopped early: {self.stopped}")
         if self.sensitivity is not None:
