@@ -1,8 +1,8 @@
 """``fpijax.analysis._fisher``: what a weighted sensitivity matrix says about learning its
 parameters (pure NumPy; the sensitivities come from :mod:`fpijax.analysis._identifiability`).
 
-Given W·S, the stacked rows S[k, z, :]·√(τ/Δ)/σ_z of the sensitivities ∂z_k/∂ln p_j of every
-measured signal component z at every summarised cycle k:
+Given W·S, the stacked rows S[k, z, :]·√(τ/Δ)/σ_z of the sensitivities ∂z_k/∂ln p_j of
+every measured signal component z at every summarised cycle k:
 
 - FIM = (W·S)ᵀ(W·S);
 - a parameter whose column norm is below ``NO_EFFECT`` × the largest has no measurable effect
@@ -30,6 +30,7 @@ PINV_RTOL = 1e-12  # pseudo-inverse tolerance, relative to the largest eigenvalu
 COLLINEAR = 10.0  # γ at or above it: the set's errors compensate each other
 LEARNABLE_SD = 0.1  # learnable: sd ≤ 10 % of the parameter
 INVISIBLE = 1e-2  # eigenvalues of S̃ᵀS̃ at or below it are directions the experiment cannot see
+ALONE = 0.99  # a null eigenvector this concentrated on one parameter is that parameter's own
 DROP = 0.05  # coefficients of an invisible direction smaller than this are dropped
 
 
@@ -173,13 +174,26 @@ def analyse(WS: np.ndarray, keys: Sequence[str]) -> dict:
             g = _gamma(normed, trio)
             if triple is None or g > triple[1]:
                 triple = (tuple(kk[i] for i in trio), g)
-        for u, e in invisible_directions(normed, norms[kept], fim):
+        # A parameter that alone spans a null direction of the FIM (it acts, but below the
+        # FIM's resolution, as two_mass's kc while spring 1 never compresses) is its own
+        # invisible direction; left in S̃, its tiny norm would swamp every mapped direction.
+        alone = [i for i in range(len(kk))
+                 if (np.abs(vec[i, ~good]) >= ALONE).any()]
+        for i in alone:
+            invisible.append({"coefficients": {kk[i]: 1.0}, "text": f"ln {_short(kk[i])}",
+                              "learns": learnable_text({kk[i]: 1.0}),
+                              "eigenvalue": 0.0, "kind": "null space"})
+        rest = [i for i in range(len(kk)) if i not in alone]
+        directions = invisible_directions(normed[:, rest], norms[kept][rest],
+                                          fim[np.ix_(rest, rest)]) if rest else []
+        for u, e in directions:
             # The sign that makes the first written coefficient positive.
             first = next(c for c in u if abs(c) >= DROP)
             u = u if first > 0 else -u
-            coeffs = {kk[i]: float(c) for i, c in enumerate(u) if abs(c) >= DROP}
+            coeffs = {kk[rest[i]]: float(c) for i, c in enumerate(u) if abs(c) >= DROP}
             invisible.append({"coefficients": coeffs, "text": direction_text(coeffs),
-                              "learns": learnable_text(coeffs), "eigenvalue": float(e)})
+                              "learns": learnable_text(coeffs), "eigenvalue": float(e),
+                              "kind": "collinear"})
     partner, partner_gamma = {}, {}
     for k in keys:
         best = None

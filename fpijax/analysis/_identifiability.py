@@ -43,7 +43,6 @@ import numpy as np
 
 from fpijax._errors import ConfigError
 from fpijax._precision import enable_x64
-from fpijax.analysis import _fisher
 from fpijax.analysis._sensitivity import compiled, floor_config
 from fpijax.config._config import Config
 

@@ -140,6 +140,10 @@ class IdentifiabilityResult(Result):
                   f"(γ {self.triple[1]:.3g})" if self.triple else "")
         lines.append(f"γ of the whole set: {self.gamma:.3g}{triple}")
         for d in self.invisible:
+            if d.get("kind") == "null space":
+                lines.append(f"invisible direction: {d['text']} (it acts, but below the "
+                             "Fisher matrix's numerical resolution: sd ∞)")
+                continue
             g = 1 / math.sqrt(d["eigenvalue"]) if d["eigenvalue"] > 0 else math.inf
             lines.append(f"invisible direction (γ {g:.3g}): {d['text']}; what it learns: "
                          f"{d['learns']}")

@@ -83,11 +83,16 @@ def sentence(band: str, key: str, ident, suggestion: str | None) -> str:
         partner = ident.partner.get(key)
         learns = next((d["learns"] for d in ident.invisible
                        if key in d["coefficients"] and len(d["coefficients"]) == 2), None)
+        wider = next((d["text"] for d in ident.invisible
+                      if key in d["coefficients"] and len(d["coefficients"]) > 2), None)
         if not ident.effect[key]:
             why = "this experiment does not see it (no measurable effect)"
-        elif partner and ident.partner_gamma[key] >= _fisher.COLLINEAR:
+        elif partner and (learns or ident.partner_gamma[key] >= _fisher.COLLINEAR):
             why = f"this experiment cannot tell it from {_short(partner)}"
-            why += f": what it learns is {learns}" if learns else f" (γ {ident.partner_gamma[key]:.3g})"
+            g = ident.partner_gamma[key]
+            why += f": what it learns is {learns}" if learns else f" (γ {g:.3g})"
+        elif wider:
+            why = f"this experiment cannot see the direction {wider}"
         else:
             why = f"this experiment sees too little of it (sd {sd})"
         fix = f"measure {suggestion}, or design" if suggestion else "design"
