@@ -368,8 +368,11 @@ def design(config, *, for_keys: Sequence[str], vary, criterion: str = "sd",
             program(u, state, *args))
         history.append(_record(value, total, info, theta, limits))
         u, state = new_u, new_state
-        say(progress and it % 10 == 0, f"design: iteration {it}: best log-criterion "
-            f"{np.nanmin(np.where(history[-1]['feasible'], history[-1]['value'], np.nan)):.4g}")
+        if progress and it % 10 == 0:
+            rec = history[-1]
+            best = (f"{rec['value'][rec['feasible']].min():.4g}" if rec["feasible"].any()
+                    else "none feasible")
+            say(True, f"design: iteration {it}: best log-criterion {best}")
     polish = _polish(program, state, args, history, lo, hi, limits)
     run_seconds = time.perf_counter() - t0
     best = _best(history + polish, criterion)

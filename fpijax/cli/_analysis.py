@@ -159,6 +159,10 @@ def cmd_rank(args) -> int:
         f"done in {result.info['wall_seconds']:.1f} s (compile {result.info['compile_seconds']:.1f}"
         f" s); results written to {out}/ (rank.json, rank.csv, rank.png)"
     )
+    if args.identifiability:
+        ident = result.info["identifiability"]
+        print(f"identifiability columns: {ident['wall_seconds']:.1f} s (compile "
+              f"{ident['compile_seconds']:.1f} s)")
     return 0
 
 

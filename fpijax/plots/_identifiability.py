@@ -43,7 +43,7 @@ def plot_sensitivity_traces(result: IdentifiabilityResult, component: int = 0, a
     top = np.nanmax(np.abs(np.where(result.mask[:, None], result.sens[:, component, :],
                                     np.nan)))
     if np.isfinite(top) and top > 0:
-        ax.set_yscale("symlog", linthresh=max(top * 1e-4, 1e-300))
+        ax.set_yscale("symlog", linthresh=max(top * 1e-3, 1e-300))
     unit = pretty_unit(result.config.plant_type.unit("t"))
     sigma = result.sigma[label]
     ax.set(xlabel=f"t ({unit})" if unit else "t",
