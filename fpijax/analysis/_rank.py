@@ -253,7 +253,17 @@ class RankResult(Result):
         notes = self.footnotes(skip=("(form)", "ratio"))
         basis = [f"{r.key.removeprefix('plant.')}: {r.band}, {r.basis}"
                  + (f"; {r.borderline_note}" if r.borderline else "") for r in self.rows]
-        return "\n".join([title, fmt(head), *map(fmt, lines), *legend, *notes, "why:", *basis])
+        return "\n".join([title, fmt(head), *map(fmt, lines), *legend, *notes, "why:", *basis,
+                          *self._identifiability_lines()])
+
+    def _identifiability_lines(self) -> list[str]:
+        """The "can I learn it?" block of ``rank(..., identifiability=True)`` (none else)."""
+        if "_identifiability_result" not in self.info:
+            return []
+        from fpijax.analysis._rank_identifiability import identifiability_lines
+
+        extra = self.info["identifiability"]["columns"]
+        return identifiability_lines(extra, self.info["_identifiability_result"])
 
     def footnotes(self, skip=()) -> list[str]:
         """One sentence for every mark the tables of this result use (each only where a row
@@ -367,6 +377,8 @@ class RankResult(Result):
                 "compile_seconds": info.get("compile_seconds"),
                 "run_seconds": info.get("run_seconds"),
                 "provenance": info.get("provenance"),
+                # rank(..., identifiability=True): sd, worst partner, learnable per row
+                "identifiability": identifiability_json(info.get("identifiability")),
             }
         )
 
@@ -520,6 +532,15 @@ def write_rank(result: RankResult):
     return files, lambda: {"rank": result.plot()[0].figure}
 
 
+def identifiability_json(block):
+    """The identifiability columns for rank.json (∞ as 'inf'), or None without them."""
+    if block is None:
+        return None
+    inf = lambda x: "inf" if x == float("inf") else x  # noqa: E731
+    columns = {k: {**c, "sd": inf(c["sd"])} for k, c in block["columns"].items()}
+    return {**block, "columns": columns}
+
+
 def step_label(step: float) -> str:
     """'+10%': a step as the table and the figure name it."""
     return f"{step * 100:+.0f}%"
@@ -586,6 +607,7 @@ def read_rank(path: str | Path) -> RankResult:
 
 
 def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: bool = False,
+         identifiability: bool = False,
          **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
@@ -602,6 +624,8 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: b
       Richardson limit E∞ with its error bar (measured: 1.6× to 1.8× the wall time of a
       plain rank where compiling dominates, 2.4× to 3.1× the simulation time; ``info``
       holds ``plain_seconds`` and ``wall_seconds``).
+    - `identifiability`: also say, per row, whether the exact-model experiment can learn the
+      parameter (sd, worst partner γ, learnable, one sentence: :func:`fpijax.identifiability`).
     - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`.
 
     **Returns:**
@@ -627,7 +651,12 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: b
     info["provenance"] = provenance(cfg, wall_seconds=info["wall_seconds"],
                                     compile_seconds=info["compile_seconds"],
                                     run_seconds=info["run_seconds"])
-    return RankResult(cfg, rows, info)
+    result = RankResult(cfg, rows, info)
+    if identifiability:
+        from fpijax.analysis._rank_identifiability import attach
+
+        attach(result)
+    return result
 
 
 def _measure_rows(cfg: Config, forms: list, batch_size: int) -> tuple[list[RankRow], dict]:

@@ -24,6 +24,8 @@ EXAMPLES = {
     "sensitivity": "sweeps/exact.yaml",
     "identify": "sweeps/identify.yaml",
     "gsa": "sweeps/gsa.yaml",
+    "identifiability": "sweeps/exact.yaml",
+    "design": "sweeps/duffing.yaml",
 }
 
 
@@ -82,6 +84,11 @@ def register(subparsers) -> None:
         "for a paper) or csv; every mark is footnoted in each. Other than text, stdout "
         "holds the table alone (the progress lines go to stderr), so it can be redirected "
         "into a file",
+        "--identifiability",
+        action="store_true",
+        help="also say whether the exact-model experiment can learn each parameter from "
+        "its measured output and input at 1 %% noise (sd, worst partner gamma, learnable, "
+        "one sentence per row; settings from the config's identifiability: section)",
     )
     p.set_defaults(handler=cmd_rank)
 
@@ -115,6 +122,9 @@ def register(subparsers) -> None:
     )
     _common(p, "gsa")
     p.set_defaults(handler=cmd_gsa)
+
+    register_identifiability(subparsers)
+    register_design(subparsers)
 
 
 def _prepare(args, command: str):
@@ -167,7 +177,8 @@ def cmd_rank(args) -> int:
         f"{config.n_cycles} cycles, in one batched call{with_forms}{again}...",
         flush=True, file=progress,
     )
-    result = rank(config, forms=forms, convergence=args.convergence)
+    result = rank(config, forms=forms, convergence=args.convergence,
+                  identifiability=args.identifiability)
     result.save(out, force=True)
     tables = {"text": result.table, "markdown": result.markdown, "latex": result.latex,
               "csv": result.csv}
@@ -182,6 +193,10 @@ def cmd_rank(args) -> int:
         f"done in {info['wall_seconds']:.1f} s (compile {info['compile_seconds']:.1f} s){cost}"
         f"; results written to {out}/ (rank.json, rank.csv, rank.png)", file=progress,
     )
+    if args.identifiability:
+        ident = result.info["identifiability"]
+        print(f"identifiability columns: {ident['wall_seconds']:.1f} s (compile "
+              f"{ident['compile_seconds']:.1f} s)", file=progress)
     return 0
 
 
@@ -271,3 +286,137 @@ def cmd_gsa(args) -> int:
     print(result.table())
     print(f"results written to {out}/ (gsa.json, gsa.png, samples.npz)")
     return 0
+
+
+def register_identifiability(subparsers) -> None:
+    """Add the ``identifiability`` subcommand."""
+    p = subparsers.add_parser(
+        "identifiability",
+        help="can this experiment learn the plant parameters? (Fisher information, autodiff)",
+        description="Differentiate the measured signals of the config's exact-model floor run "
+        "(closed loop, or its recorded input replayed open loop) with respect to ln p of "
+        "every plant parameter, and read the Fisher information at the given noise: the "
+        "Cramér–Rao relative standard deviation sd of each parameter (learnable at sd <= "
+        "10 %), its sensitivity delta, the collinearity index gamma of the set, of every "
+        "pair and of the worst triple (gamma >= 10: the errors compensate each other), and "
+        "the combinations the experiment cannot see. Writes identifiability.json and "
+        "identifiability.png. The settings may also come from the config's "
+        "identifiability: section (keys, measure, noise, loop, sample_interval).",
+    )
+    _common(p, "identifiability")
+    p.add_argument("--key", dest="keys", action="append", default=None, metavar="KEY",
+                   help="a plant.* key to study (repeatable; default: every one whose "
+                   "model value is not 0)")
+    p.add_argument("--measure", action="append", default=None, metavar="SIGNAL",
+                   help="a measured signal: y, Q (closed loop only), or a state or output "
+                   "name (repeatable; default y and Q closed loop, y open loop)")
+    p.add_argument("--noise", action="append", default=None, metavar="SIGNAL=SIGMA",
+                   help="noise level of a measured signal in its unit (repeatable; default "
+                   "1 %% of its largest magnitude over the run)")
+    p.add_argument("--loop", choices=("closed", "open"), default=None,
+                   help="closed: the controller runs (default); open: the floor run's "
+                   "recorded input replayed on the plant")
+    p.add_argument("--sample-interval", type=float, default=None, metavar="DT",
+                   help="time between the samples the noise refers to (default t_end/1000)")
+    p.set_defaults(handler=cmd_identifiability)
+
+
+def _noise_arguments(items):
+    """``["y=1e-4", ...]`` → {"y": 1e-4} (refused naming the item)."""
+    from fpijax._errors import ConfigError
+
+    if items is None:
+        return None
+    out = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        try:
+            out[name] = float(text) if sep else None
+        except ValueError:
+            out[name] = None
+        if out[name] is None:
+            raise ConfigError(f"--noise: got {item!r}; allowed: SIGNAL=SIGMA, e.g. y=1.0e-4")
+    return out
+
+
+def cmd_identifiability(args) -> int:
+    config, out = _prepare(args, "identifiability")
+    from fpijax.analysis._identifiability import parse_spec
+
+    given = dict(keys=args.keys, measure=args.measure, noise=_noise_arguments(args.noise),
+                 loop=args.loop, sample_interval=args.sample_interval)
+    spec = parse_spec(config, **given)
+    _refuse_existing(out, args.force)
+    use_agg()
+    from fpijax.analysis._identifiability import identifiability
+
+    print(
+        f"identifiability '{config.name}' ({config.plant_type.name}): d signals / d ln p of "
+        f"{len(spec.keys)} parameters, {spec.loop} loop, measuring {', '.join(spec.measure)}, "
+        f"over {config.n_cycles} cycles (forward mode; compiling can take tens of seconds)...",
+        flush=True,
+    )
+    result = identifiability(config, **given)
+    result.save(out, force=True)
+    print(result.table())
+    t = result.timings
+    print(f"done in {t['wall_seconds']:.1f} s (compile {t.get('compile_seconds', 0.0):.1f} s); "
+          f"results written to {out}/ (identifiability.json"
+          + (", identifiability.png)" if result.ok else ")"))
+    return 0 if result.ok else 1
+
+
+def register_design(subparsers) -> None:
+    """Add the ``design`` subcommand."""
+    p = subparsers.add_parser(
+        "design",
+        help="which nominal trajectory makes these parameters learnable? (optax, autodiff)",
+        description="Choose the nominal's parameters (--vary KEY=LO:HI) that minimise the "
+        "largest Cramér–Rao sd of the --for keys (or, with --criterion D, log det of their "
+        "block of the inverse Fisher information) of the config's identifiability "
+        "experiment, its noise levels kept at the config's. Several starts run as one batch "
+        "(Adam on a bounded transform, second-order gradients through the loop), under a "
+        "force limit (default 2 x the preset floor run's largest |Q|) without divergence or "
+        "overflow. Writes design.json, design.yaml (runnable by fpijax rank) and design.png.",
+    )
+    _common(p, "design")
+    p.add_argument("--for", dest="for_keys", action="append", required=True, metavar="KEY",
+                   help="a plant.* key to make learnable (repeatable)")
+    p.add_argument("--vary", action="append", required=True, metavar="NOMINAL_KEY=LO:HI",
+                   help="a nominal key and its range, e.g. nominal.amplitude=0.1:2 "
+                   "(repeatable)")
+    p.add_argument("--criterion", choices=("sd", "D"), default="sd",
+                   help="sd: minimise the largest sd (default); D: log det of the FIM^-1 block")
+    p.add_argument("--force-limit", default=None, metavar="Q",
+                   help="max |Q| per input component, or none (default: design.force_limit, "
+                   "else 2 x the preset floor run's)")
+    p.add_argument("--starts", type=int, default=None, metavar="N",
+                   help="starts run as one batch (default: design.starts, else 8)")
+    p.add_argument("--steps", type=int, default=None, metavar="N",
+                   help="Adam steps (default: design.steps, else 40)")
+    p.set_defaults(handler=cmd_design)
+
+
+def cmd_design(args) -> int:
+    config, out = _prepare(args, "design")
+    from fpijax.analysis._design import parse_settings, parse_vary
+
+    parse_vary(config, args.vary)
+    parse_settings(config, starts=args.starts, steps=args.steps, force_limit=args.force_limit)
+    _refuse_existing(out, args.force)
+    use_agg()
+    from fpijax.analysis._design import design
+
+    print(f"design '{config.name}' ({config.plant_type.name}) for {', '.join(args.for_keys)}, "
+          f"varying {', '.join(args.vary)} ({config.n_cycles} cycles; compiling the "
+          "second-order program can take minutes)...", flush=True)
+    result = design(config, for_keys=args.for_keys, vary=args.vary, criterion=args.criterion,
+                    force_limit=args.force_limit, starts=args.starts, steps=args.steps,
+                    progress=True)
+    result.save(out, force=True)
+    print(result.table())
+    t = result.timings
+    print(f"done in {t['wall_seconds']:.1f} s (compile {t['compile_seconds']:.1f} s, "
+          f"{t['iterations']} iterations {t['run_seconds']:.1f} s); results written to {out}/ "
+          "(design.json, " + ("design.yaml, " if result.feasible else "") + "design.png)")
+    return 0 if result.feasible else 1
