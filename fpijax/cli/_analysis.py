@@ -84,6 +84,8 @@ def register(subparsers) -> None:
         "for a paper) or csv; every mark is footnoted in each. Other than text, stdout "
         "holds the table alone (the progress lines go to stderr), so it can be redirected "
         "into a file",
+    )
+    p.add_argument(
         "--identifiability",
         action="store_true",
         help="also say whether the exact-model experiment can learn each parameter from "
