@@ -12,6 +12,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
     Nominal                          declare a nominal trajectory (or one from a function of t)
     diagnose, PlantError             check a declaration at its initial state (the doctor)
     NominalError                     a nominal from a function that is not C^r (a kink)
+    LawError, KinematicError         a law or kinematic design the doctor refuses
 """
 
 # plots (this line) and io (fpijax.io._results, whence ``load``) register how results are drawn,
@@ -20,6 +21,8 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 from fpijax import plots as plots
 from fpijax._doctor import diagnose as diagnose
 from fpijax._errors import ConfigError as ConfigError
+from fpijax._errors import KinematicError as KinematicError
+from fpijax._errors import LawError as LawError
 from fpijax._errors import NominalError as NominalError
 from fpijax._errors import OrderWarning as OrderWarning
 from fpijax._errors import PlantError as PlantError

@@ -19,6 +19,10 @@ derivatives are autodiff of user code) is checked first, over [0, t_end]: a deri
 order r that jumps (a kink of a piecewise profile) raises :class:`NominalError`, naming the
 order and the time (fpijax/_nominal.py says why it refuses rather than warns).
 
+Before the plant is probed, the nominal's functions are checked at the run's shapes, and after
+the model passes, the kinematic design's and the law's at the floor run's first cycle
+(fpijax/_doctor_laws.py: :class:`NominalError`, :class:`KinematicError`, :class:`LawError`).
+
 "Zero" is relative: ∂y^(j)/∂u is scaled to ∂y^(j)/∂u / Λ^j (Λ the mean kinematic pole, the
 closed loop's rate), so that gains of different orders compare in one unit, and a gain below
 :data:`ORDER_RTOL` times the largest scaled gain of its output counts as absent. The
@@ -173,7 +177,9 @@ def diagnose(config, *, exact: str = "raise") -> Diagnosis:
     from the declared one (a model-form error, never a refusal).
     """
     from fpijax._params import from_config
+    from fpijax._precision import enable_x64
 
+    enable_x64()  # before the arrays are made: float64, as a run's
     params, static = from_config(config)
     return diagnose_params(params, static, exact=exact)
 
@@ -202,12 +208,16 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
         diagnose_params(*floor_params(params, static), exact="raise")
         params, static = params._replace(model=params.plant), static._replace(model=None)
     plant = static.plant
+    from fpijax._doctor_laws import check_controller, check_nominal, check_nominal_values
+
+    check_nominal(params, static)  # its structure first: the C^r check and the probe trace it
     _check_nominal(params, static)
     probe = _probe_jit()
     floor = params._replace(plant=params.model)  # the model's own run (the exact-model floor)
     key = probe_key(static)
     at_model = {k: np.asarray(v) for k, v in probe(floor, key).items()}
     raw = {k: np.asarray(v) for k, v in probe(params, key).items()}
+    check_nominal_values(static, at_model["nominal"])  # before the plant is blamed for it
     rate = float(np.mean(np.asarray(params.controller.lambdas)))
     model = _examine(plant, at_model["state"], at_model["gains"], rate)
     exact_ex = _examine(plant, raw["state"], raw["gains"], rate)
@@ -221,6 +231,8 @@ def diagnose_params(params, static, *, exact: str = "raise") -> Diagnosis:
             "the model.* values (a steady state that does not exist?), or initial.*"
         )
     _check_order(plant, model, params, static, rate)
+    # The kinematic design and the law at the floor run's first cycle (finite: checked above).
+    check_controller(params, static, at_model["nominal"], at_model["values"])
 
     # The exact plant: where it starts, and its own order.
     force = first_force(raw, params.controller.lambdas, plant.inputs)

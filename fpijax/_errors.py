@@ -96,7 +96,20 @@ class PlantError(ConfigError):
 
 
 class NominalError(ConfigError):
-    """A nominal made from a function that is not C^r over the run (a kink, a jump)."""
+    """A nominal that fpijax cannot track: one made from a function that is not C^r over the
+    run (a kink, a jump), or whose functions fail the nominal doctor (what they return, or
+    an error raised while they are traced)."""
+
+
+class LawError(ConfigError):
+    """An adaptive law whose init, update, observe or sigma_d fails the law doctor: what it
+    returns (type, shape, dtype, finiteness), a ``p.<name>`` it reads without declaring it,
+    or an error raised while it is traced."""
+
+
+class KinematicError(ConfigError):
+    """A kinematic design whose prepare or desired fails the kinematic doctor, as for
+    :class:`LawError`."""
 
 
 class OrderWarning(UserWarning):
