@@ -112,6 +112,25 @@ class KinematicError(ConfigError):
     :class:`LawError`."""
 
 
+class DurationError(ConfigError):
+    """Work estimated to take longer than the caller allows (``--max-hours``).
+
+    **Attributes:**
+
+    - `key`: the limit's flag, ``"--max-hours"``.
+    - `seconds`: the estimate (s).
+    - `max_hours`: the limit (h).
+    """
+
+    def __init__(self, message: str, *, key: str = "--max-hours", seconds: float = float("nan"),
+                 max_hours: float = float("nan")):
+        super().__init__(message)
+        self.key, self.seconds, self.max_hours = key, seconds, max_hours
+
+    def __reduce__(self):  # pickles with its attributes (an exception pickles its args only)
+        return type(self), self.args, self.__dict__
+
+
 class OrderWarning(UserWarning):
     """The exact plant's true relative order differs from the declared (model's) one."""
 

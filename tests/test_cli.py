@@ -270,11 +270,13 @@ def test_check_and_the_refusals_use_one_byte_unit(capsys):
 def test_the_cost_model_estimates_and_refuses_without_jax():
     from fpijax.config import load_config
     from fpijax.config._cost import check_duration, duration_text, estimate_cost
+    from fpijax.config._cost import CYCLE_SECONDS
 
     config = load_config({"simulation": {"t_end": 100.0}})
     cost = estimate_cost(config)
     assert cost["cycles"] == 100_000 and "points" not in cost and cost["measured"]
-    assert cost["run_seconds"] == 2 * 100_000 / cost["run_rate"]
+    # the run and its floor batched (2 points: at least the per-cycle overhead) and traced
+    assert cost["run_seconds"] >= 100_000 * (CYCLE_SECONDS + 1 / cost["run_rate"])
     check_duration(cost, 1.0, sweep=False)
     with pytest.raises(fpijax.ConfigError, match="more than --max-hours 1e-05"):
         check_duration(cost, 1e-5, sweep=False)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fpijax.cli._args import add_config_arguments, use_agg
+from fpijax.cli._args import add_config_arguments, add_max_hours_argument, use_agg
 from fpijax.config._load import load_config, parse_set
 
 # The shipped config each command's help names as its example.
@@ -32,6 +32,7 @@ def _common(p: argparse.ArgumentParser, command: str) -> None:
         "--out", type=Path, help=f"result directory (default: results/<name>-{command}/)"
     )
     p.add_argument("--force", action="store_true", help="overwrite an existing result")
+    add_max_hours_argument(p)
 
 
 def register(subparsers) -> None:
@@ -100,6 +101,20 @@ def _prepare(args, command: str):
     return config, out
 
 
+def _guard_time(config, args, what: str, fix: str, **work) -> None:
+    """Refuse, before anything is computed, work estimated at more than --max-hours
+    (:func:`fpijax.config._cost.estimate_work`; DurationError, exit 2)."""
+    from fpijax._errors import ConfigError
+    from fpijax.config._cost import check_seconds, estimate_work
+
+    max_hours = args.max_hours
+    if not (max_hours > 0):  # also NaN
+        raise ConfigError(f"--max-hours: got {max_hours!r}; allowed: a number of hours > 0")
+    cost = estimate_work(config, **work)
+    check_seconds(cost["seconds"], max_hours, f"{what} x {cost['cycles']} cycles",
+                  fix + ", or a shorter simulation.t_end")
+
+
 def _refuse_existing(out: Path, force: bool) -> None:
     from fpijax.io._directories import prepare_directory
 
@@ -128,11 +143,17 @@ def _check_forms(config, forms: list[str]) -> list[str]:
 def cmd_rank(args) -> int:
     config, out = _prepare(args, "rank")
     forms = _check_forms(config, args.forms)
-    _refuse_existing(out, args.force)
-    use_agg()
-    from fpijax.analysis._rank import STEPS, rank
+    from fpijax.analysis._rank import STEPS
 
     count = len(config.plant_type.model_params)
+    # Its batch: each step adaptive and not, with up to 3 floors; each form its own batch.
+    runs = 2 * count * len(STEPS)
+    _guard_time(config, args, f"up to {runs} runs (and their floors)", "no --form",
+                points=(runs + 3, *[2 * len(STEPS) + 3] * len(forms)))
+    _refuse_existing(out, args.force)
+    use_agg()
+    from fpijax.analysis._rank import rank
+
     with_forms = f" and {len(forms)} model form{'s' if len(forms) > 1 else ''}" if forms else ""
     print(
         f"rank '{config.name}' ({config.plant_type.name}): {count} parameters x "
@@ -152,9 +173,13 @@ def cmd_rank(args) -> int:
 
 def cmd_sensitivity(args) -> int:
     config, out = _prepare(args, "sensitivity")
+    from fpijax.analysis._sensitivity import plant_keys, sensitivity
+
+    keys = len(plant_keys(config))
+    _guard_time(config, args, f"the run and its floor with {keys} forward-mode tangents",
+                "a larger simulation.dt", runs=2, tangents=keys)
     _refuse_existing(out, args.force)
     use_agg()
-    from fpijax.analysis._sensitivity import plant_keys, sensitivity
 
     print(
         f"sensitivity '{config.name}' ({config.plant_type.name}): computing d summary / d ln p "
@@ -185,6 +210,9 @@ def cmd_identify(args) -> int:
     from fpijax.analysis._identify import parse_identify
 
     spec = parse_identify(config)
+    fits = spec.steps + 1 + 2 * len(spec.params)  # the steps and the identifiability probes
+    _guard_time(config, args, f"{fits} runs with {len(spec.params)} tangents each",
+                "fewer identify.steps", runs=fits, tangents=len(spec.params))
     _refuse_existing(out, args.force)
     use_agg()
     from fpijax.analysis._identify import identify, loss_doc
@@ -210,6 +238,9 @@ def cmd_gsa(args) -> int:
 
     spec = parse_gsa(config)
     require_salib()
+    samples = spec.evaluations + len(spec.keys) * spec.oat_points
+    _guard_time(config, args, f"{samples} runs (and their floor)", "fewer gsa.samples",
+                points=samples + 1)
     _refuse_existing(out, args.force)
     use_agg()
     from fpijax.analysis._gsa import gsa
