@@ -185,9 +185,12 @@ def simulate(
 
     **Raises:**
 
-      fpijax.ConfigError: a value or declaration that cannot be simulated, naming the
-      argument (``plant_params['m2']: got -1.0; allowed: ...``).
-      fpijax.PlantError, fpijax.NominalError: what the doctor refuses.
+    - :class:`~fpijax.ConfigError`: a value or declaration that cannot be simulated, naming
+      the argument (``plant_params['m2']: got -1.0; allowed: ...``).
+    - :class:`~fpijax.PlantError`, :class:`~fpijax.NominalError`,
+      :class:`~fpijax.LawError`, :class:`~fpijax.KinematicError`: what the doctor refuses.
+
+    A validated config takes :func:`simulate_config`, which checks nothing twice.
     """
     params, static = build(
         plant, nominal, law=law, kinematic=kinematic, model=model, plant_params=plant_params,
@@ -196,6 +199,46 @@ def simulate(
         t_end=t_end, substeps=substeps, t_skip=t_skip, error_limit=error_limit,
         closed_form=closed_form,
     )
+    return simulate_described(params, static, traces=traces, floor=floor, doctor=doctor)
+
+
+def simulate_config(config, *, traces: bool = True, floor: bool = True, doctor: bool = True,
+                    closed_form: bool = True) -> SimulationResult:
+    """:func:`simulate` of a validated config: its description is built from the config's
+    checked values (``fpijax._params.from_config``), never validated a second time.
+
+    **Arguments:**
+
+    - `config`: a validated :class:`~fpijax.Config` (:func:`fpijax.load_config`).
+    - `traces`, `floor`, `doctor`, `closed_form`: as for :func:`simulate`.
+
+    **Returns:**
+
+    A :class:`SimulationResult`, the same numbers as :func:`simulate` of the config's values.
+    """
+    from fpijax._params import from_config
+
+    enable_x64()  # before the first array: float64 (fpijax._precision)
+    params, static = from_config(config, closed_form=closed_form)
+    return simulate_described(params, static, traces=traces, floor=floor, doctor=doctor)
+
+
+def simulate_described(params, static, *, traces: bool = True, floor: bool = True,
+                       doctor: bool = True) -> SimulationResult:
+    """The closed loop of a description already checked: what :func:`build` returns, or
+    ``fpijax._params.from_config`` of a validated config. Nothing is validated here; the
+    doctor still checks the declarations at their initial state (``doctor``).
+
+    **Arguments:**
+
+    - `params`, `static`: the :class:`~fpijax._params.RunParams` and
+      :class:`~fpijax._params.Static` of one run.
+    - `traces`, `floor`, `doctor`: as for :func:`simulate`.
+
+    **Returns:**
+
+    A :class:`SimulationResult`.
+    """
     from fpijax._doctor import diagnose_params
     from fpijax._loop import closed_loop_jit
 
