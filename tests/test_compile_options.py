@@ -23,13 +23,22 @@ def test_avx512_gets_the_512_bit_preference_and_avx2_nothing():
     assert co.compile_options("gpu") == {}  # a CPU option is no other backend's
 
 
-def test_this_host_gets_what_its_flags_say():
-    flags = next(
-        (line for line in Path("/proc/cpuinfo").read_text().splitlines()
-         if line.startswith("flags")), ""
-    ).split()
-    want = {"xla_cpu_prefer_vector_width": 512} if "avx512f" in flags else {}
-    assert co.compile_options() == want
+def test_the_options_follow_the_hosts_flags_and_xla_accepts_them(monkeypatch):
+    # What compile_options() reads is the host's flag line: each flag set gives its options.
+    monkeypatch.setattr(co.platform, "machine", lambda: "x86_64")
+    for flags, want in ((AVX512, co.AVX512_OPTIONS), (AVX2, {})):
+        monkeypatch.setattr(co, "cpu_flags", lambda flags=flags: flags)
+        assert co.compile_options() == want
+    monkeypatch.undo()
+    # This host's options compile a program (XLA refuses an option it does not know), and
+    # the program's numbers are those without them.
+    import jax
+    import jax.numpy as jnp
+
+    x = jnp.linspace(0.0, 1.0, 1024)
+    f = jax.jit(lambda v: jnp.sin(v) * v)
+    compiled = f.lower(x).compile(compiler_options=co.compile_options() or None)
+    np.testing.assert_allclose(compiled(x), f(x), rtol=1e-12)  # a few ulps of another width
 
 
 def fake_avx512(monkeypatch):

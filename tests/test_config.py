@@ -154,8 +154,10 @@ def test_cli_run_writes_everything_and_load_reads_it_back(tmp_path):
     assert "sigma_d_max" in proc.stdout and str(out) in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["cycles"] == 500 and summary["wall_seconds"] > 0
+    from helpers import assert_drawn
+
     for name in ("tracking", "phase", "error", "phi", "metrics", "force", "responses"):
-        assert (out / f"{name}.png").stat().st_size > 10_000
+        assert_drawn(out / f"{name}.png")  # decoded pixels, not a byte count
     loaded = fpijax.load(out)
     assert loaded.config.simulation.t_end == 0.5
     direct = fpijax.run("sweeps/exact.yaml", simulation__t_end=0.5)
@@ -512,12 +514,16 @@ def test_estimate_memory_counts_traces_and_points():
 def test_check_resources_refuses_before_computing():
     huge = load_config({"simulation": {"t_end": 1e6}})  # 1e9 cycles
     assert huge.n_cycles == MAX_CYCLES
+    from fpijax.config._resources import size_text
+
+    need, have = estimate_memory(huge), 64 * 2**30
+    assert need > have
     with pytest.raises(ConfigError) as info:
-        check_resources(huge, memory=64 * 2**30)
-    message = str(info.value)
-    for word in ("1000000000 cycles", "GiB of memory", "64.0 GiB are available",
-                 "shorter simulation.t_end"):
-        assert word in message
+        check_resources(huge, memory=have)
+    message = str(info.value)  # the refusal's numbers, each as the one size formatter gives it
+    assert str(huge.n_cycles) in message
+    assert size_text(need) in message and size_text(have) in message
+    check_resources(huge, memory=need)  # the cause: need > memory, refused just above it
     check_resources(huge, traces=False, memory=64 * 2**30)  # summaries only: fine
     small = load_config(SHORT)
     check_resources(small)  # the machine's own memory

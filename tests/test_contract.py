@@ -32,16 +32,34 @@ ERRORS = {
 }
 # Horizons that keep each closed-loop test short (time units of the plant).
 T_END = {"two_mass": 10.0, "duffing": 5.0, "arm2": 3.0, "bergman": 300.0, "pendulum": 5.0}
-PLANTS = ["two_mass", "duffing", "arm2", "bergman", "pendulum"]
+# Every registered plant type (the model forms included) and the README's example plant.
+PLANTS = [*fpijax.plant_types(), "pendulum"]
 
 
 def plant_named(name):
     return example_plant() if name == "pendulum" else get_plant(name)
 
 
+def _tabled(name: str) -> str:
+    """The plant whose settings above ``name`` takes: its own, else those of a tabled plant
+    it can stand in for both ways (a model form of it: same states, inputs, outputs, order,
+    parameters), else two_mass's."""
+    if name in T_END:
+        return name
+    from fpijax._form import form_problem
+
+    plant = plant_named(name)
+    for other in T_END:
+        base = plant_named(other)
+        if (form_problem(base, plant) is None and form_problem(plant, base) is None
+                and set(base.params) == set(plant.params)):
+            return other
+    return "two_mass"
+
+
 def config_for(name, **overrides):
     plant = plant_named(name)
-    raw = {"plant": {"type": plant}, "simulation": {"t_end": T_END[name]}}
+    raw = {"plant": {"type": plant}, "simulation": {"t_end": T_END[_tabled(name)]}}
     return load_config(raw, overrides)
 
 
@@ -96,7 +114,7 @@ def test_lie_chain_matches_finite_differences_of_the_trajectory(name):
         end = rk4(lambda x: plant.vector_field(x, u, p), s, t, 400)
         return plant.output(end, p)
 
-    reference = fd_derivatives(flow, STEP[name], r)
+    reference = fd_derivatives(flow, STEP[_tabled(name)], r)
     chain = np.asarray(output_derivatives(plant, s, u, p, r))
     scale = np.maximum(np.abs(reference), 1e-6 * np.max(np.abs(reference)))
     np.testing.assert_array_less(np.abs(chain - reference) / scale, 1e-4)
@@ -159,8 +177,9 @@ def test_two_mass_run_is_the_same_on_the_closed_form_and_autodiff_paths():
 def test_exact_model_floor_is_small_and_adaptation_beats_no_adaptation(name):
     cfg = config_for(name)
     floor = fpijax.run(cfg).summary
-    wrong = fpijax.run(cfg, **ERRORS[name]).summary
-    fixed = fpijax.run(cfg, **ERRORS[name], **{"controller.adaptive": False}).summary
+    error = ERRORS[_tabled(name)]
+    wrong = fpijax.run(cfg, **error).summary
+    fixed = fpijax.run(cfg, **error, **{"controller.adaptive": False}).summary
     for s in (floor, wrong):
         assert not s["diverged"] and s["overflow"] == 0
     # The floor is the discretisation's: a parameter error stands well above it.

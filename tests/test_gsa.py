@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import assert_drawn
 
 import fpijax.cli
 from fpijax._errors import ConfigError
@@ -170,7 +171,7 @@ def test_the_result_protocol(tmp_path):
         k.split(".")[1] for k in result.ranking("sigma_d_max")]
     out = result.save(tmp_path / "protocol")
     assert json.loads((out / "gsa.json").read_text()) == data
-    assert (out / "gsa.png").stat().st_size > 10_000
+    assert_drawn(out / "gsa.png")
     with np.load(out / "samples.npz") as f:
         assert np.array_equal(f["X"], result.X) and list(f["keys"]) == list(result.spec.keys)
 
@@ -246,7 +247,7 @@ def test_save_and_cli(tmp_path, capsys):
     assert data["method"] == "sobol"
     assert set(data["indices"]["sigma_d_max"]) == set(PARAMS)
     assert set(data["indices"]["sigma_d_max"]["plant.m2"]) == {"S1", "S1_conf", "ST", "ST_conf"}
-    assert (out / "gsa.png").stat().st_size > 10_000
+    assert_drawn(out / "gsa.png")
     with np.load(out / "samples.npz") as f:
         assert f["X"].shape == (16 * 7, 5)
 

@@ -303,7 +303,9 @@ def test_the_result_protocol(tmp_path, paper):
     out = paper.save(tmp_path / "protocol")
     assert json.loads((out / "rank.json").read_text()) == data
     assert (out / "rank.csv").read_bytes() == paper.csv().encode()  # csv's own \r\n
-    assert (out / "rank.png").stat().st_size > 10_000
+    from helpers import assert_drawn
+
+    assert_drawn(out / "rank.png")  # decoded pixels, not a byte count
 
 
 def test_the_analyses_draw_no_figure_themselves():

@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import assert_drawn
 
 import fpijax
 import fpijax.cli
@@ -198,7 +199,9 @@ def test_gradients_finite_at_degenerate_points(overrides, what):
     if what == "diverged":
         assert result.summary["diverged"]
     if what == "zero_rms":
-        assert result.values["sigma_q_rms"] < 1e-15  # 0 up to the rounding of the fused jvp
+        # σ_q is the angle between two forces equal up to a few ulps (Q and Q̂(r_real), with
+        # r_real = r_def exactly in exact arithmetic): a few eps rad, whatever the fusion.
+        assert result.values["sigma_q_rms"] < 64 * np.finfo(float).eps
 
 
 def test_an_rms_of_exactly_zero_has_a_zero_tangent():
@@ -239,7 +242,7 @@ def test_save_writes_json_and_tornado(tmp_path, point):
         "error_rms": "m",
     }
     assert data["units"]["keys"]["plant.k1"] == "N/m"
-    assert (out / "sensitivity.png").stat().st_size > 10_000
+    assert_drawn(out / "sensitivity.png")
     ax = result.plot("sigma_q_rms")
     assert len(ax.patches) == len(result.keys)
 
