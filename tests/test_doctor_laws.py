@@ -140,6 +140,20 @@ def test_the_cli_exits_2_naming_the_declaration_without_a_traceback(case, tmp_pa
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("command", ["sensitivity", "identify"])
+def test_the_analyses_that_trace_the_loop_themselves_refuse_it_too(command, tmp_path, capsys):
+    decl = BROKEN["update returns r_def only"][0]
+    fpijax.register(decl)
+    config = tmp_path / "broken.yaml"
+    identify = "identify:\n  params: [model.m2]\n  steps: 1\n" if command == "identify" else ""
+    config.write_text(f"controller:\n  law: {decl.name}\nsimulation:\n  t_end: 0.02\n"
+                      + identify)
+    assert main([command, str(config), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert repr(decl.name) in err and "update" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
 def _registered():
     return ([pytest.param("law", get_law(n), id=f"law-{n}") for n in fpijax.law_names()]
             + [pytest.param("kinematic", get_kinematic(n), id=f"kinematic-{n}")
