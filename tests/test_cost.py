@@ -61,9 +61,9 @@ def _refusal(argv, monkeypatch, capsys):
     seen = []
     original = cost.check_seconds
 
-    def record(seconds, max_hours, what, fix):
+    def record(seconds, max_hours, what, fix, rate=None):
         try:
-            original(seconds, max_hours, what, fix)
+            original(seconds, max_hours, what, fix, rate)
         except DurationError as exc:
             seen.append(exc)
             raise

@@ -112,7 +112,7 @@ def _guard_time(config, args, what: str, fix: str, **work) -> None:
         raise ConfigError(f"--max-hours: got {max_hours!r}; allowed: a number of hours > 0")
     cost = estimate_work(config, **work)
     check_seconds(cost["seconds"], max_hours, f"{what} x {cost['cycles']} cycles",
-                  fix + ", or a shorter simulation.t_end")
+                  fix + ", or a shorter simulation.t_end", cost["sweep_rate"])
 
 
 def _doctor(config) -> None:

@@ -209,20 +209,21 @@ def check_duration(cost: dict, max_hours: float, sweep: bool) -> None:
     Nothing; raises naming the work, its estimate, the throughput and a remedy.
     """
     if sweep:
-        seconds = cost["sweep_seconds"]
+        seconds, rate = cost["sweep_seconds"], cost["sweep_rate"]
         what = f"{cost['points']} points x {cost['cycles']} cycles"
         fix = (
             "fewer grid points, a shorter simulation.t_end, more --devices, or a cluster "
             "(--num-processes)"
         )
     else:
-        seconds = cost["run_seconds"]
+        seconds, rate = cost["run_seconds"], cost["sweep_rate"]
         what = f"2 x {cost['cycles']} cycles (the run and its floor)"
         fix = "a shorter simulation.t_end or a larger simulation.dt"
-    check_seconds(seconds, max_hours, what, fix)
+    check_seconds(seconds, max_hours, what, fix, rate)
 
 
-def check_seconds(seconds: float, max_hours: float, what: str, fix: str) -> None:
+def check_seconds(seconds: float, max_hours: float, what: str, fix: str,
+                  rate: float | None = None) -> None:
     """Refuse work estimated at ``seconds`` where that is more than ``max_hours``.
 
     **Arguments:**
@@ -231,6 +232,8 @@ def check_seconds(seconds: float, max_hours: float, what: str, fix: str) -> None
     - `max_hours`: the limit in hours (``--max-hours``).
     - `what`: the work in words ("72 points x 1000000000 cycles").
     - `fix`: what makes it cheaper.
+    - `rate`: the lane-cycles per second of full batches the estimate assumed, for the
+      message.
 
     **Returns:**
 
@@ -238,10 +241,11 @@ def check_seconds(seconds: float, max_hours: float, what: str, fix: str) -> None
     estimate and the limit as attributes).
     """
     if seconds > max_hours * 3600:
+        at = f"{rate:.2g} cycles/s of full batches and " if rate else ""
         raise DurationError(
             f"resources: {what} take about {duration_text(seconds)} (estimated from the "
-            f"throughput measured on a 2-core machine, {CYCLE_SECONDS:g} s a cycle for a "
-            f"batch of up to {LANES} points a device), more than --max-hours {max_hours:g}; "
+            f"throughput measured on a 2-core machine: {at}{CYCLE_SECONDS:g} s a cycle for "
+            f"a batch of up to {LANES} points a device), more than --max-hours {max_hours:g}; "
             f"use {fix}, or pass a larger --max-hours if this machine is faster",
             key="--max-hours", seconds=seconds, max_hours=max_hours,
         )
