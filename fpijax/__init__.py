@@ -21,6 +21,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 from fpijax import plots as plots
 from fpijax._doctor import diagnose as diagnose
 from fpijax._errors import ConfigError as ConfigError
+from fpijax._errors import DurationError as DurationError
 from fpijax._errors import KinematicError as KinematicError
 from fpijax._errors import LawError as LawError
 from fpijax._errors import NominalError as NominalError
