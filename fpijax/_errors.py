@@ -96,7 +96,39 @@ class PlantError(ConfigError):
 
 
 class NominalError(ConfigError):
-    """A nominal made from a function that is not C^r over the run (a kink, a jump)."""
+    """A nominal that fpijax cannot track: one made from a function that is not C^r over the
+    run (a kink, a jump), or whose functions fail the nominal doctor (what they return, or
+    an error raised while they are traced)."""
+
+
+class LawError(ConfigError):
+    """An adaptive law whose init, update, observe or sigma_d fails the law doctor: what it
+    returns (type, shape, dtype, finiteness), a ``p.<name>`` it reads without declaring it,
+    or an error raised while it is traced."""
+
+
+class KinematicError(ConfigError):
+    """A kinematic design whose prepare or desired fails the kinematic doctor, as for
+    :class:`LawError`."""
+
+
+class DurationError(ConfigError):
+    """Work estimated to take longer than the caller allows (``--max-hours``).
+
+    **Attributes:**
+
+    - `key`: the limit's flag, ``"--max-hours"``.
+    - `seconds`: the estimate (s).
+    - `max_hours`: the limit (h).
+    """
+
+    def __init__(self, message: str, *, key: str = "--max-hours", seconds: float = float("nan"),
+                 max_hours: float = float("nan")):
+        super().__init__(message)
+        self.key, self.seconds, self.max_hours = key, seconds, max_hours
+
+    def __reduce__(self):  # pickles with its attributes (an exception pickles its args only)
+        return type(self), self.args, self.__dict__
 
 
 class OrderWarning(UserWarning):
