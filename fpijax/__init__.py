@@ -42,7 +42,7 @@ from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._sensitivity import SensitivityResult as SensitivityResult
 from fpijax.analysis._sensitivity import sensitivity as sensitivity
 from fpijax.batch._run import run as run
-from fpijax.batch._sweep import sweep as sweep
+from fpijax.io._sweep_job import sweep as sweep
 from fpijax.config._config import Config as Config
 from fpijax.config._load import load_config as load_config
 from fpijax.config._register import register as register

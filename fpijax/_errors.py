@@ -129,7 +129,9 @@ class ChunkWarning(UserWarning):
 
 
 class DistributedError(RuntimeError):
-    """The multi-process runtime could not start, or a peer did not answer in time."""
+    """A sweep on a Dask cluster could not go on: a worker disagrees with the driver or
+    cannot load the declarations, a chunk failed on every try, or the scheduler was lost.
+    The chunks returned before are saved (``--resume`` continues)."""
 
 
 class PreflightError(ConfigError):

@@ -27,8 +27,6 @@ REPRESENTATIVE = {
     "test_nominal_contract.py::test_every_numeric_key_sweeps_and_reaches_the_program": "sine",
     "test_laws.py::test_metrics_do_not_depend_on_the_law_when_its_inputs_are_the_same":
         "duffing",
-    "test_distributed.py::test_a_killed_process_stops_the_other_with_a_message":
-        "coordinator-killed",
 }
 
 

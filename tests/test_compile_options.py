@@ -66,17 +66,18 @@ def test_a_resume_refuses_chunks_of_other_compile_options(tmp_path, monkeypatch)
         ChunkStore.open(tmp_path / "out", cfg, resume=True)
 
 
-def test_processes_with_other_compile_options_do_not_mix():
-    from fpijax.batch._distributed import _disagreement
+def test_workers_with_other_compile_options_do_not_mix(monkeypatch):
+    """A Dask worker whose CPU gets other options (or another vector width) is refused."""
+    from fpijax.batch import _dask
 
-    facts = {"config hash": "a" * 64, "fpijax source": "b" * 64, "XLA_FLAGS": "",
-             "JAX_* environment": "{}", "cpu": "x86_64 " + AVX2,
-             "compile options": co.describe({})}
-    mine = {"process_id": 0, "num_processes": 2, "facts": facts}
-    theirs = {**mine, "process_id": 1,
-              "facts": {**facts, "compile options": co.describe(co.AVX512_OPTIONS)}}
-    said = _disagreement(mine, theirs, {})
-    assert "XLA options" in said and "xla_cpu_prefer_vector_width" in said
+    fake_avx512(monkeypatch)
+    monkeypatch.setattr(co, "cpu_flags", lambda: AVX2)
+    mine = _dask.build_facts()
+    fake_avx512(monkeypatch)
+    theirs = _dask.build_facts()
+    said = _dask._disagreement(mine, theirs, "w")
+    assert "compile options" in said and "xla_cpu_prefer_vector_width" in said
+    assert (mine["CPU vector width"], theirs["CPU vector width"]) == ("256", "512")
 
 
 def test_the_sweep_compiles_with_the_chosen_options(monkeypatch):

@@ -1,6 +1,6 @@
 """A point's summaries do not depend on the layout that computed it: 1 or 2 devices, batch
-sizes 1, 31 and 4096, 1 or 2 processes, bitwise, for every shipped plant and the README's
-pendulum (issue 16: arm2 differed in 440 of 441 cells between 1 and 2 devices).
+sizes 1, 31 and 4096, in-process or 2 Dask workers, bitwise, for every shipped plant and
+the README's pendulum (issue 16: arm2 differed in 440 of 441 cells between 1 and 2 devices).
 
 The invariant is exact equality (NaN equal to NaN) of every summary, including overflowing
 and diverging arm2 cells, where a rounding difference grows to O(1).
@@ -8,7 +8,6 @@ and diverging arm2 cells, where a rounding difference grows to O(1).
 
 import ast
 import functools
-import json
 import os
 import subprocess
 import sys
@@ -17,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_contract import ERRORS, PLANTS
-from test_distributed import finish_all, summary, two_processes
+
+import fpijax
 
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
@@ -140,35 +140,19 @@ def test_the_arm2_cases_overflow_and_adapt(layouts):
         assert np.isfinite(layouts[1][name, 4096]["sigma_d_max"]).any(), name
 
 
-ARM2_ARGS = [
-    "sweep",
-    "sweeps/arm2_m2_a2.yaml",
-    "--set",
-    f"simulation.t_end={T_END['arm2']}",
-    *[x for key, spec in ARM2_GRID.items() for x in ("--set", f"sweep.{key}={json.dumps(spec)}")],
-    "--batch-size",
-    "8",
-]
+@pytest.mark.slow  # two Dask worker processes, each compiling every plant's program
+def test_a_local_cluster_of_two_workers_gives_one_process_bits_for_every_plant(layouts):
+    """Every shipped plant and the README's pendulum (declared here, shipped to the workers
+    by value), in chunks of 8 points as Dask tasks on 2 worker processes of 1 device each:
+    bitwise the one-process sweep."""
+    import logging
 
+    from distributed import Client, LocalCluster
 
-@pytest.mark.slow  # test_distributed.py's two processes (two_mass) are unmarked.
-def test_two_processes_give_one_process_bits_for_arm2(tmp_path):
-    """One process on one device against two processes of one device each (gathered over
-    TCP), each run with its own executable cache, so each compiles for itself."""
-    one, two = tmp_path / "one", tmp_path / "two"
-    proc = subprocess.run(
-        [sys.executable, "-m", "fpijax.cli", *ARM2_ARGS, "--devices", "1", "--out", str(one)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache1")},
-        cwd=ROOT,
-    )
-    assert proc.returncode == 0, proc.stderr
-    procs = two_processes(two, {**os.environ, "FPIJAX_CACHE_DIR": str(tmp_path / "cache2")},
-                          ARM2_ARGS)
-    finish_all(procs, timeout=300)
-    assert json.loads((two / "manifest.json").read_text())["process_count"] == 2
-    want, got = summary(one), summary(two)
-    assert np.any(want["overflow"] > 0)
-    assert differing(got, want) == {}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
+        for name in PLANTS:
+            got = fpijax.sweep(case_config(name), client=client, batch_size=8)
+            assert got.manifest["executor"] == "dask"
+            assert differing(got.summary, layouts[1][name, 4096]) == {}, name

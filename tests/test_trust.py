@@ -214,113 +214,16 @@ def test_resume_on_the_command_line_names_the_changed_xla_flags(tmp_path):
     assert "XLA_FLAGS was ''" in proc.stderr and "--force" in proc.stderr, proc.stderr
 
 
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def processes(tmp_path, per_process, port=None, bound=300):
-    """Start one CLI process per entry of ``per_process`` (process id, process count, extra
-    args) on one coordinator; return [(exit code, stderr, seconds)]. ``bound`` (s) is a hang
-    bound, not a speed: a process still running then fails the test (TimeoutExpired)."""
-    import time
-
-    _, env = environment(tmp_path)
-    env["FPIJAX_PREFLIGHT_TIMEOUT"] = "10"
-    address = f"127.0.0.1:{port or free_port()}"
-    procs, t0 = [], time.monotonic()
-    try:
-        for pid, count, extra in per_process:
-            procs.append(
-                subprocess.Popen(
-                    [sys.executable, "-m", "fpijax.cli", *BASE, "--set", "simulation.t_end=0.2"]
-                    + ["--out", str(tmp_path / "out"), "--devices", "1", "--coordinator", address]
-                    + ["--num-processes", str(count), "--process-id", str(pid), *extra],
-                    cwd=REPO,
-                    stdout=subprocess.PIPE,
-                    stderr=subprocess.PIPE,
-                    text=True,
-                    env=env,
-                )
-            )
-        out = []
-        for proc in procs:
-            _, err = proc.communicate(timeout=max(1.0, bound - (time.monotonic() - t0)))
-            out.append((proc.returncode, err, time.monotonic() - t0))
-        return out
-    finally:
-        for proc in procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-
-
-def test_processes_with_different_configs_stop(tmp_path):
-    ends = processes(tmp_path, [(0, 2, []), (1, 2, ["--set", "plant.m1=1.5"])])
-    for code, err, _ in ends:
-        assert code == 2 and "config hash" in err and "Traceback" not in err, err
-        assert "--set overrides" in err, err
-    assert not (tmp_path / "out" / "summary.npz").exists()
-
-
-def test_a_duplicate_process_id_stops_both(tmp_path):
-    ends = processes(tmp_path, [(0, 2, []), (0, 2, [])])
-    for code, err, _ in ends:
-        assert code == 2 and "two processes were started with --process-id 0" in err, err
-
-
-def test_a_wrong_process_count_stops_both(tmp_path):
-    ends = processes(tmp_path, [(0, 2, []), (1, 3, [])])
-    for code, err, _ in ends:
-        assert code == 2 and "--num-processes 3, process 0 with 2" in err, err
-
-
-def test_a_missing_process_ends_the_wait(tmp_path):
-    ((code, err, _),) = processes(tmp_path, [(0, 2, [])])
-    assert code == 2 and "for process(es) 1 of 2, which did not come" in err, err
-
-
-def test_a_taken_coordinator_port_stops_both(tmp_path):
-    import socket
-
-    with socket.socket() as taken:
-        taken.bind(("127.0.0.1", 0))
-        taken.listen()
-        ends = processes(tmp_path, [(0, 2, []), (1, 2, [])], port=taken.getsockname()[1])
-    (c0, e0, _), (c1, e1, _) = ends
-    assert c0 == 2 and "is taken on this host" in e0, e0
-    assert c1 == 2 and "no fpijax process 0 answered" in e1, e1
-
-
 def test_each_fact_is_compared_and_named():
-    from fpijax.batch._distributed import _disagreement
+    """What a Dask worker compares with the driver before computing: each fact, named with
+    both values (the lockstep processes' pre-flight compared the same facts)."""
+    from fpijax.batch._dask import _disagreement, build_facts
 
-    facts = {
-        "config hash": "a" * 64,
-        "fpijax source": "b" * 64,
-        "XLA_FLAGS": "",
-        "JAX_* environment": "{}",
-        "cpu": "x86_64 flags : fpu sse2 avx2",
-        "compile options": "{}",
-    }
-    mine = {"process_id": 0, "num_processes": 2, "facts": facts}
-    assert _disagreement(mine, {**mine, "process_id": 1}, {}) is None
-    for name, value, said in [
-        (
-            "config hash",
-            "c" * 64,
-            "its config hash is 'cccccccccccc…', process 0's 'aaaaaaaaaaaa…'",
-        ),
-        ("fpijax source", "d" * 64, "in the fpijax source"),
-        ("XLA_FLAGS", "--xla_cpu_use_thunk_runtime=false", "its XLA_FLAGS is '--xla_cpu_use"),
-        ("JAX_* environment", '{"JAX_ENABLE_X64": "0"}', "JAX_ENABLE_X64"),
-        ("cpu", "x86_64 flags : fpu sse2 avx512f", "without avx2 and with avx512f"),
-        ("compile options", '{"xla_cpu_prefer_vector_width": 512}', "the XLA options"),
-    ]:
-        theirs = {**mine, "process_id": 1, "facts": {**facts, name: value}}
-        assert said in _disagreement(mine, theirs, {}), name
-    assert "--process-id 1" in _disagreement(mine, {**mine, "process_id": 1}, {1: None})
-    assert "allowed: 0 to 1" in _disagreement(mine, {**mine, "process_id": 5}, {})
+    facts = build_facts()
+    assert _disagreement(facts, dict(facts), "w") is None
+    for name in ("fpijax version", "fpijax source", "XLA_FLAGS", "JAX_* environment",
+                 "compile options", "jax version", "jaxlib version", "CPU vector width"):
+        theirs = {**facts, name: "other-" + facts[name]}
+        said = _disagreement(facts, theirs, "tcp://w:1")
+        assert name in said and repr("other-" + facts[name])[:200] in said, name
+        assert repr(facts[name])[:200] in said and "tcp://w:1" in said, name

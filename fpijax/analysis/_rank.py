@@ -392,7 +392,8 @@ def _cell(ratio: float, status: str) -> str:
     return MARKS[status]
 
 
-def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -> RankResult:
+def rank(config=None, *, batch_size: int | None = None, forms=(), client=None,
+         **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
     The module docstring gives the steps, statuses and bands.
@@ -403,6 +404,8 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -
     - `batch_size`: points per compiled call (default the sweep's).
     - `forms`: plant type names to rank as model forms (``model.type``) beside the
       parameters, one row each; :func:`model_forms` lists those that can model the plant.
+    - `client`: a ``distributed.Client``: the closed loops run as tasks on its cluster
+      (``fpijax[dask]``), bitwise as in this process; None runs them here.
     - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`.
 
     **Returns:**
@@ -442,6 +445,7 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), **overrides) -
         batch_size,
         extra_floor={"controller.adaptive": np.array([1.0])},
         progress=False,
+        client=client,
     )
     floor_rel = float(base_floor["mismatch_rel"])
     by_ratio = not np.isfinite(floor_rel)  # the nominal demands no response: the ratio

@@ -7,10 +7,8 @@ many CPU devices. Their count (``jax_num_cpu_devices``) must be set before JAX s
 backends; the entry points call :func:`request_cpu_devices` first thing.
 
 The default is one CPU device per core, the fastest count measured
-(docs/notes/perf.md).
-
-Under ``jax.distributed`` (several processes) the count is per process, and the ``points``
-mesh spans the devices of all processes (:mod:`fpijax.batch._distributed`).
+(docs/notes/perf.md). On a Dask cluster (:mod:`fpijax.batch._dask`) the count is per
+worker, each worker its own process.
 """
 
 from __future__ import annotations
@@ -56,42 +54,27 @@ def request_cpu_devices(count: int | None = None) -> None:
 
 
 def points_mesh(count: int | None = None):
-    """The devices a sweep's points are split over.
-
-    Single-process, these are local devices. Under ``jax.distributed`` the mesh is global:
-    the first ``count`` devices of every process, process 0's first, so a batch sharded
-    over it gives each process a contiguous share.
+    """The devices a partitioned benchmark program splits its points over.
 
     **Arguments:**
 
-    - ``count``: devices per process (default: all).
+    - ``count``: how many of this process's devices (default: all).
 
     **Returns:**
 
     A 1-D :class:`jax.sharding.Mesh` with the one axis ``points``.
     """
-    import jax
     import numpy as np
     from jax.sharding import Mesh
 
-    def first(devices):
-        devices = sorted(devices, key=lambda d: d.id)
-        return devices[: max(1, min(count, len(devices)))] if count is not None else devices
+    from fpijax.batch._chunk_runner import local_devices
 
-    if jax.process_count() == 1:
-        return Mesh(np.array(first(jax.local_devices())), ("points",))
-    chosen = []
-    for p in range(jax.process_count()):
-        chosen += first([d for d in jax.devices() if d.process_index == p])
-    return Mesh(np.array(chosen), ("points",))
+    return Mesh(np.array(local_devices(count)), ("points",))
 
 
 def shard_points(tree, mesh, axes=None):
     """Place a pytree on a mesh, batched leaves split and the others replicated. (For
     benchmarks of a partitioned program; a sweep places each device's share itself.)
-
-    Every process passes the same full values; on a mesh spanning processes each one places
-    only the shards of its own devices.
 
     **Arguments:**
 
@@ -105,7 +88,6 @@ def shard_points(tree, mesh, axes=None):
     ``tree`` with its leaves as global arrays on ``mesh``.
     """
     import jax
-    import numpy as np
     from jax.sharding import NamedSharding, PartitionSpec
 
     def put(axis, x):
@@ -113,11 +95,7 @@ def shard_points(tree, mesh, axes=None):
             spec = PartitionSpec()
         else:
             spec = PartitionSpec("points", *([None] * (x.ndim - 1)))
-        sharding = NamedSharding(mesh, spec)
-        if mesh.is_multi_process:
-            host = np.asarray(x)
-            return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
-        return jax.device_put(x, sharding)
+        return jax.device_put(x, NamedSharding(mesh, spec))
 
     if axes is None:
         axes = jax.tree.map(lambda _: 0, tree)

@@ -22,14 +22,11 @@ import numpy as np
 
 from fpijax._names import SUMMARY_NAMES
 from fpijax._precision import enable_x64
-from fpijax.batch._devices import points_mesh, request_cpu_devices
-from fpijax.batch._programs import share_programs
+from fpijax.batch._chunk_runner import LANES as LANES
+from fpijax.batch._chunk_runner import ChunkRunner, local_devices, padded_batch
+from fpijax.batch._devices import request_cpu_devices
 from fpijax.batch._progress import Progress
 from fpijax.config._config import Config
-
-# Points per device share are padded to a multiple of this (see evaluate_points).
-LANES = 32
-
 
 def model_value(config: Config, key: str) -> float:
     """The approximate model's value of a swept key: where the sweep is 'exact'.
@@ -72,29 +69,6 @@ def with_plant_keys(config: Config, values: Mapping[str, np.ndarray], size: int)
            for n in config.plant_type.params}
     out.update({k: np.asarray(v, float) for k, v in values.items()})
     return out
-
-
-_GATHER: dict = {}
-
-
-def _gather(mesh, outs: list, batch: int) -> dict:
-    """Summaries of a whole chunk (host arrays of shape (batch,)) on every process, from
-    each local device's share ``outs`` (in mesh order) under ``jax.distributed``.
-
-    One small program all-gathers them over ``mesh``: data movement only, no arithmetic.
-    """
-    import jax
-    from jax.sharding import NamedSharding, PartitionSpec
-
-    if mesh not in _GATHER:
-        _GATHER[mesh] = jax.jit(lambda t: t, out_shardings=NamedSharding(mesh, PartitionSpec()))
-    split = NamedSharding(mesh, PartitionSpec("points"))
-    whole = {
-        n: jax.make_array_from_single_device_arrays((batch,), split, [o[n] for o in outs])
-        for n in SUMMARY_NAMES
-    }
-    full = _GATHER[mesh](whole)
-    return {n: np.asarray(full[n].addressable_data(0)) for n in SUMMARY_NAMES}
 
 
 def chunk_points(total: int, batch_size: int, devices: int) -> int:
@@ -186,45 +160,45 @@ def evaluate_points(
     devices: int | None = None,
     store=None,
     prepared=None,
+    client=None,
+    retries: int = 3,
+    point_rows: np.ndarray | None = None,
 ) -> tuple[dict, dict]:
     """Summaries at arbitrary points, vmapped in chunks (module docstring).
 
-    Each chunk's batch axis is sharded over the devices of this process; under
-    ``jax.distributed`` over those of every process (a global mesh), in lockstep.
+    In this process, each chunk's batch axis is split over its devices; with a Dask
+    ``client`` each chunk is one task on the cluster (:mod:`fpijax.batch._dask`), and this
+    process only gathers the chunks as they return.
 
     **Arguments:**
 
     - ``config``: the configuration; its values hold at every key not in ``values``.
     - ``values``: key → values of shape (P,).
     - ``batch_size``: points per compiled call (:func:`chunk_points` balances the chunks).
-    - ``progress``: whether to show a progress bar (process 0 only).
+    - ``progress``: whether to show a progress bar.
     - ``label``: the progress bar's label.
-    - ``devices``: devices per process (default: all).
+    - ``devices``: devices to split a chunk over (default: all); with ``client``, per worker.
     - ``store``: a :class:`fpijax.io._resume.ChunkStore` that persists each chunk as it
-      finishes and supplies the ones an interrupted run finished, or None. Under
-      ``jax.distributed`` only process 0's store is used (the others may pass None).
+      returns and supplies the ones an interrupted run finished, or None.
     - ``prepared``: ``from_config(config)`` where the caller has it.
+    - ``client``: a ``distributed.Client``, or None to compute in this process.
+    - ``retries``: with ``client``, how often a chunk lost with its worker runs again.
+    - ``point_rows``: for each grid point, its row in ``values`` (to name a failed chunk's
+      grid points); None when the rows are the points.
 
     **Returns:**
 
-    ``(summaries, timings)``: SUMMARY_NAMES → arrays of shape (P,) (under
-    ``jax.distributed`` only process 0's include resumed chunks; the others hold NaN or 0
-    there), and the compile and run seconds, chunks, lanes, cache hit and per-process
-    records the manifest reports.
+    ``(summaries, timings)``: SUMMARY_NAMES → arrays of shape (P,), and the compile and run
+    seconds, chunks, lanes, cache hit and per-worker records the manifest reports.
     """
     started = time.perf_counter()
-    request_cpu_devices(devices)
+    if client is None:
+        request_cpu_devices(devices)
     enable_x64()
-    import jax
-    import jax.numpy as jnp
-
     from fpijax._params import from_config, replace_dotted
-    from fpijax.batch import _distributed as distributed
     from fpijax.batch._cache import cache_state
 
     base, static = prepared if prepared is not None else from_config(config)
-    mesh = points_mesh(devices)
-    me, processes = distributed.process_id(), distributed.process_count()
     total = int(next(iter(values.values())).shape[0]) if values else 1
     # A key with one value for every point is a shared leaf: the program batches only what
     # varies (as the kernel benchmark does), and depends on the points, never on the chunks.
@@ -239,120 +213,69 @@ def evaluate_points(
     if not varying:  # vmap needs one batched leaf
         key = f"plant.{next(iter(config.plant_type.params))}"
         varying = {key: np.full(total, _config_value(config, key))}
-    chunk = chunk_points(total, batch_size, mesh.size)
-
-    def layout():
-        if store is None:
-            return {"chunk": chunk, "done": []}
-        size, done = store.begin(total, chunk, SUMMARY_NAMES)
-        return {"chunk": size, "done": [list(r) for r in done]}
-
-    # Process 0 decides which chunks are finished; all processes then skip the same ones.
-    plan = distributed.share("chunks", layout) if processes > 1 else layout()
-    chunk = int(plan["chunk"])
-    done = {tuple(r) for r in plan["done"]}
-    # Each device's share is padded to a multiple of LANES, so that every layout (devices,
-    # batch size, processes, resume history) runs one code path: XLA's CPU code for a share
-    # of 1 point, or a remainder loop, rounds differently from its vector loop
-    # (docs/notes/perf.md), and a point must not depend on its layout.
-    batch = mesh.size * LANES * math.ceil(chunk / (mesh.size * LANES))
+    axes = batch_params(base, {key: v[:1] for key, v in varying.items()}, 1)[1]
+    # A chunk is split over this process's devices, or over each worker's.
+    width = len(local_devices(devices)) if client is None else devices or 1
+    chunk = chunk_points(total, batch_size, width)
+    if store is not None:  # an interrupted run's chunks are kept, and so is its layout
+        chunk, finished = store.begin(total, chunk, SUMMARY_NAMES)
+        done = {tuple(int(x) for x in r) for r in finished}
+    else:
+        done = set()
     ranges = [(lo, min(lo + chunk, total)) for lo in range(0, total, chunk)]
     pending = [r for r in ranges if r not in done]
-    share = batch // mesh.size
-    # This process's devices, with their places in the mesh (the order of the shares).
-    here = jax.process_index()
-    local = [(k, d) for k, d in enumerate(mesh.devices.flat) if d.process_index == here]
+    parts: dict[tuple[int, int], dict] = {}
+    with Progress(total, label, enabled=progress) as bar:
+        for r in ranges:
+            if r in done:
+                parts[r] = store.load(*r)
+                bar.update(r[1] - r[0])
 
-    # The shared leaves go to each device once; a chunk moves only the batched ones.
-    on_device: dict = {}
-    axes = batch_params(base, {key: v[:1] for key, v in varying.items()}, 1)[1]
+        def finished_chunk(r, part):
+            parts[r] = part
+            if store is not None:  # the driver alone writes the directory
+                store.save(*r, part)
+            bar.update(r[1] - r[0])
 
-    def device_params(lo, hi, k, device):
-        """(params, axes) of the k-th device's share of the chunk [lo, hi), on ``device``."""
-        if device not in on_device:
-            tree = jax.tree.map(jnp.asarray, base)
-            if any(x.devices() != {device} for x in jax.tree.leaves(tree)):
-                tree = jax.device_put(tree, device)  # from_config's leaves are on the first
-            on_device[device] = tree
-        params = on_device[device]  # unbatched: replace_dotted shapes from its leaves
-        # Pad by repeating the chunk's last point.
-        idx = np.arange(lo + k * share, lo + (k + 1) * share).clip(max=hi - 1)
-        for key, v in varying.items():
-            params = replace_dotted(params, key, jax.device_put(v[idx], device), batched=True)
-        return params, axes
+        if client is None:
+            runner = ChunkRunner(base, static, axes, chunk, devices)
+            for lo, hi in pending:
+                finished_chunk((lo, hi), runner({k: v[lo:hi] for k, v in varying.items()}))
+            workers = [{"worker": "this process", "chunks": len(pending),
+                        "compile_seconds": runner.compile_seconds,
+                        "run_seconds": runner.run_seconds,
+                        "compile_cache_hit": runner.cache_hits > 0}]
+            hits, reused = runner.cache_hits, runner.reused
+            lanes = runner.batch
+        else:
+            from fpijax.batch._dask import run_on_cluster
 
-    t0 = time.perf_counter()
-    programs, cache_hits, reused, first = [], 0, False, None
-    if pending:
-        first = device_params(*pending[0], *local[0])[0]
-        programs, cache_hits, reused = share_programs(first, static, axes, local)
-    compile_seconds = time.perf_counter() - t0
-
-    parts: dict[tuple[int, int], dict | None] = {}
-    run_seconds = 0.0
-    with Progress(total, label, enabled=progress and me == 0) as bar:
-        for lo, hi in ranges:
-            if (lo, hi) in done:
-                parts[lo, hi] = store.load(lo, hi) if store is not None and me == 0 else None
-            else:
-                shares = [first if (lo, hi, k) == (*pending[0], local[0][0])
-                          else device_params(lo, hi, k, d)[0] for k, d in local]
-                t1 = time.perf_counter()
-                # All shares are dispatched before any is awaited: the devices run side by side.
-                outs = jax.block_until_ready([f(x) for f, x in zip(programs, shares)])
-                if mesh.is_multi_process:
-                    res = _gather(mesh, outs, batch)
-                else:
-                    res = {n: np.concatenate([np.asarray(o[n]) for o in outs])
-                           for n in SUMMARY_NAMES}
-                run_seconds += time.perf_counter() - t1
-                parts[lo, hi] = {n: res[n][: hi - lo] for n in SUMMARY_NAMES}
-                if store is not None and me == 0:
-                    store.save(lo, hi, parts[lo, hi])
-            bar.update(hi - lo)
-    summaries = _merge(parts, ranges)
-    mine = {
-        "process_id": me,
-        "chunks": len(pending),
-        "compile_seconds": compile_seconds,
-        "run_seconds": run_seconds,
-        "wall_seconds": time.perf_counter() - started,
-        "compile_cache_hit": cache_hits > 0,
-    }
-    per_process = distributed.gather("timings", mine) if processes > 1 else [mine]
+            workers = run_on_cluster(
+                client, (base, static, axes, chunk, devices), varying, pending,
+                finished_chunk, retries=retries, point_rows=point_rows,
+            )
+            hits, reused = sum(w["compile_cache_hit"] for w in workers), False
+            lanes = padded_batch(chunk, width)
+    compile_seconds = max((w["compile_seconds"] for w in workers), default=0.0)
+    run_seconds = sum(w["run_seconds"] for w in workers)
+    summaries = {n: np.concatenate([parts[r][n] for r in ranges]) for n in SUMMARY_NAMES}
     timings = {
         "compile_seconds": compile_seconds,
         "run_seconds": run_seconds,
         "batch_size": chunk,
         "chunks": len(ranges),
         "runs": total,
-        "lanes": batch * len(ranges),
+        "lanes": lanes * len(ranges),
         "batched_keys": sorted(varying),
         "program_reused": reused,
-        "devices": mesh.size,
+        "devices": width,
         "resumed_chunks": len(done),
-        "process_count": processes,
-        "processes": per_process or [mine],
-        "compile_cache": {**cache_state(), "hit": cache_hits > 0},
+        "executor": "in-process" if client is None else "dask",
+        "processes": workers,
+        "wall_seconds": time.perf_counter() - started,
+        "compile_cache": {**cache_state(), "hit": hits > 0},
     }
     return summaries, timings
-
-
-def _merge(parts: dict, ranges: list) -> dict[str, np.ndarray]:
-    """Concatenate the chunks in order; a chunk this process does not hold (resumed, on a
-    process other than 0) becomes NaN (floats) or 0."""
-    known = next((p for p in parts.values() if p is not None), None)
-    out = {}
-    for name in SUMMARY_NAMES:
-        dtype = known[name].dtype if known is not None else np.dtype(float)
-        fill = np.nan if np.issubdtype(dtype, np.floating) else 0
-        out[name] = np.concatenate(
-            [
-                parts[r][name] if parts[r] is not None else np.full(r[1] - r[0], fill, dtype)
-                for r in ranges
-            ]
-        )
-    return out
 
 
 def floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -261,6 +261,8 @@ def parse_grid(config: Config) -> Grid:
     A :class:`Grid`. Raises ConfigError on an empty section, too many points, a value out
     of its key's range, or a key on two axes.
     """
+    if _LAST_PARSED[0] is config:  # a Config is immutable: its grid is parsed once
+        return _LAST_PARSED[1]
     spec = config.sweep
     if not spec:
         raise ConfigError(
@@ -282,4 +284,10 @@ def parse_grid(config: Config) -> Grid:
             if key in seen:
                 raise ConfigError(f"sweep.{axis.name}: {key} is already swept by axis {seen[key]}")
             seen[key] = axis.name
-    return Grid(axes)
+    _LAST_PARSED[:] = [config, Grid(axes)]
+    return _LAST_PARSED[1]
+
+
+# The last config parsed and its grid: the CLI, the resume store and the sweep of one
+# config share one parse.
+_LAST_PARSED: list = [None, None]

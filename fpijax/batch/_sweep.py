@@ -48,26 +48,24 @@ def sweep(
     progress: bool = False,
     devices: int | None = None,
     store=None,
+    client=None,
+    retries: int = 3,
     **overrides,
 ) -> SweepResult:
-    """Run the config's ``sweep:`` grid and return a :class:`SweepResult`.
-
-    Keyword overrides use ``section__key`` like :func:`fpijax.run`. ``devices`` is the number
-    of devices to shard each chunk over (default: all local devices; on CPU one per core).
-    ``store`` (:meth:`fpijax.io._resume.ChunkStore.open`) makes the sweep resumable: each chunk
-    is written to the result directory as it finishes, and finished ones are not redone.
-
-    Under ``jax.distributed`` (:func:`fpijax.batch._distributed.initialize`, before any JAX work)
-    every process calls this with the same arguments; the chunks are sharded over the
-    devices of all processes, and process 0 gets the complete result.
+    """Run the config's ``sweep:`` grid and return a :class:`SweepResult` (in memory; the
+    public ``fpijax.sweep`` adds ``out=`` for a result directory).
 
     **Arguments:**
 
     - `config`: a YAML path, a mapping or a :class:`~fpijax.Config` with a ``sweep:`` section.
     - `batch_size`: points per chunk at most (chunks are balanced; memory grows with it).
     - `progress`: a bar (terminal) or a line every few seconds (a log) on stderr.
-    - `devices`: devices to shard each chunk over (None: all; on CPU one per core).
+    - `devices`: devices to split each chunk over (None: all; on CPU one per core); with
+      `client`, per worker (None: the worker's own).
     - `store`: a chunk store that makes the sweep resumable (the CLI's ``--resume``).
+    - `client`: a ``distributed.Client``: each chunk runs as one task on its cluster
+      (needs ``fpijax[dask]``); None computes in this process.
+    - `retries`: with `client`, how often the driver resubmits a chunk lost with its worker.
     - `**overrides`: dotted keys and values, as for :func:`fpijax.run`.
 
     **Returns:**
@@ -77,28 +75,62 @@ def sweep(
     ``sel(...)``, ``table()``, ``plot(name)``, ``save(out)``. Raises
     :class:`~fpijax.ConfigError` for a config or grid it refuses, before any computation.
     """
-    start = time.perf_counter()
-    # Argument checks (issue 19): a ConfigError naming the argument, before anything runs.
     checks.config_source(config)
     checks.check_xla_flags()  # XLA would end the process on a flag it rejects
+    cfg = load_config(config, normalize_overrides(overrides))
+    grid = parse_grid(cfg)
+    check_resources(cfg, points=grid.size, traces=False)
+    return sweep_grid(cfg, grid, batch_size=batch_size, progress=progress, devices=devices,
+                      store=store, client=client, retries=retries)
+
+
+def sweep_grid(
+    cfg: Config,
+    grid: Grid,
+    *,
+    batch_size: int = DEFAULT_BATCH,
+    progress: bool = False,
+    devices: int | None = None,
+    store=None,
+    client=None,
+    retries: int = 3,
+) -> SweepResult:
+    """:func:`sweep` of a config already loaded and checked, and its parsed grid (the one
+    path of ``fpijax.sweep`` and ``fpijax sweep``: nothing is loaded or parsed again).
+
+    **Arguments:**
+
+    - `cfg`: the validated config.
+    - `grid`: ``parse_grid(cfg)``.
+    - the others: as for :func:`sweep`.
+
+    **Returns:**
+
+    The :class:`~fpijax.SweepResult`.
+    """
+    start = time.perf_counter()
+    # Argument checks (issue 19): a ConfigError naming the argument, before anything runs.
     checks.positive_int(batch_size, "batch_size")
     checks.flag(progress, "progress")
     checks.devices(devices)
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ConfigError(f"retries: got {retries!r}; allowed: an integer >= 0")
     if store is not None and not all(hasattr(store, m) for m in ("begin", "load", "save")):
         raise ConfigError(
             f"store: got {type(store).__name__}; allowed: a fpijax.io._resume.ChunkStore "
             "or None"
         )
-    cfg = load_config(config, normalize_overrides(overrides))
-    grid = parse_grid(cfg)
-    check_resources(cfg, points=grid.size, traces=False)
+    if client is not None and not hasattr(client, "submit"):
+        raise ConfigError(
+            f"client: got {type(client).__name__}; allowed: a distributed.Client or None"
+        )
     flat = grid.flat_values()
     values = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
     # The base config's own floor (model = plant at every unswept key) rides along too.
     base_point = {key: np.asarray([model_value(cfg, key)]) for key in flat}
     summaries, timings, base_floor = evaluate_with_floors(
         cfg, values, batch_size, progress=progress, devices=devices, store=store,
-        extra_floor=base_point,
+        extra_floor=base_point, client=client, retries=retries,
     )
     floor = summary_to_python(base_floor)
     shaped = {k: v.reshape(grid.shape) for k, v in summaries.items()}
@@ -131,7 +163,8 @@ def evaluate_with_floors(
     ``start_failed``, never a refusal.
     """
     # The doctor's probe starts JAX: ask for the devices first, or the sweep gets one.
-    request_cpu_devices(kwargs.get("devices"))
+    if kwargs.get("client") is None:
+        request_cpu_devices(kwargs.get("devices"))
     # Before the doctor's from_config: a process's first sweep probed in float32 (and so
     # compiled the probe again in its second).
     enable_x64()
@@ -157,7 +190,8 @@ def evaluate_with_floors(
     ])
     run, where = distinct_rows(rows)
     batch = {k: run[:, i] for i, k in enumerate(keys)}
-    summaries, timings = evaluate_points(config, batch, batch_size, prepared=prepared, **kwargs)
+    summaries, timings = evaluate_points(config, batch, batch_size, prepared=prepared,
+                                         point_rows=where[:size], **kwargs)
     out = {k: v[where[:size]] for k, v in summaries.items()}
     floor_of = where[size:]
     add_floor_ratios(out, summaries, floor_of[:size])
@@ -216,7 +250,8 @@ def _manifest(
         "config_hash": config_hash(cfg),
         "resumed_chunks": timings["resumed_chunks"],
         "compile_cache": timings["compile_cache"],
-        "process_count": timings["process_count"],
-        # compile/run/wall seconds and the chunks each process computed (its share of them)
+        # in-process or dask; the chunks each process (this one, or each worker) computed,
+        # with its compile and run seconds
+        "executor": timings["executor"],
         "processes": timings["processes"],
     }

@@ -27,11 +27,13 @@ def check_arguments(args: argparse.Namespace) -> None:
 
 
 def guard_resources(
-    config, out, max_hours, sweep: bool, trace_points: int = 0, devices=None, processes: int = 1
+    config, out, max_hours, sweep: bool, trace_points: int = 0, devices=None, processes: int = 1,
+    grid=None,
 ) -> None:
     """The resource guard, before computing: the result directory's place, memory and disk
     (:func:`fpijax.config.check_resources`) and the estimated time against --max-hours
-    (:func:`fpijax.config._cost.check_duration`). Raises ConfigError or ResultsError."""
+    (:func:`fpijax.config._cost.check_duration`). ``grid`` is the config's parsed grid where
+    the caller has it (else it is parsed here). Raises ConfigError or ResultsError."""
     from fpijax.config._cost import check_duration, estimate_cost
     from fpijax.config._resources import check_resources
     from fpijax.io._targets import check_target
@@ -40,7 +42,8 @@ def guard_resources(
         check_target(out)  # a file in the way says so, not "no free space"
     if not (max_hours > 0):  # also NaN
         raise ConfigError(f"--max-hours: got {max_hours!r}; allowed: a number of hours > 0")
-    cost = estimate_cost(config, sweep_grid(config), devices, processes)
+    grid = sweep_grid(config) if grid is None else grid
+    cost = estimate_cost(config, grid, devices, processes)
     if sweep:
         check_resources(
             config,

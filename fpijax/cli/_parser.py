@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from fpijax.cli._args import add_config_arguments, add_max_hours_argument, add_output_arguments
+from fpijax.cli._removed import add_removed_flags
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,8 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="D",
-        help="devices to shard each chunk over (default: all; on CPU one per core); "
-        "per process under --num-processes",
+        help="devices to split each chunk over (default: all; on CPU one per core); "
+        "per worker with --scheduler or --workers (default there: the worker's own)",
     )
     p.add_argument(
         "--resume",
@@ -76,31 +77,33 @@ def build_parser() -> argparse.ArgumentParser:
         "$FPIJAX_CACHE_DIR, else ~/.cache/fpijax/jax-cache)",
     )
     group = p.add_argument_group(
-        "several processes (jax.distributed)",
-        "give --coordinator, --num-processes and --process-id together, or none: a SLURM "
-        "srun or Open MPI mpirun job step with more than one task is then detected; "
-        "otherwise one process runs",
+        "a Dask cluster (pip install 'fpijax[dask]')",
+        "each chunk is one task; this process alone writes --out, chunk by chunk, so "
+        "--resume continues whatever ran before; the results are bitwise those of one process",
     )
     group.add_argument(
-        "--coordinator",
-        metavar="HOST:PORT",
-        help="address of process 0, which hosts the coordinator",
-    )
-    group.add_argument("--num-processes", type=int, metavar="P", help="number of processes")
-    group.add_argument(
-        "--process-id",
-        type=int,
-        metavar="I",
-        help="this process's index, 0 to P-1 (process 0 writes the results)",
-    )
-    group.add_argument(
-        "--peer-timeout",
-        type=float,
-        metavar="SECONDS",
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
         default=None,
-        help="how long a silent peer process is waited for before every process stops with "
-        "an error, the directory left resumable (default: $FPIJAX_PEER_TIMEOUT, else 60)",
+        help="send the chunks to the running Dask scheduler at this address",
     )
+    group.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="start a Dask LocalCluster of N worker processes on this machine for the "
+        "sweep, and stop it at the end",
+    )
+    group.add_argument(
+        "--retries",
+        type=int,
+        default=3,
+        metavar="R",
+        help="how often a chunk lost with its worker (killed, preempted, out of memory) "
+        "runs again (default 3); an error of the computation is not retried",
+    )
+    add_removed_flags(p)
     p.add_argument(
         "--trace-points",
         nargs="+",
