@@ -280,3 +280,62 @@ def test_65536_point_summary_sweep_stays_under_2_gib(tmp_path):
     points, max_rss_kib = map(int, proc.stdout.split())
     assert points == 65536
     assert max_rss_kib < 2 * 1024 * 1024, max_rss_kib
+
+
+def calls_during(codes: dict, action):
+    """How often each function in ``codes`` ({label: function}) is entered during
+    ``action()`` (a profile hook counts entries, however the callers imported it)."""
+    counts = {label: 0 for label in codes}
+    by_code = {f.__code__: label for label, f in codes.items()}
+
+    def profile(frame, event, arg):
+        if event == "call" and frame.f_code in by_code:
+            counts[by_code[frame.f_code]] += 1
+
+    sys.setprofile(profile)
+    try:
+        out = action()
+    finally:
+        sys.setprofile(None)
+    return counts, out
+
+
+def test_the_sweep_into_a_directory_loads_and_parses_once_and_the_library_owns_it(tmp_path):
+    """`fpijax sweep` loads the config once, parses each axis once and checks resources
+    once; `fpijax.sweep(config, out=...)` writes the same directory, bitwise, and a second
+    call with resume=True finds it complete and computes nothing."""
+    from fpijax.batch import _evaluate, _grid
+    from fpijax.cli import main
+    from fpijax.config import _load, _resources
+
+    args = ["sweep", "sweeps/m2.yaml", "--set", "simulation.t_end=0.1", "--set",
+            "sweep.plant.m2={start: 0.5, stop: 2.0, num: 5}", "--out", str(tmp_path / "cli")]
+    codes = {"load_config": _load.load_config, "parse_axis": _grid.parse_axis,
+             "check_resources": _resources.check_resources,
+             "evaluate_points": _evaluate.evaluate_points}
+    counts, code = calls_during(codes, lambda: main(args))
+    assert code == 0
+    assert counts == {"load_config": 1, "parse_axis": 1, "check_resources": 1,
+                      "evaluate_points": 1}
+
+    config = load_config("sweeps/m2.yaml", {"simulation.t_end": 0.1, "sweep.plant.m2":
+                                            {"start": 0.5, "stop": 2.0, "num": 5}})
+    lib = tmp_path / "lib"
+    result = fpijax.sweep(config, out=lib)
+    with np.load(tmp_path / "cli" / "summary.npz") as a, np.load(lib / "summary.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for name in a.files:
+            assert np.array_equal(a[name], b[name], equal_nan=True), name
+            if name in result.summary:
+                assert np.array_equal(result.summary[name], b[name], equal_nan=True), name
+    assert not (lib / "chunks").exists()
+    counts, again = calls_during(codes, lambda: fpijax.sweep(config, out=lib, resume=True))
+    assert counts["evaluate_points"] == 0
+    assert np.array_equal(again.summary["sigma_d_max"], result.summary["sigma_d_max"],
+                          equal_nan=True)
+    with pytest.raises(Exception, match="already holds|holds") as refused:
+        fpijax.sweep(config, out=lib)  # neither resume nor force: refused, nothing removed
+    assert type(refused.value).__name__ == "ResultsError"
+    assert (lib / "summary.npz").exists()
+    with pytest.raises(ConfigError, match="resume and force go with out"):
+        fpijax.sweep(config, resume=True)

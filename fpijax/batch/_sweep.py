@@ -77,11 +77,33 @@ def sweep(
     """
     checks.config_source(config)
     checks.check_xla_flags()  # XLA would end the process on a flag it rejects
+    check_sweep_arguments(batch_size=batch_size, progress=progress, devices=devices,
+                          store=store, client=client, retries=retries)
     cfg = load_config(config, normalize_overrides(overrides))
     grid = parse_grid(cfg)
     check_resources(cfg, points=grid.size, traces=False)
     return sweep_grid(cfg, grid, batch_size=batch_size, progress=progress, devices=devices,
                       store=store, client=client, retries=retries)
+
+
+def check_sweep_arguments(*, batch_size=DEFAULT_BATCH, progress=False, devices=None,
+                          store=None, client=None, retries=3) -> None:
+    """Refuse a bad argument of :func:`sweep` (issue 19): a ConfigError naming it, before
+    anything is read or runs."""
+    checks.positive_int(batch_size, "batch_size")
+    checks.flag(progress, "progress")
+    checks.devices(devices)
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ConfigError(f"retries: got {retries!r}; allowed: an integer >= 0")
+    if store is not None and not all(hasattr(store, m) for m in ("begin", "load", "save")):
+        raise ConfigError(
+            f"store: got {type(store).__name__}; allowed: a fpijax.io._resume.ChunkStore "
+            "or None"
+        )
+    if client is not None and not hasattr(client, "submit"):
+        raise ConfigError(
+            f"client: got {type(client).__name__}; allowed: a distributed.Client or None"
+        )
 
 
 def sweep_grid(
@@ -109,21 +131,8 @@ def sweep_grid(
     The :class:`~fpijax.SweepResult`.
     """
     start = time.perf_counter()
-    # Argument checks (issue 19): a ConfigError naming the argument, before anything runs.
-    checks.positive_int(batch_size, "batch_size")
-    checks.flag(progress, "progress")
-    checks.devices(devices)
-    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
-        raise ConfigError(f"retries: got {retries!r}; allowed: an integer >= 0")
-    if store is not None and not all(hasattr(store, m) for m in ("begin", "load", "save")):
-        raise ConfigError(
-            f"store: got {type(store).__name__}; allowed: a fpijax.io._resume.ChunkStore "
-            "or None"
-        )
-    if client is not None and not hasattr(client, "submit"):
-        raise ConfigError(
-            f"client: got {type(client).__name__}; allowed: a distributed.Client or None"
-        )
+    check_sweep_arguments(batch_size=batch_size, progress=progress, devices=devices,
+                          store=store, client=client, retries=retries)
     flat = grid.flat_values()
     values = {k: np.asarray(v, dtype=float) for k, v in flat.items()}
     # The base config's own floor (model = plant at every unswept key) rides along too.

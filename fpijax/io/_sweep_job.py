@@ -17,7 +17,7 @@ from fpijax._errors import ConfigError, DirectoryWarning
 from fpijax._sweep_result import SweepResult
 from fpijax.batch._dask import cluster_client
 from fpijax.batch._grid import Grid, parse_grid
-from fpijax.batch._sweep import DEFAULT_BATCH, sweep_grid
+from fpijax.batch._sweep import DEFAULT_BATCH, check_sweep_arguments, sweep_grid
 from fpijax.config import _arguments as checks
 from fpijax.config._config import Config
 from fpijax.config._load import load_config, normalize_overrides
@@ -27,6 +27,7 @@ from fpijax.io._directories import SWEEP_FILES, adopt_sweep, is_empty, prepare_d
 from fpijax.io._listing import LISTING
 from fpijax.io._results import load_sweep, save_sweep
 from fpijax.io._resume import ChunkStore
+from fpijax.io._targets import checked_path
 
 
 class SweepJob:
@@ -195,6 +196,14 @@ def sweep(
     """
     checks.config_source(config)
     checks.check_xla_flags()  # XLA would end the process on a flag it rejects
+    check_sweep_arguments(batch_size=batch_size, progress=progress, devices=devices,
+                          store=store, client=client, retries=retries)
+    checks.flag(resume, "resume")
+    checks.flag(force, "force")
+    if workers is not None:
+        checks.positive_int(workers, "workers")
+    if out is not None:
+        out = checked_path(out, "out")
     cfg = load_config(config, normalize_overrides(overrides))
     grid = parse_grid(cfg)
     if out is None:
