@@ -134,9 +134,5 @@ class DistributedError(RuntimeError):
     The chunks returned before are saved (``--resume`` continues)."""
 
 
-class PreflightError(ConfigError):
-    """The processes of one sweep were not started alike (see :func:`preflight`): exit 2."""
-
-
 class PrecisionWarning(UserWarning):
     """fpijax switched on ``jax_enable_x64`` for the process (the caller had not)."""

@@ -161,11 +161,13 @@ class Cluster:
             time.sleep(0.2)
         self.address = json.loads(self.file.read_text())["address"]
 
-    def add_worker(self, env=None):
+    def add_worker(self, env=None, slow=False):
+        """Start a `dask worker` (``slow``: each chunk waits 2 s first, tests/slow_tasks.py)."""
+        preload = ["--preload", str(REPO / "tests" / "slow_tasks.py")] if slow else []
         proc = subprocess.Popen(
             [sys.executable, "-m", "dask", "worker", "--scheduler-file", str(self.file),
              "--nthreads", "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1",
-             "--name", f"w{self.n}"],
+             "--name", f"w{self.n}", *preload],
             env={**os.environ, **(env or {})}, cwd=self.tmp,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         self.n += 1
@@ -183,6 +185,14 @@ class Cluster:
             if proc.poll() is None:
                 proc.kill()
             proc.wait(timeout=30)
+
+
+def addresses(c: Cluster) -> set[str]:
+    """The addresses of the workers the scheduler knows now."""
+    from distributed import Client
+
+    with Client(c.address, timeout=30) as client:
+        return set(client.scheduler_info()["workers"])
 
 
 @pytest.fixture
@@ -233,15 +243,20 @@ def test_scheduler_and_workers_as_separate_commands_one_with_two_devices(tmp_pat
 def test_a_killed_worker_loses_only_its_task_and_a_new_worker_takes_tasks(tmp_path, cluster,
                                                                          reference):
     c = cluster()
-    c.add_worker()
-    c.add_worker()
+    c.add_worker(slow=True)
+    c.add_worker(slow=True)
     c.wait_for_workers(2)
     out = tmp_path / "out"
     driver = start_cli([*LONG, "--scheduler", c.address, "--out", str(out)])
     try:
         wait_for_chunks(out, 2, driver)
+        first = addresses(c)
         c.workers[0].send_signal(signal.SIGKILL)
-        c.add_worker()  # joins mid-sweep
+        c.add_worker(slow=True)  # joins mid-sweep
+        c.wait_for_workers(2)
+        # Then the other first worker goes too: what is left can only finish on the
+        # newcomer (each chunk takes 2 s there, so plenty is left).
+        c.workers[1].send_signal(signal.SIGKILL)
         _, err = driver.communicate(timeout=BOUND)
     finally:
         if driver.poll() is None:
@@ -249,7 +264,7 @@ def test_a_killed_worker_loses_only_its_task_and_a_new_worker_takes_tasks(tmp_pa
     assert driver.returncode == 0, err
     assert_bitwise(summary(out), reference_of(reference, "long"))
     workers = {p["worker"] for p in json.loads((out / "manifest.json").read_text())["processes"]}
-    assert len(workers) == 3  # the killed one's chunks before, the others', the newcomer's
+    assert len(workers) >= 2 and any(w not in first for w in workers)  # the newcomer's
 
 
 @pytest.mark.slow
@@ -259,7 +274,7 @@ def test_a_killed_scheduler_stops_the_driver_and_resume_finishes_on_a_new_cluste
     from fpijax.batch._dask import SCHEDULER_GRACE
 
     c = cluster()
-    c.add_worker()
+    c.add_worker(slow=True)
     c.wait_for_workers(1)
     out = tmp_path / "out"
     driver = start_cli([*LONG, "--scheduler", c.address, "--out", str(out)])
@@ -395,3 +410,36 @@ def test_sigterm_and_sigint_leave_the_directory_resumable_and_stop_the_cluster(t
     assert done.returncode == 0, done.stderr
     assert re.search(r"resumed \d+ of \d+ chunks", done.stdout)
     assert_bitwise(summary(out), reference_of(reference, "long"))
+
+
+@pytest.mark.slow
+def test_a_chunk_whose_computation_fails_stops_the_sweep_naming_its_points_untried_again():
+    """An exception of the computation is deterministic: raised once (no retry), naming the
+    chunk's grid points; the chunks that returned before were handed to the driver."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    from fpijax._errors import DistributedError
+    from fpijax._params import from_config
+    from fpijax.batch._dask import run_on_cluster
+    from fpijax.batch._evaluate import batch_params
+    from fpijax.config._load import load_config
+
+    base, static = from_config(load_config({"simulation": {"t_end": 0.05}}))
+    axes = batch_params(base, {"plant.m2": np.ones(1)}, 1)[1]
+    # A key the parameters lack: every worker raises the same KeyError on this chunk.
+    varying = {"plant.no_such_key": np.ones(8)}
+    saved = []
+    with LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1",
+                      dashboard_address=None, silence_logs=logging.ERROR) as c, \
+            Client(c) as client:
+        with pytest.raises(DistributedError) as failed:
+            run_on_cluster(client, (base, static, axes, 4, None), varying, [(4, 8)],
+                           lambda r, part: saved.append(r), retries=3,
+                           point_rows=np.arange(8))
+        tries = [k for k in client.run_on_scheduler(
+            lambda dask_scheduler: list(dask_scheduler.tasks))]
+    said = str(failed.value)
+    assert "grid points [4, 5, 6, 7]" in said and "failed" in said and "every try" not in said
+    assert saved == [] and len(tries) <= 1  # submitted once, not resubmitted

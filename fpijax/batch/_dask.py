@@ -264,6 +264,7 @@ def run_on_cluster(
 
     if not pending:
         return []
+    lost_errors = _lost_errors()
     payload = cloudpickle.dumps(spec)
     token = hashlib.sha256(payload).hexdigest()[:16]
     static, devices = spec[1], spec[4]
@@ -297,26 +298,29 @@ def run_on_cluster(
             lost_since = None
             for fut in done:
                 r = futures.pop(fut)
-                if fut.status == "finished":
-                    part, record = fut.result()
+                try:
+                    status = fut.status
+                    outcome = fut.result() if status == "finished" else None
+                    exc = fut.exception() if status == "error" else None
+                except lost_errors as lost:
+                    # the scheduler went away between the task's end and its result
+                    raise DistributedError(_lost_scheduler(client, len(futures) + 1)) from lost
+                if status == "finished":
+                    part, record = outcome
                     finished(r, part)
-                    w = workers.setdefault(record["worker"], {
-                        "worker": record["worker"], "chunks": 0, "compile_seconds": 0.0,
-                        "run_seconds": 0.0, "compile_cache_hit": False,
-                        "devices": record["devices"]})
-                    w["chunks"] += 1
-                    w["compile_seconds"] += record["compile_seconds"]
-                    w["run_seconds"] += record["run_seconds"]
-                    w["compile_cache_hit"] |= record["compile_cache_hit"]
-                elif fut.status == "cancelled":
+                    _add_record(workers, record)
+                elif status != "error":  # cancelled: the scheduler forgot it
                     raise DistributedError(_lost_scheduler(client, len(futures) + 1))
-                else:
-                    exc = fut.exception()
-                    if isinstance(exc, KilledWorker) and tries[r] <= retries:
+                elif isinstance(exc, KilledWorker) and tries[r] <= retries:
+                    try:
                         futures[submit(r)] = r
-                        continue
-                    if isinstance(exc, DistributedError):
-                        raise DistributedError(str(exc)) from None
+                    except lost_errors as lost:
+                        raise DistributedError(_lost_scheduler(client, len(futures))) from lost
+                elif isinstance(exc, DistributedError):
+                    raise DistributedError(str(exc)) from None
+                elif isinstance(exc, lost_errors):
+                    raise DistributedError(_lost_scheduler(client, len(futures) + 1)) from None
+                else:
                     why = (f"lost with its worker on every try ({tries[r]})"
                            if isinstance(exc, KilledWorker) else "failed")
                     raise DistributedError(
@@ -332,11 +336,36 @@ def run_on_cluster(
     return list(workers.values())
 
 
+def _add_record(workers: dict, record: dict) -> None:
+    """Add one chunk's record to its worker's (address → totals)."""
+    w = workers.setdefault(record["worker"], {
+        "worker": record["worker"], "chunks": 0, "compile_seconds": 0.0, "run_seconds": 0.0,
+        "compile_cache_hit": False, "devices": record["devices"]})
+    w["chunks"] += 1
+    w["compile_seconds"] += record["compile_seconds"]
+    w["run_seconds"] += record["run_seconds"]
+    w["compile_cache_hit"] |= record["compile_cache_hit"]
+
+
+def _lost_errors() -> tuple:
+    """What a future raises when its scheduler is gone: connection errors, cancellation."""
+    import asyncio
+    import concurrent.futures
+
+    from distributed.comm import CommClosedError
+
+    return (OSError, TimeoutError, CommClosedError, asyncio.CancelledError,
+            concurrent.futures.CancelledError)
+
+
 def _lost_scheduler(client, left: int) -> str:
+    try:
+        where = f" at {client.scheduler.address}"
+    except Exception:  # a closed client may have no scheduler left to name
+        where = ""
     return (
-        f"lost the Dask scheduler ({getattr(client, 'scheduler', None) and client.scheduler.address}) "
-        f"with {left} chunk(s) not returned; the finished chunks are saved: start a "
-        "cluster again and continue with --resume"
+        f"lost the Dask scheduler{where} with {left} chunk(s) not returned; the finished "
+        "chunks are saved: start a cluster again and continue with --resume"
     )
 
 
@@ -380,7 +409,10 @@ def cluster_client(scheduler: str | None = None, workers: int | None = None,
         try:
             yield client, True
         finally:
-            client.close(timeout=CLOSE_TIMEOUT)
+            try:
+                client.close(timeout=CLOSE_TIMEOUT)
+            except Exception:  # a scheduler that is gone cannot be told goodbye
+                pass
         return
     import logging
 

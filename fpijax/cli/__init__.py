@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
 
     **Returns:**
 
-    The exit code: 0 done, 1 a multi-process failure, 2 a refusal or a write error,
+    The exit code: 0 done, 1 a Dask cluster that could not go on, 2 a refusal or a write error,
     130 interrupted (SIGINT), 143 terminated (SIGTERM). The result directory is released
     whatever happens, marked complete only on 0.
     """

@@ -1,0 +1,17 @@
+"""A `dask worker --preload` module for the failure tests: each chunk waits 2 s before it
+computes, so that a sweep of a few dozen chunks is still running when the test kills or adds
+a process (whatever the machine's speed). The bits are unchanged."""
+
+import time
+
+from fpijax.batch import _chunk_runner
+
+_CALL = _chunk_runner.ChunkRunner.__call__
+
+
+def _slow_call(self, varying):
+    time.sleep(2.0)
+    return _CALL(self, varying)
+
+
+_chunk_runner.ChunkRunner.__call__ = _slow_call
