@@ -6,12 +6,14 @@ import time
 
 from fpijax.batch import _chunk_runner
 
-_CALL = _chunk_runner.ChunkRunner.__call__
+# Dask executes a preload file twice (import, then reload into the same namespace): patch
+# once, or the second patch would call itself.
+if not getattr(_chunk_runner.ChunkRunner, "slowed_for_tests", False):
+    _call = _chunk_runner.ChunkRunner.__call__
 
+    def _slow_call(self, varying, _call=_call):
+        time.sleep(2.0)
+        return _call(self, varying)
 
-def _slow_call(self, varying):
-    time.sleep(2.0)
-    return _CALL(self, varying)
-
-
-_chunk_runner.ChunkRunner.__call__ = _slow_call
+    _chunk_runner.ChunkRunner.__call__ = _slow_call
+    _chunk_runner.ChunkRunner.slowed_for_tests = True
