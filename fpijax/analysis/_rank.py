@@ -607,7 +607,7 @@ def read_rank(path: str | Path) -> RankResult:
 
 
 def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: bool = False,
-         identifiability: bool = False,
+         identifiability: bool = False, client=None,
          **overrides) -> RankResult:
     """Rank the config's plant parameters by how much a model error in each matters.
 
@@ -626,6 +626,8 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: b
       holds ``plain_seconds`` and ``wall_seconds``).
     - `identifiability`: also say, per row, whether the exact-model experiment can learn the
       parameter (sd, worst partner γ, learnable, one sentence: :func:`fpijax.identifiability`).
+    - `client`: a ``distributed.Client``: the closed loops run as tasks on its cluster
+      (``fpijax[dask]``), bitwise as in this process; None runs them here.
     - `**overrides`: dotted keys as ``section__key=value``, as in :func:`fpijax.run`.
 
     **Returns:**
@@ -640,10 +642,10 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: b
     start = time.perf_counter()
     cfg = load_config(config, normalize_overrides(overrides))
     forms = _form_names(cfg, forms)
-    rows, info = _measure_rows(cfg, forms, batch_size)
+    rows, info = _measure_rows(cfg, forms, batch_size, client)
     info["plain_seconds"] = time.perf_counter() - start
     if convergence:
-        _converge(rows, info, cfg, forms, batch_size)
+        _converge(rows, info, cfg, forms, batch_size, client)
     _mark_borderline(rows, info["read_on"] == "sigma_d_ratio")
     order = {b: i for i, b in enumerate(BANDS)}
     rows.sort(key=lambda r: (order[r.band], -r.score if np.isfinite(r.score) else np.inf))
@@ -659,7 +661,8 @@ def rank(config=None, *, batch_size: int | None = None, forms=(), convergence: b
     return result
 
 
-def _measure_rows(cfg: Config, forms: list, batch_size: int) -> tuple[list[RankRow], dict]:
+def _measure_rows(cfg: Config, forms: list, batch_size: int,
+                  client=None) -> tuple[list[RankRow], dict]:
     """Every parameter's steps and every form at the config's dt, in one batched call (and a
     pair per form): the rows in declaration order, then the forms, unsorted; and ``info``."""
     from fpijax.batch._sweep import evaluate_with_floors, model_value
@@ -690,6 +693,7 @@ def _measure_rows(cfg: Config, forms: list, batch_size: int) -> tuple[list[RankR
         batch_size,
         extra_floor={"controller.adaptive": np.array([1.0])},
         progress=False,
+        client=client,
     )
     floor_rel = float(base_floor["mismatch_rel"])
     by_ratio = not np.isfinite(floor_rel)  # the nominal demands no response: the ratio
@@ -752,7 +756,8 @@ def _parameter_row(plant, name: str, floor: dict, values: dict, where: dict, sum
     )
 
 
-def _converge(rows: list[RankRow], info: dict, cfg: Config, forms: list, batch_size: int):
+def _converge(rows: list[RankRow], info: dict, cfg: Config, forms: list, batch_size: int,
+              client=None):
     """Measure every row again at dt/2, attach each row's :class:`Convergence` and read its
     band on E∞ (not where the band rests on the ratio, which has no limit in dt)."""
     t0 = time.perf_counter()
@@ -760,7 +765,7 @@ def _converge(rows: list[RankRow], info: dict, cfg: Config, forms: list, batch_s
     # controller.start counts cycles: twice as many keep the adaptation's start time.
     half_cfg = load_config(cfg, {"simulation.dt": dt,
                                  "controller.start": 2 * int(cfg.controller.start)})
-    half_rows, half_info = _measure_rows(half_cfg, forms, batch_size)
+    half_rows, half_info = _measure_rows(half_cfg, forms, batch_size, client)
     by_ratio = info["read_on"] == "sigma_d_ratio"
     for row, half in zip(rows, half_rows):
         full = dict.fromkeys(STEPS, float("nan")) if by_ratio else row.elasticity
