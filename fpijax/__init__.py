@@ -37,7 +37,6 @@ from fpijax._errors import DistributedError as DistributedError
 from fpijax._errors import FiguresWarning as FiguresWarning
 from fpijax._errors import LinkError as LinkError
 from fpijax._errors import PrecisionWarning as PrecisionWarning
-from fpijax._errors import PreflightError as PreflightError
 from fpijax._errors import ResultsError as ResultsError
 from fpijax._errors import YamlError as YamlError
 from fpijax._kinematic import Kinematic as Kinematic
