@@ -29,6 +29,7 @@ from fpijax._nominal import Nominal as Nominal
 from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant
+from fpijax._registry import RedeclarationWarning as RedeclarationWarning
 from fpijax._run_result import RunResult as RunResult
 from fpijax._simulate import simulate as simulate
 from fpijax._sweep_result import SweepResult as SweepResult

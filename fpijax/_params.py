@@ -13,6 +13,8 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from fpijax._content import check_unchanged
+
 
 class ControllerParams(NamedTuple):
     """The controller's arrays: the shared keys and the selected declarations' own values."""
@@ -78,6 +80,9 @@ def from_config(config, closed_form: bool = True) -> tuple[RunParams, Static]:
     hashable settings.
     """
     plant_type, kind = config.plant_type, config.nominal_kind
+    # A global a declaration reads, assigned since this process ran it: JAX's traced programs
+    # hold the old value, so they are dropped (fpijax/_content.py).
+    check_unchanged((plant_type, config.model_type, kind, config.law, config.kinematic))
     m, r = plant_type.inputs, plant_type.order
     names = plant_type.params
     plant = plant_type.param_type(*(_f(config.plant[k]) for k in names))

@@ -4,16 +4,39 @@ A :class:`Registry` holds the declarations of one kind (plants, adaptive laws, k
 designs, nominals: each plug-in package holds one) from three sources: the ones fpijax ships
 (imported on first use), the ones registered in this process (passed as objects or through
 ``fpijax.register``), and the ones installed packages declare under an entry-point group.
-Whichever source names it first, a name is bound to one object: registering a different
-object under a taken name is refused, in whatever order the two arrive, unless the caller
-asks to replace it. This module imports no JAX.
+
+Declarations are values (fpijax/_content.py): one with the content of the declaration its
+name means is that declaration, and registering it returns the one already there, so a
+notebook cell that declares a plant re-runs. One with other content replaces it in this
+process, with one :class:`RedeclarationWarning` naming it; a name fpijax ships is replaced
+only on request (``replace=True``). This module imports no JAX.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+import warnings
 from collections.abc import Callable
+
+from fpijax._content import content_hash
+
+
+class RedeclarationWarning(UserWarning):
+    """A declaration with other content took a name that meant another one in this process
+    (a notebook cell edited and run again, a plug-in file edited): the new one is used from
+    now on, and nothing compiled or cached for the old one is reused for it."""
+
+
+_PACKAGE = os.path.dirname(os.path.realpath(__file__)) + os.sep
+
+
+def _user_stacklevel() -> int:
+    """The ``stacklevel`` of the first frame outside fpijax, seen from the warning's caller."""
+    frame, level = sys._getframe(2), 2
+    while frame is not None and os.path.realpath(frame.f_code.co_filename).startswith(_PACKAGE):
+        frame, level = frame.f_back, level + 1
+    return level
 
 _SCANNED: tuple = (None, None)  # (what sys.path looked like, its entry points)
 
@@ -135,31 +158,48 @@ class Registry:
         **Arguments:**
 
         - `obj`: the declaration (of ``cls``).
-        - `replace`: let ``obj`` win over a different declaration of its name, in this
-            process.
+        - `replace`: let ``obj`` replace the declaration fpijax ships under its name, in
+            this process.
 
         **Returns:**
 
-        ``obj``.
+        The declaration the name now means: the one already there where it has ``obj``'s
+        content (fpijax/_content.py), else ``obj``.
 
         **Raises:**
 
         - `TypeError` for an object of another class.
-        - `ValueError` where the name already means a different object (shipped, installed
-            or registered, whichever came first), unless ``replace``.
+        - `ValueError` where the name is one fpijax ships, with other content, unless
+            ``replace``.
+
+        **Warns:**
+
+        - :class:`RedeclarationWarning` where ``obj`` replaces a declaration of its name
+            with other content (registered in this process, or installed).
         """
         if not isinstance(obj, self.cls):
             raise TypeError(
                 f"register expects a fpijax.{self.cls.__name__}, got {type(obj).__name__}"
             )
-        if not replace:
-            known, where = self._holder(obj.name)
-            if known is not None and known is not obj:
-                raise ValueError(
-                    f"a {self.kind} named {obj.name!r} is already {where}, a different "
-                    f"declaration; give yours another name, or pass replace=True to "
-                    f"fpijax.register to use yours instead in this process"
-                )
+        known, where = self._holder(obj.name)
+        if known is obj:
+            return obj
+        if known is not None and content_hash(known) == content_hash(obj):
+            return known  # the same declaration, declared again (a cell run twice)
+        if known is not None and not replace and where == "shipped with fpijax":
+            raise ValueError(
+                f"a {self.kind} named {obj.name!r} is already shipped with fpijax, and yours has "
+                f"other content; give yours another name (name=...), or, to use yours "
+                f"instead in this process, call fpijax.register(your_{self.kind}, "
+                f"replace=True) before using it"
+            )
+        if known is not None and not replace:  # replace=True asked for it: nothing to say
+            warnings.warn(
+                f"{self.kind} {obj.name!r} redeclared with other content: this process uses "
+                f"the new declaration from now on (the old one was {where})",
+                RedeclarationWarning,
+                stacklevel=_user_stacklevel(),
+            )
         self._entries[obj.name] = (obj, "registered in this process")
         return obj
 
@@ -193,3 +233,49 @@ class Registry:
     def is_builtin(self, obj) -> bool:
         """Whether ``obj`` is fpijax's own declaration of its name (not a user's or a copy)."""
         return obj.name in self.builtin and obj is self._load_builtin(obj.name)
+
+    def origin(self, obj) -> dict:
+        """Where a declaration comes from, for a result's provenance.
+
+        **Arguments:**
+
+        - `obj`: a declaration of this kind.
+
+        **Returns:**
+
+        ``{"origin": "shipped"}``; ``{"origin": "entry point", "entry_point": "name =
+        module:attr", "distribution": ..., "version": ...}``; ``{"origin": "plug-in file",
+        "path": ...}`` for a declaration whose functions come from a file ``--plugin``
+        imported; else ``{"origin": "object"}`` (registered or passed in this process).
+        """
+        if self.is_builtin(obj):
+            return {"origin": "shipped"}
+        for ep in self._entry_points():
+            if ep.name == obj.name:
+                try:
+                    loaded = ep.load()
+                except Exception:  # an entry point that fails to load made nothing here
+                    continue
+                if loaded is obj:
+                    dist = getattr(ep, "dist", None)
+                    return {"origin": "entry point", "entry_point": f"{ep.name} = {ep.value}",
+                            "distribution": getattr(dist, "name", None),
+                            "version": getattr(dist, "version", None)}
+        path = PLUGIN_FILES.get(getattr(_first_function(obj), "__module__", None))
+        if path is not None:
+            return {"origin": "plug-in file", "path": path}
+        return {"origin": "object"}
+
+
+# module name → the file ``--plugin`` imported it from (fpijax/cli/_args.py fills it).
+PLUGIN_FILES: dict[str, str] = {}
+
+
+def _first_function(obj):
+    import dataclasses
+
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if callable(value) and hasattr(value, "__module__"):
+            return value
+    return None

@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import pytest
 from helpers import fake_distribution
@@ -128,16 +129,24 @@ def _refusal(plant) -> str:
     return str(info.value)
 
 
-def test_a_users_plant_named_like_an_installed_one_is_refused_whether_it_comes_first(
+def test_a_users_plant_named_like_an_installed_one_replaces_it_whether_it_comes_first(
     fresh_registry,
 ):
-    mine = dataclasses.replace(_installed(), doc="my own copy")
-    first = _refusal(mine)  # before the installed plant was ever asked for
+    mine = dataclasses.replace(_installed(), doc="my own copy")  # other content
+    with pytest.warns(fpijax.RedeclarationWarning, match="'ep_oscillator'") as first:
+        assert load_config({"plant": {"type": mine}}).plant_type is mine  # before it was loaded
     entry = "'ep_oscillator = ep_order_plants:OSCILLATOR'"
-    assert f"already installed by the entry point {entry}" in first
-    assert get_plant("ep_oscillator") is _installed()  # not replaced
-    second = _refusal(mine)  # after it was loaded
-    assert second == first
+    assert f"installed by the entry point {entry}" in str(first[0].message)
+    assert get_plant("ep_oscillator") is mine  # replaced in this process
+    fresh_registry._entries.clear()
+    assert get_plant("ep_oscillator") is _installed()  # after it was loaded: the same rule
+    with pytest.warns(fpijax.RedeclarationWarning, match="'ep_oscillator'"):
+        assert load_config({"plant": {"type": mine}}).plant_type is mine
+    # The same content under the name, another object: that declaration, silently.
+    same = dataclasses.replace(mine)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_config({"plant": {"type": same}}).plant_type is mine
 
 
 def test_a_users_plant_named_like_a_shipped_one_is_refused_whether_it_comes_first(
@@ -150,16 +159,18 @@ def test_a_users_plant_named_like_a_shipped_one_is_refused_whether_it_comes_firs
     assert _refusal(copy) == first
 
 
-def test_two_users_plants_of_one_name_are_refused_and_the_same_object_is_not(fresh_registry):
+def test_two_users_plants_of_one_name_the_second_replaces_the_first(fresh_registry):
     a = dataclasses.replace(_installed(), name="mine")
     b = dataclasses.replace(a, doc="another")
     assert load_config({"plant": {"type": a}}).plant_type is a
     assert load_config({"plant": {"type": a}}).plant_type is a  # the same object again
-    assert "already registered in this process" in _refusal(b)
-    with pytest.raises(ValueError, match="already registered"):
-        fpijax.register(b)
-    assert fpijax.register(b, replace=True) is b  # asked for: replaced in this process
+    with pytest.warns(fpijax.RedeclarationWarning, match="registered in this process"):
+        assert load_config({"plant": {"type": b}}).plant_type is b
     assert get_plant("mine") is b
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # asked for: replaced without a word
+        assert fpijax.register(a, replace=True) is a
+    assert get_plant("mine") is a
 
 
 def test_the_installed_plant_itself_may_be_passed(fresh_registry):
@@ -176,8 +187,11 @@ def test_one_rule_for_any_kind_of_declaration():
 
     shipped = {"rotation": Law("rotation")}
     laws = Registry("law", Law, ("rotation",), shipped.__getitem__)
+    other = dataclasses.make_dataclass("Law", [("name", str), ("x", float)], frozen=True,
+                                       eq=False, bases=(Law,))
     with pytest.raises(ValueError, match="a law named 'rotation' is already shipped"):
-        laws.register(Law("rotation"))
+        laws.register(other("rotation", 1.0))
+    assert laws.register(Law("rotation")) is shipped["rotation"]  # the same content
     assert laws.get("rotation") is shipped["rotation"]
     assert laws.register(shipped["rotation"]) is shipped["rotation"]
     with pytest.raises(TypeError, match="expects a fpijax.Law"):

@@ -125,15 +125,13 @@ def _scaled(name, scale):
                       params={"lam": rotation.LAW.params["lam"]}, uses=("D",))
 
 
-def test_a_redefined_law_is_refused_and_a_replaced_one_gives_its_own_numbers():
+def test_a_redefined_law_replaces_the_first_and_gives_its_own_numbers():
     base = {"plant": {"m2": 1.5}, "simulation": {"t_end": 0.3}}
     first, second = _scaled("scaled_rotation", 1.0), _scaled("scaled_rotation", 0.5)
     a = fpijax.run({**base, "controller": {"law": first}}).summary
-    with pytest.raises(fpijax.ConfigError, match="law named 'scaled_rotation' is already"):
+    assert fpijax.register(_scaled("scaled_rotation", 1.0)) is first  # same content
+    with pytest.warns(fpijax.RedeclarationWarning, match="'scaled_rotation'"):
         fpijax.run({**base, "controller": {"law": second}})
-    with pytest.raises(ValueError, match="already registered in this process"):
-        fpijax.register(second)
-    fpijax.register(second, replace=True)
     b = fpijax.run({**base, "controller": {"law": "scaled_rotation"}}).summary
     quarter = fpijax.run({**base, "controller": {"lam": 0.25}}).summary  # λ·0.5 = 0.25
     assert b["sigma_d_max"] != a["sigma_d_max"]  # never the first law's (stale) numbers

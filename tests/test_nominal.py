@@ -1,6 +1,7 @@
 """Nominal trajectories: exact derivatives against finite differences in time; the Nominal
 declaration, its registry and config keys; a nominal from a function of t and its C^r check."""
 
+import dataclasses
 import re
 
 import jax
@@ -168,14 +169,15 @@ def test_a_kink_after_t_end_is_not_refused():
     assert derivative_mismatch(nom, p, 3, 300.0) is None
 
 
-def test_a_different_nominal_under_a_taken_name_is_refused_whatever_the_order():
+def test_a_nominal_under_a_taken_name_is_the_same_by_content_and_replaced_otherwise():
     first = smooth_descent("t_taken")
     fpijax.register(first)
     assert fpijax.register(first) is first  # the same object again is fine
-    with pytest.raises(ValueError, match="already registered"):
-        fpijax.register(smooth_descent("t_taken"))
-    with pytest.raises(ConfigError, match="nominal.kind"):
-        load_config({"nominal": {"kind": smooth_descent("t_taken")}})
+    assert fpijax.register(smooth_descent("t_taken")) is first  # the same content: that one
+    other = dataclasses.replace(smooth_descent("t_taken"), doc="another descent")
+    with pytest.warns(fpijax.RedeclarationWarning, match="'t_taken'"):
+        assert load_config({"nominal": {"kind": other}}).nominal_kind is other
+    assert fpijax.register(other) is other
     with pytest.raises(ValueError, match="shipped"):
         fpijax.register(smooth_descent("sine"))  # a shipped name
 

@@ -152,7 +152,7 @@ def entry_key(args, static, axes) -> Key | None:
         **build_inputs(),
         "versions": digest(jax.__version__, jaxlib.__version__, numpy.__version__, sys.version),
         "static": digest(repr(static._replace(**{k: d.name for k, d in decls.items()})),
-                         repr(axes)),
+                         repr(axes), *declaration_contents(static)),
         # A single-device program: the binary loads on any device of this kind.
         "signature": digest(
             repr(sorted({(d.platform, d.device_kind) for x in leaves for d in x.devices()})),
@@ -163,6 +163,22 @@ def entry_key(args, static, axes) -> Key | None:
     key = Key(digest(FORMAT, *(f"{k}={v}" for k, v in sorted(inputs.items()))))
     key.inputs = inputs
     return key
+
+
+def declaration_contents(static) -> tuple[str, ...]:
+    """The content hash (fpijax/_content.py) of every declaration of a Static-like tuple.
+
+    **Arguments:**
+
+    - ``static``: a NamedTuple.
+
+    **Returns:**
+
+    ``"field=hash"`` strings, in field order.
+    """
+    from fpijax._content import content_hash
+
+    return tuple(f"{k}={content_hash(d)}" for k, d in declarations(static).items())
 
 
 def declarations(static) -> dict:

@@ -28,13 +28,17 @@ def register(decl, *, replace: bool = False):
     - `decl`: a :class:`~fpijax.Plant` (``plant.type``), :class:`~fpijax.Law`
       (``controller.law``), :class:`~fpijax.Kinematic` (``controller.kinematic``) or
       :class:`~fpijax.Nominal` (``nominal.kind``).
-    - `replace`: use ``decl`` instead of what its name means now, in this process.
+    - `replace`: use ``decl`` instead of the declaration fpijax ships under its name, in
+      this process.
 
     **Returns:**
 
-    ``decl``. A name means one declaration: a name already shipped, installed (entry
-    point) or registered with a different object is refused (ValueError) whichever came
-    first, unless ``replace``.
+    The declaration its name now means. A declaration is its content (its functions' code,
+    the globals and closure values they read, its defaults and Params): one with the content
+    of the declaration already under its name is that one, and that one is returned (a
+    notebook cell re-runs). One with other content replaces it in this process, with one
+    :class:`~fpijax.RedeclarationWarning`; a name fpijax ships is refused (ValueError)
+    unless ``replace``.
     """
     return _registry_of(decl)[0](decl, replace=replace)
 
