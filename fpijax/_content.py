@@ -11,9 +11,11 @@ declaration's functions, plus its plain fields (name, states, defaults, units, e
   arguments, its closure's values, and every module global its code reads, each taken the
   same way: a helper function by value, a constant by value, a module by its name;
 - functions, classes and objects of libraries (the standard library, installed packages
-  other than the declaration's own, fpijax, JAX, NumPy) by reference: their module and
-  qualified name, so that fpijax's or JAX's own code is the fpijax and JAX version, not a
-  walk through them; a declaration's own package is always taken by value, installed or not.
+  other than the declaration's own, fpijax, JAX, NumPy) by reference where they are
+  importable: their module and qualified name, so that fpijax's or JAX's own code is the
+  fpijax and JAX version, not a walk through them (a shipped declaration's content is its
+  fields and the names of its functions); a declaration's own package is always taken by
+  value, installed or not.
 
 Left out on purpose: file names and line numbers (moving a plug-in file or adding a line
 above a function leaves its content as it was) and docstrings of functions.
@@ -27,6 +29,7 @@ value into the programs this process already compiled, so :func:`check_unchanged
 from __future__ import annotations
 
 import dataclasses
+import dis
 import functools
 import hashlib
 import struct
@@ -220,14 +223,19 @@ def _has_doc(code: types.CodeType) -> bool:
     return code.co_name not in ("<module>", "<lambda>") and not code.co_name.startswith("<")
 
 
-def _global_names(code: types.CodeType) -> set[str]:
-    """The global names a code object and its nested code objects may read (as cloudpickle's
-    ``_extract_code_globals``)."""
-    names = set(code.co_names)
+_GLOBAL_OPS = frozenset(("LOAD_GLOBAL", "STORE_GLOBAL", "DELETE_GLOBAL", "LOAD_NAME"))
+
+
+@functools.lru_cache(maxsize=4096)
+def _global_names(code: types.CodeType) -> frozenset[str]:
+    """The global names a code object and its nested code objects read, from the bytecode
+    (as cloudpickle's ``_extract_code_globals``): not an attribute name (``p.m``) that a
+    global happens to share."""
+    names = {i.argval for i in dis.get_instructions(code) if i.opname in _GLOBAL_OPS}
     for const in code.co_consts:
         if isinstance(const, types.CodeType):
             names |= _global_names(const)
-    return names
+    return frozenset(names)
 
 
 def _own_packages(decl) -> frozenset:
@@ -236,7 +244,7 @@ def _own_packages(decl) -> frozenset:
     for value in _fields(decl).values():
         for fn in value if isinstance(value, tuple) else (value,):
             module = getattr(fn, "__module__", None)
-            if callable(fn) and module:
+            if callable(fn) and module and _top(module) not in _LIBRARIES:
                 tops.add(_top(module))
     return frozenset(tops)
 

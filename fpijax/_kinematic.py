@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from fpijax._law import check_declaration, type_name
+from fpijax._pickling import reduce_declaration, values_of
 from fpijax._plant import Param
 
 
@@ -77,9 +78,14 @@ class Kinematic:
             self, "params", check_declaration("kinematic", self.name, self.params, self.uses)
         )
         fields = [(k, object) for k in (*self.params, *self.uses)]
-        object.__setattr__(self, "param_type", NamedTuple(type_name(self.name, "KinP"), fields))
+        param_type = NamedTuple(type_name(self.name, "KinP"), fields)
+        object.__setattr__(self, "param_type", values_of(param_type, self, "param_type"))
         own = [(k, object) for k in self.params]
-        object.__setattr__(self, "values_type", NamedTuple(type_name(self.name, "KinValues"), own))
+        values = NamedTuple(type_name(self.name, "KinValues"), own)
+        object.__setattr__(self, "values_type", values_of(values, self, "values_type"))
+
+    def __reduce__(self):  # shipped: by reference; else by value (fpijax/_pickling.py)
+        return reduce_declaration(self)
 
     def __repr__(self) -> str:
         return f"Kinematic({self.name!r})"

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import NamedTuple
 
+from fpijax._pickling import reduce_declaration, values_of
 from fpijax._plant import Param
 
 # Shared controller keys a law or kinematic design may read (``uses``), by the field of
@@ -150,9 +151,14 @@ class Law:
             self, "params", check_declaration("law", self.name, self.params, self.uses)
         )
         fields = [(k, object) for k in (*self.params, *self.uses)]
-        object.__setattr__(self, "param_type", NamedTuple(type_name(self.name, "LawP"), fields))
+        param_type = NamedTuple(type_name(self.name, "LawP"), fields)
+        object.__setattr__(self, "param_type", values_of(param_type, self, "param_type"))
         own = [(k, object) for k in self.params]
-        object.__setattr__(self, "values_type", NamedTuple(type_name(self.name, "LawValues"), own))
+        values = NamedTuple(type_name(self.name, "LawValues"), own)
+        object.__setattr__(self, "values_type", values_of(values, self, "values_type"))
+
+    def __reduce__(self):  # shipped: by reference; else by value (fpijax/_pickling.py)
+        return reduce_declaration(self)
 
     def __repr__(self) -> str:
         return f"Law({self.name!r})"

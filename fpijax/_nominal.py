@@ -27,6 +27,7 @@ from types import MappingProxyType
 from typing import Any, NamedTuple
 
 from fpijax._jnp import jnp
+from fpijax._pickling import reduce_declaration, values_of
 from fpijax._plant import Param
 from fpijax._registry import is_shipped_object
 
@@ -122,7 +123,11 @@ class Nominal:
         object.__setattr__(self, "required", tuple(self.required))
         fields = [(key, Any) for key in self.params]
         camel = "".join(s.capitalize() for s in self.name.replace("-", "_").split("_"))
-        object.__setattr__(self, "param_type", NamedTuple(f"{camel or 'Nominal'}Params", fields))
+        param_type = NamedTuple(f"{camel or 'Nominal'}Params", fields)
+        object.__setattr__(self, "param_type", values_of(param_type, self, "param_type"))
+
+    def __reduce__(self):  # shipped: by reference; else by value (fpijax/_pickling.py)
+        return reduce_declaration(self)
 
     def __repr__(self) -> str:
         # The on-disk executable cache digests Static's repr: a user's declaration names its

@@ -21,8 +21,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from dataclasses import fields as fields_of
 from types import MappingProxyType
 from typing import Any, NamedTuple
+
+from fpijax._pickling import reduce_declaration, values_of
 
 
 @dataclass(frozen=True)
@@ -177,7 +180,7 @@ class Plant:
             raise ValueError(f"plant {self.name!r}: trace names {clash} clash with states")
         fields = [(name, Any) for name in self.params]
         param_type = NamedTuple(f"{_camel(self.name)}Params", fields)
-        object.__setattr__(self, "param_type", param_type)
+        object.__setattr__(self, "param_type", values_of(param_type, self, "param_type"))
         object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
         if self.initial_state is None:
             if len(self.states) != self.order * self.inputs:
@@ -186,6 +189,14 @@ class Plant:
                     "to be the outputs and their first r − 1 derivatives)"
                 )
             object.__setattr__(self, "initial_state", _default_initial(self))
+
+    def __reduce__(self):
+        # Shipped: by reference; else by value (fpijax/_pickling.py). The default
+        # initial_state closes over the plant itself, so it travels as None and is made again.
+        fields = {f.name: getattr(self, f.name) for f in fields_of(self)}
+        if getattr(self.initial_state, "__qualname__", "") == "_default_initial.<locals>.initial":
+            fields["initial_state"] = None
+        return reduce_declaration(self, fields)
 
     def __repr__(self) -> str:
         return f"Plant({self.name!r}, m={self.inputs}, r={self.order})"

@@ -121,6 +121,7 @@ class Registry:
         self.kind, self.cls, self.builtin, self.group = kind, cls, builtin, group
         self._load_builtin = load_builtin
         self._entries: dict[str, tuple[object, str]] = {}  # name → (object, where from)
+        REGISTRIES.setdefault(cls, self)  # how an unpickled declaration finds its kind's
 
     # -- the three sources ---------------------------------------------------------------
 
@@ -225,6 +226,10 @@ class Registry:
         self._entries.setdefault(name, (known, where))  # load once: later, a dict lookup
         return known
 
+    def registered(self, name: str):
+        """The declaration ``name`` means in this process without loading anything, or None."""
+        return self._entries.get(name, (None, None))[0]
+
     def names(self) -> tuple[str, ...]:
         """Every selectable name: shipped, registered and installed, in that order."""
         eps = (ep.name for ep in self._entry_points())
@@ -266,6 +271,9 @@ class Registry:
             return {"origin": "plug-in file", "path": path}
         return {"origin": "object"}
 
+
+# The registry of each declaration class (the first made for it).
+REGISTRIES: dict[type, Registry] = {}
 
 # module name → the file ``--plugin`` imported it from (fpijax/cli/_args.py fills it).
 PLUGIN_FILES: dict[str, str] = {}

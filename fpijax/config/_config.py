@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -40,10 +41,14 @@ class Section(Mapping):
         return len(self._values)
 
     def __getattr__(self, name):
-        try:
-            return self._values[name]
-        except KeyError:
-            raise AttributeError(name) from None
+        # Only keys: ``_values`` itself, before __init__ set it (pickle, copy), is missing.
+        values = self.__dict__.get("_values")
+        if values is None or name not in values:
+            raise AttributeError(name)
+        return values[name]
+
+    def __reduce__(self):
+        return (Section, (self._values,))
 
     def __setattr__(self, name, value):
         raise AttributeError(
@@ -117,6 +122,12 @@ class Config:
         return spec.unit if spec is not None else ""
 
 
+    def __reduce__(self):
+        """Pickled with the declarations it names that fpijax does not ship (by value where
+        they are not importable), so another process reads it as this one does."""
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return (_rebuild, (fields, _user_declarations(self)))
+
     def to_dict(self) -> dict:
         """Every key with its value: what ``config.yaml`` holds."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}
@@ -126,6 +137,30 @@ class Config:
             if getattr(self, section) is not None:
                 out[section] = plain(getattr(self, section))
         return out
+
+
+def _user_declarations(config) -> tuple:
+    from fpijax.config._register import is_builtin
+
+    decls = []
+    for name in ("plant_type", "model_type", "nominal_kind", "law", "kinematic"):
+        try:
+            decl = getattr(config, name)
+        except (KeyError, ConfigError):  # a name no longer known here: it travels as a name
+            continue
+        if not is_builtin(decl) and decl not in decls:
+            decls.append(decl)
+    return tuple(decls)
+
+
+def _rebuild(fields: dict, declarations: tuple) -> Config:
+    """A pickled Config: its declarations registered first (the same content is the one
+    already there, fpijax/_registry.py)."""
+    from fpijax.config._register import register
+
+    for decl in declarations:
+        register(decl)
+    return Config(**fields)
 
 
 def plain(obj, depth: int = 0):

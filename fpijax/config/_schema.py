@@ -83,9 +83,18 @@ class Span:
         return None if self.ok(x) else self.allowed
 
 
+@dataclass(frozen=True)
+class _Choice:
+    """One of a few allowed strings, as a Check (a class, not a closure: configs pickle)."""
+
+    allowed: tuple[str, ...]
+
+    def __call__(self, x) -> str | None:
+        return None if x in self.allowed else "one of " + ", ".join(map(repr, self.allowed))
+
+
 def _choice(*allowed: str) -> Check:
-    text = "one of " + ", ".join(repr(a) for a in allowed)
-    return lambda x: None if x in allowed else text
+    return _Choice(tuple(allowed))
 
 
 def _int_range(lo: int, hi: int, unit: str = "") -> Span:
@@ -100,6 +109,9 @@ def _param_check(param) -> Span:
 class _Required:
     def __repr__(self):
         return "(required)"
+
+    def __reduce__(self):  # the one sentinel, also after pickle and copy
+        return "REQUIRED"
 
 
 REQUIRED = _Required()
