@@ -58,6 +58,9 @@ def enable_x64() -> None:
     """
     import jax
 
+    from fpijax._compile_cache import ensure_compile_cache
+
+    ensure_compile_cache()  # every computing call passes here first: the cache is on by default
     if jax.config.jax_enable_x64:
         return
     jax.config.update("jax_enable_x64", True)

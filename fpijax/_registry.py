@@ -266,24 +266,14 @@ class Registry:
                     return {"origin": "entry point", "entry_point": f"{ep.name} = {ep.value}",
                             "distribution": getattr(dist, "name", None),
                             "version": getattr(dist, "version", None)}
-        path = PLUGIN_FILES.get(getattr(_first_function(obj), "__module__", None))
-        if path is not None:
-            return {"origin": "plug-in file", "path": path}
+        held = PLUGIN_DECLARATIONS.get(id(obj))
+        if held is not None and held[0] is obj:
+            return {"origin": "plug-in file", "path": held[1]}
         return {"origin": "object"}
 
 
 # The registry of each declaration class (the first made for it).
 REGISTRIES: dict[type, Registry] = {}
 
-# module name → the file ``--plugin`` imported it from (fpijax/cli/_args.py fills it).
-PLUGIN_FILES: dict[str, str] = {}
-
-
-def _first_function(obj):
-    import dataclasses
-
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if callable(value) and hasattr(value, "__module__"):
-            return value
-    return None
+# id → (declaration, the file ``--plugin`` declared it in) (fpijax/config/_register.py).
+PLUGIN_DECLARATIONS: dict[int, tuple[object, str]] = {}

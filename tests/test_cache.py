@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,3 +154,72 @@ def test_an_executable_from_jax_s_cache_is_stored_usable(tmp_path):
     with np.load(tmp_path / "c" / "summary.npz") as data:
         for name, value in a.items():
             np.testing.assert_array_equal(data[name], value, err_msg=name)
+
+
+def test_a_relative_xdg_or_an_empty_home_never_places_the_cache_in_cwd_or_root(
+    monkeypatch, tmp_path
+):
+    import pwd
+
+    from fpijax.batch._cache import key_path
+
+    monkeypatch.delenv("FPIJAX_CACHE_DIR", raising=False)
+    monkeypatch.delenv("FPIJAX_CACHE_KEY", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/cache")  # ignored: the XDG rule
+    monkeypatch.setenv("XDG_CONFIG_HOME", "relative/config")
+    assert cache_dir() == tmp_path / "home" / ".cache" / "fpijax" / "jax-cache"
+    assert key_path() == tmp_path / "home" / ".config" / "fpijax" / "cache.key"
+    password_home = pwd.getpwuid(os.getuid()).pw_dir
+    for empty in ("", "relative-home"):  # neither is a home: the password database's is
+        monkeypatch.setenv("HOME", empty)
+        assert cache_dir() == Path(password_home) / ".cache" / "fpijax" / "jax-cache"
+        assert key_path().is_absolute() and not str(key_path()).startswith("/.config")
+    monkeypatch.setenv("FPIJAX_CACHE_DIR", "mine")  # explicit: made absolute, once
+    monkeypatch.chdir(tmp_path)
+    assert cache_dir() == tmp_path / "mine"
+
+
+def test_an_empty_entry_left_by_a_killed_write_is_removed(tmp_path):
+    from fpijax._compile_cache import remove_empty_entries
+
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    (cache / "jit_summaries-abc-cache").write_bytes(b"")  # JAX writes entries in place
+    (cache / "jit_summaries-def-cache").write_bytes(b"entry")
+    (cache / "notes").write_bytes(b"")  # not JAX's: left alone
+    assert remove_empty_entries(cache) == 1
+    assert sorted(p.name for p in cache.iterdir()) == ["jit_summaries-def-cache", "notes"]
+
+
+API_FIRST_CALL = """
+import sys, jax, fpijax
+assert not jax.config.jax_compilation_cache_dir  # nothing at import
+fpijax.run({"simulation": {"t_end": 0.2}})
+print(jax.config.jax_compilation_cache_dir)
+"""
+
+
+@pytest.mark.parametrize("command", ["rank", "run", "api", "no-cache"])
+def test_every_command_and_the_api_write_the_cache_unless_opted_out(tmp_path, command):
+    cache = tmp_path / "cache"
+    env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
+    argv = {
+        "rank": ["-m", "fpijax.cli", "rank", "sweeps/exact.yaml", "--set",
+                 "simulation.t_end=0.1", "--out", str(tmp_path / "o")],
+        "run": ["-m", "fpijax.cli", "run", "sweeps/exact.yaml", "--set",
+                "simulation.t_end=0.1", "--out", str(tmp_path / "o")],
+        "api": ["-c", API_FIRST_CALL],
+        "no-cache": ["-m", "fpijax.cli", "run", "sweeps/exact.yaml", "--set",
+                     "simulation.t_end=0.1", "--out", str(tmp_path / "o"), "--no-cache"],
+    }[command]
+    proc = subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    entries = list(cache.iterdir()) if cache.exists() else []
+    if command == "no-cache":
+        assert entries == []
+    else:
+        assert entries, "nothing was cached"
+    if command == "api":
+        assert proc.stdout.split()[-1] == str(cache)

@@ -57,10 +57,14 @@ d0, d1 = jax.devices()
 first = jax.device_put(params, d0)
 compiled = batched_summaries().lower(first, static, axes).compile()
 
-def refuse(device):
-    raise AssertionError(f"compiled again for {device}: the binary did not load")
+compiled_for = []
 
-programs = on_devices([d0, d1], serialized(compiled), compiled, refuse)
+def compile_for(device):  # what on_devices does where the binary loads only on d0
+    compiled_for.append(device)
+    return batched_summaries().lower(jax.device_put(params, device), static, axes).compile()
+
+programs = on_devices([d0, d1], serialized(compiled), compiled, compile_for)
+assert compiled_for == [d1], compiled_for  # public JAX loads a binary on its own device only
 want = programs[0](first)
 got = programs[1](jax.device_put(params, d1))
 for name in want:
@@ -70,9 +74,10 @@ print("ok")
 """
 
 
-def test_the_binary_loads_and_runs_on_another_device():
-    """The fast path of on_devices: one compile, the same binary on the second device (a
-    JAX without the private pieces it uses would fall back to compiling per device)."""
+def test_the_second_device_gets_the_same_bits():
+    """on_devices: the first device runs the compiled program, the second compiles the same
+    HLO (a binary loads, through JAX's public API, only on the device it was compiled
+    for), and both give the same bits."""
     assert run(ON_DEVICES).strip().endswith("ok")
 
 

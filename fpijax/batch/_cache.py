@@ -33,105 +33,15 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-# JAX's default (1 s) would skip a sweep executable that compiles in under a second on a fast
-# machine; tiny helper programs (slices, conversions) stay out of the cache below this.
-MIN_COMPILE_SECONDS = 0.1
+from fpijax._compile_cache import (  # noqa: F401  (where the batch layer found them)
+    MIN_COMPILE_SECONDS,
+    cache_dir,
+    enable_compile_cache,
+    home,
+    untrusted_dir,
+)
+
 _HIT_EVENT = "/jax/compilation_cache/cache_hits"
-
-
-def cache_dir() -> Path:
-    """Where the compile cache lives.
-
-    **Returns:**
-
-    ``$FPIJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/fpijax/jax-cache``, else
-    ``~/.cache/fpijax/jax-cache`` (module docstring).
-    """
-    if os.environ.get("FPIJAX_CACHE_DIR"):
-        return Path(os.environ["FPIJAX_CACHE_DIR"]).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base).expanduser() / "fpijax" / "jax-cache"
-
-
-def enable_compile_cache(path: str | Path | None = None) -> Path | None:
-    """Point JAX's persistent compilation cache at a directory of this user's alone.
-
-    Call before compiling. This sets process-wide JAX options (``jax_compilation_cache_dir``
-    and the cache's minimum compile time and entry size).
-
-    **Arguments:**
-
-    - ``path``: the directory, created 0700 where missing (default :func:`cache_dir`).
-
-    **Returns:**
-
-    The directory, or None (with a warning) where it cannot be created or is not this
-    user's alone (:func:`untrusted_dir`): the run then goes on without a cache.
-    """
-    import jax
-
-    where = Path(path) if path is not None else cache_dir()
-    try:
-        where.mkdir(mode=0o700, parents=True, exist_ok=True)
-    except OSError as exc:
-        warnings.warn(f"compile cache disabled: cannot create {where}: {exc}", stacklevel=2)
-        return None
-    problem = untrusted_dir(where)
-    if problem:
-        warnings.warn(f"compile cache disabled: {problem}", stacklevel=2)
-        return None
-    jax.config.update("jax_compilation_cache_dir", str(where))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
-    # 0 lets JAX pick a filesystem-dependent minimum entry size (none on a local disk); the
-    # sweep executable is hundreds of kB, above any such minimum.
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return where
-
-
-def untrusted_dir(where: Path) -> str | None:
-    """Why a directory may hold entries written by someone else.
-
-    A directory is this user's alone where it is owned by the user and writable by no one
-    else, as is every folder above it (owned by the user or root, writable by others only
-    with the sticky bit). One readable by others is made 0700 on the way.
-
-    **Arguments:**
-
-    - ``where``: the directory.
-
-    **Returns:**
-
-    The reason, naming the folder and its owner or mode; None where it is the user's alone.
-    """
-    uid = os.getuid()
-    try:
-        st = os.stat(where)
-        if not stat.S_ISDIR(st.st_mode):
-            return f"{where} is not a directory"
-        if st.st_uid != uid:
-            return f"{where} is owned by uid {st.st_uid}, not by this user (uid {uid})"
-        if st.st_mode & 0o022:
-            return (
-                f"{where} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o}); "
-                f"make it the user's alone (chmod 700 {where}) to use it"
-            )
-        for parent in Path(os.path.realpath(where)).parents:
-            pst = os.stat(parent)
-            if pst.st_uid not in (uid, 0):
-                return f"{parent}, above {where}, is owned by uid {pst.st_uid}"
-            if pst.st_mode & 0o022 and not pst.st_mode & stat.S_ISVTX:
-                return (
-                    f"{parent}, above {where}, is writable by group or others without the "
-                    f"sticky bit (mode {stat.S_IMODE(pst.st_mode):04o})"
-                )
-    except OSError as exc:
-        return f"cannot check {where}: {exc.strerror or exc}"
-    if stat.S_IMODE(st.st_mode) & 0o077:
-        try:
-            os.chmod(where, 0o700)  # readable by others leaks nothing; kept owner-only anyway
-        except OSError:
-            pass
-    return None
 
 
 def key_path() -> Path:
@@ -143,9 +53,15 @@ def key_path() -> Path:
     ``~/.config/fpijax/cache.key`` (module docstring).
     """
     if os.environ.get("FPIJAX_CACHE_KEY"):
-        return Path(os.environ["FPIJAX_CACHE_KEY"]).expanduser()
-    base = os.environ.get("XDG_CONFIG_HOME") or Path.home() / ".config"
-    return Path(base).expanduser() / "fpijax" / "cache.key"
+        return Path(os.environ["FPIJAX_CACHE_KEY"]).expanduser().absolute()
+    xdg = os.environ.get("XDG_CONFIG_HOME", "")
+    if os.path.isabs(xdg):  # a relative one is ignored (the XDG rule), as for the cache
+        return Path(xdg) / "fpijax" / "cache.key"
+    base = home()
+    if base is None:
+        raise ValueError("no absolute home directory ($HOME is empty or relative); set "
+                         "FPIJAX_CACHE_KEY")
+    return base / ".config" / "fpijax" / "cache.key"
 
 
 _KEY_BYTES = 32
@@ -161,7 +77,11 @@ def signing_key() -> bytes | None:
     warning, where the key file is a link, not owned by the user, readable by group or
     others, or cannot be made: fpijax's entries are then neither read nor written.
     """
-    path = key_path()
+    try:
+        path = key_path()
+    except ValueError as exc:
+        warnings.warn(f"executable cache disabled: {exc}", stacklevel=2)
+        return None
     if str(path) in _keys:
         return _keys[str(path)]
     key = None

@@ -13,8 +13,8 @@ name this very key and the same inputs (:func:`fpijax.batch._program_key.build_i
 static settings and the argument signature), so an entry renamed from another config's is a
 miss too. A failed check is a miss with a warning.
 
-A stored program is a single-device one, one device's share of a chunk, and its binary runs
-on any device of the kind (:func:`load_on`).
+A stored program is a single-device one, one device's share of a chunk; its binary loads on
+the device it was compiled for (:func:`load_on`), and the other devices compile the same HLO.
 """
 
 from __future__ import annotations
@@ -159,47 +159,32 @@ def serialized(compiled):
 
 
 def load_on(binary, device):
-    """A single-device binary loaded onto ``device``, whichever device it was compiled for.
+    """A single-device binary loaded onto ``device``, through JAX's public
+    ``deserialize_and_load``.
 
-    ``deserialize_and_load`` keeps the device the program was compiled for (its binary would
-    refuse buffers on any other), so its unpickler is retargeted: every device the pickle
-    names becomes ``device``, and the binary is loaded with ``device`` as its assignment, as
-    JAX's own cache loads an executable compiled elsewhere. The code itself is unchanged.
+    The binary names the device it was compiled for, and loads only there: on any other
+    device this raises, and the caller compiles the same HLO for that device instead (the
+    same single-device pipeline, so the same code and the same bits). Loading it elsewhere
+    would need JAX's private unpickler and device-assignment types, which fpijax does not use.
 
     **Arguments:**
 
     - ``binary``: ``(payload, in_tree, out_tree)`` from :func:`serialized`.
-    - ``device``: a JAX device of the kind the binary was compiled for.
+    - ``device``: a JAX device.
 
     **Returns:**
 
-    A ``jax.stages.Compiled`` that runs on ``device``. Raises where this JAX lacks the private
-    pieces it uses.
+    A ``jax.stages.Compiled`` that runs on ``device``.
+
+    **Raises:**
+
+    - `KeyError` (or JAX's error) where the binary was compiled for another device.
     """
-    import io
-
-    import jax
-    import numpy as np
-    from jax._src.lib import xla_client as xc
-    from jax.experimental.serialize_executable import _JaxPjrtUnpickler
-
-    class Retarget(_JaxPjrtUnpickler):
-        def persistent_load(self, pid):
-            if pid[0] == "device":
-                return device
-            if pid[0] == "exec":
-                options = xc.CompileOptions()
-                options.device_assignment = xc.DeviceAssignment.create(np.array([[device.id]]))
-                return self.backend.deserialize_executable(
-                    pid[1], xc.DeviceList((device,)), options
-                )
-            return super().persistent_load(pid)
+    from jax.experimental.serialize_executable import deserialize_and_load
 
     payload, in_tree, out_tree = binary
-    unloaded, args_info, no_kwargs = Retarget(io.BytesIO(payload), device.client, [device]).load()
-    return jax.stages.Compiled(
-        unloaded.load(), [], in_tree.unflatten(args_info), out_tree, no_kwargs=no_kwargs
-    )
+    return deserialize_and_load(payload, in_tree, out_tree, backend=device.client,
+                                execution_devices=[device])
 
 
 def save(key: Key | None, binary, args) -> bool:

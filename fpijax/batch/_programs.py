@@ -121,9 +121,9 @@ def share_programs(first, static, axes, local) -> tuple[list, int, bool]:
 def on_devices(devices, binary, compiled, compile_on) -> list:
     """One single-device program on each of ``devices``.
 
-    Where loading the binary fails (no binary, or a JAX without the private pieces
-    :func:`~fpijax.batch._executable_store.load_on` uses), the device compiles the same HLO,
-    through the same single-device pipeline.
+    Where loading the binary fails (no binary, or a device other than the one it was
+    compiled for: :func:`~fpijax.batch._executable_store.load_on`), the device compiles the
+    same HLO, through the same single-device pipeline, to the same code.
 
     **Arguments:**
 
@@ -136,7 +136,7 @@ def on_devices(devices, binary, compiled, compile_on) -> list:
     **Returns:**
 
     The programs, in the order of ``devices``: ``compiled`` for the first, ``binary`` loaded
-    on each other one.
+    (or the program compiled) on each other one.
     """
     out = []
     for i, device in enumerate(devices):

@@ -34,6 +34,7 @@ from fpijax.batch._grid import Grid, parse_grid
 from fpijax.config import _arguments as checks
 from fpijax.config._config import Config
 from fpijax.config._hash import config_hash
+from fpijax.config._register import declarations_record
 from fpijax.config._load import load_config, normalize_overrides
 from fpijax.config._resources import check_resources
 
@@ -214,6 +215,8 @@ def _manifest(
         "cycles_per_second": points * cycles / run_seconds if run_seconds > 0 else None,
         "diverged_points": diverged,
         "config_hash": config_hash(cfg),
+        # name, origin and content hash of each declaration used (what resume compares)
+        "declarations": declarations_record(cfg),
         "resumed_chunks": timings["resumed_chunks"],
         "compile_cache": timings["compile_cache"],
         "process_count": timings["process_count"],

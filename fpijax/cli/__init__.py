@@ -28,6 +28,7 @@ import warnings
 from fpijax._errors import ConfigError
 from fpijax._precision import without_note
 from fpijax.cli._commands import COMMANDS
+from fpijax.cli._args import load_plugins
 from fpijax.cli._guard import check_arguments
 from fpijax.cli._messages import error, os_error_text, show_warning
 from fpijax.cli._parser import build_parser as build_parser
@@ -58,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     with signals_raised(), warnings.catch_warnings():
         warnings.showwarning = show_warning
         try:
+            load_plugins(args)  # --plugin files declare what the config may name
             check_arguments(args)  # issue 19: before anything is read, locked or computed
             handler = getattr(args, "handler", None) or COMMANDS[args.command]
             code = handler(args)

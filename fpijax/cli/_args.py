@@ -13,9 +13,49 @@ from fpijax.config._load import load_config, parse_set
 DEFAULT_MAX_HOURS = 24.0
 
 
+def add_plugin_argument(p: argparse.ArgumentParser) -> None:
+    """The repeatable --plugin FILE.py, on every command."""
+    p.add_argument(
+        "--plugin",
+        dest="plugins",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="FILE.py",
+        help="import this Python file first: the plants, laws, kinematic designs and nominals "
+        "it declares become names a config can use (repeatable)",
+    )
+
+
+def add_cache_argument(p: argparse.ArgumentParser) -> None:
+    """--no-cache, on every command that compiles."""
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="do not use the persistent compile cache (default: $FPIJAX_CACHE_DIR, else "
+        "the user cache directory's fpijax/jax-cache)",
+    )
+
+
+def load_plugins(args: argparse.Namespace) -> None:
+    """Import every --plugin file, in order, before any config is read; and turn the compile
+    cache off for --no-cache."""
+    from fpijax.config._register import load_plugin
+
+    for path in getattr(args, "plugins", ()):
+        load_plugin(path)
+    if getattr(args, "no_cache", False):
+        from fpijax._compile_cache import disable_compile_cache
+
+        disable_compile_cache()
+
+
 def add_config_arguments(p: argparse.ArgumentParser, example: str = "sweeps/m2.yaml") -> None:
-    """The CONFIG positional and the repeatable --set KEY=VALUE, shared by every command."""
+    """The CONFIG positional, the repeatable --set KEY=VALUE and --plugin FILE.py, and
+    --no-cache, shared by every command that reads a config."""
     p.add_argument("config", help=f"YAML config file (e.g. {example})")
+    add_plugin_argument(p)
+    add_cache_argument(p)
     p.add_argument(
         "--set",
         dest="overrides",

@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import argparse
 
-from fpijax.cli._args import add_config_arguments, add_max_hours_argument, add_output_arguments
+from fpijax.cli._args import (
+    add_config_arguments,
+    add_max_hours_argument,
+    add_output_arguments,
+    add_plugin_argument,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -69,12 +74,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --resume: rebuild a missing or damaged chunks/plan.json from the "
         "finished chunks' records (checked against the config)",
     )
-    p.add_argument(
-        "--no-cache",
-        action="store_true",
-        help="do not use JAX's persistent compile cache (default: "
-        "$FPIJAX_CACHE_DIR, else ~/.cache/fpijax/jax-cache)",
-    )
     group = p.add_argument_group(
         "several processes (jax.distributed)",
         "give --coordinator, --num-processes and --process-id together, or none: a SLURM "
@@ -129,6 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="TYPE",
         help="the plant type whose keys to list (default: two_mass)",
     )
+    add_plugin_argument(keys)
 
     from fpijax.cli._analysis import register
 

@@ -65,6 +65,7 @@ from fpijax._errors import ChunkWarning, LinkError, ResultsError
 from fpijax._version import __version__
 from fpijax.batch._grid import parse_grid
 from fpijax.config._hash import config_hash
+from fpijax.config._register import declaration_changes, declarations_record
 from fpijax.io._atomic import write_bytes, write_json
 from fpijax.io._directories import prepare_directory
 from fpijax.io._listing import BOOKKEEPING
@@ -136,6 +137,8 @@ class ChunkStore:
         self.grid_size = grid_size
         self.plan = plan
         self.complete = complete  # the directory already holds the finished sweep
+        # key → {name, content, origin}: what the chunks' code is (fpijax/config/_register.py)
+        self.declarations: dict | None = None
         self._loaded: dict[tuple[int, int], dict[str, np.ndarray]] = {}
 
     @property
@@ -178,6 +181,7 @@ class ChunkStore:
         out = Path(out)
         digest = config_hash(config)
         grid_size = parse_grid(config).size
+        declarations = declarations_record(config)
         if resume and force:
             raise ResultsError(
                 "--resume and --force exclude each other: --resume continues "
@@ -196,8 +200,11 @@ class ChunkStore:
                             "interrupted sweep there, --force to overwrite, or choose --out"
                         )
                     prepare_directory(out, force=True)
-                return cls(out, digest, grid_size)
+                store = cls(out, digest, grid_size)
+                store.declarations = declarations
+                return store
             store = cls(out, digest, grid_size)
+            store.declarations = declarations
             store._open_resume(rebuild_plan)
             return store
         except OSError as exc:
@@ -280,10 +287,26 @@ class ChunkStore:
             ) from None
         if theirs != self.config_hash:
             raise ResultsError(_mismatch(self.out, "finished sweep", theirs, self.config_hash))
+        self._check_declarations(done.get("declarations"), "finished sweep")
         if _kind(self.out, "summary.npz") is None:
             raise ResultsError(
                 f"{self.out}: manifest.json says the sweep finished, but summary.npz is "
                 "missing; pass --force to run the sweep again, or choose another --out"
+            )
+
+    def _check_declarations(self, recorded, what: str) -> None:
+        """Refuse where a declaration's content differs from the one the run there used
+        (the config names it alike, so its hash cannot tell)."""
+        if self.declarations is None or recorded is None:
+            return  # a library caller without a config, or a record from before the field
+        if not isinstance(recorded, dict):
+            raise ResultsError(f"{self.out}: the {what}'s declarations record is not an object")
+        changes = declaration_changes(recorded, self.declarations)
+        if changes:
+            raise ResultsError(
+                f"{self.out}: the {what} there ran other code: " + "; ".join(changes)
+                + ". Its chunks would mix two bodies of the declaration: pass --force to "
+                "start over, or restore the code it ran"
             )
 
     def _check_plan(self, plan: dict, plan_path: Path) -> None:
@@ -291,6 +314,7 @@ class ChunkStore:
             raise ResultsError(
                 _mismatch(self.out, "interrupted sweep", plan["config_hash"], self.config_hash)
             )
+        self._check_declarations(plan.get("declarations"), "interrupted sweep")
         if plan["versions"] != versions():
             raise ResultsError(
                 f"{self.out}: the interrupted sweep there ran with another build: "
@@ -358,6 +382,8 @@ class ChunkStore:
                 "chunks": math.ceil(points / batch_size),
                 "versions": versions(),
             }
+            if self.declarations is not None:
+                plan["declarations"] = self.declarations
             plan["checksum"] = plan_checksum(plan)
             self.plan = plan
             write_json(self.path / PLAN_FILE, self.plan, root=self.out)
