@@ -18,6 +18,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 # saved and read (fpijax._result), so every ``import fpijax...`` has them; neither imports
 # JAX or matplotlib until a result is drawn or computed.
 from fpijax import plots as plots
+from fpijax._content import ContentChangedWarning as ContentChangedWarning
 from fpijax._doctor import diagnose as diagnose
 from fpijax._errors import ConfigError as ConfigError
 from fpijax._errors import NominalError as NominalError

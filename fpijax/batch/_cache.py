@@ -1,27 +1,18 @@
-"""JAX's persistent compilation cache for the entry points (the ``sweep`` command).
+"""The compile cache's batch-layer pieces: the signing key of fpijax's own entries, what the
+cache holds (:func:`cache_state`) and its hits (:func:`count_cache_hits`).
 
-A sweep's executable (the jitted ``vmap`` of the closed loop) takes seconds to compile and
-is the same for every run with the same shapes, so the second run of a config loads it from
-disk instead. The cache lives in the user cache directory::
+Where the cache lives, when it is switched on (every computing call, unless opted out) and
+which directories are trusted is :mod:`fpijax._compile_cache`'s. JAX's entries cannot be
+authenticated, so that directory check is all that guards them; fpijax's own entries
+(:mod:`fpijax.batch._executable_store`) are also signed with :func:`signing_key`, a per-user
+key kept outside the cache directory, and are checked before anything in them is read::
 
-    $FPIJAX_CACHE_DIR                      if set
-    $XDG_CACHE_HOME/fpijax/jax-cache       else, if XDG_CACHE_HOME is set
-    ~/.cache/fpijax/jax-cache              else
+    $FPIJAX_CACHE_KEY                      if set (made absolute)
+    $XDG_CONFIG_HOME/fpijax/cache.key      else, if XDG_CONFIG_HOME is an absolute path
+    <home>/.config/fpijax/cache.key        else (home as for the cache: never ``/``)
 
-Like float64, it is switched on by the entry points, never at import of a library module.
-Under ``jax.distributed`` only process 0 writes entries (JAX's rule); every process reads.
-
-Trust. Loading a cache entry runs its code, so the directory must be this user's alone, as
-ssh requires of its keys: it is created 0700, and one that is not owned by the user, or is
-writable by group or others (or sits below such a folder without the sticky bit), is refused
-with a warning; the run then goes on with no cache at all, JAX's included. JAX's entries
-cannot be authenticated, so that check is all that guards them; fpijax's own entries
-(:mod:`fpijax.batch._executable_store`) are also signed with :func:`signing_key`, a per-user key
-kept outside the cache directory, and are checked before anything in them is read::
-
-    $FPIJAX_CACHE_KEY                      if set
-    $XDG_CONFIG_HOME/fpijax/cache.key      else, if XDG_CONFIG_HOME is set
-    ~/.config/fpijax/cache.key             else
+Under ``jax.distributed`` only process 0 writes JAX's entries (JAX's rule); every process
+reads.
 """
 
 from __future__ import annotations

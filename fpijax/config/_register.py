@@ -1,5 +1,7 @@
 """``fpijax.register``: one entry point for every kind of declaration (plant, law, kinematic
-design, nominal trajectory), dispatched on the declaration's class. This module imports no JAX."""
+design, nominal trajectory), dispatched on the declaration's class; ``--plugin`` files
+(:func:`load_plugin`); and what a result records of the declarations it used
+(:func:`declarations_record`). This module imports no JAX."""
 
 from __future__ import annotations
 
