@@ -23,6 +23,7 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 # saved and read (fpijax._result), so every ``import fpijax...`` has them; neither imports
 # JAX or matplotlib until a result is drawn or computed.
 from fpijax import plots as plots
+from fpijax._content import ContentChangedWarning as ContentChangedWarning
 from fpijax._doctor import diagnose as diagnose
 from fpijax._errors import ConfigError as ConfigError
 from fpijax._errors import DurationError as DurationError
@@ -45,6 +46,7 @@ from fpijax._nominal import Nominal as Nominal
 from fpijax._plant import ClosedForm as ClosedForm
 from fpijax._plant import Param as Param
 from fpijax._plant import Plant as Plant
+from fpijax._registry import RedeclarationWarning as RedeclarationWarning
 from fpijax._run_result import RunResult as RunResult
 from fpijax._simulate import simulate as simulate
 from fpijax._sweep_result import SweepResult as SweepResult

@@ -6,7 +6,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from fpijax.cli._args import add_config_arguments, add_max_hours_argument, add_output_arguments
+from fpijax.cli._args import (
+    add_config_arguments,
+    add_max_hours_argument,
+    add_output_arguments,
+    add_plugin_argument,
+)
 from fpijax.cli._removed import add_removed_flags
 
 
@@ -78,12 +83,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --resume: rebuild a missing or damaged chunks/plan.json from the "
         "finished chunks' records (checked against the config)",
     )
-    p.add_argument(
-        "--no-cache",
-        action="store_true",
-        help="do not use JAX's persistent compile cache (default: "
-        "$FPIJAX_CACHE_DIR, else ~/.cache/fpijax/jax-cache)",
-    )
     group = p.add_argument_group(
         "a Dask cluster (pip install 'fpijax[dask]')",
         "each chunk is one task; this process alone writes --out, chunk by chunk, so "
@@ -140,6 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="TYPE",
         help="the plant type whose keys to list (default: two_mass)",
     )
+    add_plugin_argument(keys)
 
     p = sub.add_parser(
         "compare",
@@ -172,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, metavar="PNG",
                    help="the figure's file (default: results/compare-<inputs>.png)")
     add_max_hours_argument(p)
+    add_plugin_argument(p)
 
     from fpijax.cli._analysis import register
 
