@@ -44,36 +44,22 @@ CLOSE_TIMEOUT = 20.0
 
 
 def declaration_digest(declaration) -> str:
-    """The content of one declaration, as the driver and the workers compare it.
-
-    The sha256 of the source files of the modules its own functions come from (fpijax's own
-    are in the source hash already, and a function defined in ``__main__`` or passed by
-    value reaches the workers as the driver has it, so neither can differ). So a worker
-    with another version of the package that declares a plant is refused.
+    """The content of one declaration, as the driver and the workers compare it: its
+    :func:`fpijax._content.content_hash` (code, closure values, the globals and helpers it
+    reads, defaults and Params; the same in every process). So a worker with another version
+    of the package that declares a plant, or an edited plug-in file, is refused.
 
     **Arguments:**
 
-    - ``declaration``: a plant, law, kinematic design, nominal or form.
+    - `declaration`: a plant, law, kinematic design, nominal or form.
 
     **Returns:**
 
     A hex digest.
     """
-    import inspect
-    import sys
+    from fpijax._content import content_hash
 
-    # The functions it holds (f, h, update, …): a plug-in package's own code.
-    names = {f.__module__ for f in vars(declaration).values()
-             if inspect.isfunction(f) and isinstance(f.__module__, str)}
-    h = hashlib.sha256()
-    for name in sorted(n for n in names if n != "__main__" and not n.startswith("fpijax")):
-        path = getattr(sys.modules.get(name), "__file__", None)
-        try:
-            data = open(path, "rb").read() if path else b""
-        except OSError:
-            data = b""
-        h.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
-    return h.hexdigest()
+    return content_hash(declaration)
 
 
 def vector_width() -> str:
