@@ -166,6 +166,21 @@ def test_a_sweep_directory_gets_its_maps_and_its_manifest(tmp_path):
     assert facts["points"] == "2" and facts["diverged_points"] == "0"
 
 
+def test_an_identifiability_directory_is_read_back_from_its_json_alone(tmp_path):
+    """The page of an identifiability result: its printed table, its figure, its point."""
+    result = fpijax.identifiability(SHORT)
+    out = result.save(tmp_path / "ident")
+    html = fpijax.write_report(out).read_text()
+    assert external_references(html) == []
+    page = parse(html)
+    images = [v for t, k, v in page.attrs if t == "img" and k == "src"]
+    assert len(images) == 1 and images[0].startswith("data:image/png;base64,")
+    texts = " ".join(page.pre.values())
+    for key in result.keys:  # every studied parameter's row of the table as printed
+        assert key in texts
+    assert "type: duffing" in texts  # the point as run
+
+
 def test_the_report_joins_the_directory_listing(ranked, tmp_path):
     """A later --force of the writer removes report.html with the rest, and refuses nothing."""
     result, _, _ = ranked

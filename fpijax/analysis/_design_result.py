@@ -9,16 +9,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from fpijax._jsonio import close_figure, json_ready
-from fpijax._result import Result, draw, write
+from fpijax._jsonio import json_ready
+from fpijax._result import Result, draw
 from fpijax.config._config import Config
-from fpijax.io._atomic import write_json, write_text
-from fpijax.io._directories import prepare_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
 
 def nominal_traces(floor: Config, designed_floor: Config | None) -> dict:
@@ -109,6 +106,7 @@ class DesignResult(Result):
         """Plain data: what design.json holds."""
         inf = lambda x: "inf" if x == math.inf else x  # noqa: E731
         return json_ready({
+            "table": self.table(),  # the findings as printed (fpijax report reads it back)
             "config": self.config.to_dict(),
             "for": list(self.for_keys),
             "vary": {k: list(v) for k, v in self.ranges.items()},
@@ -134,30 +132,18 @@ class DesignResult(Result):
         return draw(self, ax=ax)
 
 
-@write.register(DesignResult)
-def write_design(result: DesignResult, out: Path, *, force: bool = False) -> Path:
-    """Write design.json, design.yaml (when feasible) and design.png to ``out``.
-
-    **Arguments:**
-
-    - `result`: the design.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
+@writer(DesignResult, "design")
+def write_design(result: DesignResult):
+    """The files of a design (:meth:`DesignResult.save` writes them): design.yaml (the
+    designed experiment, when feasible), design.png, then design.json
+    (:meth:`DesignResult.to_dict`)."""
     from fpijax._yaml import dumps
 
-    prepare_directory(out, force)
-    fig = result.plot()
-    write_figure(out / "design.png", fig)
-    close_figure(fig)
+    files = {}
     if result.designed is not None:
         data = result.designed.to_dict()
         data["description"] = (f"designed by fpijax design for {', '.join(result.for_keys)}: "
                                + ", ".join(f"{k} = {v:.6g}" for k, v in result.chosen.items()))
-        write_text(out / "design.yaml", dumps(data))
-    write_json(out / "design.json", result.to_dict())
-    return out
+        files["design.yaml"] = dumps(data)
+    files["design.json"] = result.to_dict()
+    return files, lambda: {"design": result.plot()}

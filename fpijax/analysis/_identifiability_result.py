@@ -9,18 +9,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from fpijax._jsonio import close_figure, json_ready
-from fpijax._result import Result, draw, write
+from fpijax._jsonio import json_ready
+from fpijax._result import Result, draw
 from fpijax.analysis import _fisher
 from fpijax.config._config import Config
-from fpijax.io._atomic import write_json
-from fpijax.io._directories import prepare_directory
-from fpijax.io._figures import write_figure
+from fpijax.io._writers import writer
 
 
 def _short(key: str) -> str:
@@ -167,6 +164,7 @@ class IdentifiabilityResult(Result):
             for k in self.keys
         }
         return json_ready({
+            "table": self.table(),  # the findings as printed (fpijax report reads it back)
             "point": self.config.to_dict(),
             "status": self.status,
             "t_diverged": self.t_diverged,
@@ -196,28 +194,13 @@ class IdentifiabilityResult(Result):
         return draw(self, ax=ax)
 
 
-@write.register(IdentifiabilityResult)
-def write_identifiability(result: IdentifiabilityResult, out: Path, *, force: bool = False
-                          ) -> Path:
-    """Write identifiability.json and identifiability.png to ``out``.
-
-    **Arguments:**
-
-    - `result`: the result.
-    - `out`: the result directory (created; refused if it holds foreign files).
-    - `force`: replace the files of an earlier result there.
-
-    **Returns:**
-
-    ``out``.
-    """
-    prepare_directory(out, force)
-    if result.ok:
-        fig = result.plot()
-        write_figure(out / "identifiability.png", fig)
-        close_figure(fig)
-    write_json(out / "identifiability.json", result.to_dict())
-    return out
+@writer(IdentifiabilityResult, "identifiability")
+def write_identifiability(result: IdentifiabilityResult):
+    """The files of an identifiability result (:meth:`IdentifiabilityResult.save` writes
+    them): identifiability.png (where the floor run did not diverge), then
+    identifiability.json (:meth:`IdentifiabilityResult.to_dict`)."""
+    figures = (lambda: {"identifiability": result.plot()}) if result.ok else None
+    return {"identifiability.json": result.to_dict()}, figures
 
 
 def build_result(config, spec, ex) -> IdentifiabilityResult:

@@ -75,7 +75,7 @@ def render(result, directory: str | Path | None = None) -> str:
 
 
 def _title(result, config: dict) -> str:
-    kind = type(result).__name__.removesuffix("Result").lower() or "result"
+    kind = getattr(result, "kind", None) or type(result).__name__.removesuffix("Result").lower()
     plant = (config.get("plant") or {}).get("type", "")
     plant = getattr(plant, "name", plant)
     name = config.get("name", "")
@@ -87,7 +87,7 @@ def _config_dict(result, data: dict) -> dict:
     config = getattr(result, "config", None)
     if hasattr(config, "to_dict"):
         return config.to_dict()
-    return dict(data.get("config") or {})
+    return dict(getattr(result, "config_dict", None) or data.get("config") or {})
 
 
 def _yaml(config: dict) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fpijax._errors import ResultsError
-from fpijax._result import read
+from fpijax._result import Result, read
 from fpijax.analysis._rank import RankResult
 from fpijax.io._reading import entry_kind
 from fpijax.io._results import load
@@ -21,6 +21,39 @@ KINDS: dict[str, type] = {
     "rank.json": RankResult,
 }
 LOADED_BY_LOAD = ("manifest.json", "summary.json")  # a sweep, a run
+# marker files of results read back as recorded: their JSON holds the printed table too.
+RECORDED = ("identifiability.json", "design.json")
+
+
+class RecordedResult(Result):
+    """A result read back from its JSON alone (no plug-in, no recomputation): ``table()`` is
+    the text its command printed, ``to_dict()`` the JSON as written."""
+
+    def __init__(self, data: dict, kind: str):
+        self.data, self.kind = data, kind
+        # the config as run: a design's own, an identifiability result's point
+        self.config_dict = dict(data.get("config") or data.get("point") or {})
+
+    def table(self) -> str:
+        return str(self.data.get("table", ""))
+
+    def to_dict(self) -> dict:
+        return self.data
+
+
+def _recorded(path: Path, marker: str) -> RecordedResult:
+    import json
+
+    from fpijax.io._reading import read_file
+
+    try:
+        data = json.loads(read_file(path, marker, 64 << 20).decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ResultsError(f"report: {path}/{marker} is not JSON fpijax wrote "
+                           f"({type(exc).__name__})") from None
+    if not isinstance(data, dict):
+        raise ResultsError(f"report: {path}/{marker} is not a JSON object")
+    return RecordedResult(data, marker.removesuffix(".json"))
 
 
 def load_result(path: str | Path):
@@ -43,10 +76,13 @@ def load_result(path: str | Path):
     for marker, cls in KINDS.items():
         if entry_kind(path, marker) == "file":
             return read(cls, path)
+    for marker in RECORDED:
+        if entry_kind(path, marker) == "file":
+            return _recorded(path, marker)
     if any(entry_kind(path, marker) == "file" for marker in LOADED_BY_LOAD):
         return load(path)
-    markers = ", ".join([*LOADED_BY_LOAD, *KINDS])
+    markers = ", ".join([*LOADED_BY_LOAD, *KINDS, *RECORDED])
     raise ResultsError(
         f"report: {path} holds no result fpijax can read back (none of {markers}); "
-        "allowed: a directory that fpijax sweep, run or rank wrote"
+        "allowed: a directory that fpijax sweep, run, rank, identifiability or design wrote"
     )
