@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 
+
 from fpijax._result import draw
 from fpijax.analysis._design_result import DesignResult
-from fpijax.plots._common import pretty_unit
+from fpijax.plots._common import preset_title, pretty_unit
 
 
 def plot_design_history(result: DesignResult, ax=None):
@@ -99,5 +100,5 @@ def plot_design(result: DesignResult, ax=None):
     plot_design_nominal(result, ax=b)
     sd = ", ".join(f"{k.split('.', 1)[1]} {100 * result.sd_before[k]:.3g} % → "
                    f"{100 * result.sd_after.get(k, math.nan):.3g} %" for k in result.for_keys)
-    fig.suptitle(f"{result.config.name} ({result.config.plant_type.name}): design for {sd}")
+    fig.suptitle(f"{preset_title(result.config)}: design for {sd}")
     return fig

@@ -7,10 +7,11 @@ import math
 
 import numpy as np
 
+
 from fpijax._result import draw
 from fpijax.analysis._fisher import COLLINEAR
 from fpijax.analysis._identifiability_result import IdentifiabilityResult
-from fpijax.plots._common import pretty_unit
+from fpijax.plots._common import preset_title, pretty_unit
 
 
 def _short(key: str) -> str:
@@ -130,6 +131,6 @@ def plot_identifiability(result: IdentifiabilityResult, ax=None):
         plot_sensitivity_traces(result, i, ax=fig.add_subplot(grid[i, 0]))
     plot_collinearity(result, ax=fig.add_subplot(grid[:, 1]))
     cfg = result.config
-    fig.suptitle(f"{cfg.name} ({cfg.plant_type.name}), {result.loop} loop: what the measured "
+    fig.suptitle(f"{preset_title(cfg)}, {result.loop} loop: what the measured "
                  "signals see of each parameter (γ ≥ 10 marked ×: the pair compensates)")
     return fig
