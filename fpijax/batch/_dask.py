@@ -146,6 +146,12 @@ def _runner(token: str, payload: bytes, driver: dict, cache: bool, devices: int 
     from fpijax.batch._devices import request_cpu_devices
 
     where = _worker_address()
+    # The token is the payload's digest: every parameter value, the grid's axes and the
+    # declarations the worker computes with are in it, so agreeing on it is agreeing on the
+    # config (the worker never sees the Config itself, only what it computes with).
+    if hashlib.sha256(payload).hexdigest()[:16] != token:
+        raise DistributedError(f"worker {where} received a sweep whose parameters do not "
+                               f"match the driver's digest {token}; no result is written")
     if devices is not None:
         request_cpu_devices(devices)  # before this worker's JAX starts, if it has not
     enable_x64()
