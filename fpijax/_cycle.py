@@ -18,7 +18,9 @@ from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
+from fpijax._fastmath import component_sum, matvec
 from fpijax._metrics import significance
+from fpijax._once import computed_together
 from fpijax._rk4 import rk4
 
 
@@ -49,7 +51,7 @@ class CycleRecord(NamedTuple):
 
 def _size(x):
     """|x| of a scalar, the Euclidean norm of an m-vector (what the augmentation clips)."""
-    return jnp.abs(x) if jnp.ndim(x) == 0 else jnp.sqrt(jnp.sum(x * x))
+    return jnp.abs(x) if jnp.ndim(x) == 0 else jnp.sqrt(component_sum(x * x))
 
 
 def apply_need(need, r):
@@ -65,7 +67,8 @@ def apply_need(need, r):
     Q̂ (input unit), shaped like ``a``.
     """
     a, b = need
-    return a + (b * r if jnp.ndim(b) == 0 else b @ r)
+    # Term by term for m > 1: a batched dot would be a kernel of its own (fpijax/_fastmath.py).
+    return a + (b * r if jnp.ndim(b) == 0 else matvec(b, r))
 
 
 class Controller(NamedTuple):
@@ -134,7 +137,15 @@ def control_cycle(memory: ControllerMemory, nominal, n, controller: Controller, 
 
     # 6. Plant, under the force held over the cycle.
     vector_field = static.plant.vector_field
-    s_next = rk4(lambda x: vector_field(x, force, plant), s, dt, static.substeps)
+    if static.plant.inputs > 1:
+        # One kernel per RK4 stage for the joint accelerations, not one per joint
+        # (fpijax/_once.py; see docs/notes/perf.md, _cycle.py).
+        def field(x):
+            return computed_together(tuple(vector_field(x, force, plant)), inputs=tuple(x))
+    else:
+        def field(x):
+            return vector_field(x, force, plant)
+    s_next = rk4(field, s, dt, static.substeps)
 
     # 7. Realized response.
     measured_next = ops.output_chain(s_next, force, plant)

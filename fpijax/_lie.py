@@ -109,7 +109,9 @@ def force_need(plant, s, model) -> tuple:
         gain = jnp.stack([jnp.stack([B[1, 1], -B[0, 1]]), jnp.stack([-B[1, 0], B[0, 0]])]) / det
     else:
         gain = jnp.linalg.inv(B)
-    return -gain @ A, gain
+    from fpijax._fastmath import matvec
+
+    return -matvec(gain, A), gain
 
 
 class Derivations(NamedTuple):

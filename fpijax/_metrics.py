@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from fpijax._fastmath import asin
+from fpijax._fastmath import asin, atan2, component_sum
 
 # |x| ≥ D cannot be augmented; such inputs are clipped to this fraction of D (docs/method.md).
 CLIP = 1.0 - 1e-12
@@ -32,7 +32,7 @@ def safe_norm(v):
 
     |v| over the last axis, shape (...).
     """
-    sq = jnp.sum(v * v, axis=-1)
+    sq = component_sum(v * v)  # term by term: no reduction kernel (fpijax/_fastmath.py)
     positive = sq > 0
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 
@@ -75,7 +75,7 @@ def angle_between(u, w):
 
     The angle (rad) in [0, π], shape (...).
     """
-    return 2.0 * jnp.arctan2(safe_norm(u - w), safe_norm(u + w))
+    return 2.0 * atan2(safe_norm(u - w), safe_norm(u + w))
 
 
 def angle_metric(a, b, D):

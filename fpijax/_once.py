@@ -29,3 +29,44 @@ def computed_once(x):
     x, bit for bit (x / 1; a NaN stays NaN).
     """
     return x / jnp.where(jnp.isnan(x), 2.0, 1.0)
+
+
+def computed_together(values, inputs=()):
+    """Mark the leaves of a tuple to be evaluated by one XLA:CPU kernel, in pairs.
+
+    XLA's CPU fusion gives each output of an elementwise computation its own kernel, and
+    each kernel recomputes what the outputs share: for a plant whose accelerations solve
+    M(q)·q'' = rhs, every joint's kernel re-evaluates the trigonometry, M and det M. Two
+    leaves a, b become one complex number a + i·b divided by a divisor that is 1 + 0i
+    where neither is NaN (so that XLA neither folds it nor copies the division into its
+    consumers): one kernel computes both, and the real and imaginary parts are read back.
+    The complex division by 1 + 0i returns a and b bit for bit; the divisor is 2 where the
+    first input is NaN (a diverged point: its values are read by nothing), and a NaN or
+    infinity in a or b makes both NaN (the point diverges either way).
+
+    **Arguments:**
+
+    - `values`: a tuple of float arrays of one shape and dtype (a vector field's value).
+    - `inputs`: leaves that are passed through unchanged (the state's own components, such
+        as a velocity returned as a position's derivative): these are left alone.
+
+    **Returns:**
+
+    ``values``, equal bit for bit where finite, the computed leaves paired in order (an odd
+    one left as it is).
+    """
+    from jax import lax
+
+    out = list(values)
+    own = [i for i, v in enumerate(out) if not any(v is x for x in inputs)]
+    for i, j in zip(own[0::2], own[1::2]):
+        a, b = out[i], out[j]
+        if jnp.result_type(a) != jnp.result_type(b) or jnp.shape(a) != jnp.shape(b):
+            continue
+        # The divisor reads an input, not a or b: a kernel that read a twice could not take
+        # a's own division in (XLA fuses no expensive producer into a consumer that reuses it).
+        probe = inputs[0] if inputs else a
+        one = jnp.where(jnp.isnan(probe), 2.0, 1.0).astype(jnp.result_type(a))
+        pair = lax.complex(a, b) / lax.complex(one, jnp.zeros_like(one))
+        out[i], out[j] = lax.real(pair), lax.imag(pair)
+    return tuple(out)

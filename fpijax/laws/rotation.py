@@ -46,21 +46,25 @@ def rotate_in_plane(u, w, alpha, z):
 
     R(α)·z, shape (..., m).
     """
+    from fpijax._fastmath import component_sum, sincos  # JAX-importing: on first trace
+
+    def dot(a, b):  # term by term: no reduction kernel (fpijax/_fastmath.py)
+        return component_sum(a * b, keepdims=True)
+
     # Gram–Schmidt twice: after one pass, rounding leaves a component along u of relative
     # size 1e-16/|v|, which for nearly parallel u, w would make R visibly non-orthogonal.
-    v = w - jnp.sum(u * w, axis=-1, keepdims=True) * u
-    v = v - jnp.sum(u * v, axis=-1, keepdims=True) * u
-    vv = jnp.sum(v * v, axis=-1, keepdims=True)
+    v = w - dot(u, w) * u
+    v = v - dot(u, v) * u
+    vv = dot(v, v)
     # |v| = sin∠(u, w). Below 1e-13 it is rounding noise of u ∥ w, with no plane to rotate
     # in: R is the identity there (an angle error of at most 1e-13 rad).
     defined = vv > PARALLEL**2
     v_hat = jnp.where(defined, v / jnp.sqrt(jnp.where(defined, vv, 1.0)), 0.0)
-    uz = jnp.sum(u * z, axis=-1, keepdims=True)
-    vz = jnp.sum(v_hat * z, axis=-1, keepdims=True)
-    alpha = jnp.asarray(alpha)[..., None]
-    rotated = (
-        z + (jnp.cos(alpha) - 1.0) * (uz * u + vz * v_hat) + jnp.sin(alpha) * (uz * v_hat - vz * u)
-    )
+    uz = dot(u, z)
+    vz = dot(v_hat, z)
+    # Vectorised sine and cosine (XLA's are scalar calls); α ∈ [0, π] here.
+    sin_a, cos_a = sincos(jnp.asarray(alpha)[..., None])
+    rotated = z + (cos_a - 1.0) * (uz * u + vz * v_hat) + sin_a * (uz * v_hat - vz * u)
     return jnp.where(defined, rotated, z)
 
 
