@@ -32,7 +32,10 @@ floor and pads its chunks; that is part of the cost).
 - ``diagnostic_compiled_call``: the batched loop's compiled call alone on exactly 4096 points
   (no floor, no chunking, no host side); a diagnostic, not what a user gets.
 - ``plants``: every shipped plant end to end (``fpijax.sweep``, 4096 points over one
-  parameter at the plant's defaults, a horizon that makes a run take seconds).
+  parameter at the plant's defaults, 1000 cycles) beside its own C peer (two_mass:
+  ``peers/c_reference.c``; duffing, arm2, bergman: ``peers/c_plants.py``), interleaved round
+  by round, one core and all cores, and ``user_arm2`` (arm2 written again as a user's
+  ``Plant``, ``user_arm2.py``) beside arm2's peer; ``plants_table`` is their ratios.
 """
 
 from __future__ import annotations
@@ -58,20 +61,25 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE / "peers"))
 sys.path.insert(0, str(HERE))
 
+import c_plants  # noqa: E402
 import c_reference  # noqa: E402
 import timing_worker  # noqa: E402
 
 M2_GRID = (0.5, 2.0)
 T_END = 1.0
 POINTS = (61, 4096, 5000, 65536)
-#: plant → (swept key, grid range, t_end in the plant's time unit): a 4096-point run takes
-#: about 1-3 s on one idle core (no point diverges at these horizons).
+#: plant → (swept key, grid range, t_end in the plant's time unit: 1000 cycles each; no point
+#: diverges). ``user_arm2`` is arm2 written again as a user's Plant (benchmarks/user_arm2.py).
 PLANTS = {
-    "two_mass": ("plant.m2", (0.5, 2.0), 2.0),
-    "duffing": ("plant.k3", (5.0, 20.0), 5.0),
-    "arm2": ("plant.m2", (0.5, 2.0), 0.25),
-    "bergman": ("plant.p3", (2.5e-5, 1.0e-4), 3000.0),
+    "two_mass": ("plant.m2", (0.5, 2.0), 1.0),
+    "duffing": ("plant.k3", (5.0, 20.0), 1.0),
+    "arm2": ("plant.m2", (0.5, 2.0), 1.0),
+    "bergman": ("plant.p3", (2.5e-5, 1.0e-4), 1000.0),
+    "user_arm2": ("plant.m2", (0.5, 2.0), 1.0),
 }
+#: the C peer of each plant: two_mass's is c_reference.c, the others' c_plants.py's.
+PEER_OF = {"two_mass": "two_mass", "duffing": "duffing", "arm2": "arm2", "bergman": "bergman",
+           "user_arm2": "arm2"}
 PLANT_POINTS = 4096
 DIAGNOSTIC_POINTS = 4096
 #: (API label, C label): the one-core rows (the worker) and the all-cores rows (this process)
@@ -319,44 +327,112 @@ def merge_diagnostics(one: dict, full: dict) -> dict:
     return {**full, "rows": {**one["rows"], **full["rows"]}}
 
 
+def plant_type(plant: str):
+    """``plant.type`` of a row: the shipped name, or the user plant's object."""
+    if plant == "user_arm2":
+        import user_arm2
+
+        return user_arm2.PLANT
+    return plant
+
+
+def peer_call(plant: str, key: str, values, t_end: float, threads: int):
+    """The C peer's run of ``plant`` over ``key`` = values (None where no compiler works)."""
+    peer = PEER_OF[plant]
+    name = key.split(".", 1)[1]
+    if peer == "two_mass":
+        if c_reference.unavailable():
+            return None
+        return lambda: c_reference.simulate({name: values}, t_end, threads=threads)
+    if c_plants.unavailable(peer):
+        return None
+    return lambda: c_plants.simulate(peer, {name: values}, t_end, threads=threads)
+
+
 def plant_rows(plants, devices: int, repeats: int, scale: float) -> list[dict]:
-    """Every plant end to end: fpijax.sweep over 4096 points of one parameter on ``devices``."""
+    """Every plant end to end beside its C peer: ``fpijax.sweep`` over 4096 points of one
+    parameter on ``devices`` devices and the peer on as many threads, first calls, then
+    ``repeats`` interleaved rounds (the order reversed every round)."""
     import fpijax
 
     rows = []
     for plant in plants:
         key, grid, t_end = PLANTS[plant]
+        t_end = t_end * scale
         cfg = {
-            "plant": {"type": plant},
-            "simulation": {"t_end": t_end * scale},
+            "plant": {"type": plant_type(plant)},
+            "simulation": {"t_end": t_end},
             "sweep": {key: {"start": grid[0], "stop": grid[1], "num": PLANT_POINTS}},
         }
-        call = functools.partial(fpijax.sweep, cfg, devices=devices)
-        first, _, res = timed(call)
-        runs = [timed(call) for _ in range(repeats)]
+        calls = {"api": functools.partial(fpijax.sweep, cfg, devices=devices)}
+        peer = peer_call(plant, key, np.linspace(*grid, PLANT_POINTS), t_end, devices)
+        if peer is not None:
+            calls["c"] = peer
+        first, _, res = timed(calls["api"])
+        if peer is not None:
+            timed(peer)  # compile and load
+        runs = {label: [] for label in calls}
+        for k in range(repeats):
+            for label in (list(calls) if k % 2 == 0 else list(calls)[::-1]):
+                runs[label].append(timed(calls[label]))
         cycles = int(res.config.n_cycles)
-        best = min(w for w, _, _ in runs)
+        best = {label: min(w for w, _, _ in r) for label, r in runs.items()}
         row = {
             "plant": plant,
             "key": key,
             "grid": list(grid),
             "points": PLANT_POINTS,
             "devices": devices,
-            "t_end": t_end * scale,
+            "t_end": t_end,
             "cycles": cycles,
             "first_call_seconds": first,
             "first_call_compile_cache": res.manifest.get("compile_cache"),
-            "run_seconds": [w for w, _, _ in runs],
-            "cores_used": statistics.median(c / w for w, c, _ in runs),
-            "cycles_per_second": PLANT_POINTS * cycles / best,
+            "run_seconds": [w for w, _, _ in runs["api"]],
+            "cores_used": statistics.median(c / w for w, c, _ in runs["api"]),
+            "cycles_per_second": PLANT_POINTS * cycles / best["api"],
             "diverged_points": int(np.sum(np.asarray(res.summary["diverged"]))),
+            "c_peer": PEER_OF[plant],
         }
+        if peer is not None:
+            row["c_run_seconds"] = [w for w, _, _ in runs["c"]]
+            row["c_cycles_per_second"] = PLANT_POINTS * cycles / best["c"]
+            row["ratio_vs_c"] = best["c"] / best["api"]
+            row["ratio_vs_c_median_of_rounds"] = statistics.median(
+                c[0] / a[0] for a, c in zip(runs["api"], runs["c"])
+            )
         rows.append(row)
         log(
-            f"{plant:9s} devices {devices}: {row['cycles_per_second'] / 1e6:7.3f} M cycles/s, run "
-            f"{best:.2f} s, first call {first:.1f} s, {cycles} cycles"
+            f"{plant:9s} devices {devices}: {row['cycles_per_second'] / 1e6:7.3f} M cycles/s"
+            + (f", C {row['c_cycles_per_second'] / 1e6:7.3f}, ratio {row['ratio_vs_c']:.2f}"
+               if peer is not None else "")
+            + f", first call {first:.1f} s, {cycles} cycles"
         )
     return rows
+
+
+def plants_table(rows: list[dict]) -> dict:
+    """Per plant: fpijax and its C peer (M cycles/s) and their ratio, one core and all cores."""
+    table = {}
+    for row in rows:
+        side = "one_core" if row["devices"] == 1 else "all_cores"
+        entry = table.setdefault(row["plant"], {"cycles": row["cycles"], "c_peer": row["c_peer"]})
+        entry[side] = {
+            "fpijax": row["cycles_per_second"] / 1e6,
+            "c": row.get("c_cycles_per_second", float("nan")) / 1e6,
+            "ratio": row.get("ratio_vs_c"),
+            "ratio_median_of_rounds": row.get("ratio_vs_c_median_of_rounds"),
+        }
+    lines = ["| plant | C peer | 1 core: fpijax / C | ratio | all cores: fpijax / C | ratio |",
+             "|---|---|---|---|---|---|"]
+    for plant, e in table.items():
+        cells = []
+        for side in ("one_core", "all_cores"):
+            v = e.get(side)
+            cells += ([f"{v['fpijax']:.2f} / {v['c']:.2f}",
+                       f"{v['ratio']:.2f}" if v["ratio"] is not None else "-"]
+                      if v else ["-", "-"])
+        lines.append(f"| {plant} | {e['c_peer']} | " + " | ".join(cells) + " |")
+    return {"unit": "M cycles/s", "rows": table, "markdown": lines}
 
 
 def one_core_worker(spec: dict) -> int:
@@ -403,7 +479,7 @@ def main(argv=None) -> int:
         help="N = 61 and 4096, 2 rounds, plant horizons / 4 (5 min at load 8 on 2 cores)",
     )
     parser.add_argument("--points", type=int, nargs="+", help=f"grid sizes (default {POINTS})")
-    parser.add_argument("--plants", nargs="*", choices=sorted(PLANTS), help="default: all four")
+    parser.add_argument("--plants", nargs="*", choices=sorted(PLANTS), help="default: all five")
     parser.add_argument("--repeats", type=int, help="timed calls after the first (default 3)")
     parser.add_argument("--skip-cli", action="store_true")
     parser.add_argument("--skip-diagnostic", action="store_true")
@@ -482,6 +558,9 @@ def main(argv=None) -> int:
     tag(plants_full, "main")
     # Per plant its 1-device row, then its all-devices row, as one process wrote them.
     out["plants"] = [row for pair in zip(one["plants"], plants_full) for row in pair]
+    out["plants_table"] = plants_table(out["plants"])
+    for line in out["plants_table"]["markdown"]:
+        log(line)
     out["machine"]["load_average_end"] = list(os.getloadavg())
     out["wall_seconds"] = time.perf_counter() - started
     shutil.rmtree(scratch, ignore_errors=True)
