@@ -2,6 +2,7 @@
 
 import jax
 import numpy as np
+import pytest
 
 from fpijax._fastmath import asin, sin
 
@@ -86,3 +87,103 @@ def test_sincos_derivatives_are_cos_and_minus_sin():
     np.testing.assert_allclose(ds, np.cos(x), rtol=0, atol=4.5e-16)
     np.testing.assert_allclose(dc, -np.sin(x), rtol=0, atol=4.5e-16)
     np.testing.assert_allclose(d2s, -np.sin(x), rtol=0, atol=4.5e-16)
+
+
+def test_atan2_within_two_ulp_of_numpy_on_dense_grids():
+    from fpijax._fastmath import atan2
+
+    rng = np.random.default_rng(3)
+    n = 200_000
+    y = np.concatenate([rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 8, n),
+                        np.linspace(-3, 3, 40_001), np.zeros(3)])
+    x = np.concatenate([rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 8, n),
+                        np.flip(np.linspace(-3, 3, 40_001)), [1.0, -1.0, 0.0]])
+    # Each of fdlibm's reduction boundaries (7/16, 11/16, 19/16, 39/16) and its neighbours.
+    edges = np.array([7 / 16, 11 / 16, 19 / 16, 39 / 16])
+    ratios = np.concatenate([edges, np.nextafter(edges, 0), np.nextafter(edges, 9)])
+    y = np.concatenate([y, ratios, -ratios])
+    x = np.concatenate([x, np.ones_like(ratios), -np.ones_like(ratios)])
+    got = np.asarray(jax.jit(atan2)(y, x))
+    want = np.arctan2(y, x)
+    nonzero = want != 0
+    assert _ulps(got[nonzero], want[nonzero]).max() <= 2
+    np.testing.assert_array_equal(got[~nonzero], want[~nonzero])
+    assert np.all(np.signbit(got) == np.signbit(want))
+
+
+def test_atan2_derivative_is_declared():
+    from fpijax._fastmath import atan2
+
+    y, x = 0.3, -1.7
+    dy, dx = jax.grad(atan2, argnums=(0, 1))(y, x)
+    r2 = x * x + y * y
+    np.testing.assert_allclose([dy, dx], [x / r2, -y / r2], rtol=1e-15)
+
+
+def test_component_sum_and_matvec_match_numpy():
+    from fpijax._fastmath import component_sum, matvec
+
+    rng = np.random.default_rng(4)
+    for k in (1, 2, 3, 9):
+        a = rng.standard_normal((50, k))
+        got = np.asarray(jax.jit(component_sum)(a))
+        np.testing.assert_allclose(got, a.sum(axis=-1), rtol=1e-15, atol=1e-15)
+        assert np.asarray(jax.jit(lambda v: component_sum(v, keepdims=True))(a)).shape == (50, 1)
+    m, v = rng.standard_normal((3, 3)), rng.standard_normal(3)
+    np.testing.assert_allclose(np.asarray(jax.jit(matvec)(m, v)), m @ v, rtol=1e-14)
+
+
+SLOW_PATH_SCRIPT = r"""
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import fpijax
+cases = json.loads(sys.argv[1])
+out = {}
+for plant, key, values, t_end in cases:
+    cfg = {"plant": {"type": plant}, "simulation": {"t_end": t_end},
+           "sweep": {"plant." + key: {"values": values}}}
+    s = fpijax.sweep(cfg, devices=1).summary
+    out[plant] = {n: [None if v != v else float(v) for v in s[n]] for n in s}
+print(json.dumps(out))
+"""
+
+SLOW_CASES = [
+    ("two_mass", "m2", [0.7, 1.0, 1.6], 0.2),
+    ("duffing", "k3", [5.0, 12.0, 20.0], 0.2),
+    ("arm2", "m2", [0.5, 1.0, 2.0], 0.2),
+    ("bergman", "p3", [2.5e-5, 5e-5, 1e-4], 100.0),
+]
+
+
+@pytest.mark.slow
+def test_fast_path_within_1e12_of_the_slow_path_for_every_plant():
+    """The fast forms (polynomial arcsin, sine, sincos, atan2; term-by-term sums) against
+    FPIJAX_SLOW_MATH=1 (XLA's libm functions, jnp.sum) in a second process, on points that
+    neither diverge nor overflow: every real summary within 1e-12 relative (floor: 1e-12 of
+    that summary's largest value over the points, for rounding-size σ at exact-model points)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from fpijax._names import REAL_SUMMARIES
+
+    runs = {}
+    for slow in ("0", "1"):
+        env = {**os.environ, "FPIJAX_SLOW_MATH": slow}
+        proc = subprocess.run([sys.executable, "-c", SLOW_PATH_SCRIPT, json.dumps(SLOW_CASES)],
+                              env=env, capture_output=True, text=True, timeout=900)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        runs[slow] = json.loads(proc.stdout.splitlines()[-1])
+    for plant, *_ in SLOW_CASES:
+        fast, slow = runs["0"][plant], runs["1"][plant]
+        assert not any(fast["diverged"]) and not any(fast["overflow"]), plant
+        for name in REAL_SUMMARIES:
+            a = np.array(fast[name], float)
+            b = np.array(slow[name], float)
+            scale = np.nanmax(np.abs(b))
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * scale,
+                                       err_msg=f"{plant} {name}")
+        # The fast path really is another computation for arm2 (not the slow one twice).
+        assert fast != slow or plant != "arm2"

@@ -110,3 +110,32 @@ def test_c_peer_frictionless_build_refuses_friction():
         pytest.skip("no C compiler")
     with pytest.raises(ValueError, match="friction"):
         c_reference.simulate({"b1": np.array([0.1])}, 0.01, friction=False)
+
+
+# The C peers of the other shipped plants (benchmarks/peers/c_plants.py), each against
+# fpijax.sweep on a few points that neither diverge nor overflow, at rel 1e-9.
+PLANT_CASES = [
+    ("duffing", "k3", np.linspace(5.0, 20.0, 4), 0.5),
+    ("arm2", "m2", np.linspace(0.5, 2.0, 4), 0.3),
+    ("bergman", "p3", np.linspace(2.5e-5, 1.0e-4, 4), 200.0),
+]
+
+
+@pytest.mark.parametrize("plant, key, values, t_end", PLANT_CASES, ids=[c[0] for c in PLANT_CASES])
+def test_c_plant_peer_equals_fpijax(plant, key, values, t_end):
+    import c_plants
+
+    reason = c_plants.unavailable(plant)
+    if reason:
+        pytest.skip(f"the C peer needs a C compiler: {reason}")
+    cfg = {
+        "plant": {"type": plant},
+        "simulation": {"t_end": t_end},
+        "sweep": {f"plant.{key}": {"values": values.tolist()}},
+    }
+    got = fpijax.sweep(cfg, devices=1).summary
+    ref = c_plants.simulate(plant, {key: values}, t_end, threads=2)
+    assert not np.asarray(got["diverged"]).any() and not np.asarray(got["overflow"]).any()
+    assert_same({n: np.asarray(got[n]) for n in [*PEER_NAMES, "overflow", "diverged",
+                                                 "t_diverged"]}, ref, 1e-9)
+    np.testing.assert_array_equal(np.asarray(got["overflow_q"]), ref["overflow_q"])
