@@ -241,6 +241,26 @@ VARIANTS: dict[str, dict] = {
             )
         ],
     },
+    "no_together": {
+        "doc": "a MIMO plant's RK4 stage without computed_together (one kernel per joint "
+        "acceleration, each recomputing the trigonometry, M and det M; issue 29)",
+        "edits": [("fpijax/_cycle.py", "    if static.plant.inputs > 1:\n", "    if False:\n")],
+    },
+    "arm2_cdiv": {
+        "doc": "arm2's two accelerations by one complex division by det M (in place of "
+        "computed_together's division by 1 + 0i after two real ones; issue 29)",
+        "edits": [
+            ("fpijax/_cycle.py", "    if static.plant.inputs > 1:\n", "    if False:\n"),
+            (
+                "fpijax/plants/arm2.py",
+                "    return (w1, w2, (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det)",
+                "    from jax import lax\n"
+                "    acc = lax.complex(m22 * rhs1 - m12 * rhs2, m11 * rhs2 - m12 * rhs1) / "
+                "lax.complex(det, 0.0 * det)\n"
+                "    return (w1, w2, lax.real(acc), lax.imag(acc))",
+            ),
+        ],
+    },
     "inv2x2": {
         "doc": "closed-form inverse of a 2 x 2 force-need matrix (arm2) instead of "
         "jnp.linalg.inv (LAPACK getrf + 2 trsm per cycle) — "

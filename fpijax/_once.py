@@ -31,6 +31,34 @@ def computed_once(x):
     return x / jnp.where(jnp.isnan(x), 2.0, 1.0)
 
 
+# The outputs of divide_pair traced since the last computed_together: already one kernel.
+_PAIRED: list = []
+
+
+def divide_pair(a, b, d):
+    """(a/d, b/d), bit for bit, from one XLA:CPU kernel: a + i·b divided by d + 0i.
+
+    For a plant whose two accelerations end in the same division (arm2's by det M): one
+    complex division computes both, so one kernel per RK4 stage evaluates the field, without
+    :func:`computed_together`'s extra division (which then leaves the two alone).
+
+    **Arguments:**
+
+    - `a`, `b`: the numerators, float arrays of one shape and dtype.
+    - `d`: the common divisor, of that shape and dtype.
+
+    **Returns:**
+
+    (a/d, b/d) (NaN in both where either numerator is infinite or NaN).
+    """
+    from jax import lax
+
+    z = lax.complex(a, b) / lax.complex(d, jnp.zeros_like(d))
+    pair = (lax.real(z), lax.imag(z))
+    _PAIRED.extend(pair)
+    return pair
+
+
 def computed_together(values, inputs=()):
     """Mark the leaves of a tuple to be evaluated by one XLA:CPU kernel, in pairs.
 
@@ -48,7 +76,8 @@ def computed_together(values, inputs=()):
 
     - `values`: a tuple of float arrays of one shape and dtype (a vector field's value).
     - `inputs`: leaves that are passed through unchanged (the state's own components, such
-        as a velocity returned as a position's derivative): these are left alone.
+        as a velocity returned as a position's derivative): these are left alone, as are
+        leaves that :func:`divide_pair` computed.
 
     **Returns:**
 
@@ -58,7 +87,10 @@ def computed_together(values, inputs=()):
     from jax import lax
 
     out = list(values)
-    own = [i for i, v in enumerate(out) if not any(v is x for x in inputs)]
+    done = list(_PAIRED)  # from divide_pair: already computed by one kernel
+    _PAIRED.clear()
+    own = [i for i, v in enumerate(out)
+           if not any(v is x for x in inputs) and not any(v is x for x in done)]
     for i, j in zip(own[0::2], own[1::2]):
         a, b = out[i], out[j]
         if jnp.result_type(a) != jnp.result_type(b) or jnp.shape(a) != jnp.shape(b):

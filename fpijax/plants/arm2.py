@@ -52,7 +52,12 @@ def dynamics(s, u, p, coriolis: bool = True):
         rhs1 = u[0] - g1 - p.b1 * w1
         rhs2 = u[1] - g2 - p.b2 * w2
     det = m11 * m22 - m12 * m12
-    return (w1, w2, (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det)
+    # Both accelerations by one division (one kernel per RK4 stage; see docs/notes/perf.md,
+    # _once.py): the same numbers as (m22·rhs1 − m12·rhs2)/det and (m11·rhs2 − m12·rhs1)/det.
+    from fpijax._once import divide_pair
+
+    acc1, acc2 = divide_pair(m22 * rhs1 - m12 * rhs2, m11 * rhs2 - m12 * rhs1, det)
+    return (w1, w2, acc1, acc2)
 
 
 def vector_field(s, u, p):
