@@ -113,3 +113,13 @@ def test_the_sweep_compiles_with_the_chosen_options(monkeypatch):
     assert wide.manifest["compile_options"] == co.AVX512_OPTIONS
     for name, value in plain.summary.items():
         np.testing.assert_allclose(wide.summary[name], value, rtol=1e-12, err_msg=name)
+
+
+def test_the_slow_math_path_enters_the_cache_inputs(monkeypatch):
+    """FPIJAX_SLOW_MATH traces another program (libm, plain sums): a binary compiled under one
+    setting is never reused under the other."""
+    monkeypatch.delenv("FPIJAX_SLOW_MATH", raising=False)
+    before = program_key.build_inputs()
+    monkeypatch.setenv("FPIJAX_SLOW_MATH", "1")
+    after = program_key.build_inputs()
+    assert {k for k in after if after[k] != before[k]} == {"FPIJAX_SLOW_MATH"}

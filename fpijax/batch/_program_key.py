@@ -55,8 +55,8 @@ def build_settings() -> dict[str, str]:
 
     A dict of strings: ``fpijax source`` (sha256 of every source file), ``XLA_FLAGS``,
     ``JAX_* environment`` (the ``JAX_*`` variables a user can change between runs, as JSON)
-    and ``compile options`` (the XLA options fpijax chooses for this CPU,
-    :mod:`fpijax.batch._compile_options`).
+    ``compile options`` (the XLA options fpijax chooses for this CPU,
+    :mod:`fpijax.batch._compile_options`) and ``FPIJAX_SLOW_MATH`` (the slow math path).
     """
     options = {
         k: v
@@ -68,6 +68,9 @@ def build_settings() -> dict[str, str]:
         "XLA_FLAGS": os.environ.get("XLA_FLAGS", ""),
         "JAX_* environment": json.dumps(options, sort_keys=True),
         "compile options": xla_options.describe(xla_options.compile_options()),
+        # fpijax._fastmath.SLOW_MATH_VARIABLE (not imported: it imports JAX): libm functions
+        # and plain sums instead of the fast forms trace another program.
+        "FPIJAX_SLOW_MATH": os.environ.get("FPIJAX_SLOW_MATH", ""),
     }
 
 
