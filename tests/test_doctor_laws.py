@@ -154,6 +154,17 @@ def test_the_analyses_that_trace_the_loop_themselves_refuse_it_too(command, tmp_
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("analysis", ["sensitivity", "identify", "identifiability"])
+def test_the_python_api_of_the_analyses_refuses_it_before_tracing(analysis):
+    decl = BROKEN["update returns r_def only"][0]
+    config = {"controller": {"law": decl}, "simulation": {"t_end": 0.02}}
+    if analysis == "identify":
+        config["identify"] = {"params": ["model.m2"], "steps": 1}
+    with pytest.raises(LawError) as info:
+        getattr(fpijax, analysis)(config)
+    assert repr(decl.name) in str(info.value) and "update" in str(info.value)
+
+
 def _registered():
     return ([pytest.param("law", get_law(n), id=f"law-{n}") for n in fpijax.law_names()]
             + [pytest.param("kinematic", get_kinematic(n), id=f"kinematic-{n}")

@@ -407,6 +407,11 @@ def identifiability(
     from fpijax.config._load import load_config, normalize_overrides
 
     cfg = load_config(config, normalize_overrides(overrides))
+    from fpijax._doctor import diagnose
+
+    # every declaration checked before tracing (a broken one is named, not traced); a floor
+    # that cannot start is reported with the result, not raised
+    diagnose(cfg, exact="report")
     spec = parse_spec(cfg, keys=keys, measure=measure, noise=noise, loop=loop,
                       sample_interval=sample_interval)
     start = time.perf_counter()

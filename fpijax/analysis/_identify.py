@@ -434,6 +434,9 @@ def identify(
     ``identifiable``, ``detectable_error``; ``report()``, ``plot()``, ``save(out)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
+    from fpijax._doctor import diagnose
+
+    diagnose(cfg)  # every declaration checked before tracing: a broken one is named, not traced
     spec = parse_identify(cfg)
     enable_x64()
     import jax

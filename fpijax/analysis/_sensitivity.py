@@ -528,6 +528,9 @@ def sensitivity(
     ``floor``; ``table()``, ``ranking()``, ``plot()``, ``save(out)``).
     """
     cfg = load_config(config, normalize_overrides(overrides))
+    from fpijax._doctor import diagnose
+
+    diagnose(cfg)  # every declaration checked before tracing: a broken one is named, not traced
     keys = check_keys(list(keys) if keys is not None else list(plant_keys(cfg)), cfg)
     names = check_summaries(summaries)
     start = time.perf_counter()

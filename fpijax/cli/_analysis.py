@@ -150,14 +150,6 @@ def _guard_time(config, args, what: str, fix: str, **work) -> None:
                   fix + ", or a shorter simulation.t_end", cost["sweep_rate"])
 
 
-def _doctor(config) -> None:
-    """The declarations' doctors before a command that traces the loop itself (sensitivity,
-    identify): a broken plant, law, kinematic design or nominal is refused by name, exit 2."""
-    from fpijax._doctor import diagnose
-
-    diagnose(config)
-
-
 def _refuse_existing(out: Path, force: bool) -> None:
     from fpijax.io._directories import prepare_directory
 
@@ -238,7 +230,6 @@ def cmd_sensitivity(args) -> int:
     keys = len(plant_keys(config))
     _guard_time(config, args, f"the run and its floor with {keys} forward-mode tangents",
                 "a larger simulation.dt", runs=2, tangents=keys)
-    _doctor(config)
     _refuse_existing(out, args.force)
     use_agg()
 
@@ -274,7 +265,6 @@ def cmd_identify(args) -> int:
     fits = spec.steps + 1 + 2 * len(spec.params)  # the steps and the identifiability probes
     _guard_time(config, args, f"{fits} runs with {len(spec.params)} tangents each",
                 "fewer identify.steps", runs=fits, tangents=len(spec.params))
-    _doctor(config)
     _refuse_existing(out, args.force)
     use_agg()
     from fpijax.analysis._identify import identify, loss_doc
