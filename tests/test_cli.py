@@ -332,8 +332,7 @@ def test_work_beyond_the_resources_is_refused_before_anything_is_written(tmp_pat
     for bad in ("0", "nan", "-1"):
         assert main([*sweep, bad]) == 2
         assert "--max-hours" in capsys.readouterr().err
-    assert main([*sweep[:-1], "--peer-timeout", "-1"]) == 2
-    assert "--peer-timeout" in capsys.readouterr().err and not out.exists()
+    assert not out.exists()  # (the retired --peer-timeout's refusal: tests/test_dask.py)
 
 
 def test_sigterm_releases_the_directory_cleanly(tmp_path):

@@ -146,9 +146,13 @@ def test_register_dispatches_on_the_declaration_s_class():
         fpijax.register(object())
     from fpijax.kinematics import get_kinematic
 
+    shipped = get_kinematic("sliding")
+    # the same content is the same declaration (a re-run notebook cell): accepted silently
+    assert fpijax.register(dataclasses.replace(shipped)) is shipped
+    # other content under a shipped name is refused without replace=True
     with pytest.raises(ValueError, match="kinematic design named 'sliding' is already shipped"):
-        fpijax.register(dataclasses.replace(get_kinematic("sliding")))
-    assert fpijax.register(get_kinematic("sliding")) is get_kinematic("sliding")
+        fpijax.register(dataclasses.replace(shipped, desired=lambda *args: args[0]))
+    assert fpijax.register(shipped) is shipped
 
 
 EP_MODULE = textwrap.dedent(

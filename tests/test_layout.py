@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_contract import ERRORS, PLANTS
+from test_contract import ERRORS, PLANTS, _tabled
 
 import fpijax
 
@@ -51,12 +51,13 @@ def pendulum():
 def case_config(name: str) -> dict:
     """A small sweep of ``name``: 30 points around its parameter error of test_contract."""
     plant = pendulum() if name == "pendulum" else name
-    if name == "arm2":
+    base = _tabled(name)  # a model form (arm2_no_coriolis) sweeps as its base plant does
+    if base == "arm2":
         grid = ARM2_GRID
     else:
-        ((key, error),) = ERRORS[name].items()
+        ((key, error),) = ERRORS[base].items()
         grid = {key: {"start": 0.5 * error, "stop": 1.5 * error, "num": POINTS}}
-    return {"plant": {"type": plant}, "simulation": {"t_end": T_END[name]}, "sweep": grid}
+    return {"plant": {"type": plant}, "simulation": {"t_end": T_END[base]}, "sweep": grid}
 
 
 WORKER = """

@@ -228,7 +228,11 @@ def test_fpijax_equals_oracle(overrides):
         np.testing.assert_allclose(got[name], ref[name], rtol=rtol, atol=0, err_msg=name)
     assert got["overflow"] == ref["overflow"]
     assert got["diverged"] == ref["diverged"]
-    assert got["t_diverged"] == ref["t_diverged"]
+    # t_diverged is NaN where the run did not diverge (the oracle says None)
+    if ref["t_diverged"] is None:
+        assert np.isnan(got["t_diverged"])
+    else:
+        assert got["t_diverged"] == ref["t_diverged"]
 
 
 def test_sweep_engine_equals_oracle():

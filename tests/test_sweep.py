@@ -35,7 +35,7 @@ def test_sweep_equals_a_loop_of_single_runs():
             for name in SUMMARY_NAMES:
                 got, want = result.summary[name][i, j], single[name]
                 if name == "t_diverged":
-                    assert np.isnan(got) and want is None
+                    assert np.isnan(got) and np.isnan(want)  # NaN in a run and a sweep alike
                 else:
                     np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
 
@@ -140,7 +140,9 @@ def test_one_compilation_serves_all_chunks(plant_type):
         compiles.clear()
         result = fpijax.sweep(cfg, batch_size=2, **other)  # new values, same shapes
         backend = [e for e in compiles if "backend_compile" in e]
-        assert len(backend) <= 1, backend  # at most the one (cached) lowering, never per chunk
+        # at most one compile per device (a binary loads only on the device it was compiled
+        # for; the others compile the same HLO), never one per chunk
+        assert len(backend) <= jax.local_device_count() < 4, backend
         assert result.manifest["chunks"] == 4
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)

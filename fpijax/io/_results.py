@@ -140,7 +140,8 @@ def load_run(path: str | Path) -> RunResult:
                 raise ResultsError(
                     f"{path} holds a {name[:-5]} result ({name}), not a run or a sweep: "
                     f"fpijax.load reads the directories of fpijax run and fpijax sweep; read "
-                    f"{name} with json.load (its fields are those of the result's to_dict())"
+                    f"{name} with json.load (its fields are those of the result's to_dict()), or call "
+                    f"fpijax.{name[:-5]} again for the result object"
                 )
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
     summary = _json_object(path, "summary.json")
