@@ -103,7 +103,8 @@ def test_a_binary_that_jax_cache_loaded_is_not_stored(tmp_path):
     device, and the next runs still run, to the same bits."""
     cache = tmp_path / "cache"
     assert run(JAX_CACHE, cache, "older", tmp_path / "a.npz").split() == ["False"]
-    assert len(list(cache.glob("jit_summaries-*"))) == 1
+    # JAX's entries of the program (one per device: each device compiles the same HLO)
+    assert len(list(cache.glob("jit_summaries-*"))) >= 1
     for entry in cache.glob("fpijax-exe-*"):
         entry.unlink()
     for name in ("b", "c"):

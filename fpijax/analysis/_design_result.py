@@ -137,13 +137,11 @@ def write_design(result: DesignResult):
     """The files of a design (:meth:`DesignResult.save` writes them): design.yaml (the
     designed experiment, when feasible), design.png, then design.json
     (:meth:`DesignResult.to_dict`)."""
-    from fpijax._yaml import dumps
-
     files = {}
     if result.designed is not None:
         data = result.designed.to_dict()
         data["description"] = (f"designed by fpijax design for {', '.join(result.for_keys)}: "
                                + ", ".join(f"{k} = {v:.6g}" for k, v in result.chosen.items()))
-        files["design.yaml"] = dumps(data)
+        files["design.yaml"] = data  # a mapping: written as YAML
     files["design.json"] = result.to_dict()
     return files, lambda: {"design": result.plot()}
