@@ -144,7 +144,7 @@ def load_run(path: str | Path) -> RunResult:
                     f"fpijax.{name[:-5]} again for the result object"
                 )
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
-    summary = _json_object(path, "summary.json")
+    summary = json_object(path, "summary.json")
     units = summary.get("units")
     for key in METADATA_KEYS:
         summary.pop(key, None)
@@ -198,7 +198,9 @@ def _read(path: Path, name: str, limit: int | None = None) -> bytes:
         raise ResultsError(f"{path / name}: unreadable ({exc.strerror or exc})") from None
 
 
-def _json_object(path: Path, name: str) -> dict:
+def json_object(path: Path, name: str) -> dict:
+    """The JSON object in ``path/name``, read without following a link and within the size
+    bound; anything else (not UTF-8, not JSON, too deep, not an object) is a ResultsError."""
     try:
         doc = json.loads(_read(path, name).decode("utf-8"))
     except UnicodeDecodeError:
@@ -393,7 +395,7 @@ def load_sweep(path: str | Path) -> SweepResult:
     """A :class:`SweepResult` from a sweep directory, checked against itself (see
     :func:`load`)."""
     path = Path(path)
-    manifest = _json_object(path, "manifest.json")
+    manifest = json_object(path, "manifest.json")
     where = f"{path}/manifest.json"
     axes = tuple(_axis(a, i, where) for i, a in enumerate(_list(manifest, "axes", where)))
     if not axes:

@@ -14,7 +14,7 @@ from fpijax._errors import ResultsError
 from fpijax._result import Result, read
 from fpijax.analysis._rank import RankResult
 from fpijax.io._reading import entry_kind
-from fpijax.io._results import load
+from fpijax.io._results import json_object, load
 
 # marker file → the class whose reader reads that directory (runs and sweeps: load()).
 KINDS: dict[str, type] = {
@@ -42,17 +42,7 @@ class RecordedResult(Result):
 
 
 def _recorded(path: Path, marker: str) -> RecordedResult:
-    import json
-
-    from fpijax.io._reading import read_file
-
-    try:
-        data = json.loads(read_file(path, marker, 64 << 20).decode("utf-8"))
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise ResultsError(f"report: {path}/{marker} is not JSON fpijax wrote "
-                           f"({type(exc).__name__})") from None
-    if not isinstance(data, dict):
-        raise ResultsError(f"report: {path}/{marker} is not a JSON object")
+    data = json_object(path, marker)  # the checks load() makes of its own JSON files
     return RecordedResult(data, marker.removesuffix(".json"))
 
 
