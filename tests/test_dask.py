@@ -134,12 +134,69 @@ def test_the_readme_local_cluster_equals_the_in_process_sweep(tmp_path, referenc
     done = cli([*words[1:], "--set", "simulation.t_end=0.1", "--set", GRID,
                 "--batch-size", "4", "--out", str(out)])
     assert done.returncode == 0, done.stderr
+    assert "PrecisionWarning" not in done.stderr  # a worker switches x64 on without a note
     if config == "sweeps/m2.yaml":
         assert_bitwise(summary(out), reference_of(reference, "small"))
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["executor"] == "dask"
     assert sum(p["chunks"] for p in manifest["processes"]) == manifest["chunks"]
     assert not (out / "chunks").exists()
+
+
+def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
+    """Ctrl-C landing in a Client call before its coroutine started makes distributed's
+    ``sync`` log a NameError traceback (its ``cancel`` reads an unbound variable); the
+    driver stops cleanly anyway, so the CLI drops that record, and only that one. The slip is
+    reproduced here for real: the loop thread is held busy, then SIGINT reaches the waiting
+    main thread."""
+    import logging
+    import threading
+    from contextlib import nullcontext
+
+    from distributed.utils import LoopRunner, sync
+
+    from fpijax.batch._dask import _interrupt_noise_dropped
+
+    class Kept(logging.Handler):
+        def __init__(self):
+            super().__init__()
+            self.records = []
+
+        def emit(self, record):
+            self.records.append(record)
+
+    log = logging.getLogger("tornado.application")
+    kept = Kept()
+    log.addHandler(kept)
+    runner = LoopRunner(asynchronous=False)
+    runner.start()
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        got = {}
+        for dropped in (False, True):
+            kept.records.clear()
+            gate, drained = threading.Event(), threading.Event()
+            runner.loop.add_callback(gate.wait)  # sync's coroutine cannot start yet
+            main = threading.get_ident()
+            threading.Timer(0.2, signal.pthread_kill, (main, signal.SIGINT)).start()
+
+            async def work():
+                return 1
+
+            with _interrupt_noise_dropped() if dropped else nullcontext():
+                with pytest.raises(KeyboardInterrupt):
+                    sync(runner.loop, work)
+                gate.set()
+                runner.loop.add_callback(lambda: runner.loop.add_callback(drained.set))
+                assert drained.wait(10)
+                log.error("another error", exc_info=ValueError("kept"))
+            got[dropped] = [r.exc_info[0] for r in kept.records if r.exc_info]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        log.removeHandler(kept)
+        runner.stop()
+    assert got[False] == [NameError, ValueError]  # the slip happens without the filter
+    assert got[True] == [ValueError]  # only the slip is dropped
 
 
 # -- a cluster of separate processes (slow) -------------------------------------------------

@@ -141,7 +141,7 @@ def _runner(token: str, payload: bytes, driver: dict, cache: bool, devices: int 
         return _RUNNERS[token]
     import cloudpickle
 
-    from fpijax._precision import enable_x64
+    from fpijax._precision import enable_x64, without_note
     from fpijax.batch._chunk_runner import ChunkRunner
     from fpijax.batch._devices import request_cpu_devices
 
@@ -154,6 +154,7 @@ def _runner(token: str, payload: bytes, driver: dict, cache: bool, devices: int 
                                f"match the driver's digest {token}; no result is written")
     if devices is not None:
         request_cpu_devices(devices)  # before this worker's JAX starts, if it has not
+    without_note()  # a worker process computes for fpijax only: its log needs no x64 note
     enable_x64()
     if cache:
         from fpijax.batch._cache import enable_compile_cache
@@ -391,32 +392,67 @@ def cluster_client(scheduler: str | None = None, workers: int | None = None,
         raise DistributedError(
             "--scheduler and --workers need Dask: pip install 'fpijax[dask]'"
         ) from None
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout=10, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise DistributedError(
-                f"cannot reach the Dask scheduler at {scheduler}: {str(exc)[:300]}"
-            ) from None
-        try:
-            yield client, True
-        finally:
+    with _interrupt_noise_dropped():
+        if scheduler is not None:
             try:
+                client = Client(scheduler, timeout=10, set_as_default=False)
+            except (OSError, TimeoutError) as exc:
+                raise DistributedError(
+                    f"cannot reach the Dask scheduler at {scheduler}: {str(exc)[:300]}"
+                ) from None
+            try:
+                yield client, True
+            finally:
+                try:
+                    client.close(timeout=CLOSE_TIMEOUT)
+                except Exception:  # a scheduler that is gone cannot be told goodbye
+                    pass
+            return
+        import logging
+
+        with dask.config.set({"distributed.scheduler.allowed-failures": int(retries)}):
+            cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+        try:
+            client = Client(cluster, set_as_default=False)
+            try:
+                yield client, False
+            finally:
                 client.close(timeout=CLOSE_TIMEOUT)
-            except Exception:  # a scheduler that is gone cannot be told goodbye
-                pass
-        return
+        finally:
+            cluster.close(timeout=CLOSE_TIMEOUT)
+
+
+def _interrupt_is_noise(record) -> bool:
+    """Whether a log record is distributed's own slip on Ctrl-C (a ``NameError`` in the
+    ``cancel`` callback of ``distributed.utils.sync``, when the signal lands before the call
+    started): the sweep stops cleanly anyway, and a traceback would say otherwise."""
+    exc = record.exc_info[1] if record.exc_info else None
+    if not isinstance(exc, NameError):
+        return False
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    if tb is None:
+        return False
+    code = tb.tb_frame.f_code
+    return code.co_name == "cancel" and code.co_filename.endswith(
+        os.path.join("distributed", "utils.py"))
+
+
+@contextmanager
+def _interrupt_noise_dropped():
+    """Inside the block, tornado's log drops :func:`_interrupt_is_noise`; all else stays."""
     import logging
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": int(retries)}):
-        cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None,
-                               silence_logs=logging.ERROR)
+    log = logging.getLogger("tornado.application")
+
+    def noise(record):
+        return not _interrupt_is_noise(record)
+
+    log.addFilter(noise)
     try:
-        client = Client(cluster, set_as_default=False)
-        try:
-            yield client, False
-        finally:
-            client.close(timeout=CLOSE_TIMEOUT)
+        yield
     finally:
-        cluster.close(timeout=CLOSE_TIMEOUT)
+        log.removeFilter(noise)
