@@ -25,18 +25,18 @@ error significance metrics built on it, for any plant declared as a :class:`Plan
 from fpijax import plots as plots
 from fpijax._content import ContentChangedWarning as ContentChangedWarning
 from fpijax._doctor import diagnose as diagnose
+from fpijax._errors import ChunkWarning as ChunkWarning
 from fpijax._errors import ConfigError as ConfigError
+from fpijax._errors import DirectoryWarning as DirectoryWarning
+from fpijax._errors import DistributedError as DistributedError
 from fpijax._errors import DurationError as DurationError
+from fpijax._errors import FiguresWarning as FiguresWarning
 from fpijax._errors import KinematicError as KinematicError
 from fpijax._errors import LawError as LawError
+from fpijax._errors import LinkError as LinkError
 from fpijax._errors import NominalError as NominalError
 from fpijax._errors import OrderWarning as OrderWarning
 from fpijax._errors import PlantError as PlantError
-from fpijax._errors import ChunkWarning as ChunkWarning
-from fpijax._errors import DirectoryWarning as DirectoryWarning
-from fpijax._errors import DistributedError as DistributedError
-from fpijax._errors import FiguresWarning as FiguresWarning
-from fpijax._errors import LinkError as LinkError
 from fpijax._errors import PrecisionWarning as PrecisionWarning
 from fpijax._errors import ResultsError as ResultsError
 from fpijax._errors import YamlError as YamlError
@@ -66,18 +66,18 @@ from fpijax.analysis._rank import rank as rank
 from fpijax.analysis._sensitivity import SensitivityResult as SensitivityResult
 from fpijax.analysis._sensitivity import sensitivity as sensitivity
 from fpijax.batch._run import run as run
-from fpijax.io._sweep_job import sweep as sweep
 from fpijax.config._config import Config as Config
 from fpijax.config._load import load_config as load_config
 from fpijax.config._register import register as register
 from fpijax.io._results import load as load
+from fpijax.io._sweep_job import sweep as sweep
 from fpijax.kinematics import kinematic_names as kinematic_names
 from fpijax.laws import law_names as law_names
 from fpijax.nominals import nominal_kinds as nominal_kinds
 from fpijax.plants import plant_types as plant_types
-from fpijax.report import render as render_report
-from fpijax.report import write_report as write_report
 from fpijax.plots._compare import compare as compare
+from fpijax.report import render as render_report  # noqa: F401 (the facade name)
+from fpijax.report import write_report as write_report
 
 # isort: split
 # The figures of every result: fpijax.plots registers them with fpijax._result.draw.

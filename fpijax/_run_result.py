@@ -95,8 +95,9 @@ def import_xarray():
 @dataclass
 class RunResult(Result):
     """One run. ``summary`` holds the summaries of docs/method.md (its "What each output
-    means"), the two ratios and ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``); ``traces`` maps trace names
-    to NumPy arrays of shape (cycles,), or (cycles, m) for a plant with m > 1 inputs."""
+    means"), the two ratios and ``floor_diverged`` (plus ``cycles`` and ``wall_seconds``);
+    ``traces`` maps trace names to NumPy arrays of shape (cycles,), or (cycles, m) for a plant
+    with m > 1 inputs."""
 
     config: Any  # a fpijax.Config (core holds no config import)
     summary: dict[str, Any]

@@ -187,7 +187,8 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
                 with pytest.raises(KeyboardInterrupt):
                     sync(runner.loop, work)
                 gate.set()
-                runner.loop.add_callback(lambda: runner.loop.add_callback(drained.set))
+                # after the callbacks queued so far, and those they queue in turn
+                runner.loop.add_callback(runner.loop.add_callback, drained.set)
                 assert drained.wait(10)
                 log.error("another error", exc_info=ValueError("kept"))
             got[dropped] = [r.exc_info[0] for r in kept.records if r.exc_info]

@@ -30,7 +30,6 @@ from fpijax.config._config import Config
 from fpijax.config._model_value import model_value as model_value
 
 
-
 def _config_value(config: Config, key: str) -> float:
     value = config.get(key)
     return float(value[0]) if isinstance(value, list) else float(value)

@@ -83,7 +83,7 @@ def form_floor_values(config: Config, values: Mapping[str, np.ndarray]) -> dict:
 
 
 def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=None, *,
-                              doctor=True, **kwargs):
+                              doctor=True, prepared=None, **kwargs):
     """:func:`fpijax.batch._sweep.evaluate_with_floors` for a model-form config: the points
     in the plant's program, their distinct floors in the model's own.
 
@@ -94,6 +94,7 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
     - ``batch_size``: points per compiled call.
     - ``extra_floor``: one more floor point (key → values of shape (1,)), or None.
     - ``doctor``: whether to check the plant declaration first.
+    - ``prepared``: ``from_config(config)`` where the caller has it.
     - ``**kwargs``: passed to :func:`fpijax.batch._evaluate.evaluate_points` for the points
       (only ``devices`` for the floors).
 
@@ -109,7 +110,7 @@ def evaluate_with_form_floors(config: Config, values, batch_size, extra_floor=No
     points = with_plant_keys(config, values, size)
     from fpijax._params import from_config
 
-    prepared = from_config(config)
+    prepared = prepared or from_config(config)
     if doctor:
         check_plant(prepared, values, points, floor_values(config, values), size)
     out, timings = evaluate_points(config, points, batch_size, prepared=prepared, **kwargs)

@@ -83,7 +83,8 @@ def share_programs(first, static, axes, local) -> tuple[list, int, bool]:
     # A second sweep of the same shapes in this process runs the programs it already has; the
     # declarations' content is in the key, so one whose content changed is compiled again.
     memo = (
-        static, program_key.declaration_contents(static), axes, tree, tuple((x.shape, str(x.dtype)) for x in leaves),
+        static, program_key.declaration_contents(static), axes, tree,
+        tuple((x.shape, str(x.dtype)) for x in leaves),
         tuple(d.id for d in devices), xla_options.describe(options),
         json.dumps(program_key.build_inputs(), sort_keys=True),
     )

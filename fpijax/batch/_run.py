@@ -38,10 +38,10 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
 
     **Returns:**
 
-    A :class:`~fpijax.RunResult`: ``summary`` (the summaries of docs/method.md, the two ratios, floats in
-    the plant's units), ``traces`` (per cycle) and ``config``; ``table()``, ``plot()``,
-    ``save(out)``. Raises :class:`~fpijax.ConfigError` for a config it refuses (before any
-    computation). Switches on float64 for the process if it is off, and says so once.
+    A :class:`~fpijax.RunResult`: ``summary`` (the summaries of docs/method.md, the two
+    ratios, floats in the plant's units), ``traces`` (per cycle) and ``config``; ``table()``,
+    ``plot()``, ``save(out)``. Raises :class:`~fpijax.ConfigError` for a config it refuses
+    (before any computation). Switches on float64 for the process if it is off, and says so once.
     """
     config_source(config)  # issue 19: a ConfigError naming a bad argument, not a TypeError
     check_xla_flags()  # XLA would end the process on a flag it rejects: say so first
@@ -67,7 +67,8 @@ def run(config: str | Path | Mapping | Config | None = None, **overrides) -> Run
     # The summary comes from the sweep's own batched program (with the exact-model floor in
     # the same call), so that a run and a sweep agree at the same point (to a few ulp: each
     # batches only the keys that vary in it); the traced program supplies the traces.
-    batched, _, _ = evaluate_with_floors(cfg, {}, progress=False, doctor=False)
+    batched, _, _ = evaluate_with_floors(cfg, {}, progress=False, doctor=False,
+                                         prepared=(params, static))
     options = compile_options(jax.devices()[0].platform)
     if options:  # the sweep's XLA options (AVX-512) for the traced program too
         traced = closed_loop_jit.lower(params, static, traces=True).compile(

@@ -34,8 +34,8 @@ from fpijax.batch._grid import Grid, parse_grid
 from fpijax.config import _arguments as checks
 from fpijax.config._config import Config
 from fpijax.config._hash import config_hash
-from fpijax.config._register import declarations_record
 from fpijax.config._load import load_config, normalize_overrides
+from fpijax.config._register import declarations_record
 from fpijax.config._resources import check_resources
 
 # Large enough that a typical grid runs as one chunk (docs/notes/perf.md: chunk size).
@@ -157,6 +157,7 @@ def evaluate_with_floors(
     extra_floor: Mapping[str, np.ndarray] | None = None,
     *,
     doctor: bool = True,
+    prepared: tuple | None = None,
     **kwargs,
 ):
     """Summaries at the points, with the significance ratios over each point's own floor.
@@ -170,7 +171,8 @@ def evaluate_with_floors(
 
     With ``doctor`` the plant declaration is checked first (:mod:`fpijax._doctor`, at the
     point farthest from the model); a point whose exact plant cannot start is marked
-    ``start_failed``, never a refusal.
+    ``start_failed``, never a refusal. ``prepared``: ``from_config(config)`` where the
+    caller has it.
     """
     # The doctor's probe starts JAX: ask for the devices first, or the sweep gets one.
     if kwargs.get("client") is None:
@@ -180,7 +182,7 @@ def evaluate_with_floors(
     enable_x64()
     if is_form(config):  # a model form: its floor is another program
         return evaluate_with_form_floors(config, values, batch_size, extra_floor, doctor=doctor,
-                                         **kwargs)
+                                         prepared=prepared, **kwargs)
     size = len(next(iter(values.values()))) if values else 1
     floors = floor_values(config, values)
     if extra_floor is not None:
@@ -190,7 +192,7 @@ def evaluate_with_floors(
     points = with_plant_keys(config, values, size)
     from fpijax._params import from_config
 
-    prepared = from_config(config)
+    prepared = prepared or from_config(config)
     if doctor:
         check_plant(prepared, values, points, floors, size)
     # One row per configuration, points first: a row's index in ``order`` is where it runs.

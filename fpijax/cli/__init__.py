@@ -28,8 +28,8 @@ import warnings
 
 from fpijax._errors import ConfigError
 from fpijax._precision import without_note
-from fpijax.cli._commands import COMMANDS
 from fpijax.cli._args import load_plugins
+from fpijax.cli._commands import COMMANDS
 from fpijax.cli._guard import check_arguments
 from fpijax.cli._messages import error, os_error_text, show_warning
 from fpijax.cli._parser import build_parser as build_parser

@@ -3,8 +3,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
 import dataclasses
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -91,7 +91,8 @@ class Config:
 
     @property
     def model_type(self) -> Plant:
-        """The declaration named by ``model.type`` (a model form, docs/method.md; default ``plant.type``)."""
+        """The declaration named by ``model.type`` (a model form, docs/method.md; default
+        ``plant.type``)."""
         return get_plant(self.model.get("type", self.plant["type"]))
 
     @property

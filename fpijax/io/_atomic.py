@@ -38,7 +38,8 @@ def atomic_open(path: Path, mode: str = "wb", *, root: str | Path | None = None)
         with located(path, root, make=True) as (fd, parts, c, top):
             kind = kind_at(fd, "/".join(parts), top)  # a link on the way: LinkError
             if kind in ("link", "dir"):
-                raise foreign(path, "a folder" if kind == "dir" else "a symbolic link or special file")
+                raise foreign(path, "a folder" if kind == "dir"
+                              else "a symbolic link or special file")
             if c is not None:
                 _enter(c, parts, path, kind)
             pfd = walk(fd, parts[:-1], top, make=lambda i: None)
@@ -103,7 +104,8 @@ def write_text(path: Path, text: str, *, root: str | Path | None = None) -> None
 def write_json(path: Path, obj: Any, *, root: str | Path | None = None) -> None:
     """Write ``obj`` as indented JSON to ``path`` atomically (NumPy values as numbers and
     lists; NaN refused)."""
-    write_text(path, json.dumps(obj, indent=2, allow_nan=False, default=json_default) + "\n", root=root)
+    text = json.dumps(obj, indent=2, allow_nan=False, default=json_default) + "\n"
+    write_text(path, text, root=root)
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray], *, root: str | Path | None = None) -> None:

@@ -56,7 +56,8 @@ def claim(out: str | Path, command: str | None = None) -> Path:
         try:
             start = open_root(base)
         except OSError as exc:
-            raise ResultsError(f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
+            raise ResultsError(
+                f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
     made: list[str] = []
 
     def record(i):
@@ -78,7 +79,8 @@ def claim(out: str | Path, command: str | None = None) -> Path:
             _remove_made(start, made)
         os.close(start)
         if isinstance(exc, OSError):
-            raise ResultsError(f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
+            raise ResultsError(
+                f"cannot create {root} ({os_reason(exc)}); choose another --out") from None
         raise
     c = Claim(root, fd, dirfd, command, token, created=made if found is None else [], parent=start)
     hold(c)

@@ -24,7 +24,12 @@ import numpy as np
 from fpijax._errors import DirectoryWarning, ResultsError, describe
 from fpijax.io._claim import claim, held, release
 from fpijax.io._listing import (
-    LISTING, Listing, append_records, entries_at, read_listing_at, remove_stale_temporaries,
+    LISTING,
+    Listing,
+    append_records,
+    entries_at,
+    read_listing_at,
+    remove_stale_temporaries,
 )
 from fpijax.io._reading import entries_text, entry_kind, list_folder
 from fpijax.io._removal import plan_removal, remove_steps
@@ -63,7 +68,8 @@ def _what(root: Path, dirfd: int, entries: list[str], listing: Listing | None) -
         if name in entries:
             return what
     if listing is not None and listing.command:
-        return f"the files of an {'' if listing.complete else 'unfinished '}fpijax {listing.command}"
+        unfinished = "" if listing.complete else "unfinished "
+        return f"the files of an {unfinished}fpijax {listing.command}"
     return entries_text(entries)
 
 
@@ -174,7 +180,8 @@ def _refusal(root: Path, dirfd: int, command: str, entries: list[str], listing) 
         return (f"{root} already holds {what}, and {unlisted}; choose another --out, or empty "
                 "the directory yourself")
     if interrupted:
-        return f"{root} already holds {what}; {resume}, --force to start over, or choose another --out"
+        return (f"{root} already holds {what}; {resume}, --force to start over, or choose "
+                "another --out")
     return (f"{root} already holds {what}; pass --force to replace it (fpijax removes only the "
             f"files its {LISTING} names), or choose another --out")
 

@@ -74,7 +74,8 @@ def find_claim(path: Path) -> tuple[Claim, str] | None:
 
 
 @contextmanager
-def located(path: Path, root=None, make: bool = False) -> Iterator[tuple[int, list, Claim | None, Path]]:
+def located(path: Path, root=None,
+            make: bool = False) -> Iterator[tuple[int, list, Claim | None, Path]]:
     """(descriptor, parts below it, claim or None, its path) to reach ``path`` from without
     following a link: the claim that holds it, else ``root`` if it lies under it, else its
     own folder (made if ``make``). The descriptor is closed on exit."""

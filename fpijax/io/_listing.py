@@ -24,7 +24,13 @@ from fpijax._errors import ResultsError
 from fpijax.io._held_claims import located
 from fpijax.io._lock import LOCK, holder_record
 from fpijax.io._safe_paths import (
-    TEMPORARY, kind_at, lstat_at, new_temporary, open_file, walk, write_failure,
+    TEMPORARY,
+    kind_at,
+    lstat_at,
+    new_temporary,
+    open_file,
+    walk,
+    write_failure,
 )
 
 LISTING = "fpijax-files.jsonl"

@@ -146,7 +146,8 @@ def take_lock(dirfd: int, root: Path, command: str) -> tuple[int, str]:
             except FileNotFoundError:
                 continue  # its holder released it between our two opens
         except OSError as exc:
-            raise ResultsError(f"{root}: cannot be written ({os_reason(exc)}); choose another --out") from None
+            raise ResultsError(
+                f"{root}: cannot be written ({os_reason(exc)}); choose another --out") from None
         try:
             taken = _flock(fd)
             now = lstat_at(dirfd, LOCK)

@@ -24,7 +24,8 @@ from fpijax.io._reading import entries_text, entry_kind, list_folder
 from fpijax.io._safe_paths import TEMPORARY, foreign, kind_at, rel_parts, walk
 
 
-def plan_removal(dirfd: int, root: Path, files: set[str], dirs: set[str], keep=(), prefix="") -> list:
+def plan_removal(dirfd: int, root: Path, files: set[str], dirs: set[str], keep=(),
+                 prefix="") -> list:
     """The ("file", rel) and ("dir", rel) steps that remove the listed ``files`` and
     (emptied) ``dirs`` below ``dirfd`` (``root`` is its path), but those under ``keep``.
     Raises before any removal: LinkError for a link on the way, ResultsError for a nested
@@ -69,7 +70,8 @@ def plan_removal(dirfd: int, root: Path, files: set[str], dirs: set[str], keep=(
                         f"{root / rel} is being written by another fpijax process; wait until "
                         "it finishes, or choose another --out"
                     )
-                steps += plan_removal(dfd, root / rel, nested.files, nested.dirs, (), f"{prefix}{rel}/")
+                steps += plan_removal(dfd, root / rel, nested.files, nested.dirs, (),
+                                      f"{prefix}{rel}/")
                 steps.append(("file", f"{prefix}{rel}/{LISTING}"))
             if kind_at(dfd, LOCK, root) == "file" and not is_locked_at(dfd):
                 steps.append(("file", f"{prefix}{rel}/{LOCK}"))

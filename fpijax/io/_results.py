@@ -140,7 +140,8 @@ def load_run(path: str | Path) -> RunResult:
                 raise ResultsError(
                     f"{path} holds a {name[:-5]} result ({name}), not a run or a sweep: "
                     f"fpijax.load reads the directories of fpijax run and fpijax sweep; read "
-                    f"{name} with json.load (its fields are those of the result's to_dict()), or call "
+                    f"{name} with json.load (its fields are those of the result's to_dict()), "
+                    "or call "
                     f"fpijax.{name[:-5]} again for the result object"
                 )
         raise ResultsError(f"{path}: no summary.json or manifest.json; not a result directory")
@@ -461,7 +462,8 @@ def _summary_arrays(path: Path, manifest: dict, axes, shape, summary_names) -> d
             return (f"has shape {tuple(got)}, but the axes in manifest.json make a grid of "
                     f"{shapes[name]}")
         want = recorded.get(name)
-        if isinstance(want, dict) and (want.get("dtype") != dtype.str or want.get("shape") != list(got)):
+        if isinstance(want, dict) and (want.get("dtype") != dtype.str
+                                       or want.get("shape") != list(got)):
             return f"holds {dtype.str} {tuple(got)}, but manifest.json records {_short(want)}"
         return None
 

@@ -33,7 +33,8 @@ def missing_folders(out: Path) -> list[Path]:
         except OSError:
             read_only = False
         why = "read-only file system" if read_only else "permission denied"
-        raise ResultsError(f"cannot write to {anc if missing else out} ({why}); choose another --out")
+        where = anc if missing else out
+        raise ResultsError(f"cannot write to {where} ({why}); choose another --out")
     return missing[::-1]
 
 

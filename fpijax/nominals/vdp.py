@@ -1,4 +1,4 @@
-"""``vdp``: a shifted van der Pol oscillator (the paper's nominal), m·x'' + μ·(x² − a²)·x' + k·x = 0.
+"""``vdp``: the shifted van der Pol oscillator of the paper, m·x'' + μ·(x² − a²)·x' + k·x = 0.
 
 x is integrated by RK4 with the control cycle; y_N = offset + shift + x, where the offset is
 the plant's (two_mass: its l2; others 0). Derivatives are Lie derivatives of the

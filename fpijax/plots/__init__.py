@@ -12,7 +12,11 @@ from fpijax.plots._common import close as close
 from fpijax.plots._common import log_tick_values as log_tick_values
 from fpijax.plots._common import log_ticks as log_ticks
 from fpijax.plots._common import number as number
+from fpijax.plots._common import preset_title as preset_title
 from fpijax.plots._common import pretty_unit as pretty_unit
+from fpijax.plots._compare import compare as compare
+from fpijax.plots._compare import compare_figure as compare_figure
+from fpijax.plots._compare import difference_labels as difference_labels
 from fpijax.plots._run import RUN_FIGURES as RUN_FIGURES
 from fpijax.plots._run import clipped_cycles as clipped_cycles
 from fpijax.plots._run import divergence_time as divergence_time
@@ -20,6 +24,7 @@ from fpijax.plots._run import plant_of as plant_of
 from fpijax.plots._run import plot_error as plot_error
 from fpijax.plots._run import plot_force as plot_force
 from fpijax.plots._run import plot_metrics as plot_metrics
+from fpijax.plots._run import plot_paper as plot_paper
 from fpijax.plots._run import plot_phase as plot_phase
 from fpijax.plots._run import plot_phi as plot_phi
 from fpijax.plots._run import plot_responses as plot_responses
@@ -43,16 +48,16 @@ from fpijax.plots._sweep import significance_name as significance_name
 from fpijax.plots._sweep import summary_label as summary_label
 from fpijax.plots._sweep import sweep_figures as sweep_figures
 
-from fpijax.plots._common import preset_title as preset_title
-from fpijax.plots._compare import compare as compare
-from fpijax.plots._compare import compare_figure as compare_figure
-from fpijax.plots._compare import difference_labels as difference_labels
-from fpijax.plots._run import plot_paper as plot_paper
-
 # isort: split
 # The analyses' figures; importing each module registers its result class with draw.
+from fpijax.plots._design import plot_design as plot_design
+from fpijax.plots._design import plot_design_history as plot_design_history
+from fpijax.plots._design import plot_design_nominal as plot_design_nominal
 from fpijax.plots._gsa import plot_gsa as plot_gsa
 from fpijax.plots._gsa import plot_indices as plot_indices
+from fpijax.plots._identifiability import plot_collinearity as plot_collinearity
+from fpijax.plots._identifiability import plot_identifiability as plot_identifiability
+from fpijax.plots._identifiability import plot_sensitivity_traces as plot_sensitivity_traces
 from fpijax.plots._identify import plot_estimates as plot_estimates
 from fpijax.plots._identify import plot_identify as plot_identify
 from fpijax.plots._identify import plot_loss as plot_loss
@@ -60,9 +65,3 @@ from fpijax.plots._rank import plot_rank as plot_rank
 from fpijax.plots._sensitivity import plot_sensitivity as plot_sensitivity
 from fpijax.plots._sensitivity import plot_tornado as plot_tornado
 from fpijax.plots._sensitivity import tornado_figure as tornado_figure
-from fpijax.plots._identifiability import plot_collinearity as plot_collinearity
-from fpijax.plots._identifiability import plot_identifiability as plot_identifiability
-from fpijax.plots._identifiability import plot_sensitivity_traces as plot_sensitivity_traces
-from fpijax.plots._design import plot_design as plot_design
-from fpijax.plots._design import plot_design_history as plot_design_history
-from fpijax.plots._design import plot_design_nominal as plot_design_nominal

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 
-
 from fpijax._result import draw
 from fpijax.analysis._design_result import DesignResult
 from fpijax.plots._common import preset_title, pretty_unit

@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 
-
 from fpijax._result import draw
 from fpijax.analysis._fisher import COLLINEAR
 from fpijax.analysis._identifiability_result import IdentifiabilityResult

@@ -58,8 +58,8 @@ from fpijax.plots._common import (
     log_axis,
     log_ticks,
     number,
-    pretty_unit,
     preset_title,
+    pretty_unit,
     pyplot,
     with_unit,
 )

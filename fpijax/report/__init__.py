@@ -4,8 +4,8 @@ The layer above :mod:`fpijax.plots`: it takes results (or their directories) and
 figure files, never the engine. :func:`write_report` writes ``DIR/report.html``;
 :func:`render` returns the page for a result in memory (both are in the package's facade as
 ``fpijax.write_report`` and ``fpijax.render_report``). The page embeds its figures (base64
-PNG) and its style, and references nothing outside itself: no CDN, font, script or image from elsewhere,
-so it opens offline and on a cluster. Its template is Jinja2's, autoescaped.
+PNG) and its style, and references nothing outside itself: no CDN, font, script or image
+from elsewhere, so it opens offline and on a cluster. Its template is Jinja2's, autoescaped.
 """
 
 from __future__ import annotations

@@ -66,7 +66,7 @@ def render(result, directory: str | Path | None = None) -> str:
                       f"the data ({len(text):,} characters of JSON) are too large to show "
                       "here: read them from the result directory's files"),
         "version": __version__,
-        "written": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "written": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
         "source": str(directory) if directory is not None else "a result in memory",
         "style": STYLE,
     }
