@@ -104,6 +104,8 @@ def test_executable_entries_follow_the_program_not_the_values(tmp_path):
     assert varied["batched_keys"] == ["plant.m1", "plant.m2"] and len(exe_entries(cache)) == 3
 
 
+# two processes compile; the fast suite keeps test_second_run_loads_the_executable_from_the_cache
+@pytest.mark.slow
 def test_a_damaged_executable_entry_is_compiled_around(tmp_path):
     cache = tmp_path / "cache"
     env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}
@@ -136,6 +138,7 @@ STALE_DIGEST = (
 )
 
 
+@pytest.mark.slow  # three processes compile; the fast suite keeps the cache's load test
 def test_an_executable_from_jax_s_cache_is_stored_usable(tmp_path):
     """After any edit of fpijax's sources (an upgrade) that leaves the program as it was,
     JAX's cache hits, fpijax's own entry misses and is stored from the loaded executable;
@@ -200,7 +203,9 @@ print(jax.config.jax_compilation_cache_dir)
 """
 
 
-@pytest.mark.parametrize("command", ["rank", "run", "api", "no-cache"])
+# rank (a CLI process ranking every parameter) runs slow; run, the API and the opt-out stay.
+@pytest.mark.parametrize("command", [pytest.param("rank", marks=pytest.mark.slow), "run", "api",
+                                     "no-cache"])
 def test_every_command_and_the_api_write_the_cache_unless_opted_out(tmp_path, command):
     cache = tmp_path / "cache"
     env = {**os.environ, "FPIJAX_CACHE_DIR": str(cache)}

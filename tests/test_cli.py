@@ -238,6 +238,7 @@ def test_printed_tables_carry_units(cfg, capsys):
     assert rows["sigma_d_max"][-1] == "rad" and rows["error_max"][-1] == "m"
 
 
+@pytest.mark.slow  # a bergman CLI run; the two_mass units test stays fast
 def test_a_bergman_run_prints_the_patients_units(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cmd = ["run", str(REPO / "sweeps/bergman.yaml"), "--out", "b", "--set", "simulation.t_end=20"]

@@ -3,6 +3,7 @@
 
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import fpijax
 
@@ -24,6 +25,8 @@ def test_clipped_force_cycles_are_counted_and_traced():
     assert zero.sum() > 0 and np.all(clipped[zero])
 
 
+# The clipped run's test stays fast: its count equals its clipped cycles exactly.
+@pytest.mark.slow
 def test_an_unclipped_run_counts_nothing():
     result = fpijax.run(None, **{"plant.m2": 1.3, "simulation.t_end": 1.0})
     assert result.summary["overflow_q"] == 0 and np.nansum(result.traces["q_clipped"]) == 0

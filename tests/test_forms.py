@@ -142,6 +142,7 @@ def test_a_model_state_the_plant_lacks_is_refused_naming_it():
         load_config({"plant": {"type": "duffing"}, "model": {"type": odd}})
 
 
+@pytest.mark.slow  # arm2 sweeps of three shapes; the form check values stay fast
 def test_a_sweep_runs_one_form_floor_per_distinct_model():
     from fpijax.batch._sweep import evaluate_with_floors
 

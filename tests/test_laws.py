@@ -55,6 +55,7 @@ def test_metrics_do_not_depend_on_the_law_when_its_inputs_are_the_same(plant_typ
         assert rot[key] == rfpt[key], key
 
 
+@pytest.mark.slow  # arm2 traces; the rotation's invariants stay fast in test_rotation.py
 def test_arm2_rotation_maps_real_onto_desired_and_is_orthogonal():
     """At λ = 1, r_def,n is A(r_def,n−1) rotated by the rotation taking A(r_real,n−1) onto
     A(r_des,n): check that with the run's own traces, and the rotation's orthogonality."""

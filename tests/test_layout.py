@@ -19,6 +19,11 @@ from test_contract import ERRORS, PLANTS, _tabled
 
 import fpijax
 
+# Every plant compiled in two fresh processes (two minutes on 2 cores): the whole module runs
+# in .ci/run's slow step. The unmarked suite keeps the layout checks of test_reproducible.py
+# and test_devices.py.
+pytestmark = pytest.mark.slow
+
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
 BATCHES = (1, 31, 4096)
@@ -141,7 +146,6 @@ def test_the_arm2_cases_overflow_and_adapt(layouts):
         assert np.isfinite(layouts[1][name, 4096]["sigma_d_max"]).any(), name
 
 
-@pytest.mark.slow  # two Dask worker processes, each compiling every plant's program
 def test_a_local_cluster_of_two_workers_gives_one_process_bits_for_every_plant(layouts):
     """Every shipped plant and the README's pendulum (declared here, shipped to the workers
     by value), in chunks of 8 points as Dask tasks on 2 worker processes of 1 device each:

@@ -55,6 +55,9 @@ def test_a_constant_setpoint_demands_nothing_so_mismatch_rel_is_nan():
     assert s["mismatch_max"] > 0 and np.isnan(s["mismatch_rel"])
 
 
+# six runs at dt down to 5e-4; the check values stay fast in
+# test_check_values_of_the_independent_implementation
+@pytest.mark.slow
 def test_the_floor_scales_with_dt_and_a_parameter_error_does_not():
     """The independent implementation: the floor's mismatch_rel is 5.79e-3 / 1.166e-2 /
     2.89e-3 at dt = 1e-3 / 2e-3 / 5e-4 (∝ τ); plant.m1 0.9 gives 0.0629 / 0.0650 / 0.0619."""

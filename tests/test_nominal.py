@@ -229,6 +229,7 @@ def test_the_plant_offset_is_a_capability_of_the_declaration():
     assert get_nominal("sine").plant_offset(two_mass, pp) == 0.0
 
 
+@pytest.mark.slow  # arm2 compiles slowly; the scalar user nominal stays fast
 def test_a_vector_user_nominal_drives_both_joints_of_arm2_and_its_kink_names_the_component():
     def joints(t, p):  # (q1, q2) in rad: each joint its own smooth move to p.target
         return p.target * (1.0 - jnp.exp(-((t / p.tau) ** 2)))

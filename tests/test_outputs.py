@@ -442,6 +442,7 @@ def test_run_to_xarray(run_result):
     np.testing.assert_array_equal(ds["error"].values, run_result.traces["error"])
 
 
+@pytest.mark.slow  # arm2 compiles slowly; the scalar xarray test stays fast
 def test_run_to_xarray_gives_arm2_a_component_dimension():
     pytest.importorskip("xarray")
     result = fpijax.run({"plant": {"type": "arm2"}, "simulation": {"t_end": 0.02}})

@@ -160,6 +160,7 @@ def _summary(out):
         return {k: data[k] for k in data.files}
 
 
+@pytest.mark.slow  # three CLI processes; the same-process edit stays fast (test_content.py)
 def test_an_edited_plugin_file_gives_new_numbers_in_a_new_process(tmp_path, env):
     """The same edit across processes: the warm cache never answers for the old body."""
     plugin, config = files(tmp_path, "law")

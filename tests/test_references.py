@@ -219,7 +219,15 @@ RTOL = 1e-9
 RTOL_RFPT = 1e-6
 
 
-@pytest.mark.parametrize("overrides", [c[1] for c in SPEC_CASES], ids=[c[0] for c in SPEC_CASES])
+# The oracle's arm2 loop takes 20 s a case on 2 cores: one arm2 case stays in the unmarked
+# suite, the other (its approach and Λ list are checked on two_mass there too) runs slow.
+SLOW_CASES = {"arm2 approach, Lambda list"}
+
+
+@pytest.mark.parametrize("overrides", [
+    pytest.param(over, id=label, marks=[pytest.mark.slow] if label in SLOW_CASES else [])
+    for label, over in SPEC_CASES
+])
 def test_fpijax_equals_oracle(overrides):
     ref = oracle.simulate(dict(overrides))
     got = fpijax.run(None, **overrides).summary

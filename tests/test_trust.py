@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 BASE = [
@@ -97,6 +98,7 @@ def test_a_planted_pickle_is_not_run(tmp_path):
     assert_same(clean, signed)
 
 
+@pytest.mark.slow  # two CLI processes; the fast suite keeps the planted-pickle refusal
 def test_an_entry_copied_from_another_config_is_a_miss(tmp_path):
     cache, env = environment(tmp_path)
     cli(tmp_path / "short", env, t_end="0.2")
