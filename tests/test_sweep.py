@@ -127,7 +127,9 @@ PLANT_AXES = {
 }
 
 
-@pytest.mark.parametrize("plant_type", list(PLANT_AXES))
+# arm2 (the slowest compile) runs slow; the other three plants stay in the unmarked suite.
+@pytest.mark.parametrize("plant_type", [
+    pytest.param(p, marks=[pytest.mark.slow] if p == "arm2" else []) for p in PLANT_AXES])
 def test_one_compilation_serves_all_chunks(plant_type):
     key, lo, hi, other = PLANT_AXES[plant_type]
     compiles = []
