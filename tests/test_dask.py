@@ -53,12 +53,10 @@ def assert_bitwise(got, want):
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The in-process sweeps of SMALL and LONG (one device), computed once."""
+    """Where the in-process sweeps of SMALL and LONG (one device) go: each is computed once,
+    when a test first asks for it (:func:`reference_of`)."""
     base = tmp_path_factory.mktemp("reference")
-    out = {}
-    for name, args in (("small", SMALL), ("long", LONG)):
-        out[name] = base / name
-    return out
+    return {name: base / name for name in ("small", "long")}
 
 
 def reference_of(reference, name):
