@@ -169,6 +169,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
     runner = LoopRunner(asynchronous=False)
     runner.start()
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    gate = threading.Event()
     try:
         got = {}
         for dropped in (False, True):
@@ -176,7 +177,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
             gate, drained = threading.Event(), threading.Event()
             runner.loop.add_callback(gate.wait)  # sync's coroutine cannot start yet
             main = threading.get_ident()
-            threading.Timer(0.2, signal.pthread_kill, (main, signal.SIGINT)).start()
+            threading.Timer(0.5, signal.pthread_kill, (main, signal.SIGINT)).start()
 
             async def work():
                 return 1
@@ -191,6 +192,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
                 log.error("another error", exc_info=ValueError("kept"))
             got[dropped] = [r.exc_info[0] for r in kept.records if r.exc_info]
     finally:
+        gate.set()  # never leave the loop thread held, whatever failed
         signal.signal(signal.SIGINT, previous)
         log.removeHandler(kept)
         runner.stop()
