@@ -153,7 +153,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
 
     from distributed.utils import LoopRunner, sync
 
-    from fpijax.batch._dask import _interrupt_noise_dropped
+    from fpijax.batch._dask import _noise_dropped
 
     class Kept(logging.Handler):
         def __init__(self):
@@ -182,7 +182,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
             async def work():
                 return 1
 
-            with _interrupt_noise_dropped() if dropped else nullcontext():
+            with _noise_dropped() if dropped else nullcontext():
                 with pytest.raises(KeyboardInterrupt):
                     sync(runner.loop, work)
                 gate.set()
@@ -198,6 +198,33 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
         runner.stop()
     assert got[False] == [NameError, ValueError]  # the slip happens without the filter
     assert got[True] == [ValueError]  # only the slip is dropped
+
+
+def test_a_client_closed_after_its_scheduler_is_gone_logs_no_cancelled_traceback():
+    """Closing a client cancels its reconnect to a lost scheduler, and distributed logs that
+    CancelledError with a traceback; fpijax says "lost the Dask scheduler" itself, so that
+    record is dropped from the client's log. Any other error there stays."""
+    import asyncio
+    import logging
+
+    from fpijax.batch._dask import _noise_dropped
+
+    log = logging.getLogger("distributed.client")
+    seen = []
+    handler = logging.Handler()
+    handler.emit = seen.append
+    log.addHandler(handler)
+    try:
+        with _noise_dropped():
+            for exc in (asyncio.CancelledError(), OSError("kept")):
+                try:
+                    raise exc
+                except BaseException:
+                    log.exception("")
+        log.exception("", exc_info=asyncio.CancelledError())  # outside: not filtered
+    finally:
+        log.removeHandler(handler)
+    assert [type(r.exc_info[1]) for r in seen] == [OSError, asyncio.CancelledError]
 
 
 # -- a cluster of separate processes (slow) -------------------------------------------------

@@ -392,7 +392,7 @@ def cluster_client(scheduler: str | None = None, workers: int | None = None,
         raise DistributedError(
             "--scheduler and --workers need Dask: pip install 'fpijax[dask]'"
         ) from None
-    with _interrupt_noise_dropped():
+    with _noise_dropped():
         if scheduler is not None:
             try:
                 client = Client(scheduler, timeout=10, set_as_default=False)
@@ -424,11 +424,20 @@ def cluster_client(scheduler: str | None = None, workers: int | None = None,
             cluster.close(timeout=CLOSE_TIMEOUT)
 
 
-def _interrupt_is_noise(record) -> bool:
-    """Whether a log record is distributed's own slip on Ctrl-C (a ``NameError`` in the
-    ``cancel`` callback of ``distributed.utils.sync``, when the signal lands before the call
-    started): the sweep stops cleanly anyway, and a traceback would say otherwise."""
+def _is_noise(record) -> bool:
+    """Whether a log record is Dask's own report of a stop that fpijax reports itself, with a
+    traceback that would say something went wrong where nothing did:
+
+    - a ``NameError`` in the ``cancel`` callback of ``distributed.utils.sync`` (tornado's
+      log): Ctrl-C landed in a Client call before its coroutine started;
+    - an ``asyncio.CancelledError`` in the client's log: closing the client cancelled its own
+      reconnect to a scheduler that is gone (fpijax says "lost the Dask scheduler").
+    """
     exc = record.exc_info[1] if record.exc_info else None
+    if record.name == "distributed.client":
+        import asyncio
+
+        return isinstance(exc, asyncio.CancelledError)
     if not isinstance(exc, NameError):
         return False
     tb = exc.__traceback__
@@ -441,18 +450,22 @@ def _interrupt_is_noise(record) -> bool:
         os.path.join("distributed", "utils.py"))
 
 
+#: the loggers :func:`_noise_dropped` filters
+NOISY_LOGGERS = ("tornado.application", "distributed.client")
+
+
 @contextmanager
-def _interrupt_noise_dropped():
-    """Inside the block, tornado's log drops :func:`_interrupt_is_noise`; all else stays."""
+def _noise_dropped():
+    """Inside the block, the :data:`NOISY_LOGGERS` drop :func:`_is_noise`; all else stays."""
     import logging
 
-    log = logging.getLogger("tornado.application")
+    def keep(record):
+        return not _is_noise(record)
 
-    def noise(record):
-        return not _interrupt_is_noise(record)
-
-    log.addFilter(noise)
+    for name in NOISY_LOGGERS:
+        logging.getLogger(name).addFilter(keep)
     try:
         yield
     finally:
-        log.removeFilter(noise)
+        for name in NOISY_LOGGERS:
+            logging.getLogger(name).removeFilter(keep)
