@@ -155,16 +155,10 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
 
     from fpijax.batch._dask import _noise_dropped
 
-    class Kept(logging.Handler):
-        def __init__(self):
-            super().__init__()
-            self.records = []
-
-        def emit(self, record):
-            self.records.append(record)
-
     log = logging.getLogger("tornado.application")
-    kept = Kept()
+    records = []
+    kept = logging.Handler()
+    kept.emit = records.append
     log.addHandler(kept)
     runner = LoopRunner(asynchronous=False)
     runner.start()
@@ -173,7 +167,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
     try:
         got = {}
         for dropped in (False, True):
-            kept.records.clear()
+            records.clear()
             gate, drained = threading.Event(), threading.Event()
             runner.loop.add_callback(gate.wait)  # sync's coroutine cannot start yet
             main = threading.get_ident()
@@ -190,7 +184,7 @@ def test_distributeds_slip_on_ctrl_c_is_dropped_from_the_log_and_nothing_else():
                 runner.loop.add_callback(runner.loop.add_callback, drained.set)
                 assert drained.wait(10)
                 log.error("another error", exc_info=ValueError("kept"))
-            got[dropped] = [r.exc_info[0] for r in kept.records if r.exc_info]
+            got[dropped] = [r.exc_info[0] for r in records if r.exc_info]
     finally:
         gate.set()  # never leave the loop thread held, whatever failed
         signal.signal(signal.SIGINT, previous)

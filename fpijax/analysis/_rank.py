@@ -590,16 +590,15 @@ def read_rank(path: str | Path) -> RankResult:
 
     The :class:`RankResult`. A missing, linked or damaged rank.json is a ResultsError.
     """
-    import json
-
     from fpijax._errors import ConfigError, ResultsError
-    from fpijax.io._reading import entry_kind, read_file
+    from fpijax.io._reading import entry_kind
+    from fpijax.io._results import json_object
 
     path = Path(path)
     if entry_kind(path, "rank.json") != "file":
         raise ResultsError(f"{path}: no rank.json (a file fpijax wrote); not a rank directory")
+    data = json_object(path, "rank.json", 64 << 20)  # the checks load() makes of its JSON
     try:
-        data = json.loads(read_file(path, "rank.json", 64 << 20).decode("utf-8"))
         return RankResult.from_dict(data)
     except (ConfigError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise ResultsError(f"{path}/rank.json: not a rank result fpijax wrote "

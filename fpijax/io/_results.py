@@ -190,20 +190,25 @@ def _kind(path: Path, name: str) -> str | None:
 
 
 def _read(path: Path, name: str, limit: int | None = None) -> bytes:
+    """The bytes of ``path/name``, at most ``limit`` (default: the JSON bound for a .json
+    file, none for another)."""
     _kind(path, name)
+    if limit is None and name.endswith(".json"):
+        limit = _MAX_JSON_BYTES
     try:
-        return read_file(path, name, _MAX_JSON_BYTES if name.endswith(".json") else limit)
+        return read_file(path, name, limit)
     except (FileNotFoundError, NotADirectoryError):
         raise ResultsError(f"{path}: {name} is missing; not a complete result directory") from None
     except OSError as exc:
         raise ResultsError(f"{path / name}: unreadable ({exc.strerror or exc})") from None
 
 
-def json_object(path: Path, name: str) -> dict:
-    """The JSON object in ``path/name``, read without following a link and within the size
-    bound; anything else (not UTF-8, not JSON, too deep, not an object) is a ResultsError."""
+def json_object(path: Path, name: str, limit: int | None = None) -> dict:
+    """The JSON object in ``path/name``, read without following a link and within ``limit``
+    bytes (default: the bound of a result's own JSON files); anything else (not UTF-8, not
+    JSON, too deep, not an object) is a ResultsError."""
     try:
-        doc = json.loads(_read(path, name).decode("utf-8"))
+        doc = json.loads(_read(path, name, limit).decode("utf-8"))
     except UnicodeDecodeError:
         raise ResultsError(f"{path / name}: not UTF-8 text; not a file fpijax wrote") from None
     except RecursionError:

@@ -42,7 +42,8 @@ class RecordedResult(Result):
 
 
 def _recorded(path: Path, marker: str) -> RecordedResult:
-    data = json_object(path, marker)  # the checks load() makes of its own JSON files
+    # the checks load() makes of its own JSON files, within an analysis file's 64 MiB
+    data = json_object(path, marker, 64 << 20)
     return RecordedResult(data, marker.removesuffix(".json"))
 
 
